@@ -1,0 +1,333 @@
+"""Moving-base dynamics of an arm (Eqs. 1.2, 1.3, 5.1-5.8, 6.1; App. C eqs. 24 and 29).
+
+The arm's base moves with a prescribed motion (the vehicle's), so the joint torques are
+
+    tau = M qdd + tau_c + tau_g + tau_b + J^T R w                          (Eqs. 5.8 and 6.1)
+
+and they are independent of the vehicle's own inertia (Eq. 1.3). Pinocchio does the work: the arm
+is put on a free-flyer root joint whose configuration, velocity and acceleration are those of the
+base, so one RNEA call returns both the joint torques and the wrench f_b the base must supply
+(the upper block of Eq. 1.2; here the wrench the vehicle exerts on the arm's mounting link, the
+mounting link's own inertia included, in the base frame, [force; moment] about the base origin).
+
+Conventions.
+- Base motion (``BaseState``) is given in the world frame: R_world_base, the twist of the base
+  [linear velocity of the base origin; angular velocity] and its time derivative [linear
+  acceleration of the base origin; angular acceleration], all expressed in the world frame.
+- Gravity is a vector in the world frame (default [0, 0, -9.81] m/s^2).
+- External wrench ``w`` is the wrench the arm *applies to the environment* at a named frame
+  (e.g. the 25 N blasting reaction of Eq. 6.21, or the weight m_o g of a held object, Eq. 6.20),
+  [force; moment about the frame origin], expressed in a named frame (the matrix R of Eq. 6.2).
+  Its joint torque is J^T R w (App. C eq. 23).
+
+Splitting the bilinear terms. tau_c is the Coriolis/centripetal torque of the arm alone
+(C_qq qd with the base still); tau_b is everything the base motion adds (M_qb bdd + C_qb bd,
+Eq. 5.8), including the terms coupling base and joint velocity.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import pinocchio as pin
+
+from swell.robots.model import Robot
+from swell.robots.validation import check_matrix, check_vector
+
+STANDARD_GRAVITY = np.array([0.0, 0.0, -9.81])
+_ZERO3 = np.zeros(3)
+_LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+_LOCAL = pin.ReferenceFrame.LOCAL
+
+
+@dataclass(frozen=True)
+class BaseState:
+    """Motion of the arm's base at one instant, expressed in the world frame.
+
+    Attributes:
+        R_world_base: orientation of the base in the world (3 x 3).
+        twist_world: [v; omega] (6,): velocity of the base origin and angular velocity, world.
+        acceleration_world: [dv/dt; domega/dt] (6,): linear acceleration of the base origin and
+            angular acceleration, world frame.
+    """
+
+    R_world_base: np.ndarray = field(default_factory=lambda: np.eye(3))
+    twist_world: np.ndarray = field(default_factory=lambda: np.zeros(6))
+    acceleration_world: np.ndarray = field(default_factory=lambda: np.zeros(6))
+
+    def __post_init__(self) -> None:
+        rot = check_matrix(self.R_world_base, (3, 3), "BaseState.R_world_base")
+        if np.abs(rot.T @ rot - np.eye(3)).max() > 1e-6 or np.linalg.det(rot) < 0:
+            raise ValueError("BaseState.R_world_base is not a rotation matrix")
+        object.__setattr__(self, "R_world_base", rot)
+        object.__setattr__(
+            self, "twist_world", check_vector(self.twist_world, 6, "BaseState.twist_world")
+        )
+        object.__setattr__(
+            self,
+            "acceleration_world",
+            check_vector(self.acceleration_world, 6, "BaseState.acceleration_world"),
+        )
+
+    @classmethod
+    def still(cls, R_world_base: np.ndarray | None = None) -> BaseState:
+        """A base at rest (optionally tilted)."""
+        return cls(np.eye(3) if R_world_base is None else R_world_base)
+
+    @property
+    def is_still(self) -> bool:
+        return not (np.any(self.twist_world) or np.any(self.acceleration_world))
+
+    def free_flyer_velocity(self) -> tuple[np.ndarray, np.ndarray]:
+        """Pinocchio free-flyer velocity and acceleration (base frame, spatial convention).
+
+        v_B = R^T v, w_B = R^T w; the free-flyer acceleration is d/dt of (v_B, w_B):
+        a_B = R^T dv/dt - w_B x v_B and alpha_B = R^T dw/dt.
+        """
+        # rows v, w, dv/dt, dw/dt; row-vector times R is R^T times column vector
+        rows = np.concatenate((self.twist_world, self.acceleration_world)).reshape(4, 3)
+        rows = rows @ self.R_world_base
+        rows[2] -= pin.skew(rows[1]) @ rows[0]
+        return rows[:2].reshape(6), rows[2:].reshape(6)
+
+
+@dataclass(frozen=True)
+class TorqueSplit:
+    """The joint torques of Eqs. 5.8 and 6.1, by part (each (nv,), N m), and the base wrench.
+
+    ``total = inertial + coriolis + gravity + base + external``.
+    """
+
+    inertial: np.ndarray  # M qdd
+    coriolis: np.ndarray  # tau_c = C_qq qd (base still)
+    gravity: np.ndarray  # tau_g for the base's current tilt (App. C eq. 24)
+    base: np.ndarray  # tau_b = M_qb bdd + C_qb bd (Eq. 5.8), base-induced
+    external: np.ndarray  # J^T R w (Eq. 6.1)
+    total: np.ndarray  # full RNEA with the prescribed base motion
+    base_wrench: np.ndarray  # f_b (6,), the wrench the base supplies to the arm, base frame
+
+
+def _zeros(n: int) -> np.ndarray:
+    return np.zeros(n)
+
+
+def _gravity_in_base(base: BaseState, gravity_world: np.ndarray) -> np.ndarray:
+    return base.R_world_base.T @ gravity_world
+
+
+def _rnea_fixed(robot: Robot, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray, g: np.ndarray):
+    """Fixed-base RNEA with gravity ``g`` given in the base frame.
+
+    ``robot.model.gravity`` is scratch space: every function here sets it before use.
+    """
+    robot.model.gravity.linear = g
+    return pin.rnea(robot.model, robot.data, q, dq, ddq).copy()
+
+
+def mass_matrix(robot: Robot, q: np.ndarray) -> np.ndarray:
+    """Joint-space inertia matrix M(q) = M_qq (Eq. 5.7, 5.8), symmetric nv x nv.
+
+    Independent of the base motion. Positive definite over the real joints; massless virtual
+    joints give zero rows and columns (Section 6.4.2).
+    """
+    q = robot.check_q(q)
+    return pin.crba(robot.model, robot.data, q).copy()  # the binding fills both triangles
+
+
+def coriolis_matrix(robot: Robot, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
+    """Coriolis matrix C(q, qd) of the arm with a still base (App. C eq. 29), nv x nv."""
+    q = robot.check_q(q)
+    dq = robot.check_q(dq, "dq")
+    return pin.computeCoriolisMatrix(robot.model, robot.data, q, dq).copy()
+
+
+def coriolis_torque(robot: Robot, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
+    """tau_c = C(q, qd) qd, Coriolis and centripetal torques with a still base (Eq. 5.8)."""
+    q = robot.check_q(q)
+    dq = robot.check_q(dq, "dq")
+    return _rnea_fixed(robot, q, dq, np.zeros(robot.nv), _ZERO3)
+
+
+def gravity_torque(robot: Robot, q: np.ndarray, gravity_base: np.ndarray) -> np.ndarray:
+    """tau_g for an arbitrary gravity vector expressed in the base frame (App. C eq. 24).
+
+    tau_g = sum_i J_{q,i}^T [m_i g; 0], the torque that holds the arm still against ``g``
+    (m/s^2, base frame). Needed by the predicted-gravity term of Eq. 5.17.
+    """
+    q = robot.check_q(q)
+    robot.model.gravity.linear = check_vector(gravity_base, 3, "gravity_base")
+    return pin.computeGeneralizedGravity(robot.model, robot.data, q).copy()
+
+
+def external_torque(
+    robot: Robot,
+    q: np.ndarray,
+    wrench: np.ndarray,
+    frame: str | None = None,
+    expressed_in: str = "base",
+    base: BaseState | None = None,
+) -> np.ndarray:
+    """J^T R w: joint torques to apply the wrench ``w`` at ``frame`` (Eq. 6.1, App. C eq. 23).
+
+    Args:
+        wrench: [force; moment about the frame origin] the arm applies, (6,).
+        frame: where it acts (default: end-effector).
+        expressed_in: ``"base"``, ``"world"`` (needs ``base`` for the orientation) or
+            ``"local"`` (the acting frame itself, the R of Eq. 6.2 / 6.22).
+    """
+    w = check_vector(wrench, 6, "wrench")
+    q = robot.check_q(q)
+    fid = robot.ee_frame_id if frame is None else robot.frame_id(frame)
+    if expressed_in == "local":
+        jac = pin.computeFrameJacobian(robot.model, robot.data, q, fid, _LOCAL)
+        return jac.T @ w
+    jac = pin.computeFrameJacobian(robot.model, robot.data, q, fid, _LWA)
+    if expressed_in == "base":
+        return jac.T @ w
+    if expressed_in == "world":
+        rot = (base or BaseState()).R_world_base.T  # R_base_world
+        return jac.T @ np.concatenate([rot @ w[:3], rot @ w[3:]])
+    raise ValueError(f"expressed_in must be 'base', 'world' or 'local', got {expressed_in!r}")
+
+
+def torque_split(
+    robot: Robot,
+    q: np.ndarray,
+    dq: np.ndarray,
+    ddq: np.ndarray,
+    base: BaseState | None = None,
+    gravity_world: np.ndarray = STANDARD_GRAVITY,
+    wrench: np.ndarray | None = None,
+    wrench_frame: str | None = None,
+    wrench_expressed_in: str = "base",
+) -> TorqueSplit:
+    """Joint torques for (q, qd, qdd) on a moving base, split by cause (Eqs. 1.2, 5.8, 6.1).
+
+    Four Pinocchio calls: the total and f_b from one RNEA on the free-flyer model with the base
+    motion prescribed (Eq. 1.2); a second one without gravity or wrench; M (CRBA) and the
+    still-base Coriolis torque (fixed-base RNEA). Gravity enters linearly, so tau_g is the
+    difference of the two free-flyer RNEAs less J^T R w; tau_b is the gravity-free RNEA less
+    M qdd and tau_c. (The tests check tau_g against Pinocchio's generalized gravity and J^T R w
+    against the RNEA with external forces.) See the module docstring for frames and signs.
+    """
+    q = robot.check_q(q)
+    dq = robot.check_q(dq, "dq")
+    ddq = robot.check_q(ddq, "ddq")
+    base = base or BaseState()
+    g_world = check_vector(gravity_world, 3, "gravity_world")
+    ff_model, ff_data = robot.free_flyer()
+    nv = robot.nv
+
+    v_base, a_base = base.free_flyer_velocity()
+    q_ff = np.empty(7 + nv)
+    q_ff[:3] = 0.0
+    q_ff[3:7] = pin.Quaternion(base.R_world_base).normalized().coeffs()
+    q_ff[7:] = q
+    v_ff = np.concatenate((v_base, dq))
+    a_ff = np.concatenate((a_base, ddq))
+
+    fext = None
+    external = np.zeros(nv)
+    if wrench is not None:
+        external = external_torque(robot, q, wrench, wrench_frame, wrench_expressed_in, base)
+        fext = _wrench_as_fext(robot, ff_model, q, wrench, wrench_frame, wrench_expressed_in, base)
+
+    ff_model.gravity.linear = g_world
+    if fext is None:
+        full = pin.rnea(ff_model, ff_data, q_ff, v_ff, a_ff).copy()
+    else:
+        full = pin.rnea(ff_model, ff_data, q_ff, v_ff, a_ff, fext).copy()
+    ff_model.gravity.linear = _ZERO3
+    moving = pin.rnea(ff_model, ff_data, q_ff, v_ff, a_ff)[6:].copy()
+
+    inertial = pin.crba(robot.model, robot.data, q) @ ddq
+    robot.model.gravity.linear = _ZERO3
+    coriolis = pin.rnea(robot.model, robot.data, q, dq, _zeros(nv)).copy()
+    # gravity enters linearly (as an extra base acceleration), so tau_g is exactly the part of
+    # the full RNEA that the gravity-free RNEA lacks, less the external wrench's torque
+    gravity = full[6:] - moving - external
+    base_induced = moving - inertial - coriolis
+    return TorqueSplit(
+        inertial=inertial,
+        coriolis=coriolis,
+        gravity=gravity,
+        base=base_induced,
+        external=external,
+        total=full[6:],
+        base_wrench=full[:6],
+    )
+
+
+def _wrench_as_fext(
+    robot: Robot,
+    ff_model: pin.Model,
+    q: np.ndarray,
+    wrench: np.ndarray,
+    frame: str | None,
+    expressed_in: str,
+    base: BaseState,
+) -> list[pin.Force]:
+    """The environment's reaction -w as Pinocchio external forces (joint-local frames)."""
+    fid = robot.ee_frame_id if frame is None else robot.frame_id(frame)
+    w = np.asarray(wrench, dtype=float)
+    pin.framesForwardKinematics(robot.model, robot.data, q)
+    T_base_frame = robot.data.oMf[fid]
+    if expressed_in == "local":
+        rot_frame_w = np.eye(3)
+    elif expressed_in == "base":
+        rot_frame_w = T_base_frame.rotation.T
+    else:  # world
+        rot_frame_w = T_base_frame.rotation.T @ base.R_world_base.T
+    force_local = pin.Force(rot_frame_w @ w[:3], rot_frame_w @ w[3:])  # about the frame origin
+    frame_obj = robot.model.frames[fid]
+    force_joint = frame_obj.placement.act(force_local)  # expressed in its joint frame
+    fext = [pin.Force.Zero() for _ in range(ff_model.njoints)]
+    fext[frame_obj.parentJoint + 1] = -force_joint  # +1: the free-flyer joint comes first
+    return fext
+
+
+def forward_dynamics(
+    robot: Robot,
+    q: np.ndarray,
+    dq: np.ndarray,
+    tau: np.ndarray,
+    base: BaseState | None = None,
+    gravity_world: np.ndarray = STANDARD_GRAVITY,
+    wrench: np.ndarray | None = None,
+    wrench_frame: str | None = None,
+    wrench_expressed_in: str = "base",
+    virtual_acceleration: np.ndarray | None = None,
+) -> np.ndarray:
+    """Joint accelerations from torques with the base motion prescribed: qdd = M^-1 (tau - h).
+
+    h = tau_c + tau_g + tau_b + J^T R w is the full RNEA at qdd = 0. Massless virtual joints
+    (Section 6.4.2) make M rank-deficient; as in Eq. 6.23 only the real block M_R is inverted:
+    the virtual joints take ``virtual_acceleration`` (default zero; they are moved kinematically)
+    and the real joints qdd_R = M_R^-1 (tau_R - h_R - M_Rv qdd_v). Torques given for virtual
+    joints are ignored.
+    """
+    q = robot.check_q(q)
+    dq = robot.check_q(dq, "dq")
+    tau = robot.check_q(tau, "tau")
+    zero = np.zeros(robot.nv)
+    if robot.virtual.any():
+        n_virtual = int(robot.virtual.sum())
+        acc_v = (
+            np.zeros(n_virtual)
+            if virtual_acceleration is None
+            else check_vector(virtual_acceleration, n_virtual, "virtual_acceleration")
+        )
+        zero[robot.virtual] = acc_v
+    split = torque_split(
+        robot, q, dq, zero, base, gravity_world, wrench, wrench_frame, wrench_expressed_in
+    )
+    bias = split.total
+    if not robot.virtual.any():
+        return np.linalg.solve(mass_matrix(robot, q), tau - bias)
+    real = ~robot.virtual
+    mat = mass_matrix(robot, q)
+    out = zero.copy()
+    # bias already contains M_Rv qdd_v because qdd_v was set in the RNEA call above
+    out[real] = np.linalg.solve(mat[np.ix_(real, real)], tau[real] - bias[real])
+    return out

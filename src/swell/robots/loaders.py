@@ -1,0 +1,125 @@
+"""Loading robots: the built-in models by name, and any user URDF or MJCF file."""
+
+from __future__ import annotations
+
+import importlib.metadata
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from swell.robots.blasting import add_virtual_ball_joint
+from swell.robots.model import Robot
+
+LIBRARY = Path(__file__).resolve().parent / "library"
+
+
+def from_urdf(path: str | Path, ee_frame: str, name: str | None = None) -> Robot:
+    """A ``Robot`` from a URDF file, with ``ee_frame`` (a link or frame name) as end-effector.
+
+    Raises ``FileNotFoundError`` if the file does not exist and ``ValueError`` if it does not
+    parse or has no frame ``ee_frame``.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"URDF file not found: {path}")
+    try:
+        model = pin.buildModelFromUrdf(str(path))
+    except (RuntimeError, ValueError) as exc:
+        raise ValueError(f"could not parse URDF {path}: {exc}") from exc
+    return Robot(model, ee_frame, name or model.name, source=str(path))
+
+
+def from_mjcf(path: str | Path, ee_frame: str, name: str | None = None) -> Robot:
+    """A ``Robot`` from a MuJoCo MJCF file (read by Pinocchio), ``ee_frame`` as end-effector."""
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"MJCF file not found: {path}")
+    try:
+        model = pin.buildModelFromMJCF(str(path))
+    except (RuntimeError, ValueError) as exc:
+        raise ValueError(f"could not parse MJCF {path}: {exc}") from exc
+    return Robot(model, ee_frame, name or model.name, source=str(path))
+
+
+def from_file(path: str | Path, ee_frame: str, name: str | None = None) -> Robot:
+    """A ``Robot`` from a URDF (``.urdf``) or MJCF (``.xml``/``.mjcf``) file."""
+    suffix = Path(path).suffix.lower()
+    if suffix == ".urdf":
+        return from_urdf(path, ee_frame, name)
+    if suffix in (".xml", ".mjcf"):
+        return from_mjcf(path, ee_frame, name)
+    raise ValueError(
+        f"unknown robot file type {suffix!r} for {path}: expected .urdf, .xml or .mjcf"
+    )
+
+
+def example_robot_data_path(relative: str) -> Path:
+    """Path of a file shipped by the ``example-robot-data`` wheel (under its cmeel prefix)."""
+    try:
+        files = importlib.metadata.files("example-robot-data") or []
+    except importlib.metadata.PackageNotFoundError as exc:
+        raise FileNotFoundError("the example-robot-data package is not installed") from exc
+    for f in files:
+        if str(f).endswith(relative):
+            return Path(f.locate())
+    raise FileNotFoundError(f"example-robot-data has no file ending in {relative!r}")
+
+
+def _sawyer() -> Robot:
+    return from_urdf(LIBRARY / "sawyer.urdf", "right_hand", "sawyer")
+
+
+# Universal Robots UR3 datasheet: joint torques 56, 56, 28, 12, 12, 12 N m; speeds 180 deg/s for
+# the base, shoulder and elbow and 360 deg/s for the wrists. The example-robot-data UR3 file
+# carries the UR5's effort and speed figures (330/150/54 N m, 2.16/3.15/3.2 rad/s); swell
+# replaces them with the UR3's own.
+UR3_EFFORT = (56.0, 56.0, 28.0, 12.0, 12.0, 12.0)
+UR3_VELOCITY = (np.pi, np.pi, np.pi, 2 * np.pi, 2 * np.pi, 2 * np.pi)
+
+
+def _ur3() -> Robot:
+    path = example_robot_data_path("ur_description/urdf/ur3_robot.urdf")
+    try:
+        model = pin.buildModelFromUrdf(str(path))
+    except (RuntimeError, ValueError) as exc:
+        raise ValueError(f"could not parse URDF {path}: {exc}") from exc
+    # Pinocchio 4 keeps lower and upper velocity/effort bounds; set both sides consistently
+    model.upperEffortLimit = np.array(UR3_EFFORT)
+    model.lowerEffortLimit = -np.array(UR3_EFFORT)
+    model.effortLimit = np.array(UR3_EFFORT)
+    model.upperVelocityLimit = np.array(UR3_VELOCITY)
+    model.lowerVelocityLimit = np.array(UR3_VELOCITY)
+    model.velocityLimit = np.array(UR3_VELOCITY)
+    return Robot(model, "tool0", "ur3", source=f"example-robot-data {path.name} + UR3 datasheet")
+
+
+def _robolink() -> Robot:
+    return from_urdf(LIBRARY / "robolink.urdf", "link6_tool", "robolink")
+
+
+def _robolink_blasting(nozzle_offset: float = 0.1) -> Robot:
+    return add_virtual_ball_joint(_robolink(), offset=nozzle_offset, name="robolink_blasting")
+
+
+BUILTIN: dict[str, Callable[..., Robot]] = {
+    "sawyer": _sawyer,
+    "ur3": _ur3,
+    "robolink": _robolink,
+    "robolink_blasting": _robolink_blasting,
+}
+
+
+def load(name: str, **options: float) -> Robot:
+    """A built-in robot by name: ``sawyer``, ``ur3``, ``robolink`` or ``robolink_blasting``.
+
+    Options go to the model's builder (``robolink_blasting`` takes ``nozzle_offset`` in m, the
+    distance from the nozzle outlet {6} to the virtual end-effector, default 0.1).
+    """
+    if name not in BUILTIN:
+        raise ValueError(f"unknown robot {name!r}; built-in robots: {', '.join(BUILTIN)}")
+    try:
+        return BUILTIN[name](**options)
+    except TypeError as exc:
+        raise ValueError(f"bad options for robot {name!r}: {exc}") from exc

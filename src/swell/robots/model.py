@@ -1,0 +1,241 @@
+"""The ``Robot``: kinematics of a serial arm on Pinocchio, with explicit frame names.
+
+Frames. ``base`` {B} is the arm's mounting frame (Pinocchio's universe of the fixed-base model);
+``ee`` {E} is the end-effector frame chosen when the robot is loaded. Every pose is ``T_base_X``
+(the pose of frame X in the base frame) and every twist is [linear; angular] with the linear part
+the velocity of the frame's origin, both expressed in the base frame (Pinocchio's
+``LOCAL_WORLD_ALIGNED`` for a fixed-base model).
+
+Joints. ``nv`` counts every joint, virtual ones included (the massless ball joint of the blasting
+arm, Section 6.4.2). Only single-DOF joints are supported (``nq == nv``), which covers revolute
+and prismatic arms; a URDF with continuous or spherical joints gives a clear error.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+import pinocchio as pin
+
+from swell.robots.validation import check_vector
+
+_LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+
+
+class Robot:
+    """A serial manipulator: Pinocchio model plus the names and limits controllers rely on.
+
+    Attributes:
+        name: model name (``"sawyer"``, ``"ur3"``, ...).
+        model: the fixed-base ``pinocchio.Model`` (its universe is the base frame {B}).
+        data: a ``pinocchio.Data`` for ``model``, reused by every call (not thread safe: give
+            each thread its own ``Robot.copy()``).
+        ee_frame: name of the end-effector frame.
+        nv: number of joints (virtual ones included).
+        joint_names: names of the joints in configuration order.
+        lower, upper: joint position limits (rad or m), arrays of length ``nv``.
+        velocity_limit: joint speed limits (rad/s or m/s), length ``nv``.
+        effort_limit: joint torque limits (N m or N), length ``nv``; ``inf`` for virtual joints.
+        virtual: boolean mask of virtual (massless, unactuated-in-reality) joints.
+    """
+
+    def __init__(
+        self,
+        model: pin.Model,
+        ee_frame: str,
+        name: str | None = None,
+        virtual_joints: Sequence[str] = (),
+        source: str = "",
+    ) -> None:
+        if model.nq != model.nv:
+            raise ValueError(
+                f"robot {name or model.name!r}: only single-DOF joints are supported "
+                f"(nq={model.nq}, nv={model.nv}); continuous, spherical or free joints are not"
+            )
+        if model.nv == 0:
+            raise ValueError(f"robot {name or model.name!r} has no joints")
+        self.model = model
+        self.data = model.createData()
+        self.name = name or model.name
+        self.source = source
+        self.nv = int(model.nv)
+        self.joint_names: list[str] = list(model.names)[1:]
+        unknown = [j for j in virtual_joints if j not in self.joint_names]
+        if unknown:
+            raise ValueError(f"virtual joints {unknown} are not joints of {self.name!r}")
+        self.virtual = np.array([j in virtual_joints for j in self.joint_names], dtype=bool)
+        self.lower = np.array(model.lowerPositionLimit, dtype=float)
+        self.upper = np.array(model.upperPositionLimit, dtype=float)
+        self.velocity_limit = np.array(model.velocityLimit, dtype=float)
+        self.effort_limit = np.array(model.effortLimit, dtype=float)
+        self.effort_limit[self.virtual] = np.inf
+        self.ee_frame = ee_frame
+        self.ee_frame_id = self.frame_id(ee_frame)
+        self._free_flyer: tuple[pin.Model, pin.Data] | None = None
+        self._reach: float | None = None
+
+    # ------------------------------------------------------------------ frames and checks
+    @property
+    def frame_names(self) -> list[str]:
+        """Names of every frame of the model (links, joints, operational frames)."""
+        return [f.name for f in self.model.frames]
+
+    def frame_id(self, frame: str) -> int:
+        """Index of a named frame; ``ValueError`` naming the frame if it does not exist."""
+        if not self.model.existFrame(frame):
+            raise ValueError(
+                f"robot {self.name!r} has no frame {frame!r}; frames: {self.frame_names}"
+            )
+        return int(self.model.getFrameId(frame))
+
+    def check_q(self, q: np.ndarray, name: str = "q") -> np.ndarray:
+        """``q`` as a float64 array of length ``nv``; ``ValueError`` on a bad length or value."""
+        return check_vector(q, self.nv, name, self.name)
+
+    def within_limits(self, q: np.ndarray, tol: float = 0.0) -> bool:
+        """True if ``q`` lies within the position limits (widened by ``tol``)."""
+        q = self.check_q(q)
+        return bool(np.all(q >= self.lower - tol) and np.all(q <= self.upper + tol))
+
+    def neutral(self) -> np.ndarray:
+        """Middle of the joint range (a well-defined default configuration)."""
+        return 0.5 * (self.lower + self.upper)
+
+    def random_configuration(self, rng: np.random.Generator, margin: float = 0.05) -> np.ndarray:
+        """A configuration uniformly inside the limits, ``margin`` (fraction) from each end."""
+        span = self.upper - self.lower
+        return self.lower + span * (margin + (1 - 2 * margin) * rng.random(self.nv))
+
+    # ------------------------------------------------------------------ kinematics
+    def fk(self, q: np.ndarray, frame: str | None = None) -> pin.SE3:
+        """Forward kinematics: ``T_base_frame`` (default: the end-effector, ``T_base_ee``).
+
+        Eq. 1.4 / App. C eq. 25, x = f(q).
+        """
+        q = self.check_q(q)
+        fid = self.ee_frame_id if frame is None else self.frame_id(frame)
+        pin.framesForwardKinematics(self.model, self.data, q)
+        return self.data.oMf[fid].copy()
+
+    def jacobian(self, q: np.ndarray, frame: str | None = None) -> np.ndarray:
+        """Geometric Jacobian J(q), 6 x nv (Eqs. 1.5-1.6, App. C eq. 27).
+
+        Maps joint velocities to the twist [v; omega] of ``frame`` (default: end-effector), with v
+        the velocity of the frame's origin, both expressed in the base frame.
+        """
+        q = self.check_q(q)
+        fid = self.ee_frame_id if frame is None else self.frame_id(frame)
+        return pin.computeFrameJacobian(self.model, self.data, q, fid, _LWA)
+
+    def jacobian_dot(self, q: np.ndarray, dq: np.ndarray, frame: str | None = None) -> np.ndarray:
+        """Time derivative dJ/dt (q, dq), 6 x nv, in the same frame convention as ``jacobian``.
+
+        Used in App. C eq. 28: xdd = J qdd + Jdot qd.
+        """
+        q = self.check_q(q)
+        dq = self.check_q(dq, "dq")
+        fid = self.ee_frame_id if frame is None else self.frame_id(frame)
+        pin.computeJointJacobiansTimeVariation(self.model, self.data, q, dq)
+        pin.updateFramePlacements(self.model, self.data)
+        return pin.getFrameJacobianTimeVariation(self.model, self.data, fid, _LWA)
+
+    def jacobian_and_dot(
+        self, q: np.ndarray, dq: np.ndarray, frame: str | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """``(J, Jdot)`` from one kinematic pass (what a controller step needs)."""
+        q = self.check_q(q)
+        dq = self.check_q(dq, "dq")
+        fid = self.ee_frame_id if frame is None else self.frame_id(frame)
+        pin.computeJointJacobiansTimeVariation(self.model, self.data, q, dq)
+        pin.updateFramePlacements(self.model, self.data)
+        jac = pin.getFrameJacobian(self.model, self.data, fid, _LWA)
+        jac_dot = pin.getFrameJacobianTimeVariation(self.model, self.data, fid, _LWA)
+        return jac, jac_dot
+
+    def kinematics(
+        self, q: np.ndarray, dq: np.ndarray, frame: str | None = None
+    ) -> tuple[pin.SE3, np.ndarray, np.ndarray]:
+        """``(T_base_frame, J, Jdot)`` from one kinematic pass: what a controller step needs."""
+        jac, jac_dot = self.jacobian_and_dot(q, dq, frame)
+        fid = self.ee_frame_id if frame is None else self.frame_id(frame)
+        return self.data.oMf[fid].copy(), jac, jac_dot
+
+    def jacobian_derivative(self, q: np.ndarray, frame: str | None = None) -> np.ndarray:
+        """Partial derivatives of the Jacobian with respect to each joint, needed by Eq. 6.10.
+
+        Layout: array ``D`` of shape (nv, 6, nv) with ``D[k] = dJ/dq_k`` (6 x nv). Computed
+        exactly from the time variation: Jdot(q, dq) = sum_k dJ/dq_k dq_k is linear in dq, so
+        dJ/dq_k = Jdot(q, e_k) for the k-th unit vector e_k.
+        """
+        q = self.check_q(q)
+        fid = self.ee_frame_id if frame is None else self.frame_id(frame)
+        out = np.empty((self.nv, 6, self.nv))
+        unit = np.zeros(self.nv)
+        for k in range(self.nv):
+            unit[k] = 1.0
+            pin.computeJointJacobiansTimeVariation(self.model, self.data, q, unit)
+            pin.updateFramePlacements(self.model, self.data)
+            out[k] = pin.getFrameJacobianTimeVariation(self.model, self.data, fid, _LWA)
+            unit[k] = 0.0
+        return out
+
+    def manipulability(self, q: np.ndarray, frame: str | None = None) -> float:
+        """Yoshikawa manipulability sqrt(det(J J^T)) of the end-effector (or ``frame``)."""
+        jac = self.jacobian(q, frame)
+        return float(np.sqrt(max(np.linalg.det(jac @ jac.T), 0.0)))
+
+    # ------------------------------------------------------------------ figures
+    @property
+    def moving_mass(self) -> float:
+        """Total mass of the links moved by the joints (the mounting link excluded), kg."""
+        return float(sum(self.model.inertias[j].mass for j in range(1, self.model.njoints)))
+
+    def link_masses(self) -> np.ndarray:
+        """Mass carried by each joint's body (kg), in joint order (Table 6.1 / 6.3)."""
+        return np.array([self.model.inertias[j].mass for j in range(1, self.model.njoints)])
+
+    @property
+    def reach(self) -> float:
+        """Reach from the shoulder (m): the largest distance from the origin of the second joint
+        (the first one for a 1-joint arm) to the end-effector, over 4096 seeded random
+        configurations within the limits plus the neutral one. Computed once and cached.
+        """
+        if self._reach is None:
+            rng = np.random.default_rng(0)
+            shoulder = min(2, self.model.njoints - 1)
+            best = 0.0
+            for k in range(4097):
+                q = self.neutral() if k == 0 else self.random_configuration(rng, margin=0.0)
+                pin.framesForwardKinematics(self.model, self.data, q)
+                p_ee = self.data.oMf[self.ee_frame_id].translation
+                p_sh = self.data.oMi[shoulder].translation
+                best = max(best, float(np.linalg.norm(p_ee - p_sh)))
+            self._reach = best
+        return self._reach
+
+    # ------------------------------------------------------------------ moving-base model
+    def free_flyer(self) -> tuple[pin.Model, pin.Data]:
+        """The same arm on a free-flyer root joint (for moving-base dynamics, Eq. 1.2).
+
+        Configuration [p_world_base (3), quaternion xyzw (4), q]; velocity [base twist in the base
+        frame (6), dq]. Built once, on first use.
+        """
+        if self._free_flyer is None:
+            root = pin.Model()
+            root.name = self.name
+            jid = root.addJoint(0, pin.JointModelFreeFlyer(), pin.SE3.Identity(), "base")
+            root.addFrame(pin.Frame("base", jid, 0, pin.SE3.Identity(), pin.FrameType.OP_FRAME))
+            fid = root.getFrameId("base")
+            ff_model = pin.appendModel(root, self.model, fid, pin.SE3.Identity())
+            ff_model.gravity = self.model.gravity
+            self._free_flyer = (ff_model, ff_model.createData())
+        return self._free_flyer
+
+    def copy(self) -> Robot:
+        """An independent copy (own Pinocchio data), e.g. for another thread."""
+        names = [n for n, v in zip(self.joint_names, self.virtual, strict=True) if v]
+        return Robot(self.model.copy(), self.ee_frame, self.name, names, self.source)
+
+    def __repr__(self) -> str:
+        return f"Robot({self.name!r}, nv={self.nv}, ee_frame={self.ee_frame!r})"
