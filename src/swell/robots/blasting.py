@@ -71,4 +71,5 @@ def add_virtual_ball_joint(
         name or f"{robot.name}_blasting",
         virtual_joints=[*virtual, *BALL_JOINT_NAMES],
         source=f"{robot.source} + virtual ball joint at {offset} m",
+        home=np.concatenate([robot.home, np.zeros(3)]),
     )

@@ -67,8 +67,19 @@ def example_robot_data_path(relative: str) -> Path:
     raise FileNotFoundError(f"example-robot-data has no file ending in {relative!r}")
 
 
+# Rethink's "neutral" pose for Sawyer, and bent, well-conditioned poses for the others
+SAWYER_HOME = (0.0, -1.18, 0.0, 2.18, 0.0, 0.57, 3.3161)
+UR3_HOME = (0.0, -1.5708, 1.5708, -1.5708, -1.5708, 0.0)
+ROBOLINK_HOME = (0.0, 0.5, 1.2, 0.0, 0.9, 0.0)
+
+
+def _with_home(robot: Robot, home: tuple[float, ...]) -> Robot:
+    robot.home = robot.check_q(np.array(home), "home")
+    return robot
+
+
 def _sawyer() -> Robot:
-    return from_urdf(LIBRARY / "sawyer.urdf", "right_hand", "sawyer")
+    return _with_home(from_urdf(LIBRARY / "sawyer.urdf", "right_hand", "sawyer"), SAWYER_HOME)
 
 
 # Universal Robots UR3 datasheet: joint torques 56, 56, 28, 12, 12, 12 N m; speeds 180 deg/s for
@@ -92,11 +103,18 @@ def _ur3() -> Robot:
     model.upperVelocityLimit = np.array(UR3_VELOCITY)
     model.lowerVelocityLimit = np.array(UR3_VELOCITY)
     model.velocityLimit = np.array(UR3_VELOCITY)
-    return Robot(model, "tool0", "ur3", source=f"example-robot-data {path.name} + UR3 datasheet")
+    return Robot(
+        model,
+        "tool0",
+        "ur3",
+        source=f"example-robot-data {path.name} + UR3 datasheet",
+        home=np.array(UR3_HOME),
+    )
 
 
 def _robolink() -> Robot:
-    return from_urdf(LIBRARY / "robolink.urdf", "link6_tool", "robolink")
+    robot = from_urdf(LIBRARY / "robolink.urdf", "link6_tool", "robolink")
+    return _with_home(robot, ROBOLINK_HOME)
 
 
 def _robolink_blasting(nozzle_offset: float = 0.1) -> Robot:

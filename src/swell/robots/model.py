@@ -38,6 +38,8 @@ class Robot:
         velocity_limit: joint speed limits (rad/s or m/s), length ``nv``.
         effort_limit: joint torque limits (N m or N), length ``nv``; ``inf`` for virtual joints.
         virtual: boolean mask of virtual (massless, unactuated-in-reality) joints.
+        home: a well-conditioned default configuration (the vendor's "neutral" pose where
+            known, else the middle of the joint ranges); inverse kinematics starts from it.
     """
 
     def __init__(
@@ -47,6 +49,7 @@ class Robot:
         name: str | None = None,
         virtual_joints: Sequence[str] = (),
         source: str = "",
+        home: np.ndarray | None = None,
     ) -> None:
         if model.nq != model.nv:
             raise ValueError(
@@ -72,6 +75,9 @@ class Robot:
         self.effort_limit[self.virtual] = np.inf
         self.ee_frame = ee_frame
         self.ee_frame_id = self.frame_id(ee_frame)
+        self.home = self.neutral() if home is None else self.check_q(home, "home")
+        if not self.within_limits(self.home):
+            raise ValueError(f"home configuration of {self.name!r} is outside its joint limits")
         self._free_flyer: tuple[pin.Model, pin.Data] | None = None
         self._reach: float | None = None
 
@@ -235,7 +241,7 @@ class Robot:
     def copy(self) -> Robot:
         """An independent copy (own Pinocchio data), e.g. for another thread."""
         names = [n for n, v in zip(self.joint_names, self.virtual, strict=True) if v]
-        return Robot(self.model.copy(), self.ee_frame, self.name, names, self.source)
+        return Robot(self.model.copy(), self.ee_frame, self.name, names, self.source, self.home)
 
     def __repr__(self) -> str:
         return f"Robot({self.name!r}, nv={self.nv}, ee_frame={self.ee_frame!r})"

@@ -1,0 +1,139 @@
+"""PID end-effector velocity control, the thesis's baseline (App. C eq. 56; Eqs. 4.13-4.14),
+with and without feedforward of the measured base twist (Eq. 1.1).
+
+In the base frame, with the desired pose taken from the *measured* base pose (Eqs. 4.1-4.2 at
+lead 0):
+
+    v = v_d + K_p e_p + K_i int(e_p) dt
+    w = w_d + K_o eps_e + K_io int(eps_e) dt                                  (App. C eq. 56)
+
+where e_p = p_d - p and eps_e is the vector part of Q_d * conj(Q) (App. B eq. 12). The thesis
+writes the orientation integral with unit gain (eq. 54); ``ki_orientation`` defaults to 1.
+
+v_d, w_d (desired twist in the base frame):
+- ``PID`` (the thesis's feedback control): the reference's own world twist rotated into the base
+  frame, R_base_world [v_ref; w_ref]; it knows nothing of the base motion.
+- ``PIDFeedforward``: the relative twist of the desired frame seen from the moving base, from the
+  measured base twist (Eq. 1.1 solved for the arm's part):
+      v_d = R^T (v_ref - v_b - w_b x (p_ref - p_b)),  w_d = R^T (w_ref - w_b).
+  This is what an engineer would try first; it cancels the base motion it measures, one
+  sensor delay late.
+
+Joint speeds beyond their limits are scaled uniformly to keep the end-effector direction
+(Section 4.3.1). While the command is saturated the integrators hold (conditional-integration
+anti-windup), so a capped arm does not wind up; this only helps the baseline.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from swell.control.base import ArmState, BaseForecast, BaseMeasurement, Command, Reference
+from swell.control.resolve import JointResolver
+from swell.robots import Robot
+from swell.spatial import quaternion_error_vector
+
+
+@dataclass(frozen=True)
+class PIDGains:
+    """Gains of App. C eq. 56 (Table 4.1: kp 10, ki 3, ko 10)."""
+
+    kp: float = 10.0
+    ki: float = 3.0
+    ko: float = 10.0
+    ki_orientation: float = 1.0
+
+    def __post_init__(self) -> None:
+        for name in ("kp", "ki", "ko", "ki_orientation"):
+            value = getattr(self, name)
+            if not (np.isfinite(value) and value >= 0):
+                raise ValueError(f"PID gain {name} must be finite and >= 0, got {value}")
+
+
+class PID:
+    """PID end-effector velocity control (App. C eq. 56), the thesis's feedback baseline."""
+
+    feedforward = False
+
+    def __init__(self, robot: Robot, resolver: JointResolver, gains: PIDGains | None = None):
+        self.robot = robot
+        self.resolver = resolver
+        self.gains = gains or PIDGains()
+        self.dt = resolver.dt
+        self.horizon = 0
+        self._int_p = np.zeros(3)
+        self._int_o = np.zeros(3)
+
+    def reset(self) -> None:
+        self._int_p[:] = 0.0
+        self._int_o[:] = 0.0
+        self.resolver.reset()
+
+    def desired_twist_base(self, base: BaseMeasurement, reference: Reference) -> np.ndarray:
+        """v_d, w_d in the base frame (see module docstring)."""
+        rot_t = base.T_world_base.rotation.T
+        twist = reference.twist_world
+        return np.concatenate((rot_t @ twist[:3], rot_t @ twist[3:]))
+
+    def step(
+        self,
+        arm: ArmState,
+        base: BaseMeasurement,
+        forecast: BaseForecast | None,
+        reference: Reference,
+    ) -> Command:
+        """One control tick; ``forecast`` is ignored (feedback only)."""
+        q = self.robot.check_q(arm.q)
+        pin.framesForwardKinematics(self.robot.model, self.robot.data, q)
+        T_base_ee = self.robot.data.oMf[self.robot.ee_frame_id]
+        jac = pin.computeFrameJacobian(
+            self.robot.model,
+            self.robot.data,
+            q,
+            self.robot.ee_frame_id,
+            pin.ReferenceFrame.LOCAL_WORLD_ALIGNED,
+        )
+        p_d, R_d = reference.transform_desired_to_base(base.T_world_base, 0)
+        e_p = p_d - T_base_ee.translation
+        e_o = quaternion_error_vector(R_d, T_base_ee.rotation)
+        g = self.gains
+        twist_d = self.desired_twist_base(base, reference)
+        # candidate integrals; kept only if the command is not saturated (anti-windup)
+        int_p = self._int_p + e_p * self.dt
+        int_o = self._int_o + e_o * self.dt
+        ee_twist = np.concatenate(
+            (
+                twist_d[:3] + g.kp * e_p + g.ki * int_p,
+                twist_d[3:] + g.ko * e_o + g.ki_orientation * int_o,
+            )
+        )
+        res = self.resolver.resolve(q, jac, ee_twist)
+        if not res.saturated:
+            self._int_p, self._int_o = int_p, int_o
+        return Command(
+            joint_velocity=res.joint_velocity,
+            ee_twist_base=ee_twist,
+            saturated=res.saturated,
+            scale=res.scale,
+            status="scaled" if res.saturated else "ok",
+        )
+
+
+class PIDFeedforward(PID):
+    """PID plus feedforward of the measured base twist (Eq. 1.1)."""
+
+    feedforward = True
+
+    def desired_twist_base(self, base: BaseMeasurement, reference: Reference) -> np.ndarray:
+        if base.twist_world is None:
+            raise ValueError("PIDFeedforward needs the measured base twist (twist_world)")
+        rot_t = base.T_world_base.rotation.T
+        v_b = base.twist_world[:3]
+        w_b = base.twist_world[3:]
+        r = reference.positions[0] - base.T_world_base.translation
+        v_rel = reference.twist_world[:3] - v_b - pin.skew(w_b) @ r
+        w_rel = reference.twist_world[3:] - w_b
+        return np.concatenate((rot_t @ v_rel, rot_t @ w_rel))

@@ -1,0 +1,321 @@
+"""Predictive end-effector control, PEEC (Chapter 4, Eqs. 4.1-4.33).
+
+Given forecast base poses T_world_base(t+i), i = 1..L, and the world-frame reference
+T_world_desired(t+i), the desired poses in the predicted base frame are (Eqs. 4.1-4.2, 4.6)
+
+    T_base_desired(t+i) = T_world_base(t+i)^-1 T_world_desired(t+i),
+
+and the errors from the current end-effector pose (base frame) are e(t+i) = [p_d(t+i) - p(t);
+eps_e(t+i)] (Eqs. 4.11, 4.13-4.16). PEEC picks the end-effector twists u = [xd(t) .. xd(t+L-1)]
+minimising (Eqs. 4.18-4.27)
+
+    ||e - A u||_G^2 + ||u0 - B u||_Q^2,
+
+with A = dt * (block lower-triangular ones), B the block first-difference matrix and
+u0 = [J(q) qd; 0 ..] the current end-effector twist. Only xd(t) is applied (MPC), so only it is
+constrained, by the joint speed limits through J_W^+ (Eqs. 4.28-4.29).
+
+Exploiting the structure. With diagonal G and Q (a weight per step and per Cartesian DOF, which
+covers G = I, Q = q I of Table 4.1), the 6L-variable problem splits into six L-variable problems,
+one per DOF, whose Hessians H_d = dt^2 T^T G_d T + D^T Q_d D are constant. Precomputing the first
+row r_d of H_d^-1 gives, per tick and with no factorisation:
+
+- the unconstrained first action (Eq. 4.33) xd*_d = sum_i K[i, d] e_d(t+i) + k0_d xd_prev_d,
+  with K[:, d] = dt G_d T r_d and k0_d = r_d[0] Q_d[0];
+- the constrained problem (Eq. 4.28) reduced exactly to the six variables of xd(t): minimising
+  over the unconstrained later actions leaves 1/2 (x - xd*)^T S (x - xd*) with
+  S = diag(1 / r_d[0]) (a Schur complement), subject to qd_min <= J_W^+ x <= qd_max.
+  That 6-variable QP goes to qpsolvers (daqp by default). The tests check it against the full
+  6L-variable QP of Eqs. 4.28-4.29.
+
+If the QP fails, the scaled unconstrained solution is used, counted in ``qp_failures`` and logged.
+A null-space secondary task is scaled into the remaining joint speed capacity (Eq. 4.32).
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+import qpsolvers
+
+from swell.control.base import ArmState, BaseForecast, BaseMeasurement, Command, Reference
+from swell.control.redundancy import null_space_projector, scale_into_capacity, scale_to_limits
+from swell.control.resolve import JointResolver
+from swell.robots import Robot
+from swell.spatial import quaternion_error_vector, rotation_error_vector
+
+logger = logging.getLogger(__name__)
+
+
+def _weights(value: float | np.ndarray, horizon: int, name: str) -> np.ndarray:
+    """A weight given as a scalar, 6 per-DOF values, or 6L diagonal values, as an (L, 6) array."""
+    arr = np.asarray(value, dtype=float)
+    if arr.ndim == 0:
+        out = np.full((horizon, 6), float(arr))
+    elif arr.shape == (6,):
+        out = np.tile(arr, (horizon, 1))
+    elif arr.shape in ((6 * horizon,), (horizon, 6)):
+        out = arr.reshape(horizon, 6).copy()
+    else:
+        raise ValueError(
+            f"{name} must be a scalar, 6 per-DOF weights or {6 * horizon} diagonal weights "
+            f"(horizon {horizon}); got shape {arr.shape}. Full (non-diagonal) weight matrices "
+            "are not supported."
+        )
+    if not np.all(np.isfinite(out)):
+        raise ValueError(f"{name} contains NaN or inf")
+    return out
+
+
+def _within(dq: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> bool:
+    return bool((dq <= hi).all() and (dq >= lo).all())
+
+
+def horizon_matrices(horizon: int, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """Dense A (Eq. 4.18) and B (Eq. 4.22), each 6L x 6L (for reference and tests)."""
+    ones = np.tril(np.ones((horizon, horizon)))
+    diff = np.eye(horizon) - np.eye(horizon, k=-1)
+    return dt * np.kron(ones, np.eye(6)), np.kron(diff, np.eye(6))
+
+
+def closed_form(
+    errors: np.ndarray, u0: np.ndarray, G: np.ndarray, Q: np.ndarray, dt: float
+) -> np.ndarray:
+    """u* = (A^T G A + B^T Q B)^-1 (A^T G e + B^T Q u0) (Eq. 4.33), dense, 6L-vector.
+
+    ``errors`` is (L, 6) (or the stacked 6L-vector e), ``u0`` the 6L-vector of Eq. 4.23 (or the
+    6-vector of the current twist), G and Q are 6L x 6L matrices.
+    """
+    e = np.asarray(errors, dtype=float).reshape(-1)
+    horizon = e.size // 6
+    u0 = np.asarray(u0, dtype=float).reshape(-1)
+    if u0.size == 6:
+        u0 = np.concatenate([u0, np.zeros(6 * (horizon - 1))])
+    A, B = horizon_matrices(horizon, dt)
+    hessian = A.T @ G @ A + B.T @ Q @ B
+    return np.linalg.solve(hessian, A.T @ G @ e + B.T @ Q @ u0)
+
+
+@dataclass(frozen=True)
+class HorizonGains:
+    """Precomputed per-DOF gains of the structured solution (see module docstring)."""
+
+    K: np.ndarray  # (L, 6)
+    k0: np.ndarray  # (6,)
+    S: np.ndarray  # (6,) diagonal of the reduced Hessian
+
+    @classmethod
+    def build(cls, horizon: int, dt: float, G: np.ndarray, Q: np.ndarray) -> HorizonGains:
+        ones = np.tril(np.ones((horizon, horizon)))
+        diff = np.eye(horizon) - np.eye(horizon, k=-1)
+        K = np.empty((horizon, 6))
+        k0 = np.empty(6)
+        S = np.empty(6)
+        for d in range(6):
+            hessian = dt**2 * ones.T @ (G[:, d, None] * ones) + diff.T @ (Q[:, d, None] * diff)
+            r = np.linalg.solve(hessian, np.eye(horizon)[:, 0])  # first row of H^-1 (symmetric)
+            K[:, d] = dt * G[:, d] * (ones @ r)
+            k0[d] = r[0] * Q[0, d]
+            S[d] = 1.0 / r[0]
+        return cls(K, k0, S)
+
+
+ORIENTATION_ERRORS = ("rotation_vector", "quaternion")
+
+
+def horizon_errors(
+    T_base_ee: pin.SE3,
+    forecast: BaseForecast,
+    reference: Reference,
+    horizon: int,
+    orientation_error: str = "rotation_vector",
+) -> np.ndarray:
+    """Errors e(t+i), i = 1..L, as an (L, 6) array in the base frame (Eqs. 4.1-4.2, 4.11-4.16).
+
+    Position: p_base_desired(t+i) - p_base_ee(t). Orientation, from R_e = R_d(t+i) R(t)^T:
+    ``"quaternion"`` is the thesis's literal choice, the vector part eps_e of
+    Q_d(t+i) * conj(Q(t)) (Eqs. 4.13-4.15); ``"rotation_vector"`` (default) is log(R_e).
+
+    Why the default departs from the thesis: Eq. 4.15 sets eps_e(t+i) = dt sum w, but
+    eps_e = sin(theta/2) a ~ (theta/2) a while dt sum w integrates to theta a, so the literal form
+    asks for half the rotation and the orientation lags a moving target. log(R_e) = theta a makes
+    Eq. 4.15 consistent; the two agree on the direction of correction.
+    """
+    R_wb = forecast.rotations[:horizon]
+    p_wb = forecast.positions[:horizon]
+    R_bw = np.swapaxes(R_wb, 1, 2)
+    p_d = np.einsum("lij,lj->li", R_bw, reference.positions[1 : horizon + 1] - p_wb)
+    R_d = R_bw @ reference.rotations[1 : horizon + 1]
+    out = np.empty((horizon, 6))
+    out[:, :3] = p_d - T_base_ee.translation
+    if orientation_error == "rotation_vector":
+        out[:, 3:] = rotation_error_vector(R_d, T_base_ee.rotation)
+    else:
+        out[:, 3:] = quaternion_error_vector(R_d, T_base_ee.rotation)
+    return out
+
+
+class PEEC:
+    """Predictive end-effector control (Chapter 4).
+
+    Args:
+        robot: the arm.
+        resolver: joint-velocity resolution (weights, damping, limits, null-space task); its
+            ``dt`` is the control period, which is also the forecast step.
+        horizon: L, forecast and control horizon in control steps (>= 1).
+        G: error weight (Eq. 4.20): scalar, 6 per-DOF values or 6L diagonal values.
+        Q: smoothing weight (Eq. 4.24), same forms. Table 4.1: G = I, Q = 1e-3 (1e-1 constrained).
+        constrained: if True, solve the QP with the joint speed limits on the first action
+            (Eqs. 4.28-4.29); if False use the closed form (Eq. 4.33) and scale the joint velocities
+            into the limits keeping their direction (Section 4.3.1).
+        solver: qpsolvers solver name (default "daqp").
+        orientation_error: ``"rotation_vector"`` (default) or ``"quaternion"`` (the thesis's
+            literal Eq. 4.15); see ``horizon_errors``.
+    """
+
+    def __init__(
+        self,
+        robot: Robot,
+        resolver: JointResolver,
+        horizon: int = 10,
+        G: float | np.ndarray = 1.0,
+        Q: float | np.ndarray = 1e-3,
+        constrained: bool = True,
+        solver: str = "daqp",
+        orientation_error: str = "rotation_vector",
+    ) -> None:
+        if isinstance(horizon, bool) or not isinstance(horizon, int | np.integer) or horizon < 1:
+            raise ValueError(f"PEEC horizon must be an integer >= 1 step, got {horizon!r}")
+        self.robot = robot
+        self.resolver = resolver
+        self.dt = resolver.dt
+        self.horizon = int(horizon)
+        self.G = _weights(G, self.horizon, "G")
+        self.Q = _weights(Q, self.horizon, "Q")
+        if np.any(self.G <= 0):
+            raise ValueError("G must be positive definite: every weight > 0")
+        if np.any(self.Q < 0):
+            raise ValueError("Q must be positive semi-definite: every weight >= 0")
+        self.constrained = bool(constrained)
+        if solver not in qpsolvers.available_solvers:
+            raise ValueError(
+                f"QP solver {solver!r} is not available; installed: {qpsolvers.available_solvers}"
+            )
+        self.solver = solver
+        if orientation_error not in ORIENTATION_ERRORS:
+            raise ValueError(
+                f"orientation_error must be one of {ORIENTATION_ERRORS}, got {orientation_error!r}"
+            )
+        self.orientation_error = orientation_error
+        self.gains = HorizonGains.build(self.horizon, self.dt, self.G, self.Q)
+        self._P = np.diag(self.gains.S)
+        self.qp_failures = 0
+        self.qp_solves = 0
+
+    def reset(self) -> None:
+        self.resolver.reset()
+        self.qp_failures = 0
+        self.qp_solves = 0
+
+    # ---------------------------------------------------------------- the pieces
+    def first_action_unconstrained(self, errors: np.ndarray, ee_twist_now: np.ndarray):
+        """xd*(t) of the closed form (Eq. 4.33) from the (L, 6) errors and u0's twist."""
+        return np.einsum("ld,ld->d", self.gains.K, errors) + self.gains.k0 * ee_twist_now
+
+    def solve_constrained(
+        self, target: np.ndarray, pinv: np.ndarray, lo: np.ndarray, hi: np.ndarray
+    ) -> np.ndarray | None:
+        """The reduced QP (Eqs. 4.28-4.29): min 1/2 (x - x*)^T S (x - x*) s.t. lo <= J_W^+ x <= hi.
+
+        Returns None if the solver fails.
+        """
+        self.qp_solves += 1
+        try:
+            return qpsolvers.solve_qp(
+                self._P,
+                -self.gains.S * target,
+                np.vstack((pinv, -pinv)),
+                np.concatenate((hi, -lo)),
+                solver=self.solver,
+            )
+        except Exception as exc:  # solver errors vary by backend; all mean "no solution"
+            logger.debug("QP solver %s raised %s", self.solver, exc)
+            return None
+
+    # ---------------------------------------------------------------- the step
+    def step(
+        self,
+        arm: ArmState,
+        base: BaseMeasurement,
+        forecast: BaseForecast | None,
+        reference: Reference,
+    ) -> Command:
+        """One control tick: errors over the horizon, first action, joint velocities."""
+        self._check_inputs(forecast, reference)
+        robot = self.robot
+        q = robot.check_q(arm.q)
+        dq = robot.check_q(arm.dq, "dq")
+        pin.framesForwardKinematics(robot.model, robot.data, q)
+        T_base_ee = robot.data.oMf[robot.ee_frame_id]
+        jac = pin.computeFrameJacobian(
+            robot.model, robot.data, q, robot.ee_frame_id, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+        )
+        errors = horizon_errors(
+            T_base_ee, forecast, reference, self.horizon, self.orientation_error
+        )
+        target = self.first_action_unconstrained(errors, jac @ dq)
+        pinv = self.resolver.pseudoinverse(q, jac)
+        lo, hi = self.resolver.bounds(q)
+
+        fallback = False
+        status = "ok"
+        ee_twist = target
+        # the reduced objective is (x - x*)^T S (x - x*): if x* already satisfies the limits it is
+        # the QP's solution, so the solver only runs when a constraint is active
+        if self.constrained and not _within(pinv @ target, lo, hi):
+            solution = self.solve_constrained(target, pinv, lo, hi)
+            if solution is None or not np.all(np.isfinite(solution)):
+                self.qp_failures += 1
+                fallback = True
+                status = "qp_failed: using the scaled unconstrained solution"
+                log = logger.warning if self.qp_failures == 1 else logger.debug
+                log(
+                    "PEEC QP failed (%d so far); using the scaled unconstrained solution",
+                    self.qp_failures,
+                )
+            else:
+                ee_twist = solution
+        # a constrained solution is within the box up to solver tolerance; scaling catches the
+        # rest and is the limit handling of the unconstrained variant (Section 4.3.1)
+        joint_velocity, scale = scale_to_limits(pinv @ ee_twist, lo, hi)
+        saturated = scale < 1.0 - 1e-6
+        if saturated and status == "ok":
+            status = "scaled"
+        if self.resolver.null_space_task is not None:
+            secondary = null_space_projector(jac, pinv) @ self.resolver.null_space_task(q)
+            joint_velocity, _ = scale_into_capacity(joint_velocity, secondary, lo, hi)
+        return Command(
+            joint_velocity=joint_velocity,
+            ee_twist_base=ee_twist,
+            saturated=saturated,
+            scale=scale,
+            fallback=fallback,
+            status=status,
+        )
+
+    def _check_inputs(self, forecast: BaseForecast | None, reference: Reference) -> None:
+        if forecast is None:
+            raise ValueError("PEEC needs a base forecast over its horizon; got None")
+        n = len(forecast.positions)
+        if n < self.horizon or len(forecast.rotations) < self.horizon:
+            raise ValueError(
+                f"base forecast covers {n} steps but the PEEC horizon is {self.horizon}"
+            )
+        if reference.horizon < self.horizon:
+            raise ValueError(
+                f"reference covers {reference.horizon} steps ahead but the PEEC horizon is "
+                f"{self.horizon}: give L + 1 poses (t, t+1, ..., t+L)"
+            )

@@ -1,0 +1,194 @@
+"""Redundancy resolution (Appendix C): weighted pseudoinverse, null-space projector, joint-limit
+weighting (Chan & Dubey 1995), damped least squares near singularities.
+
+A redundant arm (n > m) has many joint velocities for one end-effector velocity. The weighted
+least-norm one is (App. C eqs. 30-32, Eq. 4.3)
+
+    qd = J_W^+ xd + N_W qd_r,   J_W^+ = W^-1 J^T (J W^-1 J^T)^-1,   N_W = I - J_W^+ J.
+
+Near a singularity (J W^-1 J^T) is ill-conditioned and J_W^+ explodes. Damped least squares
+(Wampler 1986; Chiaverini et al. 1991, Section 4.4.3) adds lambda^2 I inside the inverse, with
+lambda^2 raised smoothly from 0 as the manipulability w = sqrt(det(J J^T)) drops below a
+threshold w_0:
+
+    lambda^2 = lambda_max^2 (1 - (w / w_0)^2)  if w < w_0, else 0           (Nakamura & Hanafusa)
+
+The defaults (w_0 = 1e-3, lambda_max = 0.05) only switch damping on close to a singularity:
+Sawyer's manipulability over its workspace is typically 0.02-0.1, the UR3's 1e-3-0.02.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+DEFAULT_MANIPULABILITY_THRESHOLD = 1e-3
+DEFAULT_MAX_DAMPING = 0.05
+
+
+@dataclass(frozen=True)
+class Damping:
+    """Damped-least-squares settings: switch on below manipulability ``threshold``."""
+
+    threshold: float = DEFAULT_MANIPULABILITY_THRESHOLD
+    max_damping: float = DEFAULT_MAX_DAMPING
+
+    def __post_init__(self) -> None:
+        if not (self.threshold >= 0 and np.isfinite(self.threshold)):
+            raise ValueError(f"manipulability threshold must be >= 0, got {self.threshold}")
+        if not (self.max_damping >= 0 and np.isfinite(self.max_damping)):
+            raise ValueError(f"max damping must be >= 0, got {self.max_damping}")
+
+    def lambda_squared(self, manipulability: float) -> float:
+        """lambda^2 for a manipulability value (0 when far from singular)."""
+        if self.threshold == 0 or manipulability >= self.threshold:
+            return 0.0
+        return self.max_damping**2 * (1.0 - (manipulability / self.threshold) ** 2)
+
+
+NO_DAMPING = Damping(threshold=0.0, max_damping=0.0)
+
+
+def weighted_pseudoinverse(
+    jacobian: np.ndarray,
+    weight_inv: np.ndarray | None = None,
+    damping: Damping = NO_DAMPING,
+) -> np.ndarray:
+    """J_W^+ = W^-1 J^T (J W^-1 J^T + lambda^2 I)^-1 (App. C eq. 32, Eq. 4.3).
+
+    Args:
+        jacobian: m x n.
+        weight_inv: W^-1, as a length-n diagonal (vector) or an n x n matrix; identity if None.
+            A singular W^-1 (e.g. Eq. 6.23 for massless virtual joints) is allowed.
+        damping: damped-least-squares settings (default: none).
+    """
+    jac = np.asarray(jacobian, dtype=float)
+    if weight_inv is None and damping.threshold == 0:
+        return np.linalg.solve(jac @ jac.T, jac).T  # J^T (J J^T)^-1
+    if weight_inv is None:
+        wj = jac.T
+    else:
+        w_inv = np.asarray(weight_inv, dtype=float)
+        wj = (w_inv[:, None] * jac.T) if w_inv.ndim == 1 else w_inv @ jac.T
+    gram = jac @ wj
+    lam2 = damping.lambda_squared(_manipulability_from_gram(jac)) if damping.threshold else 0.0
+    if lam2:
+        gram = gram + lam2 * np.eye(gram.shape[0])
+    return np.linalg.solve(gram.T, wj.T).T  # wj @ inv(gram)
+
+
+def _manipulability_from_gram(jac: np.ndarray) -> float:
+    return float(np.sqrt(max(np.linalg.det(jac @ jac.T), 0.0)))
+
+
+def null_space_projector(jacobian: np.ndarray, pinv: np.ndarray) -> np.ndarray:
+    """N_W = I - J_W^+ J (App. C eq. 32): joint motions that leave the end-effector still."""
+    return np.eye(pinv.shape[0]) - pinv @ np.asarray(jacobian, dtype=float)
+
+
+def joint_limit_gradient(q: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
+    """Gradient of the Chan & Dubey (1995) joint-limit cost (App. C eq. 68).
+
+    H(q) = sum_i (q_max - q_min)^2 / (4 (q_max - q_i)(q_i - q_min)); its gradient
+
+        dH/dq_i = (q_max - q_min)^2 (2 q_i - q_max - q_min) / (4 (q_max - q_i)^2 (q_i - q_min)^2)
+
+    is 0 mid-range and grows without bound at a limit. (Eq. 68 as printed in the thesis lost
+    terms in typesetting; this is the function of the cited paper.) Joints with infinite limits
+    get 0.
+    """
+    q = np.asarray(q, dtype=float)
+    span = upper - lower
+    finite = np.isfinite(span)
+    to_upper = np.where(finite, upper - q, 1.0)
+    to_lower = np.where(finite, q - lower, 1.0)
+    to_upper = np.maximum(to_upper, 1e-9)
+    to_lower = np.maximum(to_lower, 1e-9)
+    grad = span**2 * (2 * q - upper - lower) / (4 * to_upper**2 * to_lower**2)
+    return np.where(finite, grad, 0.0)
+
+
+class JointLimitWeighting:
+    """Diagonal weights W_ii = 1 + |dH/dq_i| while joint i moves toward a limit, else 1
+    (Chan & Dubey 1995; App. C eq. 69). Stateful: it compares |dH/dq| with the previous call.
+    """
+
+    def __init__(self, lower: np.ndarray, upper: np.ndarray) -> None:
+        self.lower = np.asarray(lower, dtype=float)
+        self.upper = np.asarray(upper, dtype=float)
+        self._previous: np.ndarray | None = None
+
+    def reset(self) -> None:
+        self._previous = None
+
+    def weights(self, q: np.ndarray) -> np.ndarray:
+        """Diagonal of W for configuration ``q`` (length n, each >= 1)."""
+        grad = np.abs(joint_limit_gradient(q, self.lower, self.upper))
+        previous = grad if self._previous is None else self._previous
+        self._previous = grad
+        return np.where(grad - previous > 0, 1.0 + grad, 1.0)
+
+
+def scale_to_limits(
+    dq: np.ndarray, lower: np.ndarray, upper: np.ndarray
+) -> tuple[np.ndarray, float]:
+    """Scale ``dq`` uniformly (keeping its direction) into the box [lower, upper].
+
+    Returns the scaled velocity and the factor s in [0, 1] used (1: no scaling needed). The box
+    must contain 0 (then s = 0 is always feasible). Section 4.3.1: "joint velocities exceeding
+    their limits were scaled to maintain the desired end-effector direction".
+    """
+    dq = np.asarray(dq, dtype=float)
+    if (dq <= upper).all() and (dq >= lower).all():
+        return dq, 1.0
+    factor = 1.0
+    over = dq > upper
+    if np.any(over):
+        factor = min(factor, float(np.min(np.maximum(upper[over], 0.0) / dq[over])))
+    under = dq < lower
+    if np.any(under):
+        factor = min(factor, float(np.min(np.minimum(lower[under], 0.0) / dq[under])))
+    factor = max(factor, 0.0)
+    return dq * factor, factor
+
+
+def scale_into_capacity(
+    primary: np.ndarray, secondary: np.ndarray, lower: np.ndarray, upper: np.ndarray
+) -> tuple[np.ndarray, float]:
+    """Largest s in [0, 1] with lower <= primary + s secondary <= upper (Eq. 4.32).
+
+    The null-space task ``secondary`` is shrunk to fit the joint-speed capacity the primary
+    (end-effector) motion leaves. If ``primary`` alone is outside the box, s = 0.
+    """
+    s = 1.0
+    room_up = upper - primary
+    room_lo = lower - primary
+    if np.any(room_up < 0) or np.any(room_lo > 0):
+        return primary.copy(), 0.0
+    pos = secondary > 0
+    if np.any(pos):
+        s = min(s, float(np.min(room_up[pos] / secondary[pos])))
+    neg = secondary < 0
+    if np.any(neg):
+        s = min(s, float(np.min(room_lo[neg] / secondary[neg])))
+    s = max(s, 0.0)
+    return primary + s * secondary, s
+
+
+def joint_velocity_bounds(
+    q: np.ndarray,
+    lower: np.ndarray,
+    upper: np.ndarray,
+    velocity_limit: np.ndarray,
+    dt: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Joint speed bounds for one control step, tightened so q stays within its position limits:
+    qd in [max(-qd_max, (q_min - q)/dt), min(qd_max, (q_max - q)/dt)] (Eqs. 4.29-4.31).
+
+    If q is already past a limit the bound may exclude 0 (the arm must move back); callers that
+    need a feasible box should check ``lo <= hi``.
+    """
+    lo = np.maximum(-velocity_limit, (lower - q) / dt)
+    hi = np.minimum(velocity_limit, (upper - q) / dt)
+    return lo, hi

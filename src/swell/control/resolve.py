@@ -1,0 +1,123 @@
+"""From an end-effector twist to joint velocities within limits: the last stage every
+velocity-level controller shares (Eq. 4.3 with the limit handling of Section 4.3.1 and Eq. 4.32).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from swell.control.redundancy import (
+    NO_DAMPING,
+    Damping,
+    JointLimitWeighting,
+    joint_limit_gradient,
+    joint_velocity_bounds,
+    null_space_projector,
+    scale_into_capacity,
+    scale_to_limits,
+    weighted_pseudoinverse,
+)
+from swell.robots import Robot
+
+NullSpaceTask = Callable[[np.ndarray], np.ndarray]
+
+
+@dataclass
+class Resolution:
+    """Joint velocities and what it took to get them within limits."""
+
+    joint_velocity: np.ndarray
+    scale: float
+    null_space_scale: float
+
+    @property
+    def saturated(self) -> bool:
+        return self.scale < 1.0 - 1e-9
+
+
+class JointResolver:
+    """qd = J_W^+ xd + N_W qd_r, kept within the joint speed and position limits.
+
+    Args:
+        robot: the arm (limits come from it unless overridden).
+        dt: control period (s), used to keep q within its position limits over one step.
+        velocity_limit: joint speed limits (rad/s), default the robot's.
+        weighting: Chan & Dubey joint-limit weighting (App. C eq. 69), or None for W = I.
+        damping: damped least squares near singularities.
+        null_space_task: function q -> qd_r for a secondary task (None: no secondary task).
+    """
+
+    def __init__(
+        self,
+        robot: Robot,
+        dt: float,
+        velocity_limit: np.ndarray | None = None,
+        weighting: JointLimitWeighting | None = None,
+        damping: Damping = NO_DAMPING,
+        null_space_task: NullSpaceTask | None = None,
+    ) -> None:
+        if not (dt > 0 and np.isfinite(dt)):
+            raise ValueError(f"control period dt must be > 0 s, got {dt}")
+        self.robot = robot
+        self.dt = float(dt)
+        limit = robot.velocity_limit if velocity_limit is None else velocity_limit
+        limit = np.asarray(limit, dtype=float)
+        if limit.shape != (robot.nv,) or np.any(limit <= 0) or not np.all(np.isfinite(limit)):
+            raise ValueError(
+                f"velocity_limit must be {robot.nv} positive finite values, got {limit.tolist()}"
+            )
+        self.velocity_limit = limit
+        self.weighting = weighting
+        self.damping = damping
+        self.null_space_task = null_space_task
+
+    def reset(self) -> None:
+        if self.weighting is not None:
+            self.weighting.reset()
+
+    def bounds(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Joint velocity bounds for this step (speed limits, tightened near position limits)."""
+        lo, hi = joint_velocity_bounds(
+            q, self.robot.lower, self.robot.upper, self.velocity_limit, self.dt
+        )
+        # the box always contains 0: a joint at or past a limit may stop or move back, not on
+        return np.minimum(lo, 0.0), np.maximum(hi, 0.0)
+
+    def pseudoinverse(self, q: np.ndarray, jacobian: np.ndarray) -> np.ndarray:
+        """J_W^+ for this configuration (weighted and damped as configured)."""
+        weight_inv = None if self.weighting is None else 1.0 / self.weighting.weights(q)
+        return weighted_pseudoinverse(jacobian, weight_inv, self.damping)
+
+    def resolve(
+        self,
+        q: np.ndarray,
+        jacobian: np.ndarray,
+        ee_twist: np.ndarray,
+        pinv: np.ndarray | None = None,
+        bounds: tuple[np.ndarray, np.ndarray] | None = None,
+    ) -> Resolution:
+        """Joint velocities for ``ee_twist`` (base frame): J_W^+ xd scaled into the limits keeping
+        its direction, then the null-space task scaled into the remaining capacity (Eq. 4.32).
+        """
+        pinv = self.pseudoinverse(q, jacobian) if pinv is None else pinv
+        lo, hi = self.bounds(q) if bounds is None else bounds
+        primary, scale = scale_to_limits(pinv @ ee_twist, lo, hi)
+        null_scale = 0.0
+        if self.null_space_task is not None:
+            secondary = null_space_projector(jacobian, pinv) @ self.null_space_task(q)
+            primary, null_scale = scale_into_capacity(primary, secondary, lo, hi)
+        return Resolution(primary, scale, null_scale)
+
+
+def joint_limit_centering(robot: Robot, gain: float = 1.0) -> NullSpaceTask:
+    """A secondary task that pushes joints away from their limits: qd_r = -gain grad H(q)
+    (Chan & Dubey cost, App. C eq. 68), clipped to the joint speed limits."""
+
+    def task(q: np.ndarray) -> np.ndarray:
+        grad = joint_limit_gradient(q, robot.lower, robot.upper)
+        return np.clip(-gain * grad, -robot.velocity_limit, robot.velocity_limit)
+
+    return task

@@ -1,0 +1,83 @@
+"""Inverse kinematics: a joint configuration that puts the end-effector at a pose (base frame).
+
+Used to start a simulation on its reference and to check a reference for reachability. Damped
+least-squares Newton iterations on the SE(3) log error, from several starting configurations,
+keeping joints inside their limits.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from swell.robots.model import Robot
+
+
+class UnreachableError(ValueError):
+    """The requested end-effector pose cannot be reached within the joint limits."""
+
+
+def solve_ik(
+    robot: Robot,
+    T_base_target: pin.SE3,
+    q_init: np.ndarray | None = None,
+    position_tolerance: float = 1e-5,
+    angle_tolerance: float = 1e-4,
+    max_iterations: int = 200,
+    restarts: int = 8,
+    seed: int = 0,
+    what: str = "target pose",
+) -> np.ndarray:
+    """Joint configuration q with fk(q) = ``T_base_target`` (within tolerances), inside limits.
+
+    Raises ``UnreachableError`` naming the pose and the best residual if no start converges.
+    """
+    rng = np.random.default_rng(seed)
+    starts = [robot.home if q_init is None else robot.check_q(q_init, "q_init")]
+    starts += [robot.random_configuration(rng, margin=0.1) for _ in range(restarts)]
+    best_q, best_err = starts[0], np.inf
+    for q in starts:
+        q = q.copy()
+        for _ in range(max_iterations):
+            T = robot.fk(q)
+            # error twist in the base frame: translation difference and rotation log
+            err = np.concatenate(
+                (
+                    T_base_target.translation - T.translation,
+                    pin.log3(T_base_target.rotation @ T.rotation.T),
+                )
+            )
+            pos_err, ang_err = np.linalg.norm(err[:3]), np.linalg.norm(err[3:])
+            if pos_err < position_tolerance and ang_err < angle_tolerance:
+                return center_revolute_joints(robot, q)
+            jac = robot.jacobian(q)
+            step = jac.T @ np.linalg.solve(jac @ jac.T + 1e-4 * np.eye(6), err)
+            q = np.clip(q + step, robot.lower, robot.upper)
+        score = pos_err + 0.1 * ang_err
+        if score < best_err:
+            best_q, best_err = q, score
+    T = robot.fk(best_q)
+    residual_mm = 1000 * np.linalg.norm(T_base_target.translation - T.translation)
+    raise UnreachableError(
+        f"{what} at {np.round(T_base_target.translation, 4).tolist()} m (base frame) is not "
+        f"reachable by {robot.name!r} within its joint limits (best residual {residual_mm:.1f} mm)"
+    )
+
+
+def center_revolute_joints(robot: Robot, q: np.ndarray) -> np.ndarray:
+    """The same pose with each revolute joint moved by a multiple of 2 pi, within its limits,
+    as close as possible to the middle of its range (more room to move before a limit)."""
+    q = q.copy()
+    for j in range(1, robot.model.njoints):
+        joint = robot.model.joints[j]
+        if "R" not in joint.shortname().replace("Prismatic", ""):
+            continue
+        i = joint.idx_q
+        middle = 0.5 * (robot.lower[i] + robot.upper[i])
+        best = q[i]
+        for turns in (-2, -1, 1, 2):
+            cand = q[i] + turns * 2 * np.pi
+            if robot.lower[i] <= cand <= robot.upper[i] and abs(cand - middle) < abs(best - middle):
+                best = cand
+        q[i] = best
+    return q

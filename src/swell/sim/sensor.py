@@ -1,0 +1,91 @@
+"""The base as the controller sees it: the true base motion, late and noisy.
+
+The base sensor samples at the control rate. Latency is a whole number of control steps (the
+requested latency is rounded to the nearest step; ``latency_steps`` says what was used). Noise is
+white and Gaussian, from a seeded generator: position (m RMS per axis), orientation (rad RMS per
+axis, applied as a small rotation in the base frame), and the base twist (m/s and rad/s RMS per
+axis), which a velocity sensor (an IMU with a DVL, say) would give.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+
+@dataclass(frozen=True)
+class SensorConfig:
+    """Latency (s) and white-noise levels of the base pose and twist measurement."""
+
+    latency: float = 0.0
+    position_noise: float = 0.0
+    angle_noise: float = 0.0
+    linear_velocity_noise: float = 0.0
+    angular_velocity_noise: float = 0.0
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        for name in (
+            "latency",
+            "position_noise",
+            "angle_noise",
+            "linear_velocity_noise",
+            "angular_velocity_noise",
+        ):
+            value = getattr(self, name)
+            if not (np.isfinite(value) and value >= 0):
+                raise ValueError(f"sensor {name} must be finite and >= 0, got {value}")
+
+    @property
+    def noisy(self) -> bool:
+        return any(
+            (
+                self.position_noise,
+                self.angle_noise,
+                self.linear_velocity_noise,
+                self.angular_velocity_noise,
+            )
+        )
+
+
+class BaseSensor:
+    """Measured base pose and twist at each control tick, from the true samples at the ticks.
+
+    Args:
+        positions, rotations, twists: true base motion at the control ticks (world frame),
+            covering the ticks the run will ask for.
+        dt: control period (s).
+        config: latency and noise.
+    """
+
+    def __init__(
+        self,
+        positions: np.ndarray,
+        rotations: np.ndarray,
+        twists: np.ndarray,
+        dt: float,
+        config: SensorConfig,
+    ) -> None:
+        self.config = config
+        self.latency_steps = int(round(config.latency / dt))
+        rng = np.random.default_rng(config.seed)
+        n = len(positions)
+        self.positions = positions + config.position_noise * rng.standard_normal((n, 3))
+        tilt = config.angle_noise * rng.standard_normal((n, 3))
+        self.rotations = np.array([rotations[k] @ pin.exp3(tilt[k]) for k in range(n)])
+        noise = np.concatenate(
+            (
+                config.linear_velocity_noise * rng.standard_normal((n, 3)),
+                config.angular_velocity_noise * rng.standard_normal((n, 3)),
+            ),
+            axis=1,
+        )
+        self.twists = twists + noise
+
+    def measure(self, tick: int) -> tuple[pin.SE3, np.ndarray]:
+        """(T_world_base, twist_world) as measured at ``tick``: the truth ``latency_steps`` earlier
+        (held at the first sample before the record starts), plus noise."""
+        k = max(tick - self.latency_steps, 0)
+        return pin.SE3(self.rotations[k], self.positions[k]), self.twists[k]
