@@ -1,0 +1,76 @@
+"""Base motion: trajectories, the sea-state generator, IMU synthesis and readers for real logs.
+
+- :class:`BaseTrajectory` -- time-indexed pose, twist, acceleration of the base (world/body).
+- :func:`generate`, :data:`PRESETS`, :class:`SeaStateConfig` -- synthetic wave-excited motion.
+- :class:`ImuSeries`, :func:`synthesize_imu`, :func:`imu_to_trajectory` -- IMU in and out.
+- :func:`read` -- readers for pose CSV, the tank file, IMU CSV, NMEA, ROS bags, ``.npz``.
+"""
+
+from swell.motion.imu import (
+    ImuNoise,
+    ImuSeries,
+    attitude_error_deg,
+    band_limited_integration,
+    estimate_attitude,
+    imu_to_trajectory,
+    synthesize_imu,
+)
+from swell.motion.io import (
+    FORMATS,
+    TANK_POSE_CSV,
+    load,
+    read,
+    read_imu_csv,
+    read_nmea,
+    read_pose_csv,
+    read_rosbag,
+    write_imu_csv,
+    write_pose_csv,
+)
+from swell.motion.sea import (
+    PRESETS,
+    DofResponse,
+    SeaStateConfig,
+    SlowDrift,
+    TankReflection,
+    WaveSpectrum,
+    generate,
+    load_sea_state,
+)
+from swell.motion.summary import dominant_period, summarize
+from swell.motion.trajectory import DOF_NAMES, GRAVITY, BaseTrajectory
+from swell.motion.validation import MotionDataError
+
+__all__ = [
+    "DOF_NAMES",
+    "FORMATS",
+    "GRAVITY",
+    "PRESETS",
+    "TANK_POSE_CSV",
+    "BaseTrajectory",
+    "DofResponse",
+    "ImuNoise",
+    "ImuSeries",
+    "MotionDataError",
+    "SeaStateConfig",
+    "SlowDrift",
+    "TankReflection",
+    "WaveSpectrum",
+    "attitude_error_deg",
+    "band_limited_integration",
+    "dominant_period",
+    "estimate_attitude",
+    "generate",
+    "imu_to_trajectory",
+    "load",
+    "load_sea_state",
+    "read",
+    "read_imu_csv",
+    "read_nmea",
+    "read_pose_csv",
+    "read_rosbag",
+    "summarize",
+    "synthesize_imu",
+    "write_imu_csv",
+    "write_pose_csv",
+]
