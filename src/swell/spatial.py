@@ -22,8 +22,13 @@ def quaternion_error_vector(R_desired: np.ndarray, R: np.ndarray) -> np.ndarray:
     kept non-negative (the shorter way round). Works on one pair (3 x 3) or a stack (..., 3, 3),
     vectorised, which is what the predictive controller needs over its horizon (Eqs. 4.13-4.14).
     """
-    R_e = np.asarray(R_desired) @ np.swapaxes(np.asarray(R), -1, -2)
-    return _rotation_to_quaternion_vector(R_e)
+    R_desired = np.asarray(R_desired)
+    R = np.asarray(R)
+    if R_desired.ndim == 2 and R.ndim == 2:  # one pair: Pinocchio's conversion is cheapest
+        quat = pin.Quaternion(R_desired @ R.T).normalized()
+        vec = np.array([quat.x, quat.y, quat.z])
+        return vec if quat.w >= 0 else -vec
+    return _rotation_to_quaternion_vector(R_desired @ np.swapaxes(R, -1, -2))
 
 
 def rotation_error_vector(R_desired: np.ndarray, R: np.ndarray) -> np.ndarray:
@@ -41,17 +46,17 @@ def rotation_error_vector(R_desired: np.ndarray, R: np.ndarray) -> np.ndarray:
     return eps * np.where(norm > 1e-12, scale, 2.0)
 
 
-_VEE_PLUS = [7, 2, 3]  # flat indices of R[2,1], R[0,2], R[1,0]
-_VEE_MINUS = [5, 6, 1]  # R[1,2], R[2,0], R[0,1]
-_DIAG = [0, 4, 8]
+_VEE_PLUS = np.array([7, 2, 3])  # flat indices of R[2,1], R[0,2], R[1,0]
+_VEE_MINUS = np.array([5, 6, 1])  # R[1,2], R[2,0], R[0,1]
+_DIAG = np.array([0, 4, 8])
 
 
 def _rotation_to_quaternion_vector(R_e: np.ndarray) -> np.ndarray:
     """Vector part of the unit quaternion of rotation(s) R_e, with scalar part >= 0."""
     flat = R_e.reshape(*R_e.shape[:-2], 9)
-    eta = 0.5 * np.sqrt(np.maximum(1.0 + flat[..., _DIAG].sum(axis=-1), 0.0))
-    vee = flat[..., _VEE_PLUS] - flat[..., _VEE_MINUS]
-    if np.all(eta >= 1e-3):
+    eta = 0.5 * np.sqrt(np.maximum(1.0 + flat.take(_DIAG, axis=-1).sum(axis=-1), 0.0))
+    vee = flat.take(_VEE_PLUS, axis=-1) - flat.take(_VEE_MINUS, axis=-1)
+    if eta.min() >= 1e-3:
         return vee / (4.0 * eta[..., None])
     # near a half turn the trace formula loses precision: use Pinocchio's robust conversion
     out = np.empty(vee.shape)

@@ -41,7 +41,14 @@ import numpy as np
 import pinocchio as pin
 import qpsolvers
 
-from swell.control.base import ArmState, BaseForecast, BaseMeasurement, Command, Reference
+from swell.control.base import (
+    ArmState,
+    BaseForecast,
+    BaseMeasurement,
+    Command,
+    Reference,
+    StaticForecast,
+)
 from swell.control.redundancy import null_space_projector, scale_into_capacity, scale_to_limits
 from swell.control.resolve import JointResolver
 from swell.robots import Robot
@@ -174,6 +181,11 @@ class PEEC:
         solver: qpsolvers solver name (default "daqp").
         orientation_error: ``"rotation_vector"`` (default) or ``"quaternion"`` (the thesis's
             literal Eq. 4.15); see ``horizon_errors``.
+        max_forecast_deviation: (m, rad) how far a forecast base pose may stray from the measured
+            one before the forecast is rejected as broken. A rejected (or non-finite) forecast is
+            replaced by the measured pose held over the horizon, counted in
+            ``forecast_rejections`` and logged: a forecaster fault then degrades PEEC to
+            feedback on the measurement instead of sending the arm after a wild target.
     """
 
     def __init__(
@@ -186,6 +198,7 @@ class PEEC:
         constrained: bool = True,
         solver: str = "daqp",
         orientation_error: str = "rotation_vector",
+        max_forecast_deviation: tuple[float, float] = (1.0, 1.0),
     ) -> None:
         if isinstance(horizon, bool) or not isinstance(horizon, int | np.integer) or horizon < 1:
             raise ValueError(f"PEEC horizon must be an integer >= 1 step, got {horizon!r}")
@@ -212,13 +225,50 @@ class PEEC:
         self.orientation_error = orientation_error
         self.gains = HorizonGains.build(self.horizon, self.dt, self.G, self.Q)
         self._P = np.diag(self.gains.S)
+        self.max_forecast_deviation = (
+            float(max_forecast_deviation[0]),
+            float(max_forecast_deviation[1]),
+        )
         self.qp_failures = 0
         self.qp_solves = 0
+        self.forecast_rejections = 0
 
     def reset(self) -> None:
         self.resolver.reset()
         self.qp_failures = 0
         self.qp_solves = 0
+        self.forecast_rejections = 0
+
+    def checked_forecast(self, forecast: BaseForecast, base: BaseMeasurement) -> BaseForecast:
+        """``forecast`` if it is finite and near the measured base pose, else the measured pose
+        held over the horizon (counted in ``forecast_rejections``)."""
+        L = self.horizon
+        positions = forecast.positions[:L]
+        rotations = forecast.rotations[:L]
+        p_meas = base.T_world_base.translation
+        max_dp, max_angle = self.max_forecast_deviation
+        ok = np.isfinite(positions).all() and np.isfinite(rotations).all()
+        if ok:
+            ok = float(np.abs(positions - p_meas).max()) <= max_dp
+        if ok:
+            # angle of R_meas^T R_i from its trace: trace >= 1 + 2 cos(max_angle)
+            traces = np.einsum("ij,lij->l", base.T_world_base.rotation, rotations)
+            ok = float(traces.min()) >= 1.0 + 2.0 * np.cos(max_angle)
+        if ok:
+            return forecast
+        self.forecast_rejections += 1
+        log = logger.warning if self.forecast_rejections == 1 else logger.debug
+        log(
+            "PEEC rejected a base forecast (non-finite or more than %.2f m / %.2f rad from the "
+            "measured pose; %d so far): holding the measured pose over the horizon",
+            max_dp,
+            max_angle,
+            self.forecast_rejections,
+        )
+        return StaticForecast(
+            np.repeat(p_meas[None], L, axis=0),
+            np.repeat(base.T_world_base.rotation[None], L, axis=0),
+        )
 
     # ---------------------------------------------------------------- the pieces
     def first_action_unconstrained(self, errors: np.ndarray, ee_twist_now: np.ndarray):
@@ -255,6 +305,7 @@ class PEEC:
     ) -> Command:
         """One control tick: errors over the horizon, first action, joint velocities."""
         self._check_inputs(forecast, reference)
+        forecast = self.checked_forecast(forecast, base)
         robot = self.robot
         q = robot.check_q(arm.q)
         dq = robot.check_q(arm.dq, "dq")

@@ -11,7 +11,7 @@ import pinocchio as pin
 
 from swell.control.base import ArmState, Command
 from swell.robots import Robot
-from swell.spatial import quaternion_error_vector
+from swell.spatial import rotation_angle
 
 logger = logging.getLogger(__name__)
 
@@ -45,6 +45,7 @@ class RunLog:
     divergence: str = ""
     qp_failures: int = 0
     qp_solves: int = 0
+    forecast_rejections: int = 0
     position_limit_hits: int = 0
     q0: np.ndarray | None = None
     base_positions: np.ndarray | None = None
@@ -54,8 +55,17 @@ class RunLog:
 
     @classmethod
     def allocate(
-        cls, name: str, robot: Robot, steps: int, dt: float, horizon: int, latency_steps: int
+        cls,
+        name: str,
+        robot: Robot,
+        steps: int,
+        dt: float,
+        horizon: int,
+        latency_steps: int,
+        velocity_limit: np.ndarray | None = None,
     ) -> RunLog:
+        """An empty log for ``steps`` ticks; ``velocity_limit`` is the limit the controller
+        runs with (a scenario cap, say), default the robot's."""
         nv = robot.nv
         return cls(
             name=name,
@@ -67,7 +77,9 @@ class RunLog:
             q=np.zeros((steps, nv)),
             dq=np.zeros((steps, nv)),
             dq_command=np.zeros((steps, nv)),
-            velocity_limit=robot.velocity_limit.copy(),
+            velocity_limit=(
+                robot.velocity_limit if velocity_limit is None else velocity_limit
+            ).copy(),
             position_error=np.zeros((steps, 3)),
             angle_error=np.zeros(steps),
             ee_position=np.zeros((steps, 3)),
@@ -94,8 +106,7 @@ class RunLog:
         self.fallback[k] = command.fallback
         self.ee_position[k] = T_world_ee.translation
         self.position_error[k] = p_ref - T_world_ee.translation
-        eps = quaternion_error_vector(R_ref, T_world_ee.rotation)
-        self.angle_error[k] = 2.0 * np.arcsin(min(float(np.linalg.norm(eps)), 1.0))
+        self.angle_error[k] = rotation_angle(R_ref, T_world_ee.rotation)
         key = command.status.split(":")[0]
         self.statuses[key] = self.statuses.get(key, 0) + 1
         self.n = k + 1
@@ -115,9 +126,10 @@ class RunLog:
         logger.warning("run %s diverged: %s", self.name, self.divergence)
         return False
 
-    def finish(self, qp_failures: int, qp_solves: int) -> None:
+    def finish(self, qp_failures: int, qp_solves: int, forecast_rejections: int = 0) -> None:
         self.qp_failures = int(qp_failures)
         self.qp_solves = int(qp_solves)
+        self.forecast_rejections = int(forecast_rejections)
 
     # ---------------------------------------------------------------- views
     @property

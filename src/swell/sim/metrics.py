@@ -26,6 +26,7 @@ def run_metrics(log: RunLog, skip: float = 0.0) -> dict:
     - ``max_joint_speed_ratio``: largest |commanded qd_i| / qd_max_i over the run;
     - ``joint_speed_violations``: ticks with any commanded joint speed over its limit;
     - ``qp_failures`` (and ``qp_solves``): QP failures that fell back to the scaled solution;
+    - ``forecast_rejections``: broken base forecasts PEEC replaced by the measured pose;
     - ``step_time_us``: controller step wall time, p50 and p99 (us);
     - ``saturated_ticks``, ``position_limit_hits``, ``diverged`` (+ reason).
     """
@@ -43,6 +44,7 @@ def run_metrics(log: RunLog, skip: float = 0.0) -> dict:
         "joint_speed_violations": violations,
         "qp_failures": int(log.qp_failures),
         "qp_solves": int(log.qp_solves),
+        "forecast_rejections": int(log.forecast_rejections),
         "step_time_us": {
             "p50": float(np.percentile(times, 50)) if n else float("nan"),
             "p99": float(np.percentile(times, 99)) if n else float("nan"),

@@ -134,7 +134,9 @@ def run_closed_loop(
             source.observe(k - n_warm, sensor.measure(k)[0])
 
     controller.reset()
-    log = RunLog.allocate(name, robot, n_steps, dt, horizon, latency)
+    resolver = getattr(controller, "resolver", None)
+    limit = robot.velocity_limit if resolver is None else resolver.velocity_limit
+    log = RunLog.allocate(name, robot, n_steps, dt, horizon, latency, limit)
     log.q0 = np.asarray(q0, dtype=float).copy()
     for k in range(n_steps):
         tick = n_warm + k
@@ -158,7 +160,11 @@ def run_closed_loop(
         if progress is not None:
             progress(k + 1, n_steps)
     log.position_limit_hits = plant.limit_hits
-    log.finish(getattr(controller, "qp_failures", 0), getattr(controller, "qp_solves", 0))
+    log.finish(
+        getattr(controller, "qp_failures", 0),
+        getattr(controller, "qp_solves", 0),
+        getattr(controller, "forecast_rejections", 0),
+    )
     log.base_positions = positions[n_warm : n_warm + log.n]
     log.base_rotations = rotations[n_warm : n_warm + log.n]
     log.reference_positions = ref_pos[: log.n]

@@ -1,0 +1,465 @@
+"""Figures of a scenario run (PNG), after Figs. 4.5-4.9 of the thesis.
+
+Each function draws one figure from a ``ScenarioResult`` into ``path`` and returns the path, or
+None when the figure does not apply (no base motion logged, only sweep entries, ...):
+
+- ``error_over_time``: position error norm (mm) and angle error (deg) against time (Figs. 4.6,
+  4.8);
+- ``joint_speeds``: commanded joint speed per joint with its limits (Fig. 4.9);
+- ``base_motion``: base position (mm) and roll/pitch/yaw (deg) against time (Fig. 4.5);
+- ``arm_snapshots``: 3-D stick figure of the arm in the world frame at four instants (Fig. 4.7);
+- ``sweep``: mean position error against the swept parameter, diverged points marked.
+
+Figures are built as ``matplotlib.figure.Figure`` objects, not through ``pyplot``: no GUI
+backend is touched and nothing stays registered after the file is written.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
+
+from swell.report.tables import axis_label, display_name, is_diverged
+from swell.robots import Robot
+from swell.sim.result import MethodResult, ScenarioResult, Sweep
+
+DPI = 120
+_COLORS = (
+    "#1f77b4",
+    "#ff7f0e",
+    "#2ca02c",
+    "#9467bd",
+    "#8c564b",
+    "#e377c2",
+    "#17becf",
+    "#bcbd22",
+    "#7f7f7f",
+    "#d62728",
+)
+_STYLES = ("-", "--", ":", "-.")
+
+
+# ---------------------------------------------------------------- helpers
+def method_colors(result: ScenarioResult) -> dict[str, str]:
+    """A stable colour per method (the order of ``result.methods``), shared by every figure."""
+    return {name: _COLORS[i % len(_COLORS)] for i, name in enumerate(result.methods)}
+
+
+def overview_methods(result: ScenarioResult) -> list[MethodResult]:
+    """Methods drawn in the time-series figures: those whose name has no ``@`` (sweep entry)."""
+    return [m for name, m in result.methods.items() if "@" not in name]
+
+
+def _save(fig: Figure, path: Path) -> Path:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=DPI, pil_kwargs={"compress_level": 3})
+    fig.clear()
+    return path
+
+
+def _time(m: MethodResult) -> np.ndarray:
+    return m.log.t[: m.log.n]
+
+
+def _mark_divergence(ax, m: MethodResult, y: np.ndarray) -> None:
+    """A red X at the last logged tick of a diverged run, annotated ``diverged``."""
+    if not is_diverged(m) or m.log.n == 0:
+        return
+    t_end = float(m.log.t[m.log.n - 1])
+    y_end = float(y[-1]) if np.isfinite(y[-1]) else float(np.nanmax(y, initial=0.0))
+    ax.plot([t_end], [y_end], "x", color="red", markersize=9, markeredgewidth=2)
+    ax.annotate("diverged", (t_end, y_end), xytext=(4, 4), textcoords="offset points", color="red")
+
+
+def joint_unit(robot: Robot, j: int) -> str:
+    """``rad/s`` for a revolute joint, ``m/s`` for a prismatic one."""
+    short = robot.model.joints[j + 1].shortname()
+    prismatic = "Prismatic" in short or short.startswith("JointModelP")
+    return "m/s" if prismatic else "rad/s"
+
+
+def rpy_series(rotations: np.ndarray) -> np.ndarray:
+    """Roll, pitch, yaw (rad, unwrapped) of rotation matrices (n, 3, 3).
+
+    Convention R = Rz(yaw) Ry(pitch) Rx(roll), as ``pinocchio.rpy.matrixToRpy``; vectorised.
+    """
+    R = np.asarray(rotations, dtype=float)
+    roll = np.arctan2(R[:, 2, 1], R[:, 2, 2])
+    pitch = np.arctan2(-R[:, 2, 0], np.hypot(R[:, 2, 1], R[:, 2, 2]))
+    yaw = np.arctan2(R[:, 1, 0], R[:, 0, 0])
+    return np.unwrap(np.stack([roll, pitch, yaw], axis=1), axis=0)
+
+
+# ---------------------------------------------------------------- error over time
+def error_over_time(result: ScenarioResult, path: Path) -> Path | None:
+    """Position error norm (mm) and angle error (deg) against time, one line per method.
+
+    Like Figs. 4.6 and 4.8. Sweep entries (names with ``@``) are left out; if every method is a
+    sweep entry the figure is skipped (None). A diverged run ends with a red X.
+    """
+    methods = [m for m in overview_methods(result) if m.log.n > 0]
+    if not methods:
+        return None
+    colors = method_colors(result)
+    fig = Figure(figsize=(9, 6))
+    fig.subplots_adjust(left=0.09, right=0.97, top=0.92, bottom=0.09, hspace=0.08)
+    ax_p, ax_a = fig.subplots(2, 1, sharex=True)
+    for m in methods:
+        t = _time(m)
+        err = m.log.position_error_norm * 1000.0
+        ang = np.degrees(m.log.angle_error[: m.log.n])
+        label = display_name(m) + (" (diverged)" if is_diverged(m) else "")
+        ax_p.plot(t, err, color=colors[m.name], lw=1.0, label=label)
+        ax_a.plot(t, ang, color=colors[m.name], lw=1.0, label=label)
+        _mark_divergence(ax_p, m, err)
+        _mark_divergence(ax_a, m, ang)
+    ax_p.set_ylabel("position error norm (mm)")
+    ax_a.set_ylabel("angle error (deg)")
+    ax_a.set_xlabel("time (s)")
+    for ax in (ax_p, ax_a):
+        ax.grid(True, alpha=0.3)
+        ax.set_ylim(bottom=0.0)
+    ax_p.legend(loc="upper right", fontsize="small")
+    fig.suptitle(f"{result.scenario}: end-effector tracking error")
+    return _save(fig, path)
+
+
+# ---------------------------------------------------------------- joint speeds
+def limit_groups(methods: Sequence[MethodResult]) -> list[tuple[np.ndarray, list[MethodResult]]]:
+    """Methods grouped by the joint speed limits they ran with, largest group first."""
+    groups: list[tuple[np.ndarray, list[MethodResult]]] = []
+    for m in methods:
+        limit = np.asarray(m.log.velocity_limit, dtype=float)
+        for known, members in groups:
+            if known.shape == limit.shape and np.allclose(known, limit):
+                members.append(m)
+                break
+        else:
+            groups.append((limit, [m]))
+    return sorted(groups, key=lambda g: -len(g[1]))
+
+
+def joint_speeds(result: ScenarioResult, path: Path) -> Path | None:
+    """Commanded joint speed against time, one subplot per joint, with the +-limits dashed.
+
+    Like Fig. 4.9. The limits are each log's ``velocity_limit`` (the caps the method ran with):
+    the limits most methods share in black, any other cap in the colour of the (first) method
+    that ran with it.
+    """
+    methods = [m for m in overview_methods(result) if m.log.n > 0]
+    if not methods:
+        return None
+    colors = method_colors(result)
+    robot = result.robot
+    nv = methods[0].log.dq_command.shape[1]
+    ncols = 1 if nv <= 3 else 2
+    nrows = int(np.ceil(nv / ncols))
+    groups = limit_groups(methods)
+    spare = nrows * ncols > nv  # an empty panel holds the legend
+    legend_in = 0.0 if spare else 0.25 * np.ceil((len(methods) + len(groups)) / 2) + 0.1
+    height = 1.9 * nrows + 1.0 + legend_in
+    fig = Figure(figsize=(5.5 * ncols, height))
+    fig.subplots_adjust(
+        left=0.1,
+        right=0.97,
+        top=1 - 0.55 / height,
+        bottom=(0.5 + legend_in) / height,
+        hspace=0.45,
+        wspace=0.25,
+    )
+    axes = np.atleast_1d(fig.subplots(nrows, ncols, sharex=True, squeeze=False)).ravel()
+    names = robot.joint_names if len(robot.joint_names) == nv else [f"q{j + 1}" for j in range(nv)]
+    for j in range(nv):
+        ax = axes[j]
+        for m in methods:
+            ax.plot(_time(m), m.log.dq_command[: m.log.n, j], color=colors[m.name], lw=0.9)
+        for g, (limit, members) in enumerate(groups):
+            color = "black" if g == 0 else colors[members[0].name]
+            if np.isfinite(limit[j]):
+                ax.axhline(limit[j], color=color, ls="--", lw=0.9)
+                ax.axhline(-limit[j], color=color, ls="--", lw=0.9)
+        unit = joint_unit(robot, j) if len(robot.joint_names) == nv else "rad/s"
+        ax.text(0.5, 1.02, names[j], transform=ax.transAxes, ha="center", va="bottom")
+        ax.set_ylabel(f"speed ({unit})")
+        ax.grid(True, alpha=0.3)
+    for ax in axes[nv:]:
+        ax.set_axis_off()
+    for ax in axes[max(nv - ncols, 0) : nv]:
+        ax.set_xlabel("time (s)")
+        ax.xaxis.set_tick_params(labelbottom=True)
+    handles = [Line2D([], [], color=colors[m.name], label=display_name(m)) for m in methods]
+    for g, (_, members) in enumerate(groups):
+        color = "black" if g == 0 else colors[members[0].name]
+        who = "" if len(groups) == 1 else ": " + ", ".join(m.name for m in members)
+        handles.append(Line2D([], [], color=color, ls="--", label=f"±limit{who}"))
+    if spare:
+        axes[nv].legend(handles=handles, loc="center", fontsize="small", frameon=False)
+    else:
+        fig.legend(handles=handles, loc="lower center", ncols=2, fontsize="small")
+    fig.suptitle(f"{result.scenario}: commanded joint speeds and limits")
+    return _save(fig, path)
+
+
+# ---------------------------------------------------------------- base motion
+def _longest_base_log(result: ScenarioResult) -> MethodResult | None:
+    candidates = [
+        m for m in result.methods.values() if m.log.base_positions is not None and m.log.n > 0
+    ]
+    if not candidates:
+        return None
+    return max(candidates, key=lambda m: len(m.log.base_positions))
+
+
+def base_motion(result: ScenarioResult, path: Path) -> Path | None:
+    """Base position (mm) and orientation (roll/pitch/yaw, deg) against time, like Fig. 4.5.
+
+    Taken from the longest logged run (every method of a scenario sees the same base motion).
+    """
+    m = _longest_base_log(result)
+    if m is None:
+        return None
+    pos = np.asarray(m.log.base_positions, dtype=float)
+    n = len(pos)
+    t = m.log.t[:n]
+    fig = Figure(figsize=(9, 6))
+    fig.subplots_adjust(left=0.09, right=0.97, top=0.92, bottom=0.09, hspace=0.08)
+    ax_p, ax_r = fig.subplots(2, 1, sharex=True)
+    for i, axis in enumerate("xyz"):
+        ax_p.plot(t, pos[:, i] * 1000.0, lw=1.0, label=axis)
+    if m.log.base_rotations is not None:
+        rpy = np.degrees(rpy_series(m.log.base_rotations[:n]))
+        for i, angle in enumerate(("roll", "pitch", "yaw")):
+            ax_r.plot(t, rpy[:, i], lw=1.0, label=angle)
+    ax_p.set_ylabel("base position (mm)")
+    ax_r.set_ylabel("base orientation (deg)")
+    ax_r.set_xlabel("time (s)")
+    for ax in (ax_p, ax_r):
+        ax.grid(True, alpha=0.3)
+        ax.legend(loc="upper right", fontsize="small", ncols=3)
+    fig.suptitle(f"{result.scenario}: base motion in the world frame")
+    return _save(fig, path)
+
+
+# ---------------------------------------------------------------- arm snapshots
+def _mean_error(m: MethodResult) -> float:
+    value = (m.metrics.get("position_error_mm") or {}).get("mean")
+    try:
+        value = float(value)
+    except (TypeError, ValueError):
+        return np.inf
+    return value if np.isfinite(value) else np.inf
+
+
+def snapshot_methods(result: ScenarioResult) -> list[MethodResult]:
+    """The baseline and the best other (non-diverged) method by mean position error."""
+    usable = {
+        n: m
+        for n, m in result.methods.items()
+        if m.log.n > 0 and m.log.base_positions is not None and m.log.base_rotations is not None
+    }
+    chosen: list[MethodResult] = []
+    if result.baseline in usable:
+        chosen.append(usable[result.baseline])
+    others = [m for n, m in usable.items() if n != result.baseline and not is_diverged(m)]
+    others = [m for m in others if np.isfinite(_mean_error(m))]
+    if others:
+        chosen.append(min(others, key=_mean_error))
+    if not chosen and usable:
+        chosen.append(next(iter(usable.values())))
+    return chosen
+
+
+def arm_points(
+    robot: Robot, data: pin.Data, q: np.ndarray, T_world_base: pin.SE3
+) -> tuple[np.ndarray, np.ndarray]:
+    """World-frame joint origins (base first) and end-effector origin of the arm at ``q``."""
+    pin.forwardKinematics(robot.model, data, q)
+    pin.updateFramePlacements(robot.model, data)
+    R, p = T_world_base.rotation, T_world_base.translation
+    joints = np.array([data.oMi[j].translation for j in range(robot.model.njoints)])
+    ee = data.oMf[robot.ee_frame_id].translation
+    return joints @ R.T + p, R @ ee + p
+
+
+def _set_equal_3d(ax, points: np.ndarray) -> None:
+    lo, hi = np.nanmin(points, axis=0), np.nanmax(points, axis=0)
+    centre, half = 0.5 * (lo + hi), 0.5 * max(float(np.max(hi - lo)), 1e-3) * 1.05
+    ax.set_xlim(centre[0] - half, centre[0] + half)
+    ax.set_ylim(centre[1] - half, centre[1] + half)
+    ax.set_zlim(centre[2] - half, centre[2] + half)
+    ax.set_box_aspect((1.0, 1.0, 1.0))
+
+
+def arm_snapshots(result: ScenarioResult, path: Path, instants: int = 4) -> Path | None:
+    """3-D stick figure of the arm in the world frame at ``instants`` times, like Fig. 4.7.
+
+    For the baseline and the best other method: links between joint origins
+    (T_world_base(t) * oMi), the end-effector origin, the base frame triad (x red, y green,
+    z blue), the reference path (dashed) and the end-effector path. Equal axis scaling.
+    """
+    methods = snapshot_methods(result)
+    if not methods:
+        return None
+    robot = result.robot
+    data = robot.model.createData()
+    colors = method_colors(result)
+    cmap = _instant_colors(instants)
+    fig = Figure(figsize=(6.0 * len(methods), 6.2))
+    fig.subplots_adjust(left=0.02, right=0.96, top=0.86, bottom=0.04, wspace=0.1)
+    reach = 0.0
+    for col, m in enumerate(methods, start=1):
+        ax = fig.add_subplot(1, len(methods), col, projection="3d")
+        log = m.log
+        n = min(log.n, len(log.base_positions), len(log.base_rotations))
+        ticks = np.unique(np.linspace(0, n - 1, instants).round().astype(int))
+        pts = []
+        for i, k in enumerate(ticks):
+            T = pin.SE3(np.asarray(log.base_rotations[k]), np.asarray(log.base_positions[k]))
+            joints, ee = arm_points(robot, data, log.q[k], T)
+            chain = np.vstack([joints, ee])
+            reach = max(reach, float(np.max(np.linalg.norm(chain - joints[0], axis=1))))
+            ax.plot(*chain.T, "-o", color=cmap[i], lw=2.0, ms=3.5, label=f"t = {log.t[k]:.1f} s")
+            ax.plot(*ee, "s", color=cmap[i], ms=5)
+            pts.append(chain)
+        triad = 0.15 * max(reach, 0.2)
+        for k in ticks:
+            R, p = np.asarray(log.base_rotations[k]), np.asarray(log.base_positions[k])
+            for axis, c in zip(range(3), ("red", "green", "blue"), strict=True):
+                end = p + triad * R[:, axis]
+                ax.plot(*np.stack([p, end]).T, color=c, lw=1.2)
+        ee_path = log.ee_position[:n]
+        ax.plot(*ee_path.T, color=colors[m.name], lw=1.0, label="end-effector path")
+        pts.append(ee_path)
+        if log.reference_positions is not None:
+            ref = np.asarray(log.reference_positions[:n])
+            ax.plot(*ref.T, "--", color="black", lw=1.0, label="reference")
+            pts.append(ref)
+        pts.append(np.asarray(log.base_positions[:n]))
+        _set_equal_3d(ax, np.vstack(pts))
+        ax.set_xlabel("x (m)")
+        ax.set_ylabel("y (m)")
+        ax.set_zlabel("z (m)")
+        err = _mean_error(m)
+        subtitle = f"mean error {err:.2f} mm" if np.isfinite(err) else "mean error n/a"
+        if is_diverged(m):
+            subtitle += ", DIVERGED"
+        ax.set_title(f"{display_name(m)}\n{subtitle}", fontsize="medium")
+        ax.legend(loc="upper left", fontsize="x-small")
+    fig.suptitle(f"{result.scenario}: arm in the world frame (base triad: x red, y green, z blue)")
+    return _save(fig, path)
+
+
+def _instant_colors(count: int) -> list[tuple[float, ...]]:
+    from matplotlib import colormaps
+
+    cmap = colormaps["viridis"]
+    return [cmap(x) for x in np.linspace(0.0, 0.85, max(count, 1))]
+
+
+# ---------------------------------------------------------------- sweep
+def _conditions(sweep: Sweep) -> list[str]:
+    seen: list[str] = []
+    for conds in sweep.series.values():
+        for c in conds:
+            if c not in seen:
+                seen.append(c)
+    return seen
+
+
+def sweep(result: ScenarioResult, path: Path) -> Path | None:
+    """Mean position error (mm) against the swept parameter, one line per method and condition.
+
+    Colour = method, line style = condition (solid for the first, e.g. no noise; dashed for the
+    second, e.g. noise). Diverged points get a red X at the top of the axes, annotated. The y axis
+    is logarithmic if the finite values span more than 20x.
+    """
+    sw = result.sweep
+    if sw is None or not sw.values:
+        return None
+    x = np.asarray(sw.values, dtype=float)
+    conditions = _conditions(sw)
+    fig = Figure(figsize=(8, 5))
+    fig.subplots_adjust(left=0.1, right=0.97, top=0.92, bottom=0.11)
+    ax = fig.subplots()
+    finite: list[float] = []
+    for i, (method, conds) in enumerate(sw.series.items()):
+        color = _COLORS[i % len(_COLORS)]
+        for cond, values in conds.items():
+            y = np.full(len(x), np.nan)
+            vals = np.asarray(values, dtype=float)[: len(x)]
+            y[: len(vals)] = vals
+            style = _STYLES[conditions.index(cond) % len(_STYLES)]
+            label = f"{method} ({cond})" if cond else method
+            ax.plot(x, y, style, marker="o", ms=4, color=color, label=label)
+            finite += [v for v in y if np.isfinite(v) and v > 0]
+    diverged = [
+        (method, cond, v)
+        for method, conds in sw.diverged.items()
+        for cond, values in conds.items()
+        for v in values
+    ]
+    transform = ax.get_xaxis_transform()  # x in data units, y in axes fraction
+    stacked: dict[float, int] = {}
+    right = float(np.nanmax(x)) if len(x) else 0.0
+    left = float(np.nanmin(x)) if len(x) else 0.0
+    for method, cond, v in diverged:
+        level = stacked.get(float(v), 0)
+        stacked[float(v)] = level + 1
+        y_frac = 0.95 - 0.07 * level
+        ax.plot([v], [y_frac], "x", color="red", ms=10, mew=2.5, transform=transform)
+        label = f"diverged: {method} ({cond})" if cond else f"diverged: {method}"
+        on_right = right > left and (float(v) - left) / (right - left) > 0.6
+        ax.annotate(
+            label,
+            (v, y_frac),
+            xycoords=transform,
+            xytext=(-8 if on_right else 8, -3),
+            textcoords="offset points",
+            ha="right" if on_right else "left",
+            color="red",
+            fontsize="x-small",
+        )
+    ax.set_xticks(x)
+    if finite and max(finite) / min(finite) > 20.0:
+        ax.set_yscale("log")
+    elif finite:
+        ax.set_ylim(bottom=0.0, top=max(finite) * 1.25)
+    ax.set_xlabel(axis_label(sw.parameter))
+    ax.set_ylabel("mean position error (mm)")
+    ax.grid(True, which="both", alpha=0.3)
+    handles, labels = ax.get_legend_handles_labels()
+    if diverged:
+        handles.append(Line2D([], [], ls="", marker="x", color="red", mew=2.5))
+        labels.append("diverged")
+    ax.legend(handles, labels, fontsize="small", loc="best")
+    fig.suptitle(f"{result.scenario}: mean position error against {axis_label(sw.parameter)}")
+    return _save(fig, path)
+
+
+FIGURES: dict[str, Callable[[ScenarioResult, Path], Path | None]] = {
+    "error_over_time": error_over_time,
+    "joint_speeds": joint_speeds,
+    "base_motion": base_motion,
+    "arm_snapshots": arm_snapshots,
+    "sweep": sweep,
+}
+
+
+def write_figures(
+    result: ScenarioResult, out_dir: Path, names: Sequence[str] = ()
+) -> dict[str, Path]:
+    """Draw every applicable figure (or only ``names``) into ``out_dir``; ``{name: path}``."""
+    out: dict[str, Path] = {}
+    for name, draw in FIGURES.items():
+        if names and name not in names:
+            continue
+        path = draw(result, Path(out_dir) / f"{name}.png")
+        if path is not None:
+            out[name] = path
+    return out

@@ -1,0 +1,345 @@
+"""Running a scenario: build everything from the file, tune the PID baselines, run each method
+(and the latency sweep, if any) and gather a ``ScenarioResult``.
+
+Fairness. Every ``*_tuned`` PID gets a grid search over (kp, ki, ko) on the scenario's own base
+motion and task (the first ``tuning.duration`` seconds), scored by mean position error with
+diverged runs discarded; the winning gains are reported with the result. The thesis's gains are
+always run too (as ``pid``/``pid_feedforward``). In the latency sweep the tuned baseline is
+re-tuned at every latency and noise level, so it is never handicapped by gains chosen for another
+condition.
+"""
+
+from __future__ import annotations
+
+import itertools
+import logging
+from collections.abc import Callable
+from dataclasses import replace
+
+import numpy as np
+import pinocchio as pin
+
+from swell.control import PEEC, PID, JointResolver, PIDFeedforward, PIDGains
+from swell.robots import Robot, load
+from swell.robots.ik import UnreachableError, solve_ik
+from swell.sim.log import RunLog
+from swell.sim.metrics import run_metrics
+from swell.sim.reference import Waypoints
+from swell.sim.result import MethodResult, ScenarioResult, Sweep
+from swell.sim.runner import LoopConfig, run_closed_loop
+from swell.sim.scenario import MethodSpec, Scenario, ScenarioError
+from swell.sim.sensor import SensorConfig
+
+logger = logging.getLogger(__name__)
+
+Progress = Callable[[str, int, int], None]  # (label, done, total) per tick of a run
+
+
+# ---------------------------------------------------------------------------- building blocks
+def build_base(scenario: Scenario, duration: float):
+    """The base motion (a ``BaseTrajectory`` at the control rate) covering ``duration`` s."""
+    from swell.motion import PRESETS, generate, read
+    from swell.motion.scripted import hand_moved_board, relative_target
+
+    spec = scenario.base
+    rate = scenario.rate
+    if spec.kind == "preset":
+        config = PRESETS[spec.preset]
+        if spec.hs is not None:  # a rougher or calmer sea of the same kind
+            config = replace(config, spectrum=replace(config.spectrum, hs=spec.hs))
+        return generate(config, duration=duration, rate=rate, seed=spec.seed)
+    if spec.kind == "relative_target":
+        return relative_target(duration, rate=rate, **spec.options)
+    if spec.kind == "hand_moved_board":
+        board = hand_moved_board(rate=rate, **spec.options)
+        if board.t[-1] < duration:
+            return _pad_still(board, duration, rate)
+        return board
+    if spec.kind == "still":
+        return _pad_still(None, duration, rate)
+    trajectory = read(spec.file, spec.format)
+    if not hasattr(trajectory, "sample"):
+        trajectory = trajectory.to_trajectory()
+    return trajectory.resample(rate)
+
+
+def _pad_still(trajectory, duration: float, rate: float):
+    """``trajectory`` followed by rest at its last pose until ``duration`` (or rest throughout)."""
+    from swell.motion import BaseTrajectory
+
+    t = np.arange(0.0, duration + 0.5 / rate, 1.0 / rate)
+    n = t.size
+    pos, quat = np.zeros((n, 3)), np.tile([0.0, 0.0, 0.0, 1.0], (n, 1))
+    tw, acc = np.zeros((n, 6)), np.zeros((n, 6))
+    meta = {"source": "still base", "measured_dofs": []}
+    if trajectory is not None:
+        m = len(trajectory)
+        pos[:m], quat[:m] = trajectory.position, trajectory.quaternion
+        tw[:m], acc[:m] = trajectory.twist_world, trajectory.acceleration_world
+        pos[m:], quat[m:] = trajectory.position[-1], trajectory.quaternion[-1]
+        meta = dict(trajectory.metadata)
+        meta["policies"] = [*meta.get("policies", []), f"held still after {trajectory.t[-1]} s"]
+    return BaseTrajectory(t, pos, quat, tw, acc, metadata=meta)
+
+
+def build_reference(scenario: Scenario) -> Waypoints:
+    ref = scenario.reference
+    rotation = pin.rpy.rpyToMatrix(*ref.rpy)
+    times = ref.times if len(ref.times) > 1 else np.array([0.0])
+    return Waypoints(ref.points, times, rotation)
+
+
+def check_reachable(scenario: Scenario, robot: Robot, base) -> None:
+    """Every waypoint of the task must be reachable from the base's pose at that time.
+
+    ``ScenarioError`` names the key of the first unreachable point.
+    """
+    ref = scenario.reference
+    rotation = pin.rpy.rpyToMatrix(*ref.rpy)
+    if ref.kind in ("line", "shuttle"):  # the ends alternate; name them by key
+        names = [
+            "reference.start" if i % 2 == 0 else "reference.end" for i in range(len(ref.points))
+        ]
+        if ref.kind == "shuttle":
+            names = [
+                "reference.start" if np.allclose(p, ref.points[0]) else "reference.end"
+                for p in ref.points
+            ]
+    elif ref.kind == "fixed":
+        names = ["reference.position"]
+    else:
+        names = [f"reference.points[{i}]" for i in range(len(ref.points))]
+    q = robot.home
+    for point, time, key in zip(ref.points, ref.times, names, strict=True):
+        t_abs = base.t[0] + scenario.warmup + min(time, scenario.duration)
+        t_abs = min(t_abs, base.t[-1])
+        T_world_base = base.pose(t_abs)
+        target = T_world_base.actInv(pin.SE3(rotation, point))
+        try:
+            q = solve_ik(robot, target, q_init=q, what=f"'{key}'")
+        except UnreachableError as exc:
+            raise ScenarioError(
+                f"{exc}: the task leaves the workspace of {robot.name!r}; move '{key}'"
+            ) from exc
+
+
+def forecaster_factory(scenario: Scenario) -> Callable[[], object]:
+    from swell.forecast.pose import PoseForecaster
+
+    model = scenario.forecast_model
+    options = dict(scenario.forecast_options) if model.startswith("arma") else {}
+    window = scenario.forecast_window
+
+    def make() -> object:
+        return PoseForecaster(model, window=window, dt=scenario.dt, **options)
+
+    return make
+
+
+def make_controller(
+    robot: Robot, scenario: Scenario, method: MethodSpec, gains: PIDGains | None = None
+):
+    cap = None if scenario.joint_speed_cap is None else np.full(robot.nv, scenario.joint_speed_cap)
+    limit = robot.velocity_limit if cap is None else np.minimum(cap, robot.velocity_limit)
+    resolver = JointResolver(robot, scenario.dt, velocity_limit=limit)
+    if method.controller == "peec":
+        return PEEC(robot, resolver, method.horizon, method.G, method.Q, method.constrained)
+    gains = gains or PIDGains(**scenario.pid)
+    cls = PIDFeedforward if method.controller == "pid_feedforward" else PID
+    return cls(robot, resolver, gains)
+
+
+def _loop_config(scenario: Scenario, duration: float, sensor: SensorConfig) -> LoopConfig:
+    return LoopConfig(
+        dt=scenario.dt,
+        duration=duration,
+        warmup=scenario.warmup,
+        plant_lag=scenario.plant_lag,
+        plant_delay_steps=scenario.plant_delay_steps,
+        sensor=sensor,
+    )
+
+
+def _settings(method: MethodSpec, controller, scenario: Scenario, sensor: SensorConfig) -> dict:
+    out: dict = {"controller": method.controller, "latency_s": sensor.latency}
+    if isinstance(controller, PEEC):
+        out.update(
+            horizon=method.horizon,
+            G=method.G,
+            Q=method.Q,
+            constrained=method.constrained,
+            forecaster=f"{scenario.forecast_model} window {scenario.forecast_window}",
+        )
+    else:
+        g = controller.gains
+        out.update(kp=g.kp, ki=g.ki, ko=g.ko, ki_orientation=g.ki_orientation, tuned=method.tuned)
+    if scenario.joint_speed_cap is not None:
+        out["joint_speed_cap_rad_s"] = scenario.joint_speed_cap
+    return out
+
+
+class ScenarioRunner:
+    """Runs the methods of one scenario on a shared robot, base motion and task."""
+
+    def __init__(self, scenario: Scenario, progress: Progress | None = None) -> None:
+        self.scenario = scenario
+        self.progress = progress
+        self.robot = load(scenario.robot)
+        horizon = max((m.horizon for m in scenario.methods), default=0)
+        latency = max([scenario.sensor["latency"], *[v / 1000 for v in _sweep_values(scenario)]])
+        needed = scenario.warmup + scenario.duration + (horizon + 5) * scenario.dt + latency + 0.5
+        self.base = build_base(scenario, needed)
+        self.reference = build_reference(scenario)
+        check_reachable(scenario, self.robot, self.base)
+        self.sensor = SensorConfig(**scenario.sensor)
+        self.forecaster = forecaster_factory(scenario)
+
+    def run(
+        self,
+        method: MethodSpec,
+        gains: PIDGains | None = None,
+        sensor: SensorConfig | None = None,
+        duration: float | None = None,
+        label: str | None = None,
+        quiet: bool = False,
+    ) -> MethodResult:
+        """One closed-loop run of ``method`` (optionally with other gains, sensor or length)."""
+        scenario = self.scenario
+        sensor = sensor or self.sensor
+        controller = make_controller(self.robot, scenario, method, gains)
+        config = _loop_config(scenario, duration or scenario.duration, sensor)
+        name = label or method.name
+        progress = None
+        if self.progress is not None and not quiet:
+            report = self.progress
+
+            def progress(done: int, total: int) -> None:
+                report(name, done, total)
+
+        log: RunLog = run_closed_loop(
+            self.robot,
+            controller,
+            self.base,
+            self.reference,
+            config,
+            forecaster=self.forecaster if method.controller == "peec" else None,
+            name=name,
+            progress=progress,
+        )
+        metrics = run_metrics(log, skip=scenario.skip)
+        return MethodResult(
+            name, log, metrics, _settings(method, controller, scenario, sensor), method.label
+        )
+
+    def tune(self, method: MethodSpec, sensor: SensorConfig | None = None) -> PIDGains:
+        """Best (kp, ki, ko) on the grid of the scenario's [tuning] table.
+
+        Each gain set runs the first ``tuning.duration`` seconds; its score is the mean position
+        error plus the mean angle error, each relative to the thesis-gain PID's on the same run
+        (so neither error is traded away unseen). Diverged runs are discarded.
+        """
+        tuning = self.scenario.tuning
+        if tuning is None:
+            raise ScenarioError(f"method {method.name!r} is tuned but there is no [tuning] table")
+        reference = self.run(method, None, sensor, tuning.duration, quiet=True).metrics
+        pos_ref = max(reference["position_error_mm"]["mean"], 1e-3)
+        ang_ref = max(reference["angle_error_deg"]["mean"], 1e-3)
+        best, best_score = None, np.inf
+        grid = list(itertools.product(tuning.kp, tuning.ki, tuning.ko))
+        for i, (kp, ki, ko) in enumerate(grid):
+            gains = PIDGains(
+                kp=kp, ki=ki, ko=ko, ki_orientation=self.scenario.pid["ki_orientation"]
+            )
+            metrics = self.run(method, gains, sensor, tuning.duration, quiet=True).metrics
+            if self.progress is not None:
+                self.progress(f"tuning {method.name}", i + 1, len(grid))
+            score = (
+                metrics["position_error_mm"]["mean"] / pos_ref
+                + metrics["angle_error_deg"]["mean"] / ang_ref
+            )
+            if not metrics["diverged"] and np.isfinite(score) and score < best_score:
+                best, best_score = gains, score
+        if best is None:
+            raise ScenarioError(f"every gain set on the tuning grid diverged for {method.name!r}")
+        return best
+
+
+def _sweep_values(scenario: Scenario) -> list[float]:
+    return [] if scenario.sweep is None else list(scenario.sweep.latency_ms)
+
+
+def run_scenario(scenario: Scenario, progress: Progress | None = None) -> ScenarioResult:
+    """Run every method of ``scenario`` (tuning the ``tuned`` ones first), or its sweep."""
+    runner = ScenarioRunner(scenario, progress)
+    if scenario.sweep is not None:
+        return _run_sweep(runner)
+    methods: dict[str, MethodResult] = {}
+    notes: list[str] = []
+    for method in scenario.methods:
+        gains = runner.tune(method) if method.tuned else None
+        result = runner.run(method, gains)
+        methods[method.name] = result
+        if method.tuned:
+            notes.append(
+                f"{method.name}: best gains on the tuning grid kp={gains.kp:g}, ki={gains.ki:g}, "
+                f"ko={gains.ko:g} (first {scenario.tuning.duration:g} s, position + angle error "
+                "relative to the thesis gains)"
+            )
+        if result.metrics["diverged"]:
+            notes.append(f"{method.name} DIVERGED: {result.metrics['divergence']}")
+    return ScenarioResult(
+        scenario=scenario.name,
+        description=scenario.description,
+        robot=runner.robot,
+        dt=scenario.dt,
+        methods=methods,
+        baseline=scenario.baseline,
+        notes=notes,
+        settings={"source": scenario.source},
+    )
+
+
+def _run_sweep(runner: ScenarioRunner) -> ScenarioResult:
+    """The latency study: each sweep method at each latency, without and with sensor noise."""
+    scenario = runner.scenario
+    sweep = scenario.sweep
+    by_name = {m.name: m for m in scenario.methods}
+    methods: dict[str, MethodResult] = {}
+    series: dict[str, dict[str, list[float]]] = {}
+    diverged: dict[str, dict[str, list[float]]] = {}
+    notes: list[str] = []
+    conditions = [("", {}), ("+noise", sweep.noise)]
+    for name in sweep.methods:
+        method = by_name[name]
+        series[name] = {"no noise": [], "noise": []}
+        diverged[name] = {"no noise": [], "noise": []}
+        for suffix, noise in conditions:
+            condition = "noise" if suffix else "no noise"
+            for latency_ms in sweep.latency_ms:
+                sensor = replace(runner.sensor, latency=latency_ms / 1000.0, **noise)
+                key = f"{name}@{latency_ms:g}ms{suffix}"
+                gains = runner.tune(method, sensor) if method.tuned else None
+                result = runner.run(method, gains, sensor, label=key)
+                methods[key] = result
+                mean = result.metrics["position_error_mm"]["mean"]
+                if result.metrics["diverged"]:
+                    diverged[name][condition].append(latency_ms)
+                    notes.append(f"{key} DIVERGED: {result.metrics['divergence']}")
+                    mean = float("nan")
+                series[name][condition].append(mean)
+                if gains is not None:
+                    notes.append(
+                        f"{key}: tuned gains kp={gains.kp:g}, ki={gains.ki:g}, ko={gains.ko:g}"
+                    )
+    baseline = sweep.methods[0]  # compared at the same latency and noise (baseline_for)
+    return ScenarioResult(
+        scenario=scenario.name,
+        description=scenario.description,
+        robot=runner.robot,
+        dt=scenario.dt,
+        methods=methods,
+        baseline=baseline,
+        notes=notes,
+        sweep=Sweep("latency_ms", list(sweep.latency_ms), series, diverged),
+        settings={"source": scenario.source, "noise": sweep.noise},
+    )
