@@ -18,7 +18,7 @@ $(STAMP): $(BIN)/python pyproject.toml
 install: $(STAMP)
 
 demo: $(STAMP)
-	$(BIN)/swell robots
+	$(BIN)/swell demo
 
 lint: $(STAMP)
 	$(BIN)/ruff check src tests benchmarks

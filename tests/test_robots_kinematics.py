@@ -67,6 +67,8 @@ def test_kinematics_bundle_agrees_with_separate_calls(robot):
     assert np.allclose(T.homogeneous, robot.fk(q).homogeneous)
     assert np.allclose(jac, robot.jacobian(q))
     assert np.allclose(jac_dot, robot.jacobian_dot(q, dq))
+    T2, jac2 = robot.pose_and_jacobian(q)
+    assert np.allclose(T2.homogeneous, T.homogeneous) and np.allclose(jac2, jac)
 
 
 def test_manipulability_is_yoshikawa_measure(robot):

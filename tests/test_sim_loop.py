@@ -150,3 +150,22 @@ def test_sensor_latency_returns_older_truth():
     with pytest.raises(ValueError, match="latency"):
         SensorConfig(latency=-0.01)
     assert isinstance(T, pin.SE3)
+
+
+def test_pid_error_decays_at_rate_kp_on_a_still_base(sawyer):
+    """App. C eqs. 44-45 with ki = 0: e_p(t) = e_p(0) exp(-kp t) for a fixed target."""
+    from swell.control import PIDGains
+    from swell.sim import FixedPose
+    from swell.sim.study import _pad_still
+
+    still = _pad_still(None, 4.0, 100.0)
+    q0 = sawyer.home
+    T0 = sawyer.fk(q0)
+    target = FixedPose(T0.translation + np.array([0.0, 0.02, 0.0]), T0.rotation)
+    pid = PID(sawyer, JointResolver(sawyer, DT), PIDGains(kp=5.0, ki=0.0, ko=5.0))
+    log = run_closed_loop(
+        sawyer, pid, still, target, LoopConfig(dt=DT, duration=1.0, warmup=0.0), None, q0=q0
+    )
+    err = log.position_error_norm
+    expected = 0.02 * (1 - 5.0 * DT) ** np.arange(log.n)  # the discrete-time decay
+    np.testing.assert_allclose(err[:60], expected[:60], rtol=0.02, atol=2e-5)

@@ -309,11 +309,7 @@ class PEEC:
         robot = self.robot
         q = robot.check_q(arm.q)
         dq = robot.check_q(arm.dq, "dq")
-        pin.framesForwardKinematics(robot.model, robot.data, q)
-        T_base_ee = robot.data.oMf[robot.ee_frame_id]
-        jac = pin.computeFrameJacobian(
-            robot.model, robot.data, q, robot.ee_frame_id, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-        )
+        T_base_ee, jac = robot.pose_and_jacobian(q)
         errors = horizon_errors(
             T_base_ee, forecast, reference, self.horizon, self.orientation_error
         )

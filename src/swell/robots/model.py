@@ -134,6 +134,16 @@ class Robot:
         fid = self.ee_frame_id if frame is None else self.frame_id(frame)
         return pin.computeFrameJacobian(self.model, self.data, q, fid, _LWA)
 
+    def pose_and_jacobian(
+        self, q: np.ndarray, frame: str | None = None
+    ) -> tuple[pin.SE3, np.ndarray]:
+        """``(T_base_frame, J)`` from one kinematic pass (what a velocity controller needs)."""
+        q = self.check_q(q)
+        fid = self.ee_frame_id if frame is None else self.frame_id(frame)
+        pin.computeJointJacobians(self.model, self.data, q)
+        pin.updateFramePlacements(self.model, self.data)
+        return self.data.oMf[fid].copy(), pin.getFrameJacobian(self.model, self.data, fid, _LWA)
+
     def jacobian_dot(self, q: np.ndarray, dq: np.ndarray, frame: str | None = None) -> np.ndarray:
         """Time derivative dJ/dt (q, dq), 6 x nv, in the same frame convention as ``jacobian``.
 

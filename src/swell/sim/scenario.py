@@ -176,17 +176,15 @@ class Scenario:
         return 1.0 / self.rate
 
     def shortened(self, duration: float, tuning_duration: float | None = None) -> Scenario:
-        """A copy with a shorter controlled time (and tuning runs), e.g. for tests."""
+        """A copy that stops after ``duration`` seconds (the task keeps its timing and is cut
+        short) with tuning runs no longer than that, e.g. for tests or a quick look."""
         import copy
 
         short = copy.deepcopy(self)
-        scale = duration / self.duration
-        short.duration = duration
-        short.skip = min(self.skip, 0.2 * duration)
-        ref = short.reference
-        ref.times = ref.times[0] * min(scale, 1.0) + (ref.times - ref.times[0]) * scale
+        short.duration = min(duration, self.duration)
+        short.skip = min(self.skip, 0.2 * short.duration)
         if short.tuning is not None:
-            short.tuning.duration = tuning_duration or min(short.tuning.duration, duration)
+            short.tuning.duration = tuning_duration or min(short.tuning.duration, short.duration)
         return short
 
 
