@@ -126,3 +126,33 @@ def test_ur3_uses_its_datasheet_limits_not_the_ur5_figures():
     robot = load("ur3")
     np.testing.assert_allclose(robot.effort_limit, [56, 56, 28, 12, 12, 12])
     np.testing.assert_allclose(robot.velocity_limit[:3], np.pi)
+
+
+MJCF_ARM = """<mujoco model="two_link">
+  <compiler angle="radian"/>
+  <worldbody>
+    <body name="link1" pos="0 0 0.1">
+      <joint name="j1" type="hinge" axis="0 0 1" range="-2 2"/>
+      <geom type="capsule" fromto="0 0 0 0.3 0 0" size="0.02" mass="1.0"/>
+      <body name="link2" pos="0.3 0 0">
+        <joint name="j2" type="hinge" axis="0 1 0" range="-2 2"/>
+        <geom type="capsule" fromto="0 0 0 0.25 0 0" size="0.02" mass="0.5"/>
+        <site name="tip" pos="0.25 0 0"/>
+      </body>
+    </body>
+  </worldbody>
+</mujoco>
+"""
+
+
+def test_user_mjcf_with_a_site_as_end_effector(tmp_path):
+    path = tmp_path / "arm.xml"
+    path.write_text(MJCF_ARM)
+    robot = from_file(path, "tip")
+    assert robot.nv == 2 and robot.moving_mass == pytest.approx(1.5)
+    np.testing.assert_allclose(robot.lower, [-2, -2])
+    np.testing.assert_allclose(robot.fk(np.zeros(2)).translation, [0.55, 0.0, 0.1], atol=1e-12)
+    # bending j2 by 90 deg about y swings the 0.25 m link to point down
+    np.testing.assert_allclose(
+        robot.fk(np.array([0.0, np.pi / 2])).translation, [0.3, 0, -0.15], atol=1e-12
+    )

@@ -1,0 +1,180 @@
+"""``swell forecast``: evaluate base-motion forecasters on a log or on generated motion."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import typer
+
+forecast_app = typer.Typer(
+    help="Base-motion forecasting (thesis Chapter 3): rolling-origin evaluation.",
+    no_args_is_help=True,
+)
+
+DEFAULT_MODELS = "arma:40,0 arma:40,1 fourier:5 fourier:10 gp:matern gp:prq last"
+
+
+def _split_specs(values: list[str] | None, default: str) -> list[str]:
+    items = values or [default]
+    out: list[str] = []
+    for v in items:
+        out += [s for s in v.split() if s]
+    return out
+
+
+def _split_leads(values: list[str] | None) -> list[float] | None:
+    if not values:
+        return None
+    out: list[float] = []
+    for v in values:
+        for s in re.split(r"[\s,]+", v.strip()):
+            if s:
+                try:
+                    out.append(float(s))
+                except ValueError:
+                    raise typer.BadParameter(f"lead {s!r} is not a number of seconds") from None
+    return out
+
+
+@forecast_app.command("evaluate")
+def evaluate_cmd(
+    data: Path | None = typer.Option(None, "--data", help="Base-motion file to evaluate on."),
+    format: str | None = typer.Option(
+        None,
+        "--format",
+        help="Reader format (tank-pose-csv, pose-csv, imu-csv, nmea, rosbag, "
+        "npz); default from the file extension.",
+    ),
+    preset: str | None = typer.Option(
+        None, "--preset", help="Generate motion instead: antarctic_auv or spir."
+    ),
+    duration: float = typer.Option(60.0, "--duration", help="Generated duration (s)."),
+    rate: float | None = typer.Option(
+        None,
+        "--rate",
+        help="Sample rate (Hz): of the generated motion (default 50), or to resample --data to.",
+    ),
+    seed: int = typer.Option(0, "--seed", help="Seed of the generated motion."),
+    models: list[str] | None = typer.Option(
+        None,
+        "--models",
+        help=f"Model specs, space separated or repeated (default: '{DEFAULT_MODELS}').",
+    ),
+    leads: list[str] | None = typer.Option(
+        None,
+        "--leads",
+        help="Leads in seconds, space/comma separated or repeated "
+        "(default: the thesis's 0.02, 0.2, 0.6 ... 5).",
+    ),
+    dofs: str | None = typer.Option(
+        None, "--dofs", help="Comma-separated DOFs (default: the measured ones)."
+    ),
+    out: Path = typer.Option(Path("forecast_eval"), "--out", help="Output directory."),
+    stride: int = typer.Option(1, "--stride", help="Samples between forecast origins."),
+    gp_refit_every: int = typer.Option(
+        1000, "--gp-refit-every", help="Refit GP hyperparameters every K origins."
+    ),
+    gp_fit_window: int = typer.Option(
+        300, "--gp-fit-window", help="Samples per GP hyperparameter fit (thesis: 600)."
+    ),
+    gp_restarts: int = typer.Option(1, "--gp-restarts", help="Random restarts per GP fit."),
+    cal_memory: int = typer.Option(500, "--cal-memory", help="Calibration errors kept per lead."),
+    start: float | None = typer.Option(None, "--start", help="Use data from this time (s)."),
+    end: float | None = typer.Option(None, "--end", help="Use data up to this time (s)."),
+) -> None:
+    """Rolling-origin evaluation: Theil's U, sigma_SE, 95% coverage (raw and calibrated)."""
+    from rich.console import Console
+    from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
+
+    from swell.forecast.evaluate import THESIS_LEADS, evaluate_trajectory, warmup_samples
+    from swell.forecast.outputs import write_all
+    from swell.forecast.specs import parse_spec
+
+    console = Console(stderr=True)
+    specs = _split_specs(models, DEFAULT_MODELS)
+    try:
+        for s in specs:
+            parse_spec(s)
+    except ValueError as exc:
+        raise typer.BadParameter(str(exc), param_hint="--models") from None
+    lead_list = _split_leads(leads) or list(THESIS_LEADS)
+    if (data is None) == (preset is None):
+        raise typer.BadParameter("give exactly one of --data FILE or --preset NAME")
+    import swell.motion as motion
+
+    if preset is not None:
+        traj = motion.generate(preset, duration, rate or 50.0, seed)
+        resample = None
+    else:
+        if not data.exists():
+            raise typer.BadParameter(f"{data} does not exist", param_hint="--data")
+        fmt = format or _guess_format(data)
+        traj = motion.read(data, fmt)
+        if not isinstance(traj, motion.BaseTrajectory):
+            traj = motion.imu_to_trajectory(traj)
+        resample = rate
+    if start is not None or end is not None:
+        t0 = traj.t[0] + (start or 0.0)
+        t1 = traj.t[0] + end if end is not None else traj.t[-1]
+        traj = traj.slice(t0, t1)
+    dof_list = [d.strip() for d in dofs.split(",")] if dofs else None
+    n_dofs = len(dof_list) if dof_list else len(traj.metadata.get("measured_dofs", [1] * 6))
+    r = resample or traj.rate
+    n_samples = int(round(traj.duration * r)) + 1
+    warm = max(warmup_samples(s, None, gp_fit_window) for s in specs)
+    total = len(specs) * n_dofs * max(n_samples - int(max(lead_list) * r), warm)
+    with Progress(
+        TextColumn("[bold]forecast evaluate"),
+        BarColumn(),
+        TextColumn("{task.percentage:>3.0f}%"),
+        TimeRemainingColumn(),
+        console=console,
+    ) as prog:
+        task = prog.add_task("eval", total=total)
+        try:
+            res = evaluate_trajectory(
+                traj,
+                specs,
+                lead_list,
+                dofs=dof_list,
+                rate=resample,
+                stride=stride,
+                gp_refit_every=gp_refit_every,
+                gp_fit_window=gp_fit_window,
+                gp_restarts=gp_restarts,
+                cal_memory=cal_memory,
+                progress=lambda k: prog.advance(task, k),
+            )
+        except ValueError as exc:
+            console.print(f"[red]error:[/red] {exc}")
+            raise typer.Exit(2) from None
+        prog.update(task, completed=total)
+    paths = write_all(res, out)
+    console.print(
+        res.summary([s for s in (0.2, 1.0, 2.0) if s <= max(lead_list)] or [lead_list[0]])
+    )
+    console.print(f"wrote {len(paths)} files to {out}/")
+
+
+def _guess_format(path: Path) -> str:
+    name = path.name.lower()
+    if name.endswith(".nmea") or name.endswith(".nmea.txt"):
+        return "nmea"
+    if name.endswith(".npz"):
+        return "npz"
+    if name.endswith(".bag") or path.is_dir():
+        return "rosbag"
+    if name.endswith(".csv"):
+        head = path.open().readline()
+        if "timeStamp" in head and "roll" in head:
+            return "tank-pose-csv"
+        if any(k in head.lower() for k in ("gyro", "acc", "wx", "ax")):
+            return "imu-csv"
+        return "pose-csv"
+    raise typer.BadParameter(f"cannot guess the format of {path.name}; pass --format")
+
+
+def register(app: typer.Typer) -> None:
+    """Add the ``forecast`` command group to the ``swell`` app."""
+    app.add_typer(forecast_app, name="forecast")

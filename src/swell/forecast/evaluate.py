@@ -1,0 +1,388 @@
+"""Rolling-origin evaluation of forecasters on any series (thesis Section 3.5, Tables 3.1-3.4).
+
+Every model runs online over each DOF's series exactly as it would in a controller: one
+``update`` per sample, and at each *origin* a forecast up to the longest lead. Origins start
+after a common burn-in (the longest warm-up of the models compared, so all are scored on the
+same origins) and are ``stride`` samples apart. For each model, DOF and lead the evaluation
+reports Theil's U (Eq. 2.4), RMSE (2.1), sigma_SE (2.5) and the empirical coverage of the 95%
+interval, before and after online calibration.
+
+Calibration (:mod:`swell.forecast.calibration`) is applied causally to the recorded forecasts:
+the variance at origin t and lead h is inflated by the mean normalised squared error of the last
+``cal_memory`` lead-h forecasts whose outcomes were known at t (origins <= t - h). Metrics are
+computed on the *held-out* origins only: those at which every lead already had ``cal_min_count``
+resolved errors. Raw and calibrated figures are reported on the same held-out origins, so the
+before/after comparison is fair and the calibrated numbers are out-of-sample.
+
+GP hyperparameters are refit every ``gp_refit_every`` origins (default 1000) on the last
+``gp_fit_window`` samples (default 300; the thesis used 600) with ``gp_restarts`` random restarts
+(default 1), not every tick: a quasi-periodic marginal-likelihood fit costs seconds. Between
+refits the GP forecast is a fixed linear map of the window (see :mod:`swell.forecast.gp`).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from swell.forecast import metrics
+from swell.forecast.calibration import LeadCalibrator
+from swell.forecast.specs import DEFAULT_WINDOWS, make_forecaster, parse_spec
+
+__all__ = ["EvaluationResult", "rolling_origin", "evaluate_trajectory", "warmup_samples"]
+
+THESIS_LEADS = (0.02, 0.2) + tuple(round(0.2 * k, 2) for k in range(3, 26))
+
+
+def warmup_samples(spec: str, window: int | None = None, gp_fit_window: int = 300) -> int:
+    """Samples a model needs before it is ``ready``."""
+    ms = parse_spec(spec)
+    w = window if window is not None else DEFAULT_WINDOWS[ms.family]
+    if ms.family == "gp":
+        return max(w, gp_fit_window)
+    if ms.family == "last":
+        return 2
+    return w
+
+
+@dataclass
+class EvaluationResult:
+    """Metrics of a rolling-origin evaluation; arrays are ``(models, dofs, leads)``."""
+
+    models: list[str]
+    labels: list[str]
+    dofs: list[str]
+    leads: np.ndarray  # seconds
+    lead_steps: np.ndarray
+    dt: float
+    theil: np.ndarray
+    rmse: np.ndarray
+    se_raw: np.ndarray
+    se_cal: np.ndarray
+    cov_raw: np.ndarray
+    cov_cal: np.ndarray
+    n_origins: int
+    first_origin: int  # sample index of the first scored origin
+    fans: dict = field(default_factory=dict)  # (model, dof) -> dict of fan-chart data
+    signals: dict = field(default_factory=dict)  # dof -> series
+    meta: dict = field(default_factory=dict)
+
+    def lead_index(self, seconds: float) -> int:
+        """Index of the lead nearest ``seconds``."""
+        return int(np.argmin(np.abs(self.leads - seconds)))
+
+    def summary(self, leads: Sequence[float] = (0.2, 1.0, 2.0)) -> str:
+        """A plain-text digest: U, sigma_SE and coverage (raw -> calibrated) at a few leads."""
+        idx = [self.lead_index(s) for s in leads]
+        lines = []
+        for i, lab in enumerate(self.labels):
+            for j, d in enumerate(self.dofs):
+                parts = []
+                for k, s in zip(idx, leads, strict=True):
+                    parts.append(
+                        f"{s:g}s U={self.theil[i, j, k]:.2f} "
+                        f"SE={self.se_raw[i, j, k]:.2f}->{self.se_cal[i, j, k]:.2f} "
+                        f"cov={100 * self.cov_raw[i, j, k]:.0f}->{100 * self.cov_cal[i, j, k]:.0f}%"
+                    )
+                lines.append(f"{lab:18s} {d:6s} " + " | ".join(parts))
+        return "\n".join(lines)
+
+
+def _check_series(name: str, y: np.ndarray) -> np.ndarray:
+    y = np.asarray(y, dtype=float)
+    if y.ndim != 1:
+        raise ValueError(f"series {name!r} must be 1-D, got shape {y.shape}")
+    bad = np.flatnonzero(~np.isfinite(y))
+    if bad.size:
+        raise ValueError(
+            f"series {name!r} has {bad.size} non-finite samples (first at index {bad[0]}); "
+            "fill or drop them before evaluating"
+        )
+    if np.ptp(y) == 0:
+        raise ValueError(f"series {name!r} is constant ({y[0]!r}); there is nothing to forecast")
+    return y
+
+
+def _causal_calibration(
+    z2: np.ndarray,
+    origins: np.ndarray,
+    lead_steps: np.ndarray,
+    memory: int,
+    min_count: int,
+    method: str = "quantile",
+    coverage: float = 0.95,
+) -> np.ndarray:
+    """Inflation factors ``(n_origins, K)`` computed causally with a :class:`LeadCalibrator`.
+
+    Before the forecast at origin ``t`` is calibrated, the calibrator has seen exactly the
+    errors resolved by then: lead ``h`` of origin ``j`` once ``j + h <= t``.
+    """
+    n, K = z2.shape
+    cal = LeadCalibrator(K, memory=memory, min_count=min_count, method=method, coverage=coverage)
+    # event list: (resolution time, origin index, lead index), fed in time order
+    res_t = origins[:, None] + lead_steps[None, :]
+    order = np.argsort(res_t, axis=None, kind="stable")
+    rt = res_t.ravel()[order]
+    oi_all, k_all = np.unravel_index(order, res_t.shape)
+    fac = np.ones((n, K))
+    e = 0
+    for i in range(n):
+        t = origins[i]
+        e2 = int(np.searchsorted(rt, t, side="right"))
+        if e2 > e:
+            oi, kk = oi_all[e:e2], k_all[e:e2]
+            # several origins can resolve one lead at once when stride < 1 lead; feed per lead
+            for k in np.unique(kk):
+                sel = kk == k
+                for o in oi[sel]:
+                    cal.observe(np.array([k]), z2[o, k : k + 1])
+            e = e2
+        fac[i] = cal.factors()
+    return fac
+
+
+def _run_model_dof(
+    spec: str,
+    y: np.ndarray,
+    dt: float,
+    lead_steps: np.ndarray,
+    origins: np.ndarray,
+    fan_origins: set[int],
+    window: int | None,
+    options: dict,
+    tick: Callable[[int], None] | None,
+) -> tuple[np.ndarray, np.ndarray, dict]:
+    f = make_forecaster(spec, window=window, dt=dt, **options)
+    Lmax = int(lead_steps.max())
+    li = lead_steps - 1
+    F = np.empty((origins.size, lead_steps.size))
+    V = np.empty_like(F)
+    fans: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+    oi = 0
+    last = int(origins[-1])
+    chunk = 0
+    for t in range(last + 1):
+        f.update(y[t])
+        if t == origins[oi]:
+            m, v = f.forecast(Lmax)
+            F[oi] = m[li]
+            V[oi] = v[li]
+            if t in fan_origins:
+                fans[t] = (m.copy(), v.copy())
+            oi += 1
+            if oi == origins.size:
+                break
+        chunk += 1
+        if tick is not None and chunk == 250:
+            tick(chunk)
+            chunk = 0
+    if tick is not None and chunk:
+        tick(chunk)
+    if not (np.isfinite(F).all() and np.isfinite(V).all()):
+        raise FloatingPointError(f"{spec}: non-finite forecast during evaluation")
+    return F, np.maximum(V, 1e-300), fans
+
+
+def rolling_origin(
+    series: Mapping[str, np.ndarray],
+    dt: float,
+    models: Sequence[str],
+    leads: Sequence[float] = THESIS_LEADS,
+    *,
+    stride: int = 1,
+    burn_in: int | None = None,
+    windows: Mapping[str, int] | None = None,
+    gp_refit_every: int = 1000,
+    gp_fit_window: int = 300,
+    gp_restarts: int = 1,
+    cal_memory: int = 500,
+    cal_min_count: int = 30,
+    cal_method: str = "quantile",
+    cal_coverage: float = 0.95,
+    n_fans: int = 3,
+    model_options: Mapping[str, dict] | None = None,
+    progress: Callable[[int], None] | None = None,
+) -> EvaluationResult:
+    """Rolling-origin evaluation of ``models`` on each series in ``series``.
+
+    Parameters
+    ----------
+    series:
+        DOF name -> evenly sampled 1-D series (``dt`` seconds apart).
+    dt:
+        Sample period (s).
+    models:
+        Model spec strings (see :mod:`swell.forecast.specs`).
+    leads:
+        Forecast leads in seconds; each is rounded to a whole number of samples (>= 1).
+    stride:
+        Samples between origins.
+    burn_in:
+        Samples before the first origin; default the longest model warm-up.
+    windows:
+        Optional spec -> moving window override.
+    gp_refit_every:
+        GP hyperparameters are refit every this many origins.
+    gp_fit_window, gp_restarts:
+        Samples and random restarts of each GP hyperparameter fit.
+    cal_memory, cal_min_count, cal_method:
+        Calibration memory (errors per lead), errors needed before a lead is calibrated
+        (scored origins begin once every lead has ``cal_min_count`` errors) and method (see
+        :class:`~swell.forecast.calibration.LeadCalibrator`).
+    n_fans:
+        Number of origins (evenly spread over the scored ones) whose full forecasts are kept
+        for fan charts.
+    model_options:
+        Optional spec -> extra constructor options.
+    progress:
+        Called with the number of samples processed since its last call.
+    """
+    if not models:
+        raise ValueError("no models to evaluate")
+    if not series:
+        raise ValueError("no series to evaluate")
+    if not (dt > 0 and math.isfinite(dt)):
+        raise ValueError(f"dt must be a positive number of seconds, got {dt!r}")
+    if int(stride) != stride or stride < 1:
+        raise ValueError(f"stride must be a positive integer, got {stride!r}")
+    specs = [parse_spec(m) for m in models]  # validates every spec up front
+    windows = dict(windows or {})
+    model_options = dict(model_options or {})
+    ys = {d: _check_series(d, y) for d, y in series.items()}
+    n = {y.size for y in ys.values()}
+    if len(n) != 1:
+        raise ValueError(f"all series must have the same length, got {sorted(n)}")
+    N = n.pop()
+    leads = np.asarray(leads, dtype=float)
+    if leads.ndim != 1 or leads.size == 0 or np.any(leads <= 0):
+        raise ValueError("leads must be a non-empty list of positive seconds")
+    lead_steps = np.maximum(np.rint(leads / dt).astype(int), 1)
+    Lmax = int(lead_steps.max())
+    warm = max(warmup_samples(m, windows.get(m), gp_fit_window) for m in models)
+    start = warm if burn_in is None else int(burn_in)
+    if start < warm:
+        raise ValueError(f"burn_in={start} is shorter than the longest model warm-up ({warm})")
+    origins = np.arange(start, N - Lmax, stride)
+    # scored origins: every lead has cal_min_count resolved errors
+    if origins.size <= cal_min_count:
+        raise ValueError(
+            f"series of {N} samples is too short: {origins.size} origins after a burn-in of "
+            f"{start} and a longest lead of {Lmax} samples; need more than {cal_min_count}"
+        )
+    first_scored = origins[cal_min_count - 1] + Lmax
+    scored = origins >= first_scored
+    if scored.sum() < 10:
+        raise ValueError(
+            f"series of {N} samples is too short to score: only {int(scored.sum())} held-out "
+            f"origins (burn-in {start}, longest lead {Lmax}, calibration warm-up "
+            f"{cal_min_count} origins)"
+        )
+    so = origins[scored]
+    fan_origins = set(int(so[i]) for i in np.linspace(0, so.size - 1, n_fans + 2)[1:-1].astype(int))
+    M, D, K = len(models), len(ys), lead_steps.size
+    out = {k: np.full((M, D, K), np.nan) for k in ("theil", "rmse", "se_raw", "se_cal", "cr", "cc")}
+    fans: dict = {}
+    for i, (spec, ms) in enumerate(zip(models, specs, strict=True)):
+        opts = dict(model_options.get(spec, {}))
+        if ms.family == "gp":
+            opts.setdefault("refit_every", gp_refit_every * stride)
+            opts.setdefault("fit_window", gp_fit_window)
+            opts.setdefault("restarts", gp_restarts)
+        for j, (dof, y) in enumerate(ys.items()):
+            F, V, fan = _run_model_dof(
+                spec, y, dt, lead_steps, origins, fan_origins, windows.get(spec), opts, progress
+            )
+            A = y[origins[:, None] + lead_steps[None, :]]
+            base = y[origins]
+            z2 = (A - F) ** 2 / V
+            fac = _causal_calibration(
+                z2, origins, lead_steps, cal_memory, cal_min_count, cal_method, cal_coverage
+            )
+            Vc = V * fac
+            a, f, v, vc = A[scored].T, F[scored].T, V[scored].T, Vc[scored].T
+            b = np.broadcast_to(base[scored], a.shape)
+            out["theil"][i, j] = metrics.theil_u(a, f, b)
+            out["rmse"][i, j] = metrics.rmse(a, f)
+            out["se_raw"][i, j] = metrics.standard_error(a, f, v)
+            out["se_cal"][i, j] = metrics.standard_error(a, f, vc)
+            out["cr"][i, j] = metrics.coverage(a, f, v)
+            out["cc"][i, j] = metrics.coverage(a, f, vc)
+            for t0, (m, v_full) in fan.items():
+                oi = int(np.searchsorted(origins, t0))
+                # calibrated variance at every step: interpolate the lead factors over steps
+                steps = np.arange(1, m.size + 1)
+                fac_full = np.interp(steps, lead_steps, fac[oi])
+                fans.setdefault((spec, dof), []).append(
+                    {"origin": t0, "mean": m, "var": v_full, "var_cal": v_full * fac_full}
+                )
+    return EvaluationResult(
+        models=list(models),
+        labels=[s.label for s in specs],
+        dofs=list(ys),
+        leads=leads,
+        lead_steps=lead_steps,
+        dt=float(dt),
+        theil=out["theil"],
+        rmse=out["rmse"],
+        se_raw=out["se_raw"],
+        se_cal=out["se_cal"],
+        cov_raw=out["cr"],
+        cov_cal=out["cc"],
+        n_origins=int(scored.sum()),
+        first_origin=int(so[0]),
+        fans=fans,
+        signals={d: y for d, y in ys.items()},
+        meta={
+            "stride": stride,
+            "burn_in": start,
+            "cal_memory": cal_memory,
+            "cal_min_count": cal_min_count,
+            "cal_method": cal_method,
+            "cal_coverage": cal_coverage,
+            "gp_refit_every_origins": gp_refit_every,
+            "gp_fit_window": gp_fit_window,
+            "samples": N,
+        },
+    )
+
+
+def evaluate_trajectory(
+    trajectory,
+    models: Sequence[str],
+    leads: Sequence[float] = THESIS_LEADS,
+    dofs: Sequence[str] | None = None,
+    rate: float | None = None,
+    **kwargs,
+) -> EvaluationResult:
+    """Run :func:`rolling_origin` on the DOF series of a :class:`swell.motion.BaseTrajectory`.
+
+    ``dofs`` defaults to ``metadata["measured_dofs"]``. The trajectory is resampled to ``rate``
+    Hz if given, or to its mean rate if its sampling is uneven (more than 1% jitter).
+    """
+    tr = trajectory
+    if rate is not None:
+        tr = tr.resample(rate)
+    else:
+        d = np.diff(tr.t)
+        if d.size and (np.max(np.abs(d - np.median(d))) > 0.01 * np.median(d)):
+            tr = tr.resample(round(1.0 / float(np.mean(d)), 6))
+    dt = float(np.median(np.diff(tr.t)))
+    allseries = tr.dof_series()
+    measured = list(tr.metadata.get("measured_dofs", list(allseries)))
+    if dofs is None:
+        dofs = measured
+    unknown = [d for d in dofs if d not in allseries]
+    if unknown:
+        raise ValueError(f"unknown DOF(s) {unknown}; available: {list(allseries)}")
+    unmeasured = [d for d in dofs if d not in measured]
+    if unmeasured:
+        raise ValueError(
+            f"DOF(s) {unmeasured} are not measured in this data (measured: {measured})"
+        )
+    res = rolling_origin({d: allseries[d] for d in dofs}, dt, models, leads, **kwargs)
+    res.meta["source"] = str(tr.metadata.get("source", ""))
+    res.meta["rate"] = 1.0 / dt
+    return res

@@ -1,0 +1,233 @@
+"""Metrics (Eqs. 2.1-2.5), analysis (3.5-3.9), calibration, rolling-origin evaluation, CLI."""
+
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from swell.forecast import ARMA, Calibrated
+from swell.forecast import metrics as M
+from swell.forecast.analysis import acf, autocorrelation_matrix, pacf, stationarity
+from swell.forecast.evaluate import rolling_origin
+
+DATA = Path(__file__).resolve().parents[2] / "shared" / "data"
+
+
+def _ar2(n, seed=0):
+    rng = np.random.default_rng(seed)
+    e = rng.standard_normal(n + 100)
+    y = np.zeros(n + 100)
+    for t in range(2, n + 100):
+        y[t] = 1.2 * y[t - 1] - 0.5 * y[t - 2] + e[t]
+    return y[100:]
+
+
+def test_theil_u_is_zero_for_perfect_and_one_for_last_value():
+    rng = np.random.default_rng(0)
+    a = rng.normal(size=(3, 200))
+    o = rng.normal(size=(3, 200))
+    np.testing.assert_array_equal(M.theil_u(a, a, o), 0.0)
+    np.testing.assert_allclose(M.theil_u(a, o, o), 1.0)
+    assert M.theil_u(a, a + 0.1, o)[0] > 0
+
+
+def test_theil_u_of_last_value_model_in_the_evaluation_is_one():
+    y = _ar2(1500)
+    res = rolling_origin({"y": y}, 0.1, ["last"], [0.1, 0.5, 1.0], cal_min_count=20)
+    np.testing.assert_allclose(res.theil[0, 0], 1.0, atol=1e-12)
+
+
+def test_metrics_basic_values_and_errors():
+    a = np.array([1.0, 2.0, 3.0])
+    f = np.array([1.0, 2.0, 5.0])
+    assert M.rmse(a, f) == pytest.approx(np.sqrt(4 / 3))
+    assert M.standard_error(a, f, np.full(3, 4.0)) == pytest.approx(np.sqrt(1 / 3))
+    assert M.coverage(a, f, np.full(3, 0.25)) == pytest.approx(2 / 3)
+    ll = M.gaussian_log_likelihood(a - f)
+    assert M.aic(ll, 2) == pytest.approx(-2 * ll + 4)
+    assert M.bic(ll, 2, 3) == pytest.approx(-2 * ll + 4 * np.log(3))
+    with pytest.raises(ValueError, match="non-finite"):
+        M.rmse(a, [1.0, np.nan, 2.0])
+    with pytest.raises(ValueError, match="positive"):
+        M.standard_error(a, f, np.zeros(3))
+
+
+def test_sigma_se_near_one_for_ar_process_with_true_model():
+    y = _ar2(6000, seed=4)
+    res = rolling_origin(
+        {"y": y},
+        1.0,
+        ["arma:2,0"],
+        [1, 3, 10],
+        windows={"arma:2,0": 1000},
+        model_options={"arma:2,0": {"kalman": False}},
+        stride=2,
+    )
+    se = res.se_raw[0, 0]
+    assert np.all((se > 0.9) & (se < 1.1)), se
+    cov = res.cov_raw[0, 0]
+    assert np.all((cov > 0.93) & (cov < 0.97)), cov
+
+
+class _Overconfident:
+    """ARMA whose variance is understated 25-fold (sigma_SE ~ 5)."""
+
+    def __init__(self):
+        self.inner = ARMA(2, 0, window=500, kalman=False)
+
+    def update(self, y):
+        self.inner.update(y)
+
+    def forecast(self, steps):
+        m, v = self.inner.forecast(steps)
+        return m, v / 25.0
+
+    @property
+    def ready(self):
+        return self.inner.ready
+
+    def reset(self):
+        self.inner.reset()
+
+
+def test_calibration_brings_an_overconfident_forecaster_into_the_band():
+    y = _ar2(8000, seed=7)
+    cal = Calibrated(_Overconfident(), memory=500, max_steps=10)
+    L = 5
+    raw, calv, means, outcomes = [], [], [], []
+    for t in range(len(y) - L):
+        cal.update(y[t])
+        if cal.ready:
+            m, v = cal.forecast(L)
+            _, vr = cal.inner.forecast(L)
+            if t >= 4000:  # held out: the calibration only saw errors before each origin
+                means.append(m)
+                calv.append(v)
+                raw.append(vr)
+                outcomes.append(y[t + 1 : t + 1 + L])
+    a, f = np.array(outcomes).T, np.array(means).T
+    se_raw = M.standard_error(a, f, np.array(raw).T)
+    se = M.standard_error(a, f, np.array(calv).T)
+    cov = M.coverage(a, f, np.array(calv).T)
+    assert np.all(se_raw > 3)
+    assert np.all((se > 0.7) & (se < 1.5)), se
+    assert np.all((cov > 0.90) & (cov < 0.98)), cov
+
+
+def test_evaluation_reports_calibrated_figures_on_held_out_origins():
+    y = _ar2(3000, seed=9)
+    res = rolling_origin(
+        {"a": y, "b": -0.5 * y + 0.1 * _ar2(3000, seed=1)},
+        0.1,
+        ["arma:4,0", "last"],
+        [0.1, 0.3],
+        cal_memory=300,
+    )
+    assert res.theil.shape == (2, 2, 2)
+    assert res.n_origins > 1000
+    assert np.all((res.cov_cal > 0.9) & (res.cov_cal < 0.98)), res.cov_cal
+    assert np.all((res.se_cal > 0.7) & (res.se_cal < 1.5)), res.se_cal
+    assert np.all(res.theil[0] < 1.0)
+
+
+def test_evaluation_bad_input():
+    y = _ar2(1000)
+    with pytest.raises(ValueError, match="constant"):
+        rolling_origin({"z": np.zeros(1000)}, 0.1, ["last"], [0.1])
+    bad = y.copy()
+    bad[17] = np.nan
+    with pytest.raises(ValueError, match="index 17"):
+        rolling_origin({"y": bad}, 0.1, ["last"], [0.1])
+    with pytest.raises(ValueError, match="unknown model spec"):
+        rolling_origin({"y": y}, 0.1, ["arima:2"], [0.1])
+    with pytest.raises(ValueError, match="too short"):
+        rolling_origin({"y": y[:300]}, 0.1, ["arma:40,0"], [5.0])
+
+
+def test_analysis_acf_pacf_and_stationarity():
+    rng = np.random.default_rng(3)
+    n = 2000
+    e = rng.standard_normal(n)
+    y = np.zeros(n)
+    for t in range(1, n):
+        y[t] = 0.8 * y[t - 1] + e[t]
+    rho = acf(y, 5)
+    np.testing.assert_allclose(rho, 0.8 ** np.arange(1, 6), atol=0.05)
+    tau = pacf(y, 5)
+    assert tau[0] == pytest.approx(0.8, abs=0.03) and np.all(np.abs(tau[1:]) < 0.05)
+    P = autocorrelation_matrix(y, 10)
+    assert P.shape == (11, 11) and P[0, 0] == 1.0
+    assert stationarity(y, 20).stationary
+    walk = np.cumsum(e)
+    assert not stationarity(walk, 20).stationary
+    with pytest.raises(ValueError, match="constant"):
+        acf(np.ones(100), 3)
+
+
+def test_cli_evaluate_on_generated_motion(tmp_path):
+    from typer.testing import CliRunner
+
+    from swell.cli import app
+
+    out = tmp_path / "ev"
+    r = CliRunner().invoke(
+        app,
+        [
+            "forecast",
+            "evaluate",
+            "--preset",
+            "antarctic_auv",
+            "--duration",
+            "40",
+            "--rate",
+            "20",
+            "--models",
+            "arma:5,0 last",
+            "--models",
+            "arma:5,0+cal",
+            "--leads",
+            "0.1 0.5",
+            "--dofs",
+            "z,roll",
+            "--out",
+            str(out),
+            "--cal-memory",
+            "200",
+        ],
+    )
+    assert r.exit_code == 0, r.output
+    for name in (
+        "theil.csv",
+        "standard_error.csv",
+        "coverage95.csv",
+        "tables.md",
+        "theil_heatmap.png",
+        "fan_arma_5_0.png",
+    ):
+        assert (out / name).exists(), name
+    with (out / "theil.csv").open() as fh:
+        rows = list(csv.reader(fh))
+    assert rows[0] == ["model", "dof", "0.1", "0.5"]
+    assert len(rows) == 1 + 3 * 2
+    with (out / "standard_error.csv").open() as fh:
+        models = {row[0] for row in list(csv.reader(fh))[1:]}
+    assert "arma:5,0+cal" in models and "last+cal" in models
+    bad = CliRunner().invoke(
+        app, ["forecast", "evaluate", "--preset", "spir", "--models", "banana", "--out", str(out)]
+    )
+    assert bad.exit_code != 0 and "unknown model spec" in bad.output
+
+
+@pytest.mark.skipif(not (DATA / "tank_platform_pose.csv").exists(), reason="shared data absent")
+def test_real_tank_roll_forecasts_beat_last_value():
+    from swell.forecast.evaluate import evaluate_trajectory
+    from swell.motion import read
+
+    tr = read(DATA / "tank_platform_pose.csv", "tank-pose-csv")
+    tr = tr.slice(tr.t[0] + 100, tr.t[0] + 250)
+    res = evaluate_trajectory(tr, ["arma:10,0", "last"], [0.2, 1.0], dofs=["roll", "pitch"])
+    assert np.all(res.theil[0, :, 0] < 0.9)
+    assert np.all(np.isfinite(res.se_cal))
