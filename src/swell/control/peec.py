@@ -52,7 +52,7 @@ from swell.control.base import (
 from swell.control.redundancy import null_space_projector, scale_into_capacity, scale_to_limits
 from swell.control.resolve import JointResolver
 from swell.robots import Robot
-from swell.spatial import quaternion_error_vector, rotation_error_vector
+from swell.spatial import quaternion_error_vector
 
 logger = logging.getLogger(__name__)
 
@@ -159,7 +159,9 @@ def horizon_errors(
     out = np.empty((horizon, 6))
     out[:, :3] = p_d - T_base_ee.translation
     if orientation_error == "rotation_vector":
-        out[:, 3:] = rotation_error_vector(R_d, T_base_ee.rotation)
+        R_e = R_d @ T_base_ee.rotation.T
+        for i in range(horizon):  # Pinocchio's log per step beats the vectorised numpy form
+            out[i, 3:] = pin.log3(R_e[i])
     else:
         out[:, 3:] = quaternion_error_vector(R_d, T_base_ee.rotation)
     return out
@@ -247,9 +249,8 @@ class PEEC:
         rotations = forecast.rotations[:L]
         p_meas = base.T_world_base.translation
         max_dp, max_angle = self.max_forecast_deviation
-        ok = np.isfinite(positions).all() and np.isfinite(rotations).all()
-        if ok:
-            ok = float(np.abs(positions - p_meas).max()) <= max_dp
+        # comparisons with NaN are False, so these also reject non-finite forecasts
+        ok = float(np.abs(positions - p_meas).max()) <= max_dp
         if ok:
             # angle of R_meas^T R_i from its trace: trace >= 1 + 2 cos(max_angle)
             traces = np.einsum("ij,lij->l", base.T_world_base.rotation, rotations)
@@ -320,24 +321,28 @@ class PEEC:
         fallback = False
         status = "ok"
         ee_twist = target
-        # the reduced objective is (x - x*)^T S (x - x*): if x* already satisfies the limits it is
-        # the QP's solution, so the solver only runs when a constraint is active
-        if self.constrained and not _within(pinv @ target, lo, hi):
-            solution = self.solve_constrained(target, pinv, lo, hi)
-            if solution is None or not np.all(np.isfinite(solution)):
-                self.qp_failures += 1
-                fallback = True
-                status = "qp_failed: using the scaled unconstrained solution"
-                log = logger.warning if self.qp_failures == 1 else logger.debug
-                log(
-                    "PEEC QP failed (%d so far); using the scaled unconstrained solution",
-                    self.qp_failures,
-                )
-            else:
-                ee_twist = solution
-        # a constrained solution is within the box up to solver tolerance; scaling catches the
-        # rest and is the limit handling of the unconstrained variant (Section 4.3.1)
-        joint_velocity, scale = scale_to_limits(pinv @ ee_twist, lo, hi)
+        joint_velocity = pinv @ target
+        scale = 1.0
+        if not _within(joint_velocity, lo, hi):
+            # the reduced objective is (x - x*)^T S (x - x*): if x* satisfies the limits it is
+            # the QP's solution, so the solver only runs when a constraint is active
+            if self.constrained:
+                solution = self.solve_constrained(target, pinv, lo, hi)
+                if solution is None or not np.all(np.isfinite(solution)):
+                    self.qp_failures += 1
+                    fallback = True
+                    status = "qp_failed: using the scaled unconstrained solution"
+                    log = logger.warning if self.qp_failures == 1 else logger.debug
+                    log(
+                        "PEEC QP failed (%d so far); using the scaled unconstrained solution",
+                        self.qp_failures,
+                    )
+                else:
+                    ee_twist = solution
+                    joint_velocity = pinv @ ee_twist
+            # a QP solution is within the box up to solver tolerance; scaling catches the rest
+            # and is the limit handling of the unconstrained variant (Section 4.3.1)
+            joint_velocity, scale = scale_to_limits(joint_velocity, lo, hi)
         saturated = scale < 1.0 - 1e-6
         if saturated and status == "ok":
             status = "scaled"

@@ -35,6 +35,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
+import pinocchio as pin
 
 from swell.forecast.arma import MultiARMA
 from swell.forecast.base import ScalarForecaster, check_steps
@@ -386,7 +387,12 @@ class PoseForecaster:
             var = np.stack([v for _, v in out])
         mt = mean.T
         if self.orientation == "euler":
-            R = euler_to_rotation(mt[:, 3:])
+            if steps <= 32:  # Pinocchio per lead beats the vectorised form on short horizons
+                R = np.empty((steps, 3, 3))
+                for i in range(steps):
+                    R[i] = pin.rpy.rpyToMatrix(mt[i, 3:])
+            else:
+                R = euler_to_rotation(mt[:, 3:])
         else:
             R = quat_to_rotation(np.array(self._qref)) @ rotvec_to_rotation(mt[:, 3:])
         return PoseForecast(
