@@ -7,7 +7,8 @@ Kalman correction) and its 10-step forecast, then the PEEC step (kinematics, err
 horizon, first action, QP if a limit is active, joint velocities). The ticks replay a closed-loop
 run on `antarctic_auv` motion at 100 Hz, so the QP is active as often as it is in use:
 
-- ``peec_constrained``: the ch4_constrained setting (joint speeds capped at 10 RPM, Q = 0.1);
+- ``peec_constrained``: the ch4_constrained setting (joint speeds capped at 10 RPM, Q = 0.1,
+  the rougher sea with hs 0.64 m, where the cap binds and the QP runs on many ticks);
 - ``peec_unconstrained``: closed form (Eq. 4.33) with direction-keeping scaling, Q = 1e-3.
 
 Also, in the same run: the same constrained QP posed through cvxpy (a generic modelling layer,
@@ -21,6 +22,7 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -37,7 +39,7 @@ from swell.control import (  # noqa: E402
     horizon_matrices,
 )
 from swell.forecast.pose import PoseForecaster  # noqa: E402
-from swell.motion import generate  # noqa: E402
+from swell.motion import PRESETS, generate  # noqa: E402
 from swell.robots import load  # noqa: E402
 from swell.sim import LoopConfig, run_closed_loop, straight_line  # noqa: E402
 from swell.sim.plant import KinematicPlant  # noqa: E402
@@ -64,7 +66,10 @@ def replay(constrained: bool, ticks: int, cvx=None) -> dict:
     peec = PEEC(robot, resolver, HORIZON, 1.0, q_weight, constrained=constrained)
     forecaster = PoseForecaster("arma:5,0", window=100)
     warm = 150
-    base = generate("antarctic_auv", duration=(ticks + warm + HORIZON + 2) * DT, rate=100, seed=1)
+    sea = PRESETS["antarctic_auv"]
+    if constrained:  # ch4_constrained's rougher sea
+        sea = replace(sea, spectrum=replace(sea.spectrum, hs=0.64))
+    base = generate(sea, duration=(ticks + warm + HORIZON + 2) * DT, rate=100, seed=1)
     times = base.t[0] + np.arange(ticks + warm + HORIZON + 1) * DT
     positions, rotations, _ = sample_base(base, times)
     line = straight_line([0.6, -0.2, 0.3], [0.6, 0.2, 0.3], DOWN, 0.5, ticks * DT)
