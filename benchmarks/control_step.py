@@ -165,7 +165,15 @@ def main() -> None:
     parser.add_argument("--ticks", type=int, default=2000)
     args = parser.parse_args()
     cvx = make_cvxpy_solver()
-    constrained = replay(True, args.ticks, cvx)
+    constrained = replay(True, args.ticks)
+    if cvx is not None:  # a separate pass, so cvxpy's work does not disturb the timing above
+        constrained.update(
+            {
+                k: v
+                for k, v in replay(True, args.ticks, cvx).items()
+                if k.startswith(("cvx", "swell"))
+            }
+        )
     results = {
         "robot": "sawyer",
         "horizon": HORIZON,

@@ -3,17 +3,15 @@
 from __future__ import annotations
 
 import csv
-from pathlib import Path
 
 import numpy as np
 import pytest
 
+from shared_data import DATA  # noqa: E402
 from swell.forecast import ARMA, Calibrated
 from swell.forecast import metrics as M
 from swell.forecast.analysis import acf, autocorrelation_matrix, pacf, stationarity
 from swell.forecast.evaluate import rolling_origin
-
-DATA = Path(__file__).resolve().parents[2] / "shared" / "data"
 
 
 def _ar2(n, seed=0):

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
+from shared_data import DATA  # noqa: E402
 from swell.motion import (
     BaseTrajectory,
     ImuSeries,
@@ -18,8 +19,6 @@ from swell.motion import (
     synthesize_imu,
     write_pose_csv,
 )
-
-DATA = Path(__file__).resolve().parents[2] / "shared" / "data"
 
 
 @pytest.fixture(scope="module")
