@@ -12,11 +12,15 @@ Output files are ``BaseTrajectory`` ``.npz`` files (format in :mod:`swell.motion
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import typer
 from rich.console import Console
 from rich.table import Table
+
+if TYPE_CHECKING:
+    from swell.motion import BaseTrajectory
 
 motion_app = typer.Typer(
     name="motion",
@@ -34,7 +38,7 @@ def _fail(message: str) -> None:
     raise typer.Exit(code=2)
 
 
-def summary_table(trajectory, title: str) -> Table:
+def summary_table(trajectory: BaseTrajectory, title: str) -> Table:
     """Std (mm / deg) and dominant period per DOF, marking DOFs the source does not measure."""
     from swell.motion.summary import summarize
 
@@ -62,7 +66,7 @@ def summary_table(trajectory, title: str) -> Table:
     return table
 
 
-def plot_trajectory(trajectory, out: Path) -> Path:
+def plot_trajectory(trajectory: BaseTrajectory, out: Path) -> Path:
     """Position (mm) and orientation (deg) over time in two panels, saved as PNG."""
     import matplotlib
 

@@ -9,16 +9,20 @@ from __future__ import annotations
 import json
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import typer
 from rich.console import Console
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
+if TYPE_CHECKING:
+    from swell.sim.result import ScenarioResult
+
 DEMO_SCENARIO = "ch4_unconstrained"
 
 
-def write_outputs(result, out_dir: Path) -> dict[str, Path]:
+def write_outputs(result: ScenarioResult, out_dir: Path) -> dict[str, Path]:
     """metrics.json, timeseries.npz, report.md and the figures of ``result`` in ``out_dir``."""
     from swell.report import write_report
 

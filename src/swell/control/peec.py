@@ -272,7 +272,9 @@ class PEEC:
         )
 
     # ---------------------------------------------------------------- the pieces
-    def first_action_unconstrained(self, errors: np.ndarray, ee_twist_now: np.ndarray):
+    def first_action_unconstrained(
+        self, errors: np.ndarray, ee_twist_now: np.ndarray
+    ) -> np.ndarray:
         """xd*(t) of the closed form (Eq. 4.33) from the (L, 6) errors and u0's twist."""
         return np.einsum("ld,ld->d", self.gains.K, errors) + self.gains.k0 * ee_twist_now
 

@@ -25,12 +25,16 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from swell.forecast import metrics
 from swell.forecast.calibration import LeadCalibrator
 from swell.forecast.specs import DEFAULT_WINDOWS, make_forecaster, parse_spec
+
+if TYPE_CHECKING:
+    from swell.motion import BaseTrajectory
 
 __all__ = ["EvaluationResult", "rolling_origin", "evaluate_trajectory", "warmup_samples"]
 
@@ -350,7 +354,7 @@ def rolling_origin(
 
 
 def evaluate_trajectory(
-    trajectory,
+    trajectory: BaseTrajectory,
     models: Sequence[str],
     leads: Sequence[float] = THESIS_LEADS,
     dofs: Sequence[str] | None = None,

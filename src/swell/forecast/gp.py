@@ -33,8 +33,13 @@ samples have arrived, then every ``refit_every`` samples if set (``None``: never
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from sklearn.gaussian_process.kernels import Kernel
 
 from swell.forecast.base import (
     RandomWalkWarmup,
@@ -49,7 +54,7 @@ __all__ = ["GaussianProcess", "make_kernel", "KERNELS"]
 KERNELS = ("matern", "rq", "prq")
 
 
-def make_kernel(name: str, dt: float, window: int, period: float | None = None):
+def make_kernel(name: str, dt: float, window: int, period: float | None = None) -> Kernel:
     """The scikit-learn kernel for ``name`` (Eqs. 3.34-3.36) on a normalised signal.
 
     ``period`` seeds the periodicity of ``"prq"`` (seconds), which is then bounded to
@@ -98,7 +103,9 @@ def make_kernel(name: str, dt: float, window: int, period: float | None = None):
 def _bounded_lbfgs(max_iter: int):
     """scikit-learn optimizer callable: L-BFGS-B on the log marginal likelihood, capped."""
 
-    def optimizer(obj_func, initial_theta, bounds):
+    def optimizer(
+        obj_func: Callable, initial_theta: np.ndarray, bounds: np.ndarray
+    ) -> tuple[np.ndarray, float]:
         from scipy.optimize import minimize
 
         r = minimize(

@@ -16,13 +16,13 @@ from typing import Protocol
 import numpy as np
 import pinocchio as pin
 
-from swell.control.base import StaticForecast
+from swell.control.base import BaseForecast, StaticForecast
 
 
 class PoseForecasterLike(Protocol):
     def update(self, position: np.ndarray, quaternion_xyzw: np.ndarray) -> None: ...
 
-    def forecast(self, steps: int): ...
+    def forecast(self, steps: int) -> BaseForecast: ...
 
 
 class ForecastSource(Protocol):

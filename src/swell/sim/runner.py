@@ -19,6 +19,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pinocchio as pin
@@ -31,6 +32,9 @@ from swell.sim.log import RunLog
 from swell.sim.plant import KinematicPlant
 from swell.sim.reference import ReferenceTrajectory
 from swell.sim.sensor import BaseSensor, SensorConfig
+
+if TYPE_CHECKING:
+    from swell.motion import BaseTrajectory
 
 ForecastFactory = Callable[[], object]
 
@@ -73,7 +77,9 @@ class LoopConfig:
         return int(round(self.warmup / self.dt))
 
 
-def sample_base(base, times: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def sample_base(
+    base: BaseTrajectory, times: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """True base positions, rotations R_world_base and world twists at ``times`` (absolute)."""
     if times[0] < base.t[0] - 1e-9 or times[-1] > base.t[-1] + 1e-9:
         raise ValueError(
@@ -88,7 +94,7 @@ def sample_base(base, times: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.nda
 def run_closed_loop(
     robot: Robot,
     controller: Controller,
-    base,
+    base: BaseTrajectory,
     reference: ReferenceTrajectory,
     config: LoopConfig,
     forecaster: ForecastFactory | str | None = "perfect",

@@ -15,6 +15,7 @@ import itertools
 import logging
 from collections.abc import Callable
 from dataclasses import replace
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pinocchio as pin
@@ -30,13 +31,16 @@ from swell.sim.runner import LoopConfig, run_closed_loop
 from swell.sim.scenario import MethodSpec, Scenario, ScenarioError
 from swell.sim.sensor import SensorConfig
 
+if TYPE_CHECKING:
+    from swell.motion import BaseTrajectory
+
 logger = logging.getLogger(__name__)
 
 Progress = Callable[[str, int, int], None]  # (label, done, total) per tick of a run
 
 
 # ---------------------------------------------------------------------------- building blocks
-def build_base(scenario: Scenario, duration: float):
+def build_base(scenario: Scenario, duration: float) -> BaseTrajectory:
     """The base motion (a ``BaseTrajectory`` at the control rate) covering ``duration`` s."""
     from swell.motion import PRESETS, generate, read
     from swell.motion.scripted import hand_moved_board, relative_target
@@ -63,7 +67,7 @@ def build_base(scenario: Scenario, duration: float):
     return trajectory.resample(rate)
 
 
-def _pad_still(trajectory, duration: float, rate: float):
+def _pad_still(trajectory: BaseTrajectory | None, duration: float, rate: float) -> BaseTrajectory:
     """``trajectory`` followed by rest at its last pose until ``duration`` (or rest throughout)."""
     from swell.motion import BaseTrajectory
 
@@ -89,7 +93,7 @@ def build_reference(scenario: Scenario) -> Waypoints:
     return Waypoints(ref.points, times, rotation)
 
 
-def check_reachable(scenario: Scenario, robot: Robot, base) -> None:
+def check_reachable(scenario: Scenario, robot: Robot, base: BaseTrajectory) -> None:
     """Every waypoint of the task must be reachable from the base's pose at that time.
 
     ``ScenarioError`` names the key of the first unreachable point.
@@ -138,7 +142,7 @@ def forecaster_factory(scenario: Scenario) -> Callable[[], object]:
 
 def make_controller(
     robot: Robot, scenario: Scenario, method: MethodSpec, gains: PIDGains | None = None
-):
+) -> PEEC | PID:
     cap = None if scenario.joint_speed_cap is None else np.full(robot.nv, scenario.joint_speed_cap)
     limit = robot.velocity_limit if cap is None else np.minimum(cap, robot.velocity_limit)
     resolver = JointResolver(robot, scenario.dt, velocity_limit=limit)
