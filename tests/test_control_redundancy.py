@@ -17,7 +17,7 @@ from swell.control.redundancy import (
     weighted_pseudoinverse,
 )
 from swell.robots import load
-from swell.spatial import quaternion_error_vector, rotation_error_vector
+from swell.spatial import quaternion_error_vector, rotation_angle
 
 RNG = np.random.default_rng(0)
 
@@ -111,7 +111,7 @@ def test_orientation_errors_against_pinocchio():
     np.testing.assert_allclose(
         quaternion_error_vector(R_d, R), sign * np.array([quat.x, quat.y, quat.z]), atol=1e-12
     )
-    np.testing.assert_allclose(rotation_error_vector(R_d, R), pin.log3(R_d @ R.T), atol=1e-12)
+    assert rotation_angle(R_d, R) == pytest.approx(np.linalg.norm(pin.log3(R_d @ R.T)), abs=1e-12)
     stack = np.stack([R_d, R])
     assert quaternion_error_vector(stack, np.stack([R, R])).shape == (2, 3)
     # near a half turn the robust branch is used

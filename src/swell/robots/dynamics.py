@@ -112,10 +112,6 @@ def _zeros(n: int) -> np.ndarray:
     return np.zeros(n)
 
 
-def _gravity_in_base(base: BaseState, gravity_world: np.ndarray) -> np.ndarray:
-    return base.R_world_base.T @ gravity_world
-
-
 def _rnea_fixed(robot: Robot, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray, g: np.ndarray):
     """Fixed-base RNEA with gravity ``g`` given in the base frame.
 
