@@ -21,31 +21,18 @@ import pinocchio as pin
 from swell.motion.trajectory import BaseTrajectory
 
 
-def _enveloped_sine(t: np.ndarray, amplitude: float, period: float, length: float):
-    """A sin(w t) sin^2(pi t / P) on [0, P] (0 elsewhere), with its two time derivatives."""
+def _enveloped(t: np.ndarray, amplitude: float, period: float, length: float, carrier: str):
+    """amplitude * f(w t) * sin^2(pi t / P) on [0, P] (0 elsewhere), with two time derivatives;
+    f is sin (``carrier="sine"``) or 1 - cos (``"one_minus_cosine"``)."""
     w = 2 * np.pi / period
     inside = (t >= 0) & (t <= length)
     a = np.pi / length
-    env = np.sin(a * t) ** 2
-    denv = a * np.sin(2 * a * t)
-    ddenv = 2 * a * a * np.cos(2 * a * t)
+    env, denv, ddenv = np.sin(a * t) ** 2, a * np.sin(2 * a * t), 2 * a * a * np.cos(2 * a * t)
     s, c = np.sin(w * t), np.cos(w * t)
-    y = amplitude * s * env
-    dy = amplitude * (w * c * env + s * denv)
-    ddy = amplitude * (-w * w * s * env + 2 * w * c * denv + s * ddenv)
-    return y * inside, dy * inside, ddy * inside
-
-
-def _enveloped_cosine(t: np.ndarray, amplitude: float, period: float, length: float):
-    """A (1 - cos(w t)) sin^2(pi t / P) on [0, P], with its two derivatives."""
-    w = 2 * np.pi / period
-    inside = (t >= 0) & (t <= length)
-    a = np.pi / length
-    env = np.sin(a * t) ** 2
-    denv = a * np.sin(2 * a * t)
-    ddenv = 2 * a * a * np.cos(2 * a * t)
-    s, c = np.sin(w * t), np.cos(w * t)
-    f, df, ddf = 1 - c, w * s, w * w * c
+    if carrier == "sine":
+        f, df, ddf = s, w * c, -w * w * s
+    else:
+        f, df, ddf = 1 - c, w * s, w * w * c
     y = amplitude * f * env
     dy = amplitude * (df * env + f * denv)
     ddy = amplitude * (ddf * env + 2 * df * denv + f * ddenv)
@@ -76,10 +63,12 @@ def hand_moved_board(
     position = np.zeros((n, 3))
     twist = np.zeros((n, 6))
     accel = np.zeros((n, 6))
-    roll, droll, ddroll = _enveloped_sine(t - starts[0], roll_amplitude, swing_period, swing)
-    pitch, dpitch, ddpitch = _enveloped_sine(t - starts[1], pitch_amplitude, swing_period, swing)
-    x, dx, ddx = _enveloped_sine(t - starts[2], circle_radius, circle_period, circles)
-    y, dy, ddy = _enveloped_cosine(t - starts[2], circle_radius, circle_period, circles)
+    roll, droll, ddroll = _enveloped(t - starts[0], roll_amplitude, swing_period, swing, "sine")
+    pitch, dpitch, ddpitch = _enveloped(t - starts[1], pitch_amplitude, swing_period, swing, "sine")
+    x, dx, ddx = _enveloped(t - starts[2], circle_radius, circle_period, circles, "sine")
+    y, dy, ddy = _enveloped(
+        t - starts[2], circle_radius, circle_period, circles, "one_minus_cosine"
+    )
     position[:, 0], position[:, 1] = x, y
     twist[:, 0], twist[:, 1] = dx, dy
     accel[:, 0], accel[:, 1] = ddx, ddy

@@ -15,32 +15,34 @@ from swell.robots.model import Robot
 LIBRARY = Path(__file__).resolve().parent / "library"
 
 
+def _from_model_file(
+    path: str | Path, ee_frame: str, name: str | None, kind: str, build: Callable
+) -> Robot:
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"{kind} file not found: {path}")
+    try:
+        model = build(str(path))
+    except (RuntimeError, ValueError) as exc:
+        raise ValueError(f"could not parse {kind} {path}: {exc}") from exc
+    return Robot(model, ee_frame, name or model.name, source=str(path))
+
+
 def from_urdf(path: str | Path, ee_frame: str, name: str | None = None) -> Robot:
     """A ``Robot`` from a URDF file, with ``ee_frame`` (a link or frame name) as end-effector.
 
     Raises ``FileNotFoundError`` if the file does not exist and ``ValueError`` if it does not
     parse or has no frame ``ee_frame``.
     """
-    path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"URDF file not found: {path}")
-    try:
-        model = pin.buildModelFromUrdf(str(path))
-    except (RuntimeError, ValueError) as exc:
-        raise ValueError(f"could not parse URDF {path}: {exc}") from exc
-    return Robot(model, ee_frame, name or model.name, source=str(path))
+    return _from_model_file(path, ee_frame, name, "URDF", pin.buildModelFromUrdf)
 
 
 def from_mjcf(path: str | Path, ee_frame: str, name: str | None = None) -> Robot:
-    """A ``Robot`` from a MuJoCo MJCF file (read by Pinocchio), ``ee_frame`` as end-effector."""
-    path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"MJCF file not found: {path}")
-    try:
-        model = pin.buildModelFromMJCF(str(path))
-    except (RuntimeError, ValueError) as exc:
-        raise ValueError(f"could not parse MJCF {path}: {exc}") from exc
-    return Robot(model, ee_frame, name or model.name, source=str(path))
+    """A ``Robot`` from a MuJoCo MJCF file (read by Pinocchio), ``ee_frame`` as end-effector.
+
+    MJCF angles follow MuJoCo's ``<compiler angle=...>`` (degrees unless the file says radian).
+    """
+    return _from_model_file(path, ee_frame, name, "MJCF", pin.buildModelFromMJCF)
 
 
 def from_file(path: str | Path, ee_frame: str, name: str | None = None) -> Robot:
