@@ -196,3 +196,53 @@ def test_unknown_solver_and_orientation_error(sawyer):
         PEEC(sawyer, JointResolver(sawyer, DT), 10, solver="nope")
     with pytest.raises(ValueError, match="orientation_error"):
         PEEC(sawyer, JointResolver(sawyer, DT), 10, orientation_error="euler")
+
+
+@pytest.mark.parametrize("orientation_error", ["rotation_vector", "quaternion"])
+def test_compiled_horizon_step_equals_numpy_and_pinocchio(sawyer, orientation_error):
+    from swell.control import _peec_kernels
+
+    if not _peec_kernels.AVAILABLE:
+        pytest.skip("numba is not installed")
+    peec = PEEC(sawyer, JointResolver(sawyer, DT), 10, orientation_error=orientation_error)
+    for seed in range(5):
+        arm, base, forecast, ref = _scene(sawyer, seed, spread=0.8)
+        if seed == 4:  # a half turn between reference and end-effector
+            ref.rotations[:] = ref.rotations @ pin.exp3(np.array([0.0, 0.0, np.pi - 1e-6]))
+        T = sawyer.fk(arm.q)
+        twist = sawyer.jacobian(arm.q) @ arm.dq
+        errors, target, _, _ = _peec_kernels.horizon_step(
+            forecast.positions,
+            forecast.rotations,
+            ref.positions[1:],
+            ref.rotations[1:],
+            T.translation,
+            T.rotation,
+            base.T_world_base.translation,
+            base.T_world_base.rotation,
+            peec.gains.K,
+            peec.gains.k0,
+            twist,
+            orientation_error == "rotation_vector",
+        )
+        expected = horizon_errors(T, forecast, ref, 10, orientation_error)
+        if seed == 4:  # +pi and -pi are the same half turn: compare up to the sign
+            np.testing.assert_allclose(np.abs(errors), np.abs(expected), atol=1e-5)
+            continue
+        np.testing.assert_allclose(errors, expected, atol=1e-12)
+        np.testing.assert_allclose(
+            target, peec.first_action_unconstrained(expected, twist), atol=1e-9
+        )
+
+
+def test_broken_forecast_is_rejected_counted_and_replaced(sawyer, caplog):
+    peec = PEEC(sawyer, JointResolver(sawyer, DT), 10)
+    arm, base, forecast, ref = _scene(sawyer, 8)
+    forecast.positions[3, 1] = np.nan
+    with caplog.at_level(logging.WARNING, logger="swell.control.peec"):
+        cmd = peec.step(arm, base, forecast, ref)
+    assert peec.forecast_rejections == 1 and "rejected a base forecast" in caplog.text
+    assert np.all(np.isfinite(cmd.joint_velocity))
+    far = StaticForecast(forecast.positions * 0 + 5.0, forecast.rotations)
+    peec.step(arm, base, far, ref)
+    assert peec.forecast_rejections == 2

@@ -7,6 +7,8 @@ from Pinocchio (``pin.exp3``, ``pin.log3``, ``pin.rpy``, ``pin.skew``).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pinocchio as pin
 
@@ -51,6 +53,7 @@ def _rotation_to_quaternion_vector(R_e: np.ndarray) -> np.ndarray:
 
 
 def rotation_angle(R_a: np.ndarray, R_b: np.ndarray) -> float:
-    """Angle (rad) of the rotation between two orientations, in [0, pi]."""
-    cos = 0.5 * (np.trace(np.asarray(R_a).T @ np.asarray(R_b)) - 1.0)
-    return float(np.arccos(np.clip(cos, -1.0, 1.0)))
+    """Angle (rad) of the rotation between two orientations, in [0, pi]:
+    arccos((trace(R_a^T R_b) - 1) / 2), with trace(R_a^T R_b) the sum of R_a * R_b."""
+    cos = 0.5 * (float(np.vdot(R_a, R_b)) - 1.0)
+    return math.acos(min(max(cos, -1.0), 1.0))

@@ -41,6 +41,7 @@ import numpy as np
 import pinocchio as pin
 import qpsolvers
 
+from swell.control import _peec_kernels
 from swell.control.base import (
     ArmState,
     BaseForecast,
@@ -241,35 +242,74 @@ class PEEC:
         self.qp_solves = 0
         self.forecast_rejections = 0
 
-    def checked_forecast(self, forecast: BaseForecast, base: BaseMeasurement) -> BaseForecast:
-        """``forecast`` if it is finite and near the measured base pose, else the measured pose
-        held over the horizon (counted in ``forecast_rejections``)."""
-        L = self.horizon
-        positions = forecast.positions[:L]
-        rotations = forecast.rotations[:L]
-        p_meas = base.T_world_base.translation
+    def _forecast_plausible(self, max_deviation: float, min_trace: float) -> bool:
+        """Is a forecast within ``max_forecast_deviation`` of the measured pose? ``max_deviation``
+        is its largest position deviation (m), ``min_trace`` the smallest trace of
+        R_meas^T R_i: an angle within ``max_angle`` means trace >= 1 + 2 cos(max_angle).
+        Comparisons with NaN are False, so a non-finite forecast is implausible too."""
         max_dp, max_angle = self.max_forecast_deviation
-        # comparisons with NaN are False, so these also reject non-finite forecasts
-        ok = float(np.abs(positions - p_meas).max()) <= max_dp
-        if ok:
-            # angle of R_meas^T R_i from its trace: trace >= 1 + 2 cos(max_angle)
-            traces = np.einsum("ij,lij->l", base.T_world_base.rotation, rotations)
-            ok = float(traces.min()) >= 1.0 + 2.0 * np.cos(max_angle)
-        if ok:
-            return forecast
+        return max_deviation <= max_dp and min_trace >= 1.0 + 2.0 * np.cos(max_angle)
+
+    def _held_measurement(self, base: BaseMeasurement) -> StaticForecast:
+        """The replacement for a rejected forecast: the measured pose held over the horizon."""
         self.forecast_rejections += 1
         log = logger.warning if self.forecast_rejections == 1 else logger.debug
         log(
             "PEEC rejected a base forecast (non-finite or more than %.2f m / %.2f rad from the "
             "measured pose; %d so far): holding the measured pose over the horizon",
-            max_dp,
-            max_angle,
+            *self.max_forecast_deviation,
             self.forecast_rejections,
         )
+        L = self.horizon
         return StaticForecast(
-            np.repeat(p_meas[None], L, axis=0),
+            np.repeat(base.T_world_base.translation[None], L, axis=0),
             np.repeat(base.T_world_base.rotation[None], L, axis=0),
         )
+
+    def checked_forecast(self, forecast: BaseForecast, base: BaseMeasurement) -> BaseForecast:
+        """``forecast`` if it is finite and near the measured base pose, else the measured pose
+        held over the horizon (counted in ``forecast_rejections``)."""
+        L = self.horizon
+        deviation = float(np.abs(forecast.positions[:L] - base.T_world_base.translation).max())
+        traces = np.einsum("ij,lij->l", base.T_world_base.rotation, forecast.rotations[:L])
+        if self._forecast_plausible(deviation, float(traces.min())):
+            return forecast
+        return self._held_measurement(base)
+
+    def _errors_and_first_action(
+        self,
+        T_base_ee: pin.SE3,
+        twist_now: np.ndarray,
+        forecast: BaseForecast,
+        base: BaseMeasurement,
+        reference: Reference,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Checked forecast -> errors over the horizon -> unconstrained first action, compiled
+        (``_peec_kernels.horizon_step``) when numba is available, else numpy and Pinocchio."""
+        L = self.horizon
+        if not _peec_kernels.AVAILABLE:
+            forecast = self.checked_forecast(forecast, base)
+            errors = horizon_errors(T_base_ee, forecast, reference, L, self.orientation_error)
+            return errors, self.first_action_unconstrained(errors, twist_now)
+        args = (
+            reference.positions[1 : L + 1],
+            reference.rotations[1 : L + 1],
+            T_base_ee.translation,
+            T_base_ee.rotation,
+            base.T_world_base.translation,
+            base.T_world_base.rotation,
+            self.gains.K,
+            self.gains.k0,
+            twist_now,
+            self.orientation_error == "rotation_vector",
+        )
+        fc_pos = np.ascontiguousarray(forecast.positions[:L], dtype=float)
+        fc_rot = np.ascontiguousarray(forecast.rotations[:L], dtype=float)
+        errors, target, deviation, trace = _peec_kernels.horizon_step(fc_pos, fc_rot, *args)
+        if not self._forecast_plausible(deviation, trace):
+            held = self._held_measurement(base)
+            errors, target, _, _ = _peec_kernels.horizon_step(held.positions, held.rotations, *args)
+        return errors, target
 
     # ---------------------------------------------------------------- the pieces
     def first_action_unconstrained(
@@ -308,15 +348,11 @@ class PEEC:
     ) -> Command:
         """One control tick: errors over the horizon, first action, joint velocities."""
         self._check_inputs(forecast, reference)
-        forecast = self.checked_forecast(forecast, base)
         robot = self.robot
         q = robot.check_q(arm.q)
         dq = robot.check_q(arm.dq, "dq")
         T_base_ee, jac = robot.pose_and_jacobian(q)
-        errors = horizon_errors(
-            T_base_ee, forecast, reference, self.horizon, self.orientation_error
-        )
-        target = self.first_action_unconstrained(errors, jac @ dq)
+        _, target = self._errors_and_first_action(T_base_ee, jac @ dq, forecast, base, reference)
         pinv = self.resolver.pseudoinverse(q, jac)
         lo, hi = self.resolver.bounds(q)
 

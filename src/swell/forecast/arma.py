@@ -48,6 +48,7 @@ import math
 import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
 
+from swell.forecast import _ar_kernels
 from swell.forecast.base import check_nan_policy, check_steps, logger
 
 __all__ = ["ARMA", "MultiARMA", "min_window"]
@@ -456,6 +457,15 @@ class MultiARMA:
             if self._count == self.window:
                 self._first_fit()
             return
+        if (
+            _ar_kernels.AVAILABLE
+            and self.q == 0
+            and finite is None
+            and self.refit_every == 1
+            and self._since_rebuild + 1 < self.window
+        ):
+            self._update_compiled(z)
+            return
         n = self._n
         S = self._S
         # Kalman predict (App. A eqs. 1-2 plus the innovation noise of Eq. 3.11)
@@ -486,6 +496,43 @@ class MultiARMA:
         self._since_rebuild += 1
         self._since_refit += 1
         if self._since_refit >= self.refit_every:
+            self._refit()
+
+    def _update_compiled(self, z: np.ndarray) -> None:
+        """The same tick as the numpy code of ``update`` for q = 0, in one compiled call
+        (``swell.forecast._ar_kernels``)."""
+        if not self._alpha.flags.c_contiguous:
+            self._alpha = np.ascontiguousarray(self._alpha)
+        if not self.kalman:
+            mode = _ar_kernels.R_ZERO
+            if self._R is self._sensor_var_fixed:
+                self._R = np.zeros(self.channels)
+        elif self._sensor_var_fixed is not None:
+            mode = _ar_kernels.R_FIXED
+        else:
+            mode = _ar_kernels.R_PROPORTIONAL
+            if self._R is self._sigma2:
+                self._R = self._R.copy()
+        ok = _ar_kernels.ar_update(
+            self._S,
+            self._A,
+            self._M,
+            self._buf,
+            z,
+            self._sigma2,
+            self._R,
+            self._alpha,
+            self._s2_floor,
+            self._count,
+            self._Wr,
+            self.window,
+            mode,
+        )
+        self._last = z.copy()
+        self._count += 1
+        self._since_rebuild += 1
+        self._since_refit = 0
+        if not ok:  # the compiled Cholesky refit failed: the numpy refit has the fallbacks
             self._refit()
 
     def prime(self, values: np.ndarray) -> None:
@@ -622,6 +669,8 @@ class MultiARMA:
 
     def _forecast_model(self, steps: int) -> tuple[np.ndarray, np.ndarray]:
         n = self._n
+        if _ar_kernels.AVAILABLE and self.q == 0 and steps * n**3 <= 200_000:
+            return _ar_kernels.ar_forecast(self._S, self._A, self._sigma2, steps)
         Rf, psi, tri = self._horizon_rows(steps)
         Q = Rf @ self._S  # [r_h P | r_h x]
         mean = Q[:, :, n]
@@ -673,6 +722,43 @@ class ARMA(MultiARMA):
         """Mean and variance for leads 1..steps, each shape ``(steps,)``."""
         mean, var = super().forecast(steps)
         return mean[0], var[0]
+
+    def _update_compiled(self, z: np.ndarray) -> None:
+        """The same tick as the numpy code of ``update`` for q = 0, in one compiled call
+        (``swell.forecast._ar_kernels``)."""
+        if not self._alpha.flags.c_contiguous:
+            self._alpha = np.ascontiguousarray(self._alpha)
+        if not self.kalman:
+            mode = _ar_kernels.R_ZERO
+            if self._R is self._sensor_var_fixed:
+                self._R = np.zeros(self.channels)
+        elif self._sensor_var_fixed is not None:
+            mode = _ar_kernels.R_FIXED
+        else:
+            mode = _ar_kernels.R_PROPORTIONAL
+            if self._R is self._sigma2:
+                self._R = self._R.copy()
+        ok = _ar_kernels.ar_update(
+            self._S,
+            self._A,
+            self._M,
+            self._buf,
+            z,
+            self._sigma2,
+            self._R,
+            self._alpha,
+            self._s2_floor,
+            self._count,
+            self._Wr,
+            self.window,
+            mode,
+        )
+        self._last = z.copy()
+        self._count += 1
+        self._since_rebuild += 1
+        self._since_refit = 0
+        if not ok:  # the compiled Cholesky refit failed: the numpy refit has the fallbacks
+            self._refit()
 
     def prime(self, values: np.ndarray) -> None:
         super().prime(np.asarray(values, dtype=float).reshape(1, -1))

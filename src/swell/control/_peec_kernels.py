@@ -1,0 +1,142 @@
+"""Compiled (numba) kernel for the per-tick arithmetic of PEEC: errors over the horizon
+(Eqs. 4.1-4.2, 4.11-4.16), the forecast sanity figures and the structured first action
+(Eq. 4.33 via the precomputed gains of ``HorizonGains``).
+
+It computes exactly what ``swell.control.peec.horizon_errors`` and
+``PEEC.first_action_unconstrained`` compute with numpy and Pinocchio, in one call instead of
+about twenty; ``PEEC`` falls back to those when numba is missing, and the tests check that both
+agree. Orientation errors go through a unit quaternion obtained with Shepperd's method, which is
+accurate at every angle, including half turns.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+try:
+    from numba import njit
+
+    AVAILABLE = True
+except ImportError:  # pragma: no cover - numba is a declared dependency
+    AVAILABLE = False
+
+    def njit(*args, **kwargs):  # type: ignore[no-redef]
+        def wrap(fn):
+            return fn
+
+        return wrap
+
+
+@njit(cache=True, nogil=True)
+def _quaternion_vector(R: np.ndarray, out: np.ndarray) -> float:
+    """Vector part of the unit quaternion of R into ``out``, scalar part >= 0; returns it."""
+    tr = R[0, 0] + R[1, 1] + R[2, 2]
+    if tr > 0.0:
+        s = 2.0 * np.sqrt(1.0 + tr)
+        w = 0.25 * s
+        x = (R[2, 1] - R[1, 2]) / s
+        y = (R[0, 2] - R[2, 0]) / s
+        z = (R[1, 0] - R[0, 1]) / s
+    elif R[0, 0] > R[1, 1] and R[0, 0] > R[2, 2]:
+        s = 2.0 * np.sqrt(1.0 + R[0, 0] - R[1, 1] - R[2, 2])
+        w = (R[2, 1] - R[1, 2]) / s
+        x = 0.25 * s
+        y = (R[0, 1] + R[1, 0]) / s
+        z = (R[0, 2] + R[2, 0]) / s
+    elif R[1, 1] > R[2, 2]:
+        s = 2.0 * np.sqrt(1.0 + R[1, 1] - R[0, 0] - R[2, 2])
+        w = (R[0, 2] - R[2, 0]) / s
+        x = (R[0, 1] + R[1, 0]) / s
+        y = 0.25 * s
+        z = (R[1, 2] + R[2, 1]) / s
+    else:
+        s = 2.0 * np.sqrt(1.0 + R[2, 2] - R[0, 0] - R[1, 1])
+        w = (R[1, 0] - R[0, 1]) / s
+        x = (R[0, 2] + R[2, 0]) / s
+        y = (R[1, 2] + R[2, 1]) / s
+        z = 0.25 * s
+    norm = np.sqrt(w * w + x * x + y * y + z * z)
+    sign = 1.0 if w >= 0.0 else -1.0
+    out[0] = sign * x / norm
+    out[1] = sign * y / norm
+    out[2] = sign * z / norm
+    return sign * w / norm
+
+
+@njit(cache=True, nogil=True)
+def horizon_step(
+    fc_pos: np.ndarray,
+    fc_rot: np.ndarray,
+    ref_pos: np.ndarray,
+    ref_rot: np.ndarray,
+    p_ee: np.ndarray,
+    R_ee: np.ndarray,
+    p_meas: np.ndarray,
+    R_meas: np.ndarray,
+    K: np.ndarray,
+    k0: np.ndarray,
+    twist_now: np.ndarray,
+    rotation_vector: bool,
+) -> tuple[np.ndarray, np.ndarray, float, float]:
+    """Errors (L, 6), first action (6,), and the forecast's largest position deviation from the
+    measured base pose and smallest trace of R_meas^T R_i (for the sanity check).
+
+    ``fc_*`` are the forecast base poses at t+1..t+L, ``ref_*`` the world reference at the same
+    instants, ``p_ee, R_ee`` the current end-effector pose in the base frame.
+    """
+    L = K.shape[0]
+    errors = np.empty((L, 6))
+    target = np.empty(6)
+    vec = np.empty(3)
+    R_d = np.empty((3, 3))
+    R_e = np.empty((3, 3))
+    max_dev = 0.0
+    min_trace = 3.0
+    for i in range(L):
+        for a in range(3):
+            dev = abs(fc_pos[i, a] - p_meas[a])
+            if not np.isfinite(dev):
+                max_dev = np.inf  # stays: nothing compares above inf
+            elif dev > max_dev:
+                max_dev = dev
+        trace = 0.0
+        for a in range(3):
+            for b in range(3):
+                trace += R_meas[a, b] * fc_rot[i, a, b]
+        if not np.isfinite(trace):
+            min_trace = -np.inf
+        elif trace < min_trace:
+            min_trace = trace
+        # p_base_desired = R_wb^T (p_ref - p_wb);  R_base_desired = R_wb^T R_ref
+        for a in range(3):
+            acc = 0.0
+            for b in range(3):
+                acc += fc_rot[i, b, a] * (ref_pos[i, b] - fc_pos[i, b])
+            errors[i, a] = acc - p_ee[a]
+        for a in range(3):
+            for b in range(3):
+                acc = 0.0
+                for c in range(3):
+                    acc += fc_rot[i, c, a] * ref_rot[i, c, b]
+                R_d[a, b] = acc
+        for a in range(3):  # R_e = R_d R_ee^T
+            for b in range(3):
+                acc = 0.0
+                for c in range(3):
+                    acc += R_d[a, c] * R_ee[b, c]
+                R_e[a, b] = acc
+        w = _quaternion_vector(R_e, vec)
+        if rotation_vector:
+            nv = np.sqrt(vec[0] * vec[0] + vec[1] * vec[1] + vec[2] * vec[2])
+            scale = 2.0 * np.arctan2(nv, w) / nv if nv > 1e-12 else 2.0
+            for a in range(3):
+                errors[i, 3 + a] = scale * vec[a]
+        else:
+            for a in range(3):
+                errors[i, 3 + a] = vec[a]
+    for d in range(6):
+        acc = k0[d] * twist_now[d]
+        for i in range(L):
+            acc += K[i, d] * errors[i, d]
+        target[d] = acc
+    return errors, target, max_dev, min_trace

@@ -1,0 +1,47 @@
+"""The compiled AR tick (swell.forecast._ar_kernels) equals the numpy code it replaces."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from swell.forecast import _ar_kernels
+from swell.forecast.arma import MultiARMA
+
+pytestmark = pytest.mark.skipif(not _ar_kernels.AVAILABLE, reason="numba is not installed")
+
+
+def _signal(n: int, channels: int, seed: int) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    t = np.arange(n) * 0.01
+    base = np.sin(2 * np.pi * t / 1.2)[:, None] * rng.uniform(0.5, 2, channels)
+    return base + 0.01 * rng.standard_normal((n, channels))
+
+
+@pytest.mark.parametrize(
+    "options",
+    [{"kalman": True}, {"kalman": False}, {"kalman": True, "sensor_var": 1e-4}],
+    ids=["kalman", "no_kalman", "fixed_sensor_var"],
+)
+def test_compiled_tick_equals_numpy_tick(options, monkeypatch):
+    y = _signal(700, 6, seed=1)
+    compiled = MultiARMA(5, 0, window=100, channels=6, **options)
+    reference = MultiARMA(5, 0, window=100, channels=6, **options)
+    for k, sample in enumerate(y):
+        compiled.update(sample)
+        with monkeypatch.context() as m:
+            m.setattr(_ar_kernels, "AVAILABLE", False)
+            reference.update(sample)
+        if k > 100 and k % 37 == 0:
+            np.testing.assert_allclose(compiled.coefficients, reference.coefficients, atol=1e-9)
+            np.testing.assert_allclose(compiled.state, reference.state, atol=1e-10)
+            np.testing.assert_allclose(
+                compiled.state_covariance, reference.state_covariance, rtol=1e-8, atol=1e-14
+            )
+            mean_c, var_c = compiled.forecast(10)
+            with monkeypatch.context() as m:
+                m.setattr(_ar_kernels, "AVAILABLE", False)
+                mean_r, var_r = reference.forecast(10)
+            np.testing.assert_allclose(mean_c, mean_r, atol=1e-10)
+            np.testing.assert_allclose(var_c, var_r, rtol=1e-8, atol=1e-14)
+    assert compiled.n_fallbacks == reference.n_fallbacks == 0
