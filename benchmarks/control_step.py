@@ -14,7 +14,8 @@ run on `antarctic_auv` motion at 100 Hz, so the QP is active as often as it is i
 Also, in the same run: the same constrained QP posed through cvxpy (a generic modelling layer,
 full 6L-variable form of Eqs. 4.28-4.29 with parameters, solved by DAQP) against swell's structured
 step on the same ticks, as a ratio; and the wall time of a 60 s Sawyer run at 100 Hz (PEEC L = 10)
-against its simulated time. Targets: p50 under 200 us constrained; at least 50x real time.
+against its simulated time (after a 0.5 s run that loads the compiled kernels, a one-off per
+process). Targets: p50 under 200 us constrained; at least 50x real time.
 """
 
 from __future__ import annotations
@@ -153,8 +154,17 @@ def realtime_factor() -> dict:
     peec = PEEC(robot, JointResolver(robot, DT), HORIZON, 1.0, 1e-3)
     line = straight_line([0.6, -0.2, 0.3], [0.6, 0.2, 0.3], DOWN, 1.0, 58.0)
     config = LoopConfig(dt=DT, duration=60.0, warmup=2.0)
+
+    def factory() -> PoseForecaster:
+        return PoseForecaster("arma:5,0", window=100)
+
+    # load the compiled kernels first (a one-off per process, as at a controller's start-up)
+    short = LoopConfig(dt=DT, duration=0.5, warmup=2.0)
+    run_closed_loop(
+        robot, PEEC(robot, JointResolver(robot, DT), HORIZON), base, line, short, factory
+    )
     start = time.perf_counter()
-    run_closed_loop(robot, peec, base, line, config, lambda: PoseForecaster("arma:5,0", window=100))
+    run_closed_loop(robot, peec, base, line, config, factory)
     wall = time.perf_counter() - start
     return {"simulated_s": 60.0, "wall_s": wall, "realtime_factor": 60.0 / wall}
 

@@ -45,3 +45,11 @@ def test_compiled_tick_equals_numpy_tick(options, monkeypatch):
             np.testing.assert_allclose(mean_c, mean_r, atol=1e-10)
             np.testing.assert_allclose(var_c, var_r, rtol=1e-8, atol=1e-14)
     assert compiled.n_fallbacks == reference.n_fallbacks == 0
+
+
+def test_compiled_euler_rotations_equal_pinocchio():
+    import pinocchio as pin
+
+    rpy = np.random.default_rng(3).uniform(-3, 3, size=(20, 3))
+    expected = np.array([pin.rpy.rpyToMatrix(*r) for r in rpy])
+    np.testing.assert_allclose(_ar_kernels.euler_rotations(rpy), expected, atol=1e-14)

@@ -175,3 +175,25 @@ def ar_forecast(
             mean[c, h] = SP[0, n]
             var[c, h] = SP[0, 0] if SP[0, 0] > 0.0 else 0.0
     return mean, var
+
+
+@njit(cache=True, nogil=True)
+def euler_rotations(rpy: np.ndarray) -> np.ndarray:
+    """R = Rz(yaw) Ry(pitch) Rx(roll) for each row of ``rpy`` (steps, 3): (steps, 3, 3).
+    The forecast orientations of ``PoseForecaster`` in Euler mode."""
+    n = rpy.shape[0]
+    out = np.empty((n, 3, 3))
+    for i in range(n):
+        cr, sr = np.cos(rpy[i, 0]), np.sin(rpy[i, 0])
+        cp, sp = np.cos(rpy[i, 1]), np.sin(rpy[i, 1])
+        cy, sy = np.cos(rpy[i, 2]), np.sin(rpy[i, 2])
+        out[i, 0, 0] = cy * cp
+        out[i, 0, 1] = cy * sp * sr - sy * cr
+        out[i, 0, 2] = cy * sp * cr + sy * sr
+        out[i, 1, 0] = sy * cp
+        out[i, 1, 1] = sy * sp * sr + cy * cr
+        out[i, 1, 2] = sy * sp * cr - cy * sr
+        out[i, 2, 0] = -sp
+        out[i, 2, 1] = cp * sr
+        out[i, 2, 2] = cp * cr
+    return out

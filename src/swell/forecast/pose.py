@@ -35,8 +35,8 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
-import pinocchio as pin
 
+from swell.forecast import _ar_kernels
 from swell.forecast.arma import MultiARMA
 from swell.forecast.base import ScalarForecaster, check_steps
 
@@ -387,10 +387,8 @@ class PoseForecaster:
             var = np.stack([v for _, v in out])
         mt = mean.T
         if self.orientation == "euler":
-            if steps <= 32:  # Pinocchio per lead beats the vectorised form on short horizons
-                R = np.empty((steps, 3, 3))
-                for i in range(steps):
-                    R[i] = pin.rpy.rpyToMatrix(mt[i, 3:])
+            if _ar_kernels.AVAILABLE:
+                R = _ar_kernels.euler_rotations(np.ascontiguousarray(mt[:, 3:]))
             else:
                 R = euler_to_rotation(mt[:, 3:])
         else:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import logging
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -113,8 +114,9 @@ class RunLog:
 
     def healthy(self, k: int, threshold: float) -> bool:
         """False (and the run marked diverged) if tick k's error is non-finite or too large."""
-        err = float(np.linalg.norm(self.position_error[k]))
-        finite = np.isfinite(err) and np.all(np.isfinite(self.dq_command[k]))
+        e = self.position_error[k]
+        err = math.sqrt(e[0] * e[0] + e[1] * e[1] + e[2] * e[2])
+        finite = math.isfinite(err) and math.isfinite(float(self.dq_command[k].sum()))
         if finite and err <= threshold:
             return True
         self.diverged = True

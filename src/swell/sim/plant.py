@@ -47,13 +47,17 @@ class KinematicPlant:
     def step(self, command: np.ndarray) -> None:
         """Apply a joint velocity command for one control period."""
         command = self.robot.check_q(command, "joint velocity command")
-        self._queue.append(command)
-        applied = self._queue.popleft()
-        self.dq = self.dq + self.alpha * (applied - self.dq)
+        if self._queue:
+            self._queue.append(command)
+            command = self._queue.popleft()
+        self.dq = (
+            command.copy() if self.alpha == 1.0 else self.dq + self.alpha * (command - self.dq)
+        )
         q_next = self.q + self.dt * self.dq
+        if (q_next >= self.robot.lower).all() and (q_next <= self.robot.upper).all():
+            self.q = q_next
+            return
         clipped = np.clip(q_next, self.robot.lower, self.robot.upper)
-        if np.any(clipped != q_next):
-            self.limit_hits += 1
-            hit = clipped != q_next
-            self.dq[hit] = 0.0
+        self.limit_hits += 1
+        self.dq[clipped != q_next] = 0.0
         self.q = clipped
