@@ -246,3 +246,25 @@ def test_broken_forecast_is_rejected_counted_and_replaced(sawyer, caplog):
     far = StaticForecast(forecast.positions * 0 + 5.0, forecast.rotations)
     peec.step(arm, base, far, ref)
     assert peec.forecast_rejections == 2
+
+
+def test_compiled_resolution_equals_joint_resolver(sawyer):
+    from swell.control import _peec_kernels
+
+    if not _peec_kernels.AVAILABLE:
+        pytest.skip("numba is not installed")
+    resolver = JointResolver(sawyer, DT, velocity_limit=np.full(7, 0.5))
+    rng = np.random.default_rng(9)
+    for _ in range(20):
+        q = sawyer.random_configuration(rng, margin=0.0)
+        q[0] = sawyer.upper[0] - 1e-3  # one joint at its limit: the box must hold 0
+        jac = sawyer.jacobian(q)
+        target = rng.normal(size=6) * 0.2
+        pinv, lo, hi, dq, inside = _peec_kernels.resolve_first_action(
+            jac, target, q, sawyer.lower, sawyer.upper, resolver.velocity_limit, DT
+        )
+        np.testing.assert_allclose(pinv, resolver.pseudoinverse(q, jac), atol=1e-10)
+        lo_r, hi_r = resolver.bounds(q)
+        np.testing.assert_allclose(lo, lo_r, atol=1e-12)
+        np.testing.assert_allclose(hi, hi_r, atol=1e-12)
+        assert inside == bool(np.all(pinv @ target >= lo_r) and np.all(pinv @ target <= hi_r))

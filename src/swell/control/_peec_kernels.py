@@ -140,3 +140,34 @@ def horizon_step(
             acc += K[i, d] * errors[i, d]
         target[d] = acc
     return errors, target, max_dev, min_trace
+
+
+@njit(cache=True, nogil=True)
+def resolve_first_action(
+    jac: np.ndarray,
+    target: np.ndarray,
+    q: np.ndarray,
+    lower: np.ndarray,
+    upper: np.ndarray,
+    velocity_limit: np.ndarray,
+    dt: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, bool]:
+    """J^+ = J^T (J J^T)^-1, the joint speed box of ``JointResolver.bounds`` and qd = J^+ x*,
+    with whether qd lies in the box: the default resolver (W = I, no damping) in one call."""
+    m, n = jac.shape
+    gram = jac @ jac.T
+    pinv = np.linalg.solve(gram, jac).T
+    lo = np.empty(n)
+    hi = np.empty(n)
+    dq = pinv @ target
+    inside = True
+    for i in range(n):
+        a = (lower[i] - q[i]) / dt
+        b = (upper[i] - q[i]) / dt
+        lo_i = -velocity_limit[i] if -velocity_limit[i] > a else a
+        hi_i = velocity_limit[i] if velocity_limit[i] < b else b
+        lo[i] = lo_i if lo_i < 0.0 else 0.0
+        hi[i] = hi_i if hi_i > 0.0 else 0.0
+        if not (lo[i] <= dq[i] <= hi[i]):
+            inside = False
+    return pinv, lo, hi, dq, inside

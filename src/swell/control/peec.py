@@ -353,15 +353,26 @@ class PEEC:
         dq = robot.check_q(arm.dq, "dq")
         T_base_ee, jac = robot.pose_and_jacobian(q)
         _, target = self._errors_and_first_action(T_base_ee, jac @ dq, forecast, base, reference)
-        pinv = self.resolver.pseudoinverse(q, jac)
-        lo, hi = self.resolver.bounds(q)
+        resolver = self.resolver
+        if (
+            _peec_kernels.AVAILABLE
+            and resolver.weighting is None
+            and not resolver.damping.threshold
+        ):
+            pinv, lo, hi, joint_velocity, inside = _peec_kernels.resolve_first_action(
+                jac, target, q, robot.lower, robot.upper, resolver.velocity_limit, self.dt
+            )
+        else:
+            pinv = resolver.pseudoinverse(q, jac)
+            lo, hi = resolver.bounds(q)
+            joint_velocity = pinv @ target
+            inside = _within(joint_velocity, lo, hi)
 
         fallback = False
         status = "ok"
         ee_twist = target
-        joint_velocity = pinv @ target
         scale = 1.0
-        if not _within(joint_velocity, lo, hi):
+        if not inside:
             # the reduced objective is (x - x*)^T S (x - x*): if x* satisfies the limits it is
             # the QP's solution, so the solver only runs when a constraint is active
             if self.constrained:

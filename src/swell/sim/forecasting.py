@@ -26,7 +26,9 @@ class PoseForecasterLike(Protocol):
 
 
 class ForecastSource(Protocol):
-    def observe(self, tick: int, T_world_base: pin.SE3) -> None: ...
+    def observe(
+        self, tick: int, T_world_base: pin.SE3, quaternion_xyzw: np.ndarray | None = None
+    ) -> None: ...
 
     def forecast(self, tick: int, horizon: int) -> StaticForecast: ...
 
@@ -38,7 +40,9 @@ class PerfectForecast:
         self.positions = positions
         self.rotations = rotations
 
-    def observe(self, tick: int, T_world_base: pin.SE3) -> None:
+    def observe(
+        self, tick: int, T_world_base: pin.SE3, quaternion_xyzw: np.ndarray | None = None
+    ) -> None:
         return None
 
     def forecast(self, tick: int, horizon: int) -> StaticForecast:
@@ -53,9 +57,12 @@ class OnlineForecast:
         self.forecaster = forecaster
         self.latency_steps = int(latency_steps)
 
-    def observe(self, tick: int, T_world_base: pin.SE3) -> None:
-        quat = pin.Quaternion(T_world_base.rotation).coeffs()  # x, y, z, w
-        self.forecaster.update(T_world_base.translation, quat)
+    def observe(
+        self, tick: int, T_world_base: pin.SE3, quaternion_xyzw: np.ndarray | None = None
+    ) -> None:
+        if quaternion_xyzw is None:
+            quaternion_xyzw = pin.Quaternion(T_world_base.rotation).coeffs()
+        self.forecaster.update(T_world_base.translation, quaternion_xyzw)
 
     def forecast(self, tick: int, horizon: int) -> StaticForecast:
         d = self.latency_steps

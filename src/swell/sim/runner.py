@@ -137,7 +137,10 @@ def run_closed_loop(
 
     if source is not None:
         for k in range(n_warm):
-            source.observe(k - n_warm, sensor.measure(k)[0])
+            source.observe(
+                k - n_warm, sensor.measure(k)[0], sensor.quaternions[sensor.sample_index(k)]
+            )
+    true_poses = [pin.SE3(R, p) for R, p in zip(rotations, positions, strict=True)]
 
     controller.reset()
     resolver = getattr(controller, "resolver", None)
@@ -149,7 +152,7 @@ def run_closed_loop(
         T_meas, twist_meas = sensor.measure(tick)
         forecast = None
         if source is not None:
-            source.observe(k, T_meas)
+            source.observe(k, T_meas, sensor.quaternions[sensor.sample_index(tick)])
             forecast = source.forecast(k, horizon)
         ref = Reference(ref_pos[k : k + horizon + 1], ref_rot[k : k + horizon + 1], ref_twist[k])
         arm = ArmState(plant.q.copy(), plant.dq.copy())
@@ -158,7 +161,7 @@ def run_closed_loop(
         command = controller.step(arm, BaseMeasurement(T_meas, twist_meas), forecast, ref)
         elapsed = time.perf_counter() - start
 
-        T_world_ee = pin.SE3(rotations[tick], positions[tick]) * robot.fk(arm.q)
+        T_world_ee = true_poses[tick] * robot.fk(arm.q)
         log.record(k, arm, command, elapsed, T_world_ee, ref_pos[k], ref_rot[k])
         if not log.healthy(k, config.divergence_threshold):
             break

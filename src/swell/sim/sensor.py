@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
+from scipy.spatial.transform import Rotation
 
 
 @dataclass(frozen=True)
@@ -83,9 +84,17 @@ class BaseSensor:
             axis=1,
         )
         self.twists = twists + noise
+        # built once: the loop asks for one per tick
+        self._poses = [pin.SE3(R, p) for R, p in zip(self.rotations, self.positions, strict=True)]
+        self.quaternions = Rotation.from_matrix(self.rotations).as_quat()  # x, y, z, w
+
+    def sample_index(self, tick: int) -> int:
+        """Index of the true sample that the measurement at ``tick`` shows (latency applied,
+        held at the first sample before the record starts)."""
+        return max(tick - self.latency_steps, 0)
 
     def measure(self, tick: int) -> tuple[pin.SE3, np.ndarray]:
         """(T_world_base, twist_world) as measured at ``tick``: the truth ``latency_steps`` earlier
-        (held at the first sample before the record starts), plus noise."""
+        (held at the first sample before the record starts), plus noise. Treat as read-only."""
         k = max(tick - self.latency_steps, 0)
-        return pin.SE3(self.rotations[k], self.positions[k]), self.twists[k]
+        return self._poses[k], self.twists[k]
