@@ -18,6 +18,7 @@ from swell.control import (
     JointResolver,
     Reference,
     StaticForecast,
+    _peec_kernels,
     closed_form,
     horizon_errors,
     horizon_matrices,
@@ -198,12 +199,9 @@ def test_unknown_solver_and_orientation_error(sawyer):
         PEEC(sawyer, JointResolver(sawyer, DT), 10, orientation_error="euler")
 
 
+@pytest.mark.skipif(not _peec_kernels.AVAILABLE, reason="numba is not installed")
 @pytest.mark.parametrize("orientation_error", ["rotation_vector", "quaternion"])
 def test_compiled_horizon_step_equals_numpy_and_pinocchio(sawyer, orientation_error):
-    from swell.control import _peec_kernels
-
-    if not _peec_kernels.AVAILABLE:
-        pytest.skip("numba is not installed")
     peec = PEEC(sawyer, JointResolver(sawyer, DT), 10, orientation_error=orientation_error)
     for seed in range(5):
         arm, base, forecast, ref = _scene(sawyer, seed, spread=0.8)
@@ -248,11 +246,8 @@ def test_broken_forecast_is_rejected_counted_and_replaced(sawyer, caplog):
     assert peec.forecast_rejections == 2
 
 
+@pytest.mark.skipif(not _peec_kernels.AVAILABLE, reason="numba is not installed")
 def test_compiled_resolution_equals_joint_resolver(sawyer):
-    from swell.control import _peec_kernels
-
-    if not _peec_kernels.AVAILABLE:
-        pytest.skip("numba is not installed")
     resolver = JointResolver(sawyer, DT, velocity_limit=np.full(7, 0.5))
     rng = np.random.default_rng(9)
     for _ in range(20):

@@ -20,11 +20,12 @@ from swell.motion import (
     write_pose_csv,
 )
 
+# the real logs live outside the repository (see tests/shared_data.py)
+needs_data = pytest.mark.skipif(not DATA.is_dir(), reason=f"shared data {DATA} is not present")
+
 
 @pytest.fixture(scope="module")
 def shared_data() -> Path:
-    if not DATA.is_dir():
-        pytest.skip(f"shared data folder {DATA} is not present")
     return DATA
 
 
@@ -34,6 +35,7 @@ def tank(shared_data: Path) -> BaseTrajectory:
 
 
 # ---------------------------------------------------------------------------- real data
+@needs_data
 def test_tank_file_units_resampling_and_roll_period(tank: BaseTrajectory) -> None:
     assert tank.rate == pytest.approx(10.0)
     assert tank.duration == pytest.approx(24 * 60, rel=0.02)
@@ -50,6 +52,7 @@ def test_tank_file_units_resampling_and_roll_period(tank: BaseTrajectory) -> Non
     assert 0.65 <= dominant_period(roll, tank.rate) <= 0.85
 
 
+@needs_data
 def test_tank_resampling_does_not_invent_high_frequencies(shared_data: Path) -> None:
     from scipy.signal import lombscargle
 
@@ -68,6 +71,7 @@ def test_tank_resampling_does_not_invent_high_frequencies(shared_data: Path) -> 
     assert above_native_nyquist < 5e-3
 
 
+@needs_data
 @pytest.mark.parametrize("name", ["usv_rtk_gps_2024-12-04_0950", "usv_rtk_gps_2024-12-05_1037"])
 def test_nmea_heave_and_skip_report(shared_data: Path, name: str) -> None:
     tr = read(shared_data / f"{name}.nmea", "nmea")
