@@ -87,7 +87,7 @@ class PID:
     ) -> Command:
         """One control tick; ``forecast`` is ignored (feedback only)."""
         q = self.robot.check_q(arm.q)
-        T_base_ee, jac = self.robot.pose_and_jacobian(q)
+        T_base_ee, jac = self.robot.pose_and_jacobian_checked(q, self.robot.ee_frame_id)
         p_d, R_d = reference.transform_desired_to_base(base.T_world_base, 0)
         e_p = p_d - T_base_ee.translation
         e_o = quaternion_error_vector(R_d, T_base_ee.rotation)

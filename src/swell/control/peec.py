@@ -351,7 +351,7 @@ class PEEC:
         robot = self.robot
         q = robot.check_q(arm.q)
         dq = robot.check_q(arm.dq, "dq")
-        T_base_ee, jac = robot.pose_and_jacobian(q)
+        T_base_ee, jac = robot.pose_and_jacobian_checked(q, robot.ee_frame_id)
         _, target = self._errors_and_first_action(T_base_ee, jac @ dq, forecast, base, reference)
         resolver = self.resolver
         if (

@@ -669,7 +669,8 @@ class MultiARMA:
 
     def _forecast_model(self, steps: int) -> tuple[np.ndarray, np.ndarray]:
         n = self._n
-        if _ar_kernels.AVAILABLE and self.q == 0 and steps * n**3 <= 200_000:
+        # the compiled recursion costs O(steps n^2); long horizons of high orders double instead
+        if _ar_kernels.AVAILABLE and self.q == 0 and steps * n * n <= 5_000:
             return _ar_kernels.ar_forecast(self._S, self._A, self._sigma2, steps)
         Rf, psi, tri = self._horizon_rows(steps)
         Q = Rf @ self._S  # [r_h P | r_h x]

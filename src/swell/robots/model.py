@@ -138,8 +138,12 @@ class Robot:
         self, q: np.ndarray, frame: str | None = None
     ) -> tuple[pin.SE3, np.ndarray]:
         """``(T_base_frame, J)`` from one kinematic pass (what a velocity controller needs)."""
-        q = self.check_q(q)
         fid = self.ee_frame_id if frame is None else self.frame_id(frame)
+        return self.pose_and_jacobian_checked(self.check_q(q), fid)
+
+    def pose_and_jacobian_checked(self, q: np.ndarray, fid: int) -> tuple[pin.SE3, np.ndarray]:
+        """``pose_and_jacobian`` for a ``q`` already validated by ``check_q`` and a frame index:
+        the controllers' hot path, which checks its inputs once."""
         pin.computeJointJacobians(self.model, self.data, q)
         pin.updateFramePlacements(self.model, self.data)
         return self.data.oMf[fid].copy(), pin.getFrameJacobian(self.model, self.data, fid, _LWA)
