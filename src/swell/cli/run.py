@@ -21,6 +21,78 @@ if TYPE_CHECKING:
 
 DEMO_SCENARIO = "ch4_unconstrained"
 
+TORQUE_HEADER = (
+    "method",
+    "gamma",
+    "mean sum |tau| (N m)",
+    "impr. vs baseline",
+    "impr. vs wln_tuned",
+    "pos. error mean (mm)",
+    "max |tau|/limit",
+    "torque limit ticks",
+    "joint limit ticks",
+    "max |qd|/limit",
+)
+
+
+def torque_rows(result: ScenarioResult) -> list[list[str]]:
+    """Table 5.2 rows for the torque-level methods of ``result`` (empty if there are none)."""
+    rows = []
+    tuned = result.methods.get("wln_tuned")
+    tuned_mean = tuned.metrics["sum_abs_torque_Nm"]["mean"] if tuned is not None else None
+
+    def pct(value: float | None) -> str:
+        return "-" if value is None or not np.isfinite(value) else f"{100 * value:.1f}%"
+
+    for name, method in result.methods.items():
+        m = method.metrics
+        if "sum_abs_torque_Nm" not in m:
+            continue
+        mean = m["sum_abs_torque_Nm"]["mean"]
+        vs_tuned = None
+        if tuned_mean and name != "wln_tuned":
+            vs_tuned = 1.0 - mean / tuned_mean
+        status = " DIVERGED" if m.get("diverged") else ""
+        rows.append(
+            [
+                name + status,
+                f"{method.settings.get('gamma', float('nan')):g}",
+                f"{mean:.2f}",
+                pct(result.improvement(name, "sum_abs_torque_Nm")),
+                pct(vs_tuned),
+                f"{m['position_error_mm']['mean']:.2f}",
+                f"{m['max_torque_ratio']:.2f}",
+                str(m["torque_limit_violations"]),
+                str(m["joint_limit_violations"]),
+                f"{m['max_joint_speed_ratio_actual']:.2f}",
+            ]
+        )
+    return rows
+
+
+def torque_markdown(result: ScenarioResult) -> str:
+    """The Table 5.2 section of report.md ('' if the scenario has no torque-level method)."""
+    rows = torque_rows(result)
+    if not rows:
+        return ""
+    lines = [
+        "## Joint torques (Table 5.2)",
+        "",
+        "| " + " | ".join(TORQUE_HEADER) + " |",
+        "|" + "---|" * len(TORQUE_HEADER),
+    ]
+    lines += ["| " + " | ".join(row) + " |" for row in rows]
+    lines += [
+        "",
+        f"Mean over time of the sum of absolute applied joint torques; improvements are reductions "
+        f"of that mean against `{result.baseline}` and against the best-tuned WLN. max |tau|/limit "
+        "is the largest torque the controller asked for over its effort limit (> 1: clipped, "
+        "and counted in torque limit ticks); joint limit ticks count plant ticks on which a joint "
+        "hit a position limit; max |qd|/limit is the largest simulated joint speed over its "
+        "limit (torque control does not bound joint speed).",
+    ]
+    return "\n".join(lines) + "\n"
+
 
 def write_outputs(result: ScenarioResult, out_dir: Path) -> dict[str, Path]:
     """metrics.json, timeseries.npz, report.md and the figures of ``result`` in ``out_dir``."""
@@ -45,6 +117,7 @@ def write_outputs(result: ScenarioResult, out_dir: Path) -> dict[str, Path]:
                 f"{name}/step_time": log.step_time[:n],
             }
         )
+        arrays.update({f"{name}/{key}": value for key, value in log.torque_arrays().items()})
         if log.base_positions is not None:
             arrays[f"{name}/base_position"] = log.base_positions
             arrays[f"{name}/base_rotation"] = log.base_rotations
@@ -52,6 +125,14 @@ def write_outputs(result: ScenarioResult, out_dir: Path) -> dict[str, Path]:
     np.savez_compressed(series_path, **arrays)
     files = {"metrics": metrics_path, "timeseries": series_path}
     files.update(write_report(result, out_dir))
+    torque = torque_markdown(result)
+    if torque:  # insert the torque table before the notes (or at the end)
+        report = files["report"]
+        text = report.read_text(encoding="utf-8")
+        marker = "\n## Notes"
+        cut = text.find(marker) if marker in text else text.find("\n## Figures")
+        cut = cut if cut >= 0 else len(text)
+        report.write_text(text[:cut] + "\n" + torque + text[cut:], encoding="utf-8")
     return files
 
 
@@ -88,6 +169,16 @@ def run_and_report(scenario_name: str, out: Path | None, duration: float | None)
 
         result = run_scenario(scenario, report)
     console.print(console_table(result))
+    rows = torque_rows(result)
+    if rows:
+        from rich.table import Table
+
+        table = Table(title="Joint torques (Table 5.2)", title_justify="left")
+        for header in TORQUE_HEADER:
+            table.add_column(header, justify="left" if header == "method" else "right")
+        for row in rows:
+            table.add_row(*row)
+        console.print(table)
     for note in result.notes:
         console.print(f"- {note}")
     files = write_outputs(result, out_dir)

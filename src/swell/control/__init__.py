@@ -1,5 +1,12 @@
 """Controllers (Chapters 4-6, Appendix C) behind one interface (``swell.control.base``)."""
 
+from swell.control.acceleration import (
+    AccelerationReference,
+    BaseMotionMeasurement,
+    PDGains,
+    pd_acceleration,
+    torque_terms,
+)
 from swell.control.base import (
     ArmState,
     BaseForecast,
@@ -11,6 +18,7 @@ from swell.control.base import (
 )
 from swell.control.feedback import PID, PIDFeedforward, PIDGains
 from swell.control.peec import PEEC, closed_form, horizon_errors, horizon_matrices
+from swell.control.pjtm import PJTM, mean_gravity_change, mean_gravity_change_base
 from swell.control.redundancy import (
     Damping,
     JointLimitWeighting,
@@ -19,10 +27,21 @@ from swell.control.redundancy import (
     weighted_pseudoinverse,
 )
 from swell.control.resolve import JointResolver, joint_limit_centering
+from swell.control.wln import WLN, TorqueController
 
 __all__ = [
     "PEEC",
     "PID",
+    "PJTM",
+    "WLN",
+    "AccelerationReference",
+    "BaseMotionMeasurement",
+    "PDGains",
+    "TorqueController",
+    "mean_gravity_change",
+    "mean_gravity_change_base",
+    "pd_acceleration",
+    "torque_terms",
     "ArmState",
     "BaseForecast",
     "BaseMeasurement",

@@ -1,4 +1,5 @@
-"""Simulation: plants, sensors, references and the closed loop (``run_closed_loop``)."""
+"""Simulation: plants, sensors, references and the closed loops (``run_closed_loop``, and
+``run_torque_loop`` for torque-level control)."""
 
 from swell.sim.forecasting import OnlineForecast, PerfectForecast
 from swell.sim.log import RunLog
@@ -7,9 +8,15 @@ from swell.sim.plant import KinematicPlant
 from swell.sim.reference import FixedPose, Waypoints, straight_line
 from swell.sim.runner import LoopConfig, run_closed_loop
 from swell.sim.sensor import BaseSensor, SensorConfig
+from swell.sim.torque_plant import BaseSamples, TorquePlant
+from swell.sim.torque_runner import TorqueLoopConfig, run_torque_loop
 
 __all__ = [
+    "BaseSamples",
     "BaseSensor",
+    "TorqueLoopConfig",
+    "TorquePlant",
+    "run_torque_loop",
     "FixedPose",
     "KinematicPlant",
     "LoopConfig",

@@ -53,6 +53,14 @@ class RunLog:
     base_rotations: np.ndarray | None = None
     reference_positions: np.ndarray | None = None
     statuses: dict[str, int] = field(default_factory=dict)
+    # torque-level runs (Chapter 5) only; None for kinematic runs
+    tau_command: np.ndarray | None = None  # (n, nv) what the controller asked for (N m)
+    tau_applied: np.ndarray | None = None  # (n, nv) what the plant applied, within limits
+    effort_limit: np.ndarray | None = None  # (nv,)
+    torque_clipped: np.ndarray | None = None  # (n,) bool: controller or plant clipped
+    gravity_change: np.ndarray | None = None  # (n, 3) PJTM's Delta g (Eq. 5.17), base frame
+    plant_torque_clips: int = 0
+    controller_torque_clips: int = 0
 
     @classmethod
     def allocate(
@@ -88,6 +96,29 @@ class RunLog:
             saturated=np.zeros(steps, dtype=bool),
             fallback=np.zeros(steps, dtype=bool),
         )
+
+    def allocate_torque(self, effort_limit: np.ndarray) -> None:
+        """Add the torque series of a torque-level run (Chapter 5) to an allocated log."""
+        steps, nv = self.q.shape
+        self.tau_command = np.zeros((steps, nv))
+        self.tau_applied = np.zeros((steps, nv))
+        self.effort_limit = np.asarray(effort_limit, dtype=float).copy()
+        self.torque_clipped = np.zeros(steps, dtype=bool)
+        self.gravity_change = np.zeros((steps, 3))
+
+    def record_torque(
+        self,
+        k: int,
+        commanded: np.ndarray,
+        applied: np.ndarray,
+        clipped: bool,
+        gravity_change: np.ndarray | None = None,
+    ) -> None:
+        self.tau_command[k] = commanded
+        self.tau_applied[k] = applied
+        self.torque_clipped[k] = clipped
+        if gravity_change is not None:
+            self.gravity_change[k] = gravity_change
 
     def record(
         self,
@@ -155,5 +186,19 @@ class RunLog:
             step_time=self.step_time[:n],
             saturated=self.saturated[:n],
             fallback=self.fallback[:n],
+            **self.torque_arrays(),
         )
         return path
+
+    def torque_arrays(self) -> dict[str, np.ndarray]:
+        """The torque series (N m) of a torque-level run, trimmed to ``n``; empty otherwise."""
+        if self.tau_applied is None:
+            return {}
+        n = self.n
+        return {
+            "tau_command": self.tau_command[:n],
+            "tau_applied": self.tau_applied[:n],
+            "effort_limit": self.effort_limit,
+            "torque_clipped": self.torque_clipped[:n],
+            "gravity_change": self.gravity_change[:n],
+        }

@@ -1,4 +1,5 @@
-"""Metrics of a run (Tables 4.2-4.6): tracking error, joint speed use, QP status, step time."""
+"""Metrics of a run (Tables 4.2-4.6, 5.2): tracking error, joint speed use, QP status, step time,
+and for torque-level runs the joint torques and limit violations."""
 
 from __future__ import annotations
 
@@ -55,4 +56,40 @@ def run_metrics(log: RunLog, skip: float = 0.0) -> dict:
     }
     if log.diverged:
         out["divergence"] = log.divergence
+    if log.tau_applied is not None:
+        out.update(torque_metrics(log, skip))
     return out
+
+
+def torque_metrics(log: RunLog, skip: float = 0.0) -> dict:
+    """Torque metrics of a torque-level run (Table 5.2), ignoring the first ``skip`` seconds.
+
+    - ``sum_abs_torque_Nm``: sum over joints of |tau_i| (applied), mean/min/max/rms over time;
+      its mean is the number of Table 5.2;
+    - ``mean_abs_torque_Nm``: per joint, the mean over time of |tau_i| (list);
+    - ``max_torque_ratio``: largest |commanded tau_i| / effort limit_i (> 1: the controller
+      asked for more than the arm has, and was clipped);
+    - ``torque_limit_violations``: ticks on which any commanded torque exceeded its limit
+      (the controller clipped them; ``plant_torque_clips`` counts what still reached the plant);
+    - ``joint_limit_violations``: ticks on which a joint hit a position limit in the plant;
+    - ``max_joint_speed_ratio_actual``: largest |qd_i| / qd_max_i of the simulated joints;
+    - ``joint_speed_violations_actual``: ticks with any joint faster than its limit.
+    """
+    n = log.n
+    start = min(int(round(skip / log.dt)), max(n - 1, 0))
+    applied = np.abs(log.tau_applied[start:n])
+    commanded = np.abs(log.tau_command[:n])
+    limit = log.effort_limit
+    ratio = commanded / limit
+    speed = np.abs(log.dq[:n]) / log.velocity_limit
+    return {
+        "sum_abs_torque_Nm": _stats(applied.sum(axis=1)),
+        "mean_abs_torque_Nm": applied.mean(axis=0).tolist() if applied.size else [],
+        "max_torque_ratio": float(ratio.max()) if n else float("nan"),
+        "torque_limit_violations": int(np.sum(np.any(ratio > 1.0 + 1e-9, axis=1))),
+        "controller_torque_clips": int(log.controller_torque_clips),
+        "plant_torque_clips": int(log.plant_torque_clips),
+        "joint_limit_violations": int(log.position_limit_hits),
+        "max_joint_speed_ratio_actual": float(speed.max()) if n else float("nan"),
+        "joint_speed_violations_actual": int(np.sum(np.any(speed > 1.0 + 1e-9, axis=1))),
+    }

@@ -20,7 +20,8 @@ import numpy as np
 from swell.robots import BUILTIN
 
 SCENARIO_PACKAGE = "swell.sim.scenarios"
-CONTROLLERS = ("pid", "pid_feedforward", "peec")
+CONTROLLERS = ("pid", "pid_feedforward", "peec", "wln", "pjtm")
+TORQUE_CONTROLLERS = ("wln", "pjtm")  # torque-level (Chapter 5): run on the torque plant
 BASE_KINDS = ("preset", "file", "hand_moved_board", "relative_target", "still")
 REFERENCE_KINDS = ("line", "shuttle", "waypoints", "fixed")
 
@@ -127,6 +128,11 @@ class MethodSpec:
     Q: float = 1e-3
     constrained: bool = True
     label: str = ""
+    gamma: float = 0.5  # null-space damping (wln, pjtm; Eqs. 5.12, 5.15)
+
+    @property
+    def torque_level(self) -> bool:
+        return self.controller in TORQUE_CONTROLLERS
 
 
 @dataclass
@@ -135,6 +141,7 @@ class TuningSpec:
     ki: list[float]
     ko: list[float]
     duration: float
+    gamma: list[float] = field(default_factory=list)  # grid for tuned WLN baselines
 
 
 @dataclass
@@ -170,6 +177,8 @@ class Scenario:
     sweep: SweepSpec | None
     baseline: str
     source: str = ""
+    pd: dict = field(default_factory=lambda: {"kp": 30.0, "kv": 12.0, "ko": 30.0, "kw": 12.0})
+    plant_substeps: int = 10  # RK4 substeps per control tick of the torque plant
 
     @property
     def dt(self) -> float:
@@ -266,7 +275,16 @@ def _method(table: _Table, index: int) -> MethodSpec:
             f"'{table.key('controller')}' must be one of {CONTROLLERS}, got {spec.controller!r}"
         )
     spec.label = table.get("label", str, spec.name)
-    if spec.controller == "peec":
+    if spec.controller in TORQUE_CONTROLLERS:
+        spec.gamma = table.number("gamma", 0.5, minimum=0.0)
+        if spec.controller == "pjtm":
+            horizon = table.get("horizon", int, 0)
+            if horizon < 0:
+                raise ScenarioError(f"'{table.key('horizon')}' must be >= 0 steps, got {horizon}")
+            spec.horizon = horizon
+        else:
+            spec.tuned = table.get("tuned", bool, False)
+    elif spec.controller == "peec":
         horizon = table.get("horizon", int)
         if horizon < 1:
             raise ScenarioError(f"'{table.key('horizon')}' must be >= 1 step, got {horizon}")
@@ -315,7 +333,17 @@ def parse_scenario(data: dict, source: str = "") -> Scenario:
     plant_delay = plant.get("delay_steps", int, 0)
     if plant_delay < 0:
         raise ScenarioError(f"'plant.delay_steps' must be >= 0, got {plant_delay}")
+    substeps = plant.get("substeps", int, 10)
+    if substeps < 1:
+        raise ScenarioError(f"'plant.substeps' must be >= 1, got {substeps}")
     plant.done()
+
+    pd_t = top.table("pd", required=False)  # Eq. 5.20 gains, Table 5.1 (ko: see acceleration.py)
+    pd = {
+        k: pd_t.number(k, d, minimum=0.0)
+        for k, d in (("kp", 30.0), ("kv", 12.0), ("ko", 30.0), ("kw", 12.0))
+    }
+    pd_t.done()
 
     limits = top.table("limits", required=False)
     rpm = limits.number("joint_speed_rpm", None, minimum=0.0, strict=True)
@@ -337,12 +365,21 @@ def parse_scenario(data: dict, source: str = "") -> Scenario:
     tuning = None
     if "tuning" in data:
         t = top.table("tuning")
+        pid_tuned = any(m.tuned and not m.torque_level for m in methods)
+        grid = [] if not pid_tuned else ...
         tuning = TuningSpec(
-            kp=[float(v) for v in t.get("kp", list)],
-            ki=[float(v) for v in t.get("ki", list)],
-            ko=[float(v) for v in t.get("ko", list)],
+            kp=[float(v) for v in t.get("kp", list, grid)],
+            ki=[float(v) for v in t.get("ki", list, grid)],
+            ko=[float(v) for v in t.get("ko", list, grid)],
             duration=t.number("duration", duration, minimum=0.0, strict=True),
+            gamma=[float(v) for v in t.get("gamma", list, [])],
         )
+        if any(m.tuned and m.torque_level for m in methods):
+            if not tuning.gamma or min(tuning.gamma) < 0:
+                raise ScenarioError(
+                    "'tuning.gamma' must list the null-space damping values (>= 0) to try for "
+                    "the tuned WLN baseline"
+                )
         t.done()
     if any(m.tuned for m in methods) and tuning is None:
         raise ScenarioError("a method has 'tuned = true' but the scenario has no [tuning] table")
@@ -394,6 +431,8 @@ def parse_scenario(data: dict, source: str = "") -> Scenario:
         sweep=sweep,
         baseline=baseline,
         source=source,
+        pd=pd,
+        plant_substeps=substeps,
     )
     top.done()
     return scenario

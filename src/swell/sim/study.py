@@ -21,6 +21,9 @@ import numpy as np
 import pinocchio as pin
 
 from swell.control import PEEC, PID, JointResolver, PIDFeedforward, PIDGains
+from swell.control.acceleration import PDGains
+from swell.control.pjtm import PJTM
+from swell.control.wln import WLN
 from swell.robots import Robot, load
 from swell.robots.ik import UnreachableError, solve_ik
 from swell.sim.log import RunLog
@@ -30,6 +33,7 @@ from swell.sim.result import MethodResult, ScenarioResult, Sweep
 from swell.sim.runner import LoopConfig, run_closed_loop
 from swell.sim.scenario import MethodSpec, Scenario, ScenarioError
 from swell.sim.sensor import SensorConfig
+from swell.sim.torque_runner import TorqueLoopConfig, run_torque_loop
 
 if TYPE_CHECKING:
     from swell.motion import BaseTrajectory
@@ -142,7 +146,11 @@ def forecaster_factory(scenario: Scenario) -> Callable[[], object]:
 
 def make_controller(
     robot: Robot, scenario: Scenario, method: MethodSpec, gains: PIDGains | None = None
-) -> PEEC | PID:
+) -> PEEC | PID | WLN | PJTM:
+    if method.controller == "wln":
+        return WLN(robot, scenario.dt, method.gamma, PDGains(**scenario.pd))
+    if method.controller == "pjtm":
+        return PJTM(robot, scenario.dt, method.horizon, method.gamma, PDGains(**scenario.pd))
     cap = None if scenario.joint_speed_cap is None else np.full(robot.nv, scenario.joint_speed_cap)
     limit = robot.velocity_limit if cap is None else np.minimum(cap, robot.velocity_limit)
     resolver = JointResolver(robot, scenario.dt, velocity_limit=limit)
@@ -166,6 +174,16 @@ def _loop_config(scenario: Scenario, duration: float, sensor: SensorConfig) -> L
 
 def _settings(method: MethodSpec, controller, scenario: Scenario, sensor: SensorConfig) -> dict:
     out: dict = {"controller": method.controller, "latency_s": sensor.latency}
+    if method.torque_level:
+        out = {"controller": method.controller, "gamma": method.gamma, **scenario.pd}
+        out["plant"] = f"rigid body, RK4, {scenario.plant_substeps} substeps per tick"
+        if method.controller == "pjtm":
+            out["horizon"] = method.horizon
+            forecast = "perfect" if scenario.forecast_model == "perfect" else "online"
+            out["forecaster"] = forecast if method.horizon else "none (L = 0)"
+        else:
+            out["tuned"] = method.tuned
+        return out
     if isinstance(controller, PEEC):
         out.update(
             horizon=method.horizon,
@@ -220,6 +238,11 @@ class ScenarioRunner:
             def progress(done: int, total: int) -> None:
                 report(name, done, total)
 
+        if method.torque_level:
+            log = self._run_torque(controller, duration or scenario.duration, name, progress)
+            metrics = run_metrics(log, skip=scenario.skip)
+            settings = _settings(method, controller, scenario, sensor)
+            return MethodResult(name, log, metrics, settings, method.label)
         log: RunLog = run_closed_loop(
             self.robot,
             controller,
@@ -234,6 +257,60 @@ class ScenarioRunner:
         return MethodResult(
             name, log, metrics, _settings(method, controller, scenario, sensor), method.label
         )
+
+    def _run_torque(self, controller, duration: float, name: str, progress) -> RunLog:
+        """A torque-level run (Chapter 5): true base state, perfect or online forecast."""
+        scenario = self.scenario
+        perfect = scenario.forecast_model == "perfect"
+        config = TorqueLoopConfig(
+            dt=scenario.dt,
+            duration=duration,
+            warmup=0.0 if perfect else scenario.warmup,
+            substeps=scenario.plant_substeps,
+        )
+        return run_torque_loop(
+            self.robot,
+            controller,
+            self.base,
+            self.reference,
+            config,
+            forecaster="perfect" if perfect else self.forecaster,
+            name=name,
+            progress=progress,
+        )
+
+    def tune_gamma(self, method: MethodSpec) -> tuple[float, list[tuple[float, float]]]:
+        """Best null-space damping gamma for a tuned WLN on the ``tuning.gamma`` grid.
+
+        Each gamma runs the first ``tuning.duration`` seconds; its score is the mean sum of
+        absolute joint torques (Table 5.2's measure). Runs that diverge, hit a joint limit or
+        track worse than three times the untuned method's mean position error are discarded, so
+        torque is not bought with tracking. Returns the best gamma and every (gamma, score).
+        """
+        tuning = self.scenario.tuning
+        if tuning is None or not tuning.gamma:
+            raise ScenarioError(f"method {method.name!r} is tuned but 'tuning.gamma' is empty")
+        reference = self.run(method, duration=tuning.duration, quiet=True).metrics
+        max_error = 3.0 * max(reference["position_error_mm"]["mean"], 1e-3)
+        best, best_score, scores = None, np.inf, []
+        for i, gamma in enumerate(tuning.gamma):
+            candidate = replace(method, gamma=gamma)
+            metrics = self.run(candidate, duration=tuning.duration, quiet=True).metrics
+            if self.progress is not None:
+                self.progress(f"tuning {method.name}", i + 1, len(tuning.gamma))
+            score = metrics["sum_abs_torque_Nm"]["mean"]
+            ok = (
+                not metrics["diverged"]
+                and metrics["joint_limit_violations"] == 0
+                and metrics["position_error_mm"]["mean"] <= max_error
+                and np.isfinite(score)
+            )
+            scores.append((gamma, float(score) if ok else float("nan")))
+            if ok and score < best_score:
+                best, best_score = gamma, score
+        if best is None:
+            raise ScenarioError(f"every gamma on the tuning grid failed for {method.name!r}")
+        return float(best), scores
 
     def tune(self, method: MethodSpec, sensor: SensorConfig | None = None) -> PIDGains:
         """Best (kp, ki, ko) on the grid of the scenario's [tuning] table.
@@ -280,10 +357,21 @@ def run_scenario(scenario: Scenario, progress: Progress | None = None) -> Scenar
     methods: dict[str, MethodResult] = {}
     notes: list[str] = []
     for method in scenario.methods:
-        gains = runner.tune(method) if method.tuned else None
+        if method.tuned and method.torque_level:
+            gamma, scores = runner.tune_gamma(method)
+            method = replace(method, gamma=gamma)
+            grid = ", ".join(f"{g:g}: {s:.2f}" for g, s in scores)
+            notes.append(
+                f"{method.name}: best null-space damping on the tuning grid gamma={gamma:g} "
+                f"(first {scenario.tuning.duration:g} s, mean sum |tau| in N m per gamma: {grid}; "
+                "nan = diverged, hit a joint limit or tracked > 3x worse)"
+            )
+            gains = None
+        else:
+            gains = runner.tune(method) if method.tuned else None
         result = runner.run(method, gains)
         methods[method.name] = result
-        if method.tuned:
+        if method.tuned and not method.torque_level:
             notes.append(
                 f"{method.name}: best gains on the tuning grid kp={gains.kp:g}, ki={gains.ki:g}, "
                 f"ko={gains.ko:g} (first {scenario.tuning.duration:g} s, position + angle error "

@@ -1,0 +1,79 @@
+"""Time the Chapter 5 torque-level control steps (WLN, PJTM L = 0 and L = 30) for Sawyer.
+
+    python benchmarks/torque_step.py [--json FILE] [--ticks N]
+
+The ticks replay a closed-loop torque run on `spir` motion at 100 Hz (the ch5_pjtm task, perfect
+forecast of the base rotations), so each step sees realistic states. Timed per tick: the
+controller step alone (the per-tick dynamics from Pinocchio, the PD law of Eq. 5.20, the
+resolution of Eq. 5.12 or 5.14 and, for PJTM, the predicted gravity of Eq. 5.17 and dM/dt). Also
+the wall time of the torque plant per control tick (RK4, 10 substeps) and the real-time factor
+of the whole loop.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from swell.control.pjtm import PJTM  # noqa: E402
+from swell.control.wln import WLN  # noqa: E402
+from swell.motion import generate  # noqa: E402
+from swell.robots import load  # noqa: E402
+from swell.sim.metrics import run_metrics  # noqa: E402
+from swell.sim.reference import straight_line  # noqa: E402
+from swell.sim.torque_runner import TorqueLoopConfig, run_torque_loop  # noqa: E402
+from timing import write_json  # noqa: E402
+
+DT = 0.01
+DOWN = np.diag([1.0, -1.0, -1.0])
+
+
+def replay(name: str, make, ticks: int) -> dict:
+    robot = load("sawyer")
+    duration = ticks * DT
+    base = generate("spir", duration=duration + 2.0, rate=100, seed=1)
+    line = straight_line([0.6, -0.2, 0.3], [0.6, 0.2, 0.3], DOWN, 1.0, duration - 1.0)
+    config = TorqueLoopConfig(dt=DT, duration=duration)
+    controller = make(robot)
+    start = time.perf_counter()
+    log = run_torque_loop(robot, controller, base, line, config, name=name)
+    wall = time.perf_counter() - start
+    steps = log.step_time[: log.n] * 1e6
+    metrics = run_metrics(log)
+    return {
+        "ticks": int(log.n),
+        "step_p50_us": float(np.median(steps)),
+        "step_p99_us": float(np.percentile(steps, 99)),
+        "plant_and_loop_per_tick_us": float((wall - steps.sum() * 1e-6) / log.n * 1e6),
+        "realtime_factor": float(log.n * DT / wall),
+        "mean_sum_abs_torque_Nm": metrics["sum_abs_torque_Nm"]["mean"],
+    }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--json", help="write results to this JSON file")
+    parser.add_argument("--ticks", type=int, default=1000)
+    args = parser.parse_args()
+    methods = {
+        "wln": lambda r: WLN(r, DT, gamma=0.5),
+        "pjtm_L0": lambda r: PJTM(r, DT, horizon=0, gamma=0.5),
+        "pjtm_L30": lambda r: PJTM(r, DT, horizon=30, gamma=0.5),
+    }
+    results = {
+        "robot": "sawyer",
+        "rate_hz": 1 / DT,
+        "plant": "RK4, 10 substeps per tick (1 kHz)",
+        **{name: replay(name, make, args.ticks) for name, make in methods.items()},
+        "targets": {"step_p50_us": 200.0},
+    }
+    write_json(results, args.json)
+
+
+if __name__ == "__main__":
+    main()

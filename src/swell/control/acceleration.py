@@ -1,0 +1,248 @@
+"""Acceleration-level end-effector control on a moving base (Section 5.3.3, Eq. 5.20), and the
+per-tick dynamic terms every torque-level controller needs (Eq. 5.8).
+
+Frames. The arm's Jacobian J (``Robot.jacobian``) maps joint velocities to the end-effector twist
+*relative to the base*, expressed in the base frame {B}. The world-frame (inertial) end-effector
+acceleration on a moving base is
+
+    a_world = a_drift(q, qd, base) + blockdiag(R, R) J qdd,          R = R_world_base,
+
+where the drift a_drift is everything that does not depend on qdd: the base acceleration
+dv_b/dt and dw_b/dt, the tangential S(dw_b/dt) r, centripetal S(w_b) S(w_b) r and Coriolis
+2 S(w_b) R J_v qd terms of Eq. 5.20 (r = p_world_ee - p_world_base), the angular coupling
+S(w_b) R J_w qd (which Eq. 5.20 as printed leaves out) and R Jdot qd. Rather than expanding those
+cross products by hand, a_drift is computed exactly by Pinocchio: the arm on its free-flyer root
+(``Robot.free_flyer``) with the base's configuration, velocity and acceleration prescribed and
+qdd = 0, and the *classical* acceleration of the end-effector frame read in the world-aligned
+frame (``pin.getFrameClassicalAcceleration``, LOCAL_WORLD_ALIGNED). The tests check it against
+finite differences of the world-frame end-effector velocity along the true motion.
+
+PD law (Eq. 5.20). With the reference in the world frame (position p_d, orientation R_d, twist
+[v_d; w_d], acceleration [dv_d; dw_d]) and the measured world-frame end-effector pose and twist,
+
+    a_des = [dv_d + K_p e_p + K_v (v_d - v);  dw_d + K_o e_o + K_w (w_d - w)]      (world)
+
+and the base-frame task acceleration handed to the redundancy resolution (App. C eq. 28,
+J qdd + Jdot qd = xdd) is
+
+    xdd = blockdiag(R, R)^T (a_des - a_drift) + Jdot qd,
+
+so that J qdd + Jdot qd = xdd gives exactly a_world = a_des: the base compensation terms of
+Eq. 5.20 are all inside a_drift. e_p = p_d - p; e_o = log(R_d R^T) (rotation vector, world frame).
+Why the rotation vector rather than the quaternion vector part of App. B: eps = sin(theta/2) a has
+half the small-angle stiffness, so K_o would have to be doubled to match K_p; with log(R_d R^T),
+K_o = K_p = 30 gives the orientation loop the same stiffness and damping ratio
+(K_w / (2 sqrt(K_o)) = 1.1) as the position loop. Table 5.1 gives K_p 30, K_v 12, K_w 12 and no K_o;
+K_o = 30 is this library's choice.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, field
+
+import numpy as np
+import pinocchio as pin
+
+from swell.control.base import BaseMeasurement, Reference
+from swell.robots import Robot
+from swell.robots.dynamics import STANDARD_GRAVITY, BaseState
+from swell.robots.validation import check_vector
+
+logger = logging.getLogger(__name__)
+
+_LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+_ZERO3 = np.zeros(3)
+
+
+@dataclass
+class BaseMotionMeasurement(BaseMeasurement):
+    """A ``BaseMeasurement`` with the base acceleration too (Chapter 5 assumes the current base
+    state, pose, velocity and acceleration, is known).
+
+    Attributes:
+        acceleration_world: [dv/dt; dw/dt] (6,) of the base origin, world frame, or None.
+    """
+
+    acceleration_world: np.ndarray | None = None
+
+
+@dataclass
+class AccelerationReference(Reference):
+    """A ``Reference`` with the desired end-effector acceleration [dv_d; dw_d] at t (world)."""
+
+    acceleration_world: np.ndarray = field(default_factory=lambda: np.zeros(6))
+
+
+@dataclass(frozen=True)
+class PDGains:
+    """Gains of Eq. 5.20 (Table 5.1: K_p 30, K_v 12, K_w 12; K_o 30 chosen, see module doc)."""
+
+    kp: float = 30.0
+    kv: float = 12.0
+    ko: float = 30.0
+    kw: float = 12.0
+
+    def __post_init__(self) -> None:
+        for name in ("kp", "kv", "ko", "kw"):
+            value = getattr(self, name)
+            if not (np.isfinite(value) and value >= 0):
+                raise ValueError(f"PD gain {name} must be finite and >= 0, got {value}")
+
+
+def base_state_of(base: BaseMeasurement) -> tuple[BaseState, bool]:
+    """The ``BaseState`` of a measurement, and whether twist and acceleration were both given.
+
+    A missing twist or acceleration is taken as zero; the caller reports that (it is not silent).
+    """
+    twist = getattr(base, "twist_world", None)
+    acc = getattr(base, "acceleration_world", None)
+    complete = twist is not None and acc is not None
+    state = BaseState(
+        base.T_world_base.rotation,
+        np.zeros(6) if twist is None else check_vector(twist, 6, "base.twist_world"),
+        np.zeros(6) if acc is None else check_vector(acc, 6, "base.acceleration_world"),
+    )
+    return state, complete
+
+
+@dataclass
+class TorqueTerms:
+    """Everything a torque-level controller needs at one instant (Eq. 5.8 and Eq. 5.20).
+
+    Attributes:
+        T_world_ee: world pose of the end-effector.
+        ee_twist_world: [v; w] of the end-effector in the world (absolute, base motion included).
+        drift_world: classical world acceleration of the end-effector at qdd = 0 (6,).
+        R_world_base: base orientation.
+        jacobian, jacobian_dot: J and dJ/dt relative to the base, base frame (6 x n).
+        mass: M(q) (n x n); mass_inv: its inverse.
+        bias: tau_c + tau_b (n,): Coriolis/centripetal and base-induced torques at qdd = 0.
+        gravity: tau_g (n,) for the base's current tilt (App. C eq. 24).
+        dq: the joint velocities the terms were evaluated at.
+    """
+
+    T_world_ee: pin.SE3
+    ee_twist_world: np.ndarray
+    drift_world: np.ndarray
+    R_world_base: np.ndarray
+    jacobian: np.ndarray
+    jacobian_dot: np.ndarray
+    mass: np.ndarray
+    mass_inv: np.ndarray
+    bias: np.ndarray
+    gravity: np.ndarray
+    dq: np.ndarray
+
+    def world_acceleration(self, ddq: np.ndarray) -> np.ndarray:
+        """a_world = a_drift + blockdiag(R, R) J qdd: the end-effector's world acceleration."""
+        rel = self.jacobian @ ddq
+        R = self.R_world_base
+        return self.drift_world + np.concatenate((R @ rel[:3], R @ rel[3:]))
+
+    def task_acceleration(self, accel_world: np.ndarray) -> np.ndarray:
+        """xdd (base frame) with J qdd + Jdot qd = xdd  <=>  a_world = ``accel_world``."""
+        d = accel_world - self.drift_world
+        R_t = self.R_world_base.T
+        rel = np.concatenate((R_t @ d[:3], R_t @ d[3:]))
+        return rel + self.jacobian_dot @ self.dq
+
+
+def _ee_frame_in_free_flyer(robot: Robot) -> int:
+    ff_model, _ = robot.free_flyer()
+    name = robot.ee_frame
+    if not ff_model.existFrame(name):  # appendModel keeps the arm's frame names
+        raise ValueError(f"free-flyer model of {robot.name!r} has no frame {name!r}")
+    return int(ff_model.getFrameId(name))
+
+
+def free_flyer_state(
+    robot: Robot, q: np.ndarray, dq: np.ndarray, base: BaseState, p_world_base: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Pinocchio free-flyer (q, v, a) with the base's motion prescribed and qdd = 0."""
+    v_base, a_base = base.free_flyer_velocity()
+    nv = robot.nv
+    q_ff = np.empty(7 + nv)
+    q_ff[:3] = p_world_base
+    q_ff[3:7] = pin.Quaternion(base.R_world_base).normalized().coeffs()
+    q_ff[7:] = q
+    v_ff = np.concatenate((v_base, dq))
+    a_ff = np.concatenate((a_base, np.zeros(nv)))
+    return q_ff, v_ff, a_ff
+
+
+def torque_terms(
+    robot: Robot,
+    q: np.ndarray,
+    dq: np.ndarray,
+    base: BaseState,
+    p_world_base: np.ndarray | None = None,
+    gravity_world: np.ndarray = STANDARD_GRAVITY,
+) -> TorqueTerms:
+    """The dynamic and kinematic terms of one tick (Eqs. 5.8, 5.20), all from Pinocchio.
+
+    Two free-flyer RNEAs at qdd = 0 (with and without gravity) give tau_c + tau_b and tau_g
+    (gravity enters linearly); a free-flyer forward-kinematics pass with the base acceleration gives
+    the end-effector's world pose, twist and drift acceleration; the fixed-base model gives J, Jdot
+    and M (CRBA).
+    """
+    ff_model, ff_data = robot.free_flyer()
+    p = np.zeros(3) if p_world_base is None else check_vector(p_world_base, 3, "p_world_base")
+    q_ff, v_ff, a_ff = free_flyer_state(robot, q, dq, base, p)
+
+    ff_model.gravity.linear = _ZERO3
+    bias = pin.rnea(ff_model, ff_data, q_ff, v_ff, a_ff)[6:].copy()
+    ff_model.gravity.linear = check_vector(gravity_world, 3, "gravity_world")
+    gravity = pin.rnea(ff_model, ff_data, q_ff, v_ff, a_ff)[6:] - bias
+
+    fid = _ee_frame_in_free_flyer(robot)
+    pin.forwardKinematics(ff_model, ff_data, q_ff, v_ff, a_ff)
+    pin.updateFramePlacement(ff_model, ff_data, fid)
+    acc = pin.getFrameClassicalAcceleration(ff_model, ff_data, fid, _LWA)
+    vel = pin.getFrameVelocity(ff_model, ff_data, fid, _LWA)
+
+    model, data = robot.model, robot.data
+    pin.computeJointJacobiansTimeVariation(model, data, q, dq)
+    pin.updateFramePlacements(model, data)
+    jac = pin.getFrameJacobian(model, data, robot.ee_frame_id, _LWA)
+    jac_dot = pin.getFrameJacobianTimeVariation(model, data, robot.ee_frame_id, _LWA)
+    mass = pin.crba(model, data, q).copy()
+    terms = TorqueTerms(
+        T_world_ee=ff_data.oMf[fid].copy(),
+        ee_twist_world=np.concatenate((vel.linear, vel.angular)),
+        drift_world=np.concatenate((acc.linear, acc.angular)),
+        R_world_base=base.R_world_base,
+        jacobian=jac,
+        jacobian_dot=jac_dot,
+        mass=mass,
+        mass_inv=np.linalg.inv(mass),
+        bias=bias,
+        gravity=gravity,
+        dq=dq,
+    )
+    return terms
+
+
+def pd_acceleration(
+    terms: TorqueTerms, reference: Reference, gains: PDGains
+) -> tuple[np.ndarray, np.ndarray]:
+    """The desired world acceleration a_des of Eq. 5.20 and the base-frame task acceleration xdd.
+
+    Returns ``(a_des, xdd)``; see the module docstring for the frames. The desired acceleration of
+    the reference is ``reference.acceleration_world`` when the reference carries one
+    (``AccelerationReference``), else zero.
+    """
+    T = terms.T_world_ee
+    e_p = reference.positions[0] - T.translation
+    e_o = pin.log3(reference.rotations[0] @ T.rotation.T)
+    twist_d = reference.twist_world
+    acc_d = getattr(reference, "acceleration_world", None)
+    acc_d = np.zeros(6) if acc_d is None else acc_d
+    tw = terms.ee_twist_world
+    a_des = np.concatenate(
+        (
+            acc_d[:3] + gains.kp * e_p + gains.kv * (twist_d[:3] - tw[:3]),
+            acc_d[3:] + gains.ko * e_o + gains.kw * (twist_d[3:] - tw[3:]),
+        )
+    )
+    return a_des, terms.task_acceleration(a_des)

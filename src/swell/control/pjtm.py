@@ -1,0 +1,276 @@
+"""Predictive joint torque minimization, PJTM (Section 5.3.2, Eqs. 5.13-5.19).
+
+Velocity-level resolution (Eq. 5.13), W = M:
+
+    qd = J_W^+ xd + N_W qd_r.
+
+Acceleration level (Eq. 5.14, derived here; the printed equation is garbled). Differentiating
+Eq. 5.13 along the motion, with d/dt J_W^+ written Jd_W^+ and N_W = I - J_W^+ J so that
+d/dt N_W = -Jd_W^+ J - J_W^+ Jdot:
+
+    qdd = Jd_W^+ xd + J_W^+ xdd + (d/dt N_W) qd_r + N_W qdd_r
+        = J_W^+ (xdd - Jdot qd_r) + N_W qdd_r + Jd_W^+ J (qd - qd_r)       (xd = J qd).
+
+This literal derivative gives J qdd + Jdot qd = xdd only while qd satisfies Eq. 5.13 exactly,
+which the discrete update Eq. 5.16 does not keep. So PJTM here splits the derivative into the
+task-space part and the null-space part and keeps each exact:
+
+    qdd = J_W^+ (xdd - Jdot qd) + N_W qdd_r + N_W Jd_W^+ J (qd - qd_r).             (5.14)
+
+- Task space: J J_W^+ = I and J N_W = 0, so J qdd + Jdot qd = xdd for *any* qd, qd_r (the
+  tests check it).
+- Null space: whenever N_W qd = N_W qd_r (Eq. 5.13 holds), d/dt (N_W qd) = d/dt (N_W qd_r): from
+  N_W^2 = N_W, (d/dt N_W) e = N_W (d/dt N_W) e for e = qd - qd_r with N_W e = 0, and
+  N_W (d/dt N_W) = -N_W Jd_W^+ J because N_W J_W^+ = 0. So the null-space velocity follows the
+  redundant task, and this qdd then equals the literal time derivative of Eq. 5.13 (the tests check
+  it against finite differences of Eq. 5.13 along the motion). The thesis's printed last term
+  "N_W Jdot^+ J_W^+T (qd - qd_r)" is this N_W Jd_W^+ J (qd - qd_r) with the J garbled.
+
+For W = M, with A = M^-1 and G = J A J^T: N_W Jd_W^+ = N_W (dA/dt J^T + A Jdot^T) G^-1 (the
+N_W A J^T = 0 term drops), dA/dt = -A (dM/dt) A and dM/dt = C + C^T with Pinocchio's Coriolis
+matrix C (the tests check dM/dt against finite differences).
+
+Redundant task (Eq. 5.15) and its discrete velocity (Eq. 5.16):
+
+    qdd_r(t) = M^-1 (Delta tau_g - tau_c - tau_b) - gamma qd,
+    qd_r(t + dt) = N_W qd(t) + dt qdd_r(t),
+
+with qd_r(0) = N_W qd(0) at the first tick after ``reset``. Delta tau_g is the gravity torque
+(``gravity_torque``, App. C eq. 24) of the mean predicted change of gravity in the base frame
+
+    Delta g = L^-1 sum_{i=1..L} (R_world_base(t+i)^T - R_world_base(t)^T) g        (Eq. 5.17)
+
+from forecast base rotations, or, when the forecast carries ``gravity_base`` (L, 3), gravity
+forecast directly in the base frame (Eqs. 5.18-5.19): Delta g = mean_i g_b(t+i) - g_b(t). The
+thesis writes R_B^I(t+i) g; gravity (a world vector) enters the base frame through R^T, which is
+what Eqs. 5.18-5.19 forecast directly, so both forms agree. L = 0: no gravity prediction.
+
+The applied torque is tau = M qdd + tau_c + tau_b + tau_g, clipped to the effort limits and
+reported (see ``swell.control.wln.TorqueController``). A non-finite forecast is not used: Delta g
+is set to 0 for that tick, counted in ``forecast_rejections``, logged and given in the status.
+"""
+
+from __future__ import annotations
+
+import logging
+
+import numpy as np
+import pinocchio as pin
+
+from swell.control.acceleration import PDGains, TorqueTerms, pd_acceleration
+from swell.control.base import ArmState, BaseForecast, BaseMeasurement, Command, Reference
+from swell.control.redundancy import (
+    NO_DAMPING,
+    Damping,
+    null_space_projector,
+    weighted_pseudoinverse,
+)
+from swell.control.wln import TorqueController
+from swell.robots import Robot
+from swell.robots.dynamics import STANDARD_GRAVITY, gravity_torque
+from swell.robots.validation import check_matrix, check_vector
+
+logger = logging.getLogger(__name__)
+
+
+def mean_gravity_change(
+    R_world_base: np.ndarray,
+    R_world_base_forecast: np.ndarray,
+    gravity_world: np.ndarray = STANDARD_GRAVITY,
+) -> np.ndarray:
+    """Delta g, the mean predicted change of gravity in the base frame (Eq. 5.17), (3,) m/s^2.
+
+    Args:
+        R_world_base: current base orientation (3 x 3).
+        R_world_base_forecast: forecast orientations at t+1 .. t+L, (L, 3, 3).
+        gravity_world: g in the world frame.
+    """
+    R_now = check_matrix(R_world_base, (3, 3), "R_world_base")
+    R_fc = np.asarray(R_world_base_forecast, dtype=float)
+    if R_fc.ndim != 3 or R_fc.shape[1:] != (3, 3) or R_fc.shape[0] < 1:
+        raise ValueError(
+            f"R_world_base_forecast must have shape (L, 3, 3) with L >= 1, got {R_fc.shape}"
+        )
+    g = check_vector(gravity_world, 3, "gravity_world")
+    # R^T g for every lead: g_b(t+i)[j] = sum_k R[k, j] g[k]
+    return np.einsum("lkj,k->j", R_fc, g) / R_fc.shape[0] - R_now.T @ g
+
+
+def mean_gravity_change_base(gravity_base: np.ndarray, gravity_base_forecast: np.ndarray):
+    """Delta g from gravity forecast directly in the base frame (Eqs. 5.18-5.19), (3,) m/s^2:
+    mean_{i=1..L} g_b(t+i) - g_b(t), i.e. g_bar_b(t+L) - g_b(t)."""
+    g_now = check_vector(gravity_base, 3, "gravity_base")
+    g_fc = np.asarray(gravity_base_forecast, dtype=float)
+    if g_fc.ndim != 2 or g_fc.shape[1] != 3 or g_fc.shape[0] < 1:
+        raise ValueError(
+            f"gravity_base_forecast must have shape (L, 3) with L >= 1, got {g_fc.shape}"
+        )
+    return g_fc.mean(axis=0) - g_now
+
+
+def mass_matrix_derivative(robot: Robot, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
+    """dM/dt = C + C^T (Pinocchio's Coriolis matrix satisfies dM/dt - 2C skew), n x n."""
+    C = pin.computeCoriolisMatrix(robot.model, robot.data, q, dq)
+    return C + C.T
+
+
+def pjtm_acceleration(
+    jacobian: np.ndarray,
+    jacobian_dot: np.ndarray,
+    mass_inv: np.ndarray,
+    mass_dot: np.ndarray,
+    xdd: np.ndarray,
+    dq: np.ndarray,
+    dq_r: np.ndarray,
+    ddq_r: np.ndarray,
+    damping: Damping | None = None,
+) -> np.ndarray:
+    """qdd of Eq. 5.14 as derived in the module docstring, W = M:
+
+        qdd = J_W^+ (xdd - Jdot qd) + N_W qdd_r + N_W Jd_W^+ J (qd - qd_r).
+
+    Args:
+        jacobian, jacobian_dot: J and dJ/dt (m x n).
+        mass_inv: M^-1; mass_dot: dM/dt (n x n).
+        xdd: task acceleration (m,).
+        dq: joint velocities; dq_r, ddq_r: redundant task velocity and acceleration (n,).
+        damping: damped least squares near singularities (None: exact pseudoinverse).
+    """
+    damping = damping or NO_DAMPING
+    jac = jacobian
+    pinv = weighted_pseudoinverse(jac, mass_inv, damping)
+    null = null_space_projector(jac, pinv)
+    gram = jac @ mass_inv @ jac.T
+    if damping.threshold:
+        w = float(np.sqrt(max(np.linalg.det(jac @ jac.T), 0.0)))
+        gram = gram + damping.lambda_squared(w) * np.eye(gram.shape[0])
+    y = np.linalg.solve(gram, jac @ (dq - dq_r))  # G^-1 J (qd - qd_r)
+    a_dot_jt_y = -mass_inv @ (mass_dot @ (mass_inv @ (jac.T @ y)))
+    curvature = null @ (a_dot_jt_y + mass_inv @ (jacobian_dot.T @ y))
+    return pinv @ (xdd - jacobian_dot @ dq) + null @ ddq_r + curvature
+
+
+def _horizon(value: object) -> int:
+    if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 0:
+        raise ValueError(f"PJTM horizon L must be an integer >= 0 steps, got {value!r}")
+    return int(value)
+
+
+class PJTM(TorqueController):
+    """Predictive joint torque minimization (Eqs. 5.13-5.19).
+
+    Args:
+        robot, dt, gamma, gains, damping, effort_limit, gravity_world: as ``TorqueController``.
+        horizon: L, forecast steps used for the mean change of gravity (0: no prediction).
+    """
+
+    def __init__(
+        self,
+        robot: Robot,
+        dt: float,
+        horizon: int = 0,
+        gamma: float = 0.5,
+        gains: PDGains | None = None,
+        damping: Damping | None = None,
+        effort_limit: np.ndarray | None = None,
+        gravity_world: np.ndarray = STANDARD_GRAVITY,
+    ) -> None:
+        super().__init__(robot, dt, gamma, gains, damping, effort_limit, gravity_world)
+        self.horizon = _horizon(horizon)
+        self.forecast_rejections = 0
+        self._dq_r: np.ndarray | None = None
+        self.last_gravity_change = np.zeros(3)
+
+    def reset(self) -> None:
+        super().reset()
+        self.forecast_rejections = 0
+        self._dq_r = None
+        self.last_gravity_change = np.zeros(3)
+
+    def gravity_change(self, base: BaseMeasurement, forecast: BaseForecast | None) -> np.ndarray:
+        """Delta g for this tick (Eq. 5.17, or 5.18-5.19 if the forecast has ``gravity_base``).
+
+        ``ValueError`` for a missing or wrongly shaped forecast; a non-finite one gives zero
+        (counted in ``forecast_rejections``).
+        """
+        L = self.horizon
+        if L == 0:
+            return np.zeros(3)
+        if forecast is None:
+            raise ValueError(f"PJTM with horizon L = {L} needs a base forecast; got None")
+        g_fc = getattr(forecast, "gravity_base", None)
+        R_now = base.T_world_base.rotation
+        if g_fc is not None:
+            g_fc = np.asarray(g_fc, dtype=float)
+            if g_fc.ndim != 2 or g_fc.shape[0] < L or g_fc.shape[1] != 3:
+                raise ValueError(
+                    f"forecast.gravity_base must have shape (L, 3) with L >= {L}, got {g_fc.shape}"
+                )
+            values = g_fc[:L]
+        else:
+            rot = np.asarray(forecast.rotations, dtype=float)
+            if rot.ndim != 3 or rot.shape[0] < L or rot.shape[1:] != (3, 3):
+                raise ValueError(
+                    f"forecast.rotations must have shape (L, 3, 3) with L >= {L}, got {rot.shape}"
+                )
+            values = rot[:L]
+        if not np.all(np.isfinite(values)):
+            self.forecast_rejections += 1
+            log = logger.warning if self.forecast_rejections == 1 else logger.debug
+            log(
+                "PJTM: non-finite base forecast, no gravity prediction this tick (%d so far)",
+                self.forecast_rejections,
+            )
+            return np.full(3, np.nan)
+        if g_fc is not None:
+            return mean_gravity_change_base(R_now.T @ self.gravity_world, values)
+        return mean_gravity_change(R_now, values, self.gravity_world)
+
+    def step(
+        self,
+        arm: ArmState,
+        base: BaseMeasurement,
+        forecast: BaseForecast | None,
+        reference: Reference,
+    ) -> Command:
+        """One tick: PD task acceleration (5.20), predicted gravity (5.17), redundant task
+        (5.15), acceleration resolution (5.14), discrete task velocity (5.16), computed torque."""
+        delta_g = self.gravity_change(base, forecast)
+        terms, notes = self._terms(arm, base)
+        if not np.all(np.isfinite(delta_g)):
+            delta_g = np.zeros(3)
+            notes.append("forecast_rejected: non-finite forecast, no gravity prediction")
+        self.last_gravity_change = delta_g
+        robot = self.robot
+        dq = terms.dq
+        q = np.asarray(arm.q, dtype=float)
+        _, xdd = pd_acceleration(terms, reference, self.gains)
+        pinv, null, lam2 = self._pseudoinverse(terms)
+        delta_tau_g = gravity_torque(robot, q, delta_g) if self.horizon else np.zeros(robot.nv)
+        ddq_r = terms.mass_inv @ (delta_tau_g - terms.bias) - self.gamma * dq  # Eq. 5.15
+        dq_r = null @ dq if self._dq_r is None else self._dq_r
+        ddq = self._resolve(terms, q, xdd, dq, dq_r, ddq_r, pinv, null, lam2)
+        self._dq_r = null @ dq + self.dt * ddq_r  # Eq. 5.16, for the next tick
+        return self._command(terms, ddq, notes, lam2)
+
+    def _resolve(
+        self,
+        terms: TorqueTerms,
+        q: np.ndarray,
+        xdd: np.ndarray,
+        dq: np.ndarray,
+        dq_r: np.ndarray,
+        ddq_r: np.ndarray,
+        pinv: np.ndarray,
+        null: np.ndarray,
+        lam2: float,
+    ) -> np.ndarray:
+        """Eq. 5.14 with the pseudoinverse and projector of this tick already built."""
+        jac, jac_dot, a = terms.jacobian, terms.jacobian_dot, terms.mass_inv
+        gram = jac @ a @ jac.T
+        if lam2:
+            gram = gram + lam2 * np.eye(gram.shape[0])
+        y = np.linalg.solve(gram, jac @ (dq - dq_r))
+        mass_dot = mass_matrix_derivative(self.robot, q, dq)
+        curvature = null @ (-a @ (mass_dot @ (a @ (jac.T @ y))) + a @ (jac_dot.T @ y))
+        return pinv @ (xdd - jac_dot @ dq) + null @ ddq_r + curvature

@@ -1,0 +1,218 @@
+"""A torque-level plant: the rigid-body arm on a base whose motion is prescribed (Chapter 5).
+
+Each control tick the commanded joint torque is held (zero-order hold) and the state (q, qd) is
+integrated with classical Runge-Kutta 4 over ``substeps`` substeps (default 10: 1 kHz inside a
+100 Hz control tick). The joint accelerations are the forward dynamics with the base's motion
+prescribed (Eqs. 1.2, 5.8):
+
+    qdd = M(q)^-1 (tau - h(q, qd, base)),   h = tau_c + tau_b + tau_g,
+
+h from one Pinocchio RNEA on the free-flyer model at qdd = 0 (the same computation as
+``swell.robots.dynamics.forward_dynamics``, inlined because the plant calls it 4 times per
+substep). The base motion is given at every RK4 stage: ``BaseSamples`` holds R_world_base, the
+world twist and the world acceleration at 2 * substeps + 1 instants, half a substep apart, over
+the tick.
+
+Limits, never silent:
+- torques beyond ``robot.effort_limit`` are clipped per joint before they are applied; every
+  clipped tick is counted in ``torque_clips`` and the first one is logged;
+- a joint that reaches a position limit is stopped there (an inelastic end stop: position
+  clamped, velocity into the limit zeroed); every such event is counted in ``limit_hits``.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from swell.robots import Robot
+from swell.robots.dynamics import STANDARD_GRAVITY
+from swell.robots.validation import check_vector
+
+logger = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class BaseSamples:
+    """Base motion over one control tick at 2 * substeps + 1 instants (half-substep spacing).
+
+    Attributes:
+        rotations: (K, 3, 3) R_world_base.
+        twists: (K, 6) [v; w] of the base origin, world frame.
+        accelerations: (K, 6) [dv/dt; dw/dt], world frame.
+        quaternions: (K, 4) the same orientations as quaternions (x, y, z, w), or None to
+            convert from ``rotations``.
+    """
+
+    rotations: np.ndarray
+    twists: np.ndarray
+    accelerations: np.ndarray
+    quaternions: np.ndarray | None = None
+
+    @classmethod
+    def still(cls, count: int, R_world_base: np.ndarray | None = None) -> BaseSamples:
+        R = np.eye(3) if R_world_base is None else np.asarray(R_world_base, dtype=float)
+        return cls(np.repeat(R[None], count, axis=0), np.zeros((count, 6)), np.zeros((count, 6)))
+
+    def free_flyer(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Pinocchio free-flyer quaternions (K, 4), velocities (K, 6) and accelerations (K, 6)
+        (base frame, spatial; see ``BaseState.free_flyer_velocity``)."""
+        R = self.rotations
+        R_t = np.swapaxes(R, 1, 2)
+        v = np.einsum("kij,kj->ki", R_t, self.twists[:, :3])
+        w = np.einsum("kij,kj->ki", R_t, self.twists[:, 3:])
+        dv = np.einsum("kij,kj->ki", R_t, self.accelerations[:, :3]) - np.cross(w, v)
+        dw = np.einsum("kij,kj->ki", R_t, self.accelerations[:, 3:])
+        if self.quaternions is not None:
+            quats = self.quaternions
+        else:
+            quats = np.array([pin.Quaternion(r).normalized().coeffs() for r in R])
+        return quats, np.hstack((v, w)), np.hstack((dv, dw))
+
+
+@dataclass
+class TickReport:
+    """What one plant tick did: the torque applied and whether it had to clip or stop."""
+
+    applied_torque: np.ndarray
+    clipped: bool
+    limit_hit: bool
+
+
+class TorquePlant:
+    """Rigid-body arm driven by joint torques, base motion prescribed, RK4 with substeps.
+
+    Args:
+        robot: the arm (its effort and position limits are enforced).
+        dt: control period (s).
+        q0, dq0: initial joint positions and velocities.
+        substeps: RK4 steps per control tick (>= 1).
+        gravity_world: gravity in the world frame (m/s^2).
+    """
+
+    def __init__(
+        self,
+        robot: Robot,
+        dt: float,
+        q0: np.ndarray,
+        dq0: np.ndarray | None = None,
+        substeps: int = 10,
+        gravity_world: np.ndarray = STANDARD_GRAVITY,
+    ) -> None:
+        if not (np.isfinite(dt) and dt > 0):
+            raise ValueError(f"plant dt must be > 0 s, got {dt}")
+        if isinstance(substeps, bool) or not isinstance(substeps, int | np.integer):
+            raise ValueError(f"substeps must be an integer >= 1, got {substeps!r}")
+        if substeps < 1:
+            raise ValueError(f"substeps must be an integer >= 1, got {substeps!r}")
+        self.robot = robot
+        self.dt = float(dt)
+        self.substeps = int(substeps)
+        self.h = self.dt / self.substeps
+        self.q = robot.check_q(q0, "q0").copy()
+        self.dq = np.zeros(robot.nv) if dq0 is None else robot.check_q(dq0, "dq0").copy()
+        self.gravity_world = check_vector(gravity_world, 3, "gravity_world")
+        self.torque_clips = 0
+        self.limit_hits = 0
+        self._qff = np.zeros(7 + robot.nv)
+        self._vff = np.zeros(6 + robot.nv)
+        self._aff = np.zeros(6 + robot.nv)
+
+    @property
+    def samples_per_tick(self) -> int:
+        """How many base samples ``step`` needs: 2 * substeps + 1."""
+        return 2 * self.substeps + 1
+
+    def acceleration(
+        self,
+        q: np.ndarray,
+        dq: np.ndarray,
+        tau: np.ndarray,
+        quaternion: np.ndarray,
+        v_base: np.ndarray,
+        a_base: np.ndarray,
+    ) -> np.ndarray:
+        """Forward dynamics qdd = M^-1 (tau - h) with the base state in free-flyer form."""
+        ff_model, ff_data = self.robot.free_flyer()
+        qff, vff, aff = self._qff, self._vff, self._aff
+        qff[3:7] = quaternion
+        qff[7:] = q
+        vff[:6] = v_base
+        vff[6:] = dq
+        aff[:6] = a_base
+        ff_model.gravity.linear = self.gravity_world
+        bias = pin.rnea(ff_model, ff_data, qff, vff, aff)[6:]
+        mass = pin.crba(self.robot.model, self.robot.data, q)
+        return np.linalg.solve(mass, tau - bias)
+
+    def clip(self, tau: np.ndarray) -> tuple[np.ndarray, bool]:
+        """``tau`` within the effort limits, and whether clipping was needed (counted, logged)."""
+        limit = self.robot.effort_limit
+        over = np.abs(tau) > limit
+        if not over.any():
+            return tau, False
+        self.torque_clips += 1
+        log = logger.warning if self.torque_clips == 1 else logger.debug
+        log(
+            "torque plant: command beyond the effort limit on joints %s clipped (%d ticks so far)",
+            np.flatnonzero(over).tolist(),
+            self.torque_clips,
+        )
+        return np.clip(tau, -limit, limit), True
+
+    def step(self, tau: np.ndarray, base: BaseSamples) -> TickReport:
+        """Apply joint torque ``tau`` (N m) for one control period over ``base``'s motion."""
+        tau = self.robot.check_q(tau, "joint torque command")
+        k = self.samples_per_tick
+        if base.rotations.shape[0] != k:
+            raise ValueError(
+                f"base samples must cover the tick at {k} instants (2 * substeps + 1), got "
+                f"{base.rotations.shape[0]}"
+            )
+        applied, clipped = self.clip(tau)
+        quats, v_b, a_b = base.free_flyer()
+        q, dq, h = self.q, self.dq, self.h
+        lower, upper = self.robot.lower, self.robot.upper
+        hit = False
+        for s in range(self.substeps):
+            i0, i1, i2 = 2 * s, 2 * s + 1, 2 * s + 2
+            k1v = self.acceleration(q, dq, applied, quats[i0], v_b[i0], a_b[i0])
+            k1q = dq
+            k2q = dq + 0.5 * h * k1v
+            k2v = self.acceleration(q + 0.5 * h * k1q, k2q, applied, quats[i1], v_b[i1], a_b[i1])
+            k3q = dq + 0.5 * h * k2v
+            k3v = self.acceleration(q + 0.5 * h * k2q, k3q, applied, quats[i1], v_b[i1], a_b[i1])
+            k4q = dq + h * k3v
+            k4v = self.acceleration(q + h * k3q, k4q, applied, quats[i2], v_b[i2], a_b[i2])
+            q = q + h / 6.0 * (k1q + 2 * k2q + 2 * k3q + k4q)
+            dq = dq + h / 6.0 * (k1v + 2 * k2v + 2 * k3v + k4v)
+            if (q < lower).any() or (q > upper).any():
+                hit = True
+                low, high = q < lower, q > upper
+                q = np.clip(q, lower, upper)
+                dq = dq.copy()
+                dq[low & (dq < 0)] = 0.0
+                dq[high & (dq > 0)] = 0.0
+        if hit:
+            self.limit_hits += 1
+            log = logger.warning if self.limit_hits == 1 else logger.debug
+            log(
+                "torque plant: a joint reached its position limit (%d ticks so far)",
+                self.limit_hits,
+            )
+        self.q, self.dq = q, dq
+        return TickReport(applied, clipped, hit)
+
+    # ------------------------------------------------------------------ energy (for tests)
+    def energy(self, q: np.ndarray | None = None, dq: np.ndarray | None = None) -> float:
+        """Kinetic plus potential energy (J) on a *still, upright* base, g = ``gravity_world``."""
+        q = self.q if q is None else q
+        dq = self.dq if dq is None else dq
+        model, data = self.robot.model, self.robot.data
+        model.gravity.linear = self.gravity_world
+        kinetic = pin.computeKineticEnergy(model, data, q, dq)
+        potential = pin.computePotentialEnergy(model, data, q)
+        return float(kinetic + potential)
