@@ -1,4 +1,4 @@
-"""Time the Chapter 5 torque-level control steps (WLN, PJTM L = 0 and L = 30) for Sawyer.
+"""Time the torque-level control steps (WLN, PJTM L = 0 and L = 30, EJTM, EJTM + PJTM) for Sawyer.
 
     python benchmarks/torque_step.py [--json FILE] [--ticks N]
 
@@ -7,7 +7,9 @@ forecast of the base rotations), so each step sees realistic states. Timed per t
 controller step alone (the per-tick dynamics from Pinocchio, the PD law of Eq. 5.20, the
 resolution of Eq. 5.12 or 5.14 and, for PJTM, the predicted gravity of Eq. 5.17 and dM/dt). Also
 the wall time of the torque plant per control tick (RK4, 10 substeps) and the real-time factor
-of the whole loop.
+of the whole loop. The EJTM runs (Chapter 6) hold a 3 kg payload (a world-frame wrench at the
+end-effector, applied by the plant too) and add the wrench torque, the cost gradient of
+Eqs. 6.9-6.10 (dJ/dq from 7 Jacobian time variations) and the weighting of Eqs. 6.17-6.18.
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+from swell.control.ejtm import EJTM, ExternalWrench  # noqa: E402
 from swell.control.pjtm import PJTM  # noqa: E402
 from swell.control.wln import WLN  # noqa: E402
 from swell.motion import generate  # noqa: E402
@@ -33,7 +36,10 @@ DT = 0.01
 DOWN = np.diag([1.0, -1.0, -1.0])
 
 
-def replay(name: str, make, ticks: int) -> dict:
+PAYLOAD = ExternalWrench.payload(3.0)
+
+
+def replay(name: str, make, ticks: int, wrench=None) -> dict:
     robot = load("sawyer")
     duration = ticks * DT
     base = generate("spir", duration=duration + 2.0, rate=100, seed=1)
@@ -41,7 +47,7 @@ def replay(name: str, make, ticks: int) -> dict:
     config = TorqueLoopConfig(dt=DT, duration=duration)
     controller = make(robot)
     start = time.perf_counter()
-    log = run_torque_loop(robot, controller, base, line, config, name=name)
+    log = run_torque_loop(robot, controller, base, line, config, name=name, wrench=wrench)
     wall = time.perf_counter() - start
     steps = log.step_time[: log.n] * 1e6
     metrics = run_metrics(log)
@@ -70,6 +76,13 @@ def main() -> None:
         "rate_hz": 1 / DT,
         "plant": "RK4, 10 substeps per tick (1 kHz)",
         **{name: replay(name, make, args.ticks) for name, make in methods.items()},
+        "ejtm": replay("ejtm", lambda r: EJTM(r, DT, PAYLOAD, 0.8, 1.0, 0.2), args.ticks, PAYLOAD),
+        "ejtm_pjtm_L30": replay(
+            "ejtm_pjtm_L30",
+            lambda r: EJTM(r, DT, PAYLOAD, 0.8, 1.0, 0.2, horizon=30),
+            args.ticks,
+            PAYLOAD,
+        ),
         "targets": {"step_p50_us": 200.0},
     }
     write_json(results, args.json)

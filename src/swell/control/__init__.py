@@ -16,6 +16,7 @@ from swell.control.base import (
     Reference,
     StaticForecast,
 )
+from swell.control.ejtm import EJTM, ExternalWrench, WLNExternal
 from swell.control.feedback import PID, PIDFeedforward, PIDGains
 from swell.control.peec import PEEC, closed_form, horizon_errors, horizon_matrices
 from swell.control.pjtm import PJTM, mean_gravity_change, mean_gravity_change_base
@@ -30,6 +31,9 @@ from swell.control.resolve import JointResolver, joint_limit_centering
 from swell.control.wln import WLN, TorqueController
 
 __all__ = [
+    "EJTM",
+    "ExternalWrench",
+    "WLNExternal",
     "PEEC",
     "PID",
     "PJTM",

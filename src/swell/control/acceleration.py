@@ -116,7 +116,8 @@ class TorqueTerms:
         drift_world: classical world acceleration of the end-effector at qdd = 0 (6,).
         R_world_base: base orientation.
         jacobian, jacobian_dot: J and dJ/dt relative to the base, base frame (6 x n).
-        mass: M(q) (n x n); mass_inv: its inverse.
+        mass: M(q) (n x n); mass_inv: its inverse (M~^-1 of Eq. 6.23 with massless virtual
+            joints, see ``mass_inverse``).
         bias: tau_c + tau_b (n,): Coriolis/centripetal and base-induced torques at qdd = 0.
         gravity: tau_g (n,) for the base's current tilt (App. C eq. 24).
         dq: the joint velocities the terms were evaluated at.
@@ -215,12 +216,24 @@ def torque_terms(
         jacobian=jac,
         jacobian_dot=jac_dot,
         mass=mass,
-        mass_inv=np.linalg.inv(mass),
+        mass_inv=mass_inverse(mass, robot.virtual),
         bias=bias,
         gravity=gravity,
         dq=dq,
     )
     return terms
+
+
+def mass_inverse(mass: np.ndarray, virtual: np.ndarray | None = None) -> np.ndarray:
+    """M^-1, or for an arm with massless virtual joints (rank-deficient M) the M~^-1 of Eq. 6.23:
+    blockdiag(M_R^-1, 0) with M_R the inertia matrix of the real joints (``virtual`` marks the
+    virtual ones)."""
+    if virtual is None or not np.any(virtual):
+        return np.linalg.inv(mass)
+    real = ~np.asarray(virtual, dtype=bool)
+    out = np.zeros_like(mass)
+    out[np.ix_(real, real)] = np.linalg.inv(mass[np.ix_(real, real)])
+    return out
 
 
 def pd_acceleration(

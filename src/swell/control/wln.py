@@ -172,15 +172,23 @@ class TorqueController:
         return pinv, null_space_projector(jac, pinv), lam2
 
     def _command(
-        self, terms: TorqueTerms, ddq: np.ndarray, notes: list[str], lam2: float
+        self,
+        terms: TorqueTerms,
+        ddq: np.ndarray,
+        notes: list[str],
+        lam2: float,
+        external: np.ndarray | None = None,
     ) -> Command:
-        """tau = M qdd + tau_c + tau_b + tau_g, clipped to the effort limits (and reported)."""
+        """tau = M qdd + tau_c + tau_b + tau_g (+ J^T R w, Eq. 6.1, when ``external`` is given),
+        clipped to the effort limits (and reported)."""
         if not np.all(np.isfinite(ddq)):
             raise FloatingPointError(
                 f"{type(self).__name__} produced a non-finite joint acceleration {ddq}"
             )
         self.last_acceleration = ddq
         tau = terms.mass @ ddq + terms.bias + terms.gravity
+        if external is not None:
+            tau = tau + external
         self.last_demand = tau
         over = np.abs(tau) > self.effort_limit
         saturated = bool(over.any())

@@ -61,6 +61,8 @@ class RunLog:
     gravity_change: np.ndarray | None = None  # (n, 3) PJTM's Delta g (Eq. 5.17), base frame
     plant_torque_clips: int = 0
     controller_torque_clips: int = 0
+    lower: np.ndarray | None = None  # (nv,) joint position limits, torque-level runs
+    upper: np.ndarray | None = None
 
     @classmethod
     def allocate(

@@ -73,7 +73,12 @@ def torque_metrics(log: RunLog, skip: float = 0.0) -> dict:
       (the controller clipped them; ``plant_torque_clips`` counts what still reached the plant);
     - ``joint_limit_violations``: ticks on which a joint hit a position limit in the plant;
     - ``max_joint_speed_ratio_actual``: largest |qd_i| / qd_max_i of the simulated joints;
-    - ``joint_speed_violations_actual``: ticks with any joint faster than its limit.
+    - ``joint_speed_violations_actual``: ticks with any joint faster than its limit;
+    - ``max_torque_ratio_per_joint``: per joint, largest |commanded tau_i| / limit_i (list);
+    - ``joint_limit_ticks_per_joint``: per joint, logged ticks at a position limit (list);
+    - ``first_joint_limit_s``: time of the first logged tick with a joint at a position limit,
+      and ``first_joint_limit_joint`` its joint (1-based, as in the thesis's figures); None if
+      no joint reached a limit.
     """
     n = log.n
     start = min(int(round(skip / log.dt)), max(n - 1, 0))
@@ -82,7 +87,19 @@ def torque_metrics(log: RunLog, skip: float = 0.0) -> dict:
     limit = log.effort_limit
     ratio = commanded / limit
     speed = np.abs(log.dq[:n]) / log.velocity_limit
+    nv = log.q.shape[1]
+    lower = np.full(nv, -np.inf) if log.lower is None else log.lower
+    upper = np.full(nv, np.inf) if log.upper is None else log.upper
+    q = log.q[:n]
+    at_limit = (q <= lower + 1e-9) | (q >= upper - 1e-9)
+    hit_ticks = np.flatnonzero(at_limit.any(axis=1))
+    first_s = float(hit_ticks[0] * log.dt) if hit_ticks.size else None
+    first_joint = int(np.flatnonzero(at_limit[hit_ticks[0]])[0]) + 1 if hit_ticks.size else None
     return {
+        "max_torque_ratio_per_joint": ratio.max(axis=0).tolist() if n else [],
+        "joint_limit_ticks_per_joint": at_limit.sum(axis=0).astype(int).tolist(),
+        "first_joint_limit_s": first_s,
+        "first_joint_limit_joint": first_joint,
         "sum_abs_torque_Nm": _stats(applied.sum(axis=1)),
         "mean_abs_torque_Nm": applied.mean(axis=0).tolist() if applied.size else [],
         "max_torque_ratio": float(ratio.max()) if n else float("nan"),

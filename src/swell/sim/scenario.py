@@ -20,8 +20,9 @@ import numpy as np
 from swell.robots import BUILTIN
 
 SCENARIO_PACKAGE = "swell.sim.scenarios"
-CONTROLLERS = ("pid", "pid_feedforward", "peec", "wln", "pjtm")
-TORQUE_CONTROLLERS = ("wln", "pjtm")  # torque-level (Chapter 5): run on the torque plant
+CONTROLLERS = ("pid", "pid_feedforward", "peec", "wln", "pjtm", "ejtm")
+TORQUE_CONTROLLERS = ("wln", "pjtm", "ejtm")  # torque-level (Chapters 5-6): the torque plant
+WRENCH_FRAMES = ("world", "base", "local")
 BASE_KINDS = ("preset", "file", "hand_moved_board", "relative_target", "still")
 REFERENCE_KINDS = ("line", "shuttle", "waypoints", "fixed")
 
@@ -128,11 +129,27 @@ class MethodSpec:
     Q: float = 1e-3
     constrained: bool = True
     label: str = ""
-    gamma: float = 0.5  # null-space damping (wln, pjtm; Eqs. 5.12, 5.15)
+    gamma: float = 0.5  # null-space damping (wln, pjtm, ejtm; Eqs. 5.12, 5.15, 6.25)
+    alpha: float = 0.8  # EJTM gradient step (Eq. 6.11)
+    beta: float = 0.1  # EJTM weight of the local dynamic torques (Eqs. 6.16, 6.25)
+    joint_limits: bool = True  # EJTM joint-limit weighting (Eqs. 6.17-6.18)
 
     @property
     def torque_level(self) -> bool:
         return self.controller in TORQUE_CONTROLLERS
+
+
+@dataclass
+class WrenchSpec:
+    """The external wrench of a Chapter 6 scenario: what the arm applies, [force; moment]
+    (N, N m) about the origin of ``frame`` ("" = end-effector), expressed in ``expressed_in``.
+    ``payload_mass`` (kg), if given, sets force = -m g in the world (Eq. 6.20)."""
+
+    force: np.ndarray
+    moment: np.ndarray
+    frame: str = ""
+    expressed_in: str = "world"
+    payload_mass: float | None = None
 
 
 @dataclass
@@ -179,6 +196,7 @@ class Scenario:
     source: str = ""
     pd: dict = field(default_factory=lambda: {"kp": 30.0, "kv": 12.0, "ko": 30.0, "kw": 12.0})
     plant_substeps: int = 10  # RK4 substeps per control tick of the torque plant
+    wrench: WrenchSpec | None = None  # external wrench on the arm (Chapter 6)
 
     @property
     def dt(self) -> float:
@@ -275,7 +293,16 @@ def _method(table: _Table, index: int) -> MethodSpec:
             f"'{table.key('controller')}' must be one of {CONTROLLERS}, got {spec.controller!r}"
         )
     spec.label = table.get("label", str, spec.name)
-    if spec.controller in TORQUE_CONTROLLERS:
+    if spec.controller == "ejtm":
+        spec.gamma = table.number("gamma", 0.0, minimum=0.0)
+        spec.alpha = table.number("alpha", 0.8, minimum=0.0)
+        spec.beta = table.number("beta", 0.1, minimum=0.0)
+        spec.joint_limits = table.get("joint_limits", bool, True)
+        horizon = table.get("horizon", int, 0)
+        if horizon < 0:
+            raise ScenarioError(f"'{table.key('horizon')}' must be >= 0 steps, got {horizon}")
+        spec.horizon = horizon
+    elif spec.controller in TORQUE_CONTROLLERS:
         spec.gamma = table.number("gamma", 0.5, minimum=0.0)
         if spec.controller == "pjtm":
             horizon = table.get("horizon", int, 0)
@@ -296,6 +323,26 @@ def _method(table: _Table, index: int) -> MethodSpec:
         spec.tuned = table.get("tuned", bool, False)
     table.done()
     return spec
+
+
+def _wrench(table: _Table) -> WrenchSpec:
+    mass = table.number("payload_mass", None, minimum=0.0)
+    if mass is not None and "force" in table.data:
+        raise ScenarioError(
+            f"give either '{table.key('payload_mass')}' or '{table.key('force')}', not both"
+        )
+    force = np.zeros(3) if mass is not None else table.vector("force", 3)
+    moment = table.vector("moment", 3, [0.0, 0.0, 0.0])
+    frame = table.get("frame", str, "")
+    expressed_in = table.get("expressed_in", str, "world")
+    if expressed_in not in WRENCH_FRAMES:
+        raise ScenarioError(
+            f"'{table.key('expressed_in')}' must be one of {WRENCH_FRAMES}, got {expressed_in!r}"
+        )
+    if mass is not None and expressed_in != "world":
+        raise ScenarioError(f"'{table.key('payload_mass')}' is a weight: expressed_in = 'world'")
+    table.done()
+    return WrenchSpec(force, moment, frame, expressed_in, mass)
 
 
 def parse_scenario(data: dict, source: str = "") -> Scenario:
@@ -405,6 +452,16 @@ def parse_scenario(data: dict, source: str = "") -> Scenario:
         sweep = SweepSpec([float(v) for v in s.get("latency_ms", list)], noise, sweep_methods)
         s.done()
 
+    wrench = _wrench(top.table("wrench")) if "wrench" in data else None
+    for m in methods:
+        if m.controller == "ejtm" and wrench is None:
+            raise ScenarioError(f"method {m.name!r} is EJTM: the scenario needs a [wrench] table")
+        if m.controller == "pjtm" and wrench is not None:
+            raise ScenarioError(
+                f"method {m.name!r}: PJTM does not model an external wrench; use controller = "
+                "'ejtm' (with horizon > 0 for EJTM + PJTM)"
+            )
+
     baseline = top.get("baseline", str, names[0])
     if baseline not in names:
         raise ScenarioError(f"'baseline' {baseline!r} is not one of the methods {names}")
@@ -433,6 +490,7 @@ def parse_scenario(data: dict, source: str = "") -> Scenario:
         source=source,
         pd=pd,
         plant_substeps=substeps,
+        wrench=wrench,
     )
     top.done()
     return scenario

@@ -22,9 +22,11 @@ import pinocchio as pin
 
 from swell.control import PEEC, PID, JointResolver, PIDFeedforward, PIDGains
 from swell.control.acceleration import PDGains
+from swell.control.ejtm import EJTM, ExternalWrench, WLNExternal
 from swell.control.pjtm import PJTM
 from swell.control.wln import WLN
 from swell.robots import Robot, load
+from swell.robots.dynamics import STANDARD_GRAVITY
 from swell.robots.ik import UnreachableError, solve_ik
 from swell.sim.log import RunLog
 from swell.sim.metrics import run_metrics
@@ -144,9 +146,37 @@ def forecaster_factory(scenario: Scenario) -> Callable[[], object]:
     return make
 
 
+def build_wrench(scenario: Scenario) -> ExternalWrench | None:
+    """The scenario's external wrench (Chapter 6), or None."""
+    spec = scenario.wrench
+    if spec is None:
+        return None
+    frame = spec.frame or None
+    if spec.payload_mass is not None:
+        wrench = ExternalWrench.payload(spec.payload_mass, np.array(STANDARD_GRAVITY), frame)
+        return replace(wrench, wrench=wrench.wrench + np.concatenate((np.zeros(3), spec.moment)))
+    return ExternalWrench(np.concatenate((spec.force, spec.moment)), frame, spec.expressed_in)
+
+
 def make_controller(
     robot: Robot, scenario: Scenario, method: MethodSpec, gains: PIDGains | None = None
-) -> PEEC | PID | WLN | PJTM:
+) -> PEEC | PID | WLN | PJTM | EJTM:
+    wrench = build_wrench(scenario)
+    pd = PDGains(**scenario.pd)
+    if method.controller == "ejtm":
+        return EJTM(
+            robot,
+            scenario.dt,
+            wrench,
+            alpha=method.alpha,
+            beta=method.beta,
+            gamma=method.gamma,
+            horizon=method.horizon,
+            gains=pd,
+            joint_limits=method.joint_limits,
+        )
+    if method.controller == "wln" and wrench is not None:
+        return WLNExternal(robot, scenario.dt, wrench, method.gamma, pd)
     if method.controller == "wln":
         return WLN(robot, scenario.dt, method.gamma, PDGains(**scenario.pd))
     if method.controller == "pjtm":
@@ -177,7 +207,19 @@ def _settings(method: MethodSpec, controller, scenario: Scenario, sensor: Sensor
     if method.torque_level:
         out = {"controller": method.controller, "gamma": method.gamma, **scenario.pd}
         out["plant"] = f"rigid body, RK4, {scenario.plant_substeps} substeps per tick"
-        if method.controller == "pjtm":
+        wrench = getattr(controller, "wrench", None)
+        if wrench is not None:
+            out["wrench"] = {
+                "wrench": wrench.wrench.tolist(),
+                "frame": wrench.frame or "end-effector",
+                "expressed_in": wrench.expressed_in,
+            }
+        if method.controller == "ejtm":
+            out.update(alpha=method.alpha, beta=method.beta, joint_limits=method.joint_limits)
+            out["horizon"] = method.horizon
+            forecast = "perfect" if scenario.forecast_model == "perfect" else "online"
+            out["forecaster"] = forecast if method.horizon else "none (L = 0)"
+        elif method.controller == "pjtm":
             out["horizon"] = method.horizon
             forecast = "perfect" if scenario.forecast_model == "perfect" else "online"
             out["forecaster"] = forecast if method.horizon else "none (L = 0)"
@@ -277,6 +319,7 @@ class ScenarioRunner:
             forecaster="perfect" if perfect else self.forecaster,
             name=name,
             progress=progress,
+            wrench=build_wrench(scenario),
         )
 
     def tune_gamma(self, method: MethodSpec) -> tuple[float, list[tuple[float, float]]]:

@@ -13,6 +13,20 @@ substep). The base motion is given at every RK4 stage: ``BaseSamples`` holds R_w
 world twist and the world acceleration at 2 * substeps + 1 instants, half a substep apart, over
 the tick.
 
+External wrench (Chapter 6, Eq. 6.1). With ``wrench`` (an ``ExternalWrench``: the wrench the arm
+applies at a frame, e.g. holding a payload's weight in the world frame, or the blasting nozzle's
+push along its own z axis) the environment pushes back with -w, so
+
+    qdd = M^-1 (tau - h - J^T R w),
+
+J^T R w from the frame's Jacobian at every RK4 stage (the base orientation of that stage rotates
+a world-frame wrench into the base frame). The tests check it against Pinocchio's RNEA with the
+reaction as ``fext`` (``swell.robots.dynamics.forward_dynamics``).
+
+Massless virtual joints (Section 6.4.2, Eq. 6.23) have no dynamics: they are moved kinematically
+with the acceleration the controller commanded (``virtual_acceleration``, held over the tick), and
+the real joints follow qdd_R = M_R^-1 (tau_R - h_R) with h evaluated at that virtual acceleration.
+
 Limits, never silent:
 - torques beyond ``robot.effort_limit`` are clipped per joint before they are applied; every
   clipped tick is counted in ``torque_clips`` and the first one is logged;
@@ -28,11 +42,13 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
+from swell.control.ejtm import ExternalWrench
 from swell.robots import Robot
 from swell.robots.dynamics import STANDARD_GRAVITY
 from swell.robots.validation import check_vector
 
 logger = logging.getLogger(__name__)
+_LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
 
 @dataclass(frozen=True)
@@ -91,6 +107,7 @@ class TorquePlant:
         q0, dq0: initial joint positions and velocities.
         substeps: RK4 steps per control tick (>= 1).
         gravity_world: gravity in the world frame (m/s^2).
+        wrench: an ``ExternalWrench`` the arm applies (None: no contact or payload).
     """
 
     def __init__(
@@ -101,6 +118,7 @@ class TorquePlant:
         dq0: np.ndarray | None = None,
         substeps: int = 10,
         gravity_world: np.ndarray = STANDARD_GRAVITY,
+        wrench: ExternalWrench | None = None,
     ) -> None:
         if not (np.isfinite(dt) and dt > 0):
             raise ValueError(f"plant dt must be > 0 s, got {dt}")
@@ -120,6 +138,13 @@ class TorquePlant:
         self._qff = np.zeros(7 + robot.nv)
         self._vff = np.zeros(6 + robot.nv)
         self._aff = np.zeros(6 + robot.nv)
+        if wrench is not None and not isinstance(wrench, ExternalWrench):
+            raise ValueError(f"wrench must be an ExternalWrench, got {type(wrench).__name__}")
+        self.wrench = wrench
+        self._wrench_frame = None if wrench is None else wrench.frame_id(robot)
+        self.virtual = robot.virtual.copy()
+        self._real = ~self.virtual
+        self._virtual_acc = np.zeros(int(self.virtual.sum()))
 
     @property
     def samples_per_tick(self) -> int:
@@ -144,9 +169,33 @@ class TorquePlant:
         vff[6:] = dq
         aff[:6] = a_base
         ff_model.gravity.linear = self.gravity_world
+        if self._virtual_acc.size:
+            aff[6:][self.virtual] = self._virtual_acc
         bias = pin.rnea(ff_model, ff_data, qff, vff, aff)[6:]
+        if self.wrench is not None:
+            bias = bias + self.wrench_torque(q, quaternion)
         mass = pin.crba(self.robot.model, self.robot.data, q)
-        return np.linalg.solve(mass, tau - bias)
+        if not self._virtual_acc.size:
+            return np.linalg.solve(mass, tau - bias)
+        real = self._real
+        out = np.empty(self.robot.nv)
+        out[self.virtual] = self._virtual_acc
+        out[real] = np.linalg.solve(mass[np.ix_(real, real)], tau[real] - bias[real])
+        return out
+
+    def wrench_torque(self, q: np.ndarray, quaternion: np.ndarray) -> np.ndarray:
+        """J^T R w of the plant's wrench at (q, base orientation ``quaternion`` x, y, z, w)."""
+        wrench, robot, fid = self.wrench, self.robot, self._wrench_frame
+        jac = pin.computeFrameJacobian(robot.model, robot.data, q, fid, _LWA)
+        if wrench.expressed_in == "world":
+            rot = pin.Quaternion(np.asarray(quaternion)).toRotationMatrix().T
+        elif wrench.expressed_in == "base":
+            rot = np.eye(3)
+        else:
+            pin.updateFramePlacement(robot.model, robot.data, fid)
+            rot = robot.data.oMf[fid].rotation
+        w = wrench.wrench
+        return jac.T @ np.concatenate((rot @ w[:3], rot @ w[3:]))
 
     def clip(self, tau: np.ndarray) -> tuple[np.ndarray, bool]:
         """``tau`` within the effort limits, and whether clipping was needed (counted, logged)."""
@@ -163,9 +212,27 @@ class TorquePlant:
         )
         return np.clip(tau, -limit, limit), True
 
-    def step(self, tau: np.ndarray, base: BaseSamples) -> TickReport:
-        """Apply joint torque ``tau`` (N m) for one control period over ``base``'s motion."""
+    def step(
+        self,
+        tau: np.ndarray,
+        base: BaseSamples,
+        virtual_acceleration: np.ndarray | None = None,
+    ) -> TickReport:
+        """Apply joint torque ``tau`` (N m) for one control period over ``base``'s motion.
+
+        ``virtual_acceleration``: the commanded accelerations of the massless virtual joints
+        (rad/s^2, held over the tick; default zero). Torques given for virtual joints are ignored.
+        """
         tau = self.robot.check_q(tau, "joint torque command")
+        n_virtual = int(self.virtual.sum())
+        if virtual_acceleration is not None and n_virtual == 0:
+            raise ValueError(f"{self.robot.name!r} has no virtual joints for virtual_acceleration")
+        if n_virtual:
+            self._virtual_acc = (
+                np.zeros(n_virtual)
+                if virtual_acceleration is None
+                else check_vector(virtual_acceleration, n_virtual, "virtual_acceleration")
+            )
         k = self.samples_per_tick
         if base.rotations.shape[0] != k:
             raise ValueError(

@@ -33,6 +33,7 @@ import pinocchio as pin
 
 from swell.control.acceleration import AccelerationReference, BaseMotionMeasurement
 from swell.control.base import ArmState, Controller
+from swell.control.ejtm import ExternalWrench
 from swell.robots import Robot
 from swell.robots.dynamics import STANDARD_GRAVITY
 from swell.robots.ik import solve_ik
@@ -107,12 +108,16 @@ def run_torque_loop(
     q0: np.ndarray | None = None,
     name: str = "",
     progress: Callable[[int, int], None] | None = None,
+    wrench: ExternalWrench | None = None,
 ) -> RunLog:
-    """Run a torque-level ``controller`` (WLN, PJTM) on ``robot`` over ``base``.
+    """Run a torque-level ``controller`` (WLN, PJTM, EJTM) on ``robot`` over ``base``.
 
     ``forecaster`` is ``"perfect"``, None (no forecast) or a factory of a pose forecaster fed the
     true base pose each tick. ``q0`` defaults to the inverse kinematics of the reference's first
-    pose; the arm starts at rest.
+    pose; the arm starts at rest. ``wrench`` is an external wrench the plant applies (Chapter 6:
+    a payload's weight, a nozzle force); the controller is told of it separately (its own
+    ``wrench``). On an arm with massless virtual joints the plant moves them with the
+    accelerations the controller commanded (``controller.last_acceleration``).
     """
     dt = config.dt
     horizon = int(getattr(controller, "horizon", 0))
@@ -139,7 +144,8 @@ def run_torque_loop(
         T_base_target = T_world_base0.actInv(pin.SE3(ref_rot[0], ref_pos[0]))
         q0 = solve_ik(robot, T_base_target, what="reference pose at t = 0")
     gravity = np.asarray(config.gravity_world, dtype=float)
-    plant = TorquePlant(robot, dt, q0, substeps=sub, gravity_world=gravity)
+    plant = TorquePlant(robot, dt, q0, substeps=sub, gravity_world=gravity, wrench=wrench)
+    virtual = robot.virtual
 
     source: ForecastSource | None
     if forecaster is None or horizon == 0:
@@ -159,6 +165,7 @@ def run_torque_loop(
     limit = getattr(controller, "effort_limit", robot.effort_limit)
     log.allocate_torque(limit)
     log.q0 = np.asarray(q0, dtype=float).copy()
+    log.lower, log.upper = robot.lower.copy(), robot.upper.copy()
     span = 2 * sub
     for k in range(n_steps):
         tick = n_warm + k
@@ -183,7 +190,7 @@ def run_torque_loop(
         if command.joint_torque is None:
             raise ValueError(
                 f"{type(controller).__name__} returned no joint_torque: the torque loop needs a "
-                "torque-level controller (WLN, PJTM)"
+                "torque-level controller (WLN, PJTM, EJTM)"
             )
 
         T_world_ee = T_world_base * robot.fk(arm.q)
@@ -196,7 +203,16 @@ def run_torque_loop(
             fine_acc[f : f + span + 1],
             fine_quat[f : f + span + 1],
         )
-        report = plant.step(command.joint_torque, samples)
+        virtual_acc = None
+        if virtual.any():
+            commanded = getattr(controller, "last_acceleration", None)
+            if commanded is None:
+                raise ValueError(
+                    f"{robot.name!r} has virtual joints: the controller must expose the joint "
+                    "accelerations it commanded as last_acceleration"
+                )
+            virtual_acc = np.asarray(commanded)[virtual]
+        report = plant.step(command.joint_torque, samples, virtual_acc)
         demand = getattr(controller, "last_demand", None)
         log.record_torque(
             k,
