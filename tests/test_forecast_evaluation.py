@@ -3,12 +3,13 @@
 from __future__ import annotations
 
 import csv
+import json
 
 import numpy as np
 import pytest
 
 from shared_data import DATA  # noqa: E402
-from swell.forecast import ARMA, Calibrated
+from swell.forecast import ARMA, Calibrated, LeadCalibrator
 from swell.forecast import metrics as M
 from swell.forecast.analysis import acf, autocorrelation_matrix, pacf, stationarity
 from swell.forecast.evaluate import rolling_origin
@@ -115,6 +116,82 @@ def test_calibration_brings_an_overconfident_forecaster_into_the_band():
     assert np.all((cov > 0.90) & (cov < 0.98)), cov
 
 
+def test_lead_calibrator_memory_spans_lead_lengths():
+    """Rule 1: lead h stores one error in every ceil(h / per_lead); memory spans lead lengths."""
+    cal = LeadCalibrator(3, memory=10, min_count=5, lead_lengths=np.array([1.0, 50.0, 200.0]))
+    np.testing.assert_array_equal(cal.stride, [1, 1, 4])
+    for i in range(40):
+        cal.observe(np.arange(3), np.full(3, float(i)))
+    np.testing.assert_array_equal(cal.counts, [40, 40, 40])
+    # the long lead kept errors 0, 4, ..., 36: its ring spans all 40, the short ones the last 10
+    assert sorted(cal._ring[2]) == list(range(0, 40, 4))
+    assert sorted(cal._ring[0]) == list(range(30, 40))
+    no_decimation = LeadCalibrator(
+        1, memory=10, min_count=5, lead_lengths=np.array([200.0]), per_lead=None
+    )
+    assert no_decimation.stride[0] == 1
+
+
+def test_lead_calibrator_waits_one_lead_length_and_widens_small_samples():
+    """Rule 2: a lead uses its own factor once it has seen h errors; until then the nearest
+    shorter calibrated lead's. Rule 3: the quantile level is coverage (1 + d h / n)."""
+    cal = LeadCalibrator(
+        2, memory=500, min_count=10, lead_lengths=np.array([1.0, 100.0]), decorrelation=0.25
+    )
+    for _ in range(60):
+        cal.observe(np.array([0, 1]), np.array([1.0, 9.0]))
+    assert cal.ready.tolist() == [True, False]
+    f = cal.factors()
+    assert f[1] == f[0]  # not yet calibrated: borrows lead 0's factor, not its own 9 / z^2
+    for _ in range(40):
+        cal.observe(np.array([0, 1]), np.array([1.0, 9.0]))
+    assert cal.ready.tolist() == [True, True]
+    assert cal.factors()[1] == pytest.approx(9.0 / 1.959963984540054**2)
+    # level: n = 100 errors seen at stride 2 -> 50 slots spanning 100, h = 100
+    np.testing.assert_allclose(cal.levels(), [0.95 * (1 + 0.25 / 100), min(1.0, 0.95 * 1.25)])
+    plain = LeadCalibrator(1, memory=500, decorrelation=0.0)
+    assert plain.levels()[0] == 0.95
+    with pytest.raises(ValueError, match="decorrelation"):
+        LeadCalibrator(1, decorrelation=-1.0)
+    with pytest.raises(ValueError, match="per_lead"):
+        LeadCalibrator(1, per_lead=0.0)
+    with pytest.raises(ValueError, match="lead_lengths"):
+        LeadCalibrator(2, lead_lengths=np.array([1.0]))
+
+
+def test_calibration_holds_at_leads_much_longer_than_one_step():
+    """A lightly damped oscillator forecast by the last value: at 20 and 60 steps the errors of
+    neighbouring origins overlap almost entirely (the case the lead-length rules are for) and
+    the model's random-walk variance is badly off (sigma_SE 3.5 at 20 steps)."""
+    from swell.forecast.naive import LastValue
+
+    rng = np.random.default_rng(11)
+    n, L, leads = 20000, 60, [0, 19, 59]
+    e = rng.standard_normal(n)
+    y = np.zeros(n)
+    for t in range(2, n):
+        y[t] = 1.96 * y[t - 1] - 0.97 * y[t - 2] + e[t]
+    cal = Calibrated(LastValue(window=250), memory=500, max_steps=L, refresh_every=5)
+    means, var_cal, var_raw, outcomes = [], [], [], []
+    for t in range(n - L):
+        cal.update(y[t])
+        if cal.ready:
+            m, v = cal.forecast(L)
+            if t >= 8000:  # held out
+                means.append(m[leads])
+                var_cal.append(v[leads])
+                var_raw.append(cal.inner.forecast(L)[1][leads])
+                outcomes.append(y[t + 1 : t + 1 + L][leads])
+    a, f = np.array(outcomes).T, np.array(means).T
+    se_raw = M.standard_error(a, f, np.array(var_raw).T)
+    se = M.standard_error(a, f, np.array(var_cal).T)
+    cov = M.coverage(a, f, np.array(var_cal).T)
+    assert se_raw[1] > 3
+    assert np.all((se > 0.7) & (se < 1.5)), se
+    assert np.all((cov > 0.90) & (cov < 0.98)), cov
+    assert np.all(cal.calibrator.ready[:L])
+
+
 def test_evaluation_reports_calibrated_figures_on_held_out_origins():
     y = _ar2(3000, seed=9)
     res = rolling_origin(
@@ -209,6 +286,9 @@ def test_cli_evaluate_on_generated_motion(tmp_path):
     with (out / "theil.csv").open() as fh:
         rows = list(csv.reader(fh))
     assert rows[0] == ["model", "dof", "0.1", "0.5"]
+    assert "### Calibration check" in (out / "tables.md").read_text()
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["calibration_check"]["cal"]["cells"] == 3 * 2 * 2
     assert len(rows) == 1 + 3 * 2
     with (out / "standard_error.csv").open() as fh:
         models = {row[0] for row in list(csv.reader(fh))[1:]}

@@ -79,7 +79,17 @@ def evaluate_cmd(
         300, "--gp-fit-window", help="Samples per GP hyperparameter fit (thesis: 600)."
     ),
     gp_restarts: int = typer.Option(1, "--gp-restarts", help="Random restarts per GP fit."),
-    cal_memory: int = typer.Option(500, "--cal-memory", help="Calibration errors kept per lead."),
+    cal_memory: int = typer.Option(500, "--cal-memory", help="Calibration error slots per lead."),
+    cal_per_lead: float = typer.Option(
+        50.0,
+        "--cal-per-lead",
+        help="Calibration errors kept per lead length (0: keep every error).",
+    ),
+    cal_decorrelation: float = typer.Option(
+        0.15,
+        "--cal-decorrelation",
+        help="Lead fraction after which errors count as independent (0: no small-sample widening).",
+    ),
     start: float | None = typer.Option(None, "--start", help="Use data from this time (s)."),
     end: float | None = typer.Option(None, "--end", help="Use data up to this time (s)."),
 ) -> None:
@@ -144,6 +154,8 @@ def evaluate_cmd(
                 gp_fit_window=gp_fit_window,
                 gp_restarts=gp_restarts,
                 cal_memory=cal_memory,
+                cal_per_lead=cal_per_lead or None,
+                cal_decorrelation=cal_decorrelation,
                 progress=lambda k: prog.advance(task, k),
             )
         except ValueError as exc:

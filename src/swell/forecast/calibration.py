@@ -2,7 +2,7 @@
 
 The thesis found ARMA overconfident (sigma_SE > 3, Table 3.2) and noted its variance would have
 to be inflated by hand (Section 3.6.4). :class:`Calibrated` does it online for any forecaster:
-for every lead h it keeps the last ``memory`` normalised squared errors
+for every lead h it keeps recent normalised squared errors
 
     z^2 = (y(t+h) - y_hat(t+h|t))^2 / sigma^2(t+h|t)
 
@@ -14,8 +14,32 @@ the calibration has not seen. Only past errors are used, so the calibration is c
 enters once its outcome has been observed, and a forecast at origin t never uses errors that
 resolve after t.
 
-Until a lead has ``min_count`` resolved errors its factor is taken from the nearest shorter
-lead that has them (1 if none does). Factors are clipped to ``[floor, ceil]``.
+Long leads need more care than short ones, because errors of forecasts whose horizons overlap
+are correlated: lead-h errors from origins less than about h apart are nearly copies of one
+another, so 500 consecutive 5 s errors at 50 Hz hold only a handful of independent outcomes. Three
+rules follow (measured on the synthetic presets, where ignoring them left 95% coverage at 79% and
+62% at 5 s leads over 60 s records):
+
+1. **Memory spans lead lengths.** Lead h keeps one error in every ``ceil(h / per_lead)``, so its
+   ``memory`` slots span about ``memory * h / per_lead`` samples (at least ``memory``): the same
+   number of lead lengths at every lead, for the same storage.
+2. **A lead is calibrated once it has seen at least h errors** (and ``min_count``): one whole
+   lead length of outcomes. Until then its factor is the nearest shorter calibrated lead's
+   (1 if none is).
+3. **Small-sample widening.** The quantile level is raised from ``coverage`` to
+   ``coverage * (1 + decorrelation * h / n)``, ``n`` the errors the memory spans: a conformal
+   correction ``q (1 + 1/n_eff)`` with ``n_eff = n / (decorrelation * h)`` independent errors.
+   It fades as the memory fills.
+
+The defaults ``per_lead = 50`` and ``decorrelation = 0.15`` were chosen on the synthetic presets
+(four seeds of 60 s at 50 Hz, seven models, leads 0.02-5 s): they raised the share of calibrated
+cells with sigma_SE in [0.7, 1.5] and coverage in [90%, 98%] from 66-87% to 71-96% per record.
+The real tank and NMEA logs, not used to choose them, are the held-out check (``RESULTS.md``).
+What no causal calibration fixes is a model whose errors jump within less than a lead length,
+such as the Fourier EKF losing lock on a drifting DOF: the errors that would warn it have not
+resolved yet.
+
+Factors are clipped to ``[floor, ceil]``.
 """
 
 from __future__ import annotations
@@ -28,29 +52,41 @@ __all__ = ["Calibrated", "LeadCalibrator"]
 
 
 class LeadCalibrator:
-    """Per-lead variance inflation factors from the last ``memory`` normalised squared errors.
+    """Per-lead variance inflation factors from recent normalised squared errors.
 
-    ``method="quantile"`` (default) picks the factor that puts the ``coverage`` quantile of the
-    recent errors on the edge of the interval: ``f = quantile(z^2, coverage) / z_c^2`` (``z_c``
-    = 1.96 for 95%), so the 95% interval covers 95% of recent outcomes whatever the shape of the
-    error distribution; sigma_SE then lands near 1 (below 1 for heavy tails, up to ~1.4 for
+    ``method="quantile"`` (default) picks the factor that puts a high quantile of the recent
+    errors on the edge of the interval: ``f = quantile(z^2, level) / z_c^2`` (``z_c`` = 1.96 for
+    95%), with ``level`` the target ``coverage`` widened for small samples (rule 3 of the module
+    docstring), so the 95% interval covers about 95% of recent outcomes whatever the shape of
+    the error distribution; sigma_SE then lands near 1 (below 1 for heavy tails, up to ~1.4 for
     bounded, sinusoid-like errors). ``method="nees"`` uses the mean of z^2 instead (sigma_SE
-    exactly 1 in-sample, coverage depends on the tails).
+    exactly 1 in-sample, coverage depends on the tails; no widening).
 
     Parameters
     ----------
     n_leads:
         Number of leads tracked (lead index 0 = one step ahead).
     memory:
-        Errors kept per lead.
+        Error slots per lead.
     min_count:
-        Errors a lead needs before its own factor is used.
+        Errors a lead must have seen before its own factor is used (it also needs one lead
+        length of them, rule 2).
     method:
         ``"quantile"`` or ``"nees"``.
     coverage:
         Target coverage of the calibrated interval for ``"quantile"``.
     floor, ceil:
         Bounds of the inflation factor.
+    lead_lengths:
+        Length of each lead in observation intervals (the spacing of the errors fed to
+        :meth:`observe`); default ``1, 2, ..., n_leads``. The rolling-origin evaluation passes
+        lead steps divided by its origin stride.
+    per_lead:
+        Errors kept per lead length (rule 1); ``None`` keeps every error (memory spans
+        ``memory`` errors at every lead).
+    decorrelation:
+        Fraction of a lead length after which errors count as independent, for the small-sample
+        widening (rule 3); 0 turns the widening off.
     """
 
     def __init__(
@@ -62,7 +98,12 @@ class LeadCalibrator:
         coverage: float = 0.95,
         floor: float = 1e-3,
         ceil: float = 1e6,
+        lead_lengths: np.ndarray | None = None,
+        per_lead: float | None = 50.0,
+        decorrelation: float = 0.15,
     ) -> None:
+        if int(n_leads) != n_leads or n_leads < 1:
+            raise ValueError(f"n_leads must be a positive integer, got {n_leads!r}")
         if int(memory) != memory or memory < 1:
             raise ValueError(f"memory must be a positive integer, got {memory!r}")
         if int(min_count) != min_count or not 1 <= min_count <= memory:
@@ -71,13 +112,35 @@ class LeadCalibrator:
             raise ValueError(f"method must be 'quantile' or 'nees', got {method!r}")
         if not 0.5 < coverage < 1:
             raise ValueError(f"coverage must be in (0.5, 1), got {coverage!r}")
+        if per_lead is not None and not (np.isfinite(per_lead) and per_lead > 0):
+            raise ValueError(f"per_lead must be a positive number or None, got {per_lead!r}")
+        if not (np.isfinite(decorrelation) and decorrelation >= 0):
+            raise ValueError(f"decorrelation must be >= 0, got {decorrelation!r}")
         from scipy.stats import norm
 
         self.n_leads = int(n_leads)
+        if lead_lengths is None:
+            lengths = np.arange(1, self.n_leads + 1, dtype=float)
+        else:
+            lengths = np.asarray(lead_lengths, dtype=float)
+            if lengths.shape != (self.n_leads,) or not np.all(np.isfinite(lengths) & (lengths > 0)):
+                raise ValueError(
+                    f"lead_lengths must be {self.n_leads} positive numbers, got {lead_lengths!r}"
+                )
+        self.lead_lengths = lengths
         self.memory = int(memory)
         self.min_count = int(min_count)
         self.method = method
         self.coverage = float(coverage)
+        self.per_lead = per_lead
+        self.decorrelation = float(decorrelation)
+        # rule 1: keep one error in every `stride` per lead
+        if per_lead is None:
+            self.stride = np.ones(self.n_leads, dtype=np.intp)
+        else:
+            self.stride = np.maximum(np.ceil(lengths / per_lead - 1e-9), 1).astype(np.intp)
+        # rule 2: errors seen before a lead's own factor is used
+        self.ready_count = np.maximum(self.min_count, np.ceil(lengths - 1e-9)).astype(np.intp)
         self._zc2 = float(norm.ppf(0.5 + coverage / 2)) ** 2
         self.floor, self.ceil = float(floor), float(ceil)
         self.reset()
@@ -85,15 +148,25 @@ class LeadCalibrator:
     def reset(self) -> None:
         self._ring = np.full((self.n_leads, self.memory), np.inf)
         self._pos = np.zeros(self.n_leads, dtype=np.intp)
-        self._cnt = np.zeros(self.n_leads, dtype=np.intp)
+        self._cnt = np.zeros(self.n_leads, dtype=np.intp)  # slots filled
+        self._seen = np.zeros(self.n_leads, dtype=np.int64)  # errors offered
         self._sum = np.zeros(self.n_leads)
 
     def observe(self, lead_index: np.ndarray, z2: np.ndarray) -> None:
-        """Add normalised squared errors ``z2`` for the given lead indices (unique per call)."""
+        """Add normalised squared errors ``z2`` for the given lead indices (unique per call).
+
+        Non-finite errors are ignored (not counted). Each lead stores one error in every
+        ``stride[lead]`` it is offered (rule 1).
+        """
         li = np.asarray(lead_index, dtype=np.intp)
         z2 = np.minimum(np.asarray(z2, dtype=float), 1e12)
         ok = np.isfinite(z2)
         li, z2 = li[ok], z2[ok]
+        if li.size == 0:
+            return
+        keep = self._seen[li] % self.stride[li] == 0
+        self._seen[li] += 1
+        li, z2 = li[keep], z2[keep]
         if li.size == 0:
             return
         pos = self._pos[li]
@@ -104,6 +177,13 @@ class LeadCalibrator:
         self._pos[li] = (pos + 1) % self.memory
         self._cnt[li] = np.minimum(self._cnt[li] + 1, self.memory)
 
+    def levels(self, n: int | None = None) -> np.ndarray:
+        """Quantile level used per lead (rule 3): ``coverage (1 + decorrelation h / n_h)``."""
+        n = self.n_leads if n is None else min(n, self.n_leads)
+        spanned = np.maximum(self._cnt[:n] * self.stride[:n], 1)
+        lev = self.coverage * (1.0 + self.decorrelation * self.lead_lengths[:n] / spanned)
+        return np.minimum(lev, 1.0)
+
     def factors(self, n: int | None = None) -> np.ndarray:
         """Inflation factor per lead, shape ``(n,)`` (default all leads)."""
         n = self.n_leads if n is None else min(n, self.n_leads)
@@ -112,12 +192,13 @@ class LeadCalibrator:
             f = np.where(cnt > 0, self._sum[:n] / np.maximum(cnt, 1), 1.0)
         else:
             srt = np.sort(self._ring[:n], axis=1)  # unfilled slots are +inf, at the end
-            k = np.maximum(np.ceil(self.coverage * cnt).astype(np.intp) - 1, 0)
+            k = np.ceil(self.levels(n) * cnt - 1e-9).astype(np.intp) - 1
+            k = np.clip(k, 0, np.maximum(cnt - 1, 0))
             q = np.take_along_axis(srt, k[:, None], axis=1)[:, 0]
             f = np.where(cnt > 0, q / self._zc2, 1.0)
-        ok = cnt >= self.min_count
+        ok = (self._seen[:n] >= self.ready_count[:n]) & (cnt > 0)
         if not ok.all():
-            # forward-fill from the nearest shorter lead with enough errors
+            # forward-fill from the nearest shorter lead that is calibrated
             idx = np.where(ok, np.arange(n), -1)
             np.maximum.accumulate(idx, out=idx)
             f = np.where(idx >= 0, f[np.maximum(idx, 0)], 1.0)
@@ -125,7 +206,13 @@ class LeadCalibrator:
 
     @property
     def counts(self) -> np.ndarray:
-        return self._cnt.copy()
+        """Errors seen per lead (including those not stored, rule 1)."""
+        return self._seen.copy()
+
+    @property
+    def ready(self) -> np.ndarray:
+        """Which leads use their own factor (rule 2)."""
+        return (self._seen >= self.ready_count) & (self._cnt > 0)
 
 
 class Calibrated:
@@ -141,7 +228,7 @@ class Calibrated:
     ----------
     forecaster:
         The scalar forecaster to calibrate.
-    memory, min_count, method, coverage:
+    memory, min_count, method, coverage, per_lead, decorrelation:
         See :class:`LeadCalibrator`.
     max_steps:
         Longest horizon calibrated; leads beyond it reuse the last factor. Default 500.
@@ -159,12 +246,20 @@ class Calibrated:
         method: str = "quantile",
         coverage: float = 0.95,
         refresh_every: int = 1,
+        per_lead: float | None = 50.0,
+        decorrelation: float = 0.15,
     ) -> None:
         self.inner = forecaster
         self.max_steps = check_steps(max_steps)
         self.refresh_every = check_steps(refresh_every)
         self.calibrator = LeadCalibrator(
-            self.max_steps, memory=memory, min_count=min_count, method=method, coverage=coverage
+            self.max_steps,
+            memory=memory,
+            min_count=min_count,
+            method=method,
+            coverage=coverage,
+            per_lead=per_lead,
+            decorrelation=decorrelation,
         )
         self.window = getattr(forecaster, "window", None)
         self.reset()

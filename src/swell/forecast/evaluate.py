@@ -8,11 +8,12 @@ reports Theil's U (Eq. 2.4), RMSE (2.1), sigma_SE (2.5) and the empirical covera
 interval, before and after online calibration.
 
 Calibration (:mod:`swell.forecast.calibration`) is applied causally to the recorded forecasts:
-the variance at origin t and lead h is inflated by the mean normalised squared error of the last
-``cal_memory`` lead-h forecasts whose outcomes were known at t (origins <= t - h). Metrics are
-computed on the *held-out* origins only: those at which every lead already had ``cal_min_count``
-resolved errors. Raw and calibrated figures are reported on the same held-out origins, so the
-before/after comparison is fair and the calibrated numbers are out-of-sample.
+the variance at origin t and lead h is inflated by a factor computed from the recent lead-h
+forecasts whose outcomes were known at t (origins <= t - h), with the memory, readiness and
+small-sample rules of that module. Metrics are computed on the *held-out* origins only: those at
+which every lead was already calibrated (had seen ``cal_min_count`` resolved errors, and at
+least one lead length of them). Raw and calibrated figures are reported on the same held-out
+origins, so the before/after comparison is fair and the calibrated numbers are out-of-sample.
 
 GP hyperparameters are refit every ``gp_refit_every`` origins (default 1000) on the last
 ``gp_fit_window`` samples (default 300; the thesis used 600) with ``gp_restarts`` random restarts
@@ -78,6 +79,59 @@ class EvaluationResult:
         """Index of the lead nearest ``seconds``."""
         return int(np.argmin(np.abs(self.leads - seconds)))
 
+    @property
+    def independent_outcomes(self) -> np.ndarray:
+        """Roughly independent held-out outcomes per lead: ``n_origins * stride / lead_steps``.
+
+        Errors of forecasts whose horizons overlap are correlated, so a lead-h coverage figure
+        rests on about one outcome per lead length; with few of them (long leads on short
+        records) a well-calibrated forecaster's measured coverage scatters by several percent.
+        """
+        stride = int(self.meta.get("stride", 1))
+        return self.n_origins * stride / np.maximum(self.lead_steps, stride)
+
+    def calibration_check(
+        self,
+        se_band: tuple[float, float] = (0.7, 1.5),
+        coverage_band: tuple[float, float] = (0.90, 0.98),
+    ) -> dict:
+        """Cells (model, DOF, lead) whose figures land in the target bands, raw and calibrated.
+
+        Returns counts and fractions for sigma_SE in ``se_band``, 95% coverage in
+        ``coverage_band``, and both, with the failing calibrated cells listed
+        (``model``, ``dof``, ``lead_s``, ``se``, ``coverage``).
+        """
+
+        def inside(x: np.ndarray, band: tuple[float, float]) -> np.ndarray:
+            return (x >= band[0]) & (x <= band[1])
+
+        out: dict = {"se_band": list(se_band), "coverage_band": list(coverage_band)}
+        n = int(self.se_cal.size)
+        for tag, se, cov in (
+            ("raw", self.se_raw, self.cov_raw),
+            ("cal", self.se_cal, self.cov_cal),
+        ):
+            a, b = inside(se, se_band), inside(cov, coverage_band)
+            out[tag] = {
+                "cells": n,
+                "se_in_band": int(a.sum()),
+                "coverage_in_band": int(b.sum()),
+                "both_in_band": int((a & b).sum()),
+                "fraction_both": float((a & b).mean()),
+            }
+        bad = ~(inside(self.se_cal, se_band) & inside(self.cov_cal, coverage_band))
+        out["failing_cal"] = [
+            {
+                "model": self.models[i],
+                "dof": self.dofs[j],
+                "lead_s": float(self.leads[k]),
+                "se": float(self.se_cal[i, j, k]),
+                "coverage": float(self.cov_cal[i, j, k]),
+            }
+            for i, j, k in zip(*np.nonzero(bad), strict=True)
+        ]
+        return out
+
     def summary(self, leads: Sequence[float] = (0.2, 1.0, 2.0)) -> str:
         """A plain-text digest: U, sigma_SE and coverage (raw -> calibrated) at a few leads."""
         idx = [self.lead_index(s) for s in leads]
@@ -114,18 +168,17 @@ def _causal_calibration(
     z2: np.ndarray,
     origins: np.ndarray,
     lead_steps: np.ndarray,
-    memory: int,
-    min_count: int,
-    method: str = "quantile",
-    coverage: float = 0.95,
+    stride: int,
+    options: Mapping[str, object],
 ) -> np.ndarray:
     """Inflation factors ``(n_origins, K)`` computed causally with a :class:`LeadCalibrator`.
 
     Before the forecast at origin ``t`` is calibrated, the calibrator has seen exactly the
-    errors resolved by then: lead ``h`` of origin ``j`` once ``j + h <= t``.
+    errors resolved by then: lead ``h`` of origin ``j`` once ``j + h <= t``. Errors of one lead
+    arrive ``stride`` samples apart, so the calibrator measures lead lengths in origins.
     """
     n, K = z2.shape
-    cal = LeadCalibrator(K, memory=memory, min_count=min_count, method=method, coverage=coverage)
+    cal = LeadCalibrator(K, lead_lengths=lead_steps / stride, **options)
     # event list: (resolution time, origin index, lead index), fed in time order
     res_t = origins[:, None] + lead_steps[None, :]
     order = np.argsort(res_t, axis=None, kind="stable")
@@ -140,8 +193,7 @@ def _causal_calibration(
             oi, kk = oi_all[e:e2], k_all[e:e2]
             # several origins can resolve one lead at once when stride < 1 lead; feed per lead
             for k in np.unique(kk):
-                sel = kk == k
-                for o in oi[sel]:
+                for o in oi[kk == k]:
                     cal.observe(np.array([k]), z2[o, k : k + 1])
             e = e2
         fac[i] = cal.factors()
@@ -206,6 +258,8 @@ def rolling_origin(
     cal_min_count: int = 30,
     cal_method: str = "quantile",
     cal_coverage: float = 0.95,
+    cal_per_lead: float | None = 50.0,
+    cal_decorrelation: float = 0.15,
     n_fans: int = 3,
     model_options: Mapping[str, dict] | None = None,
     progress: Callable[[int], None] | None = None,
@@ -232,9 +286,10 @@ def rolling_origin(
         GP hyperparameters are refit every this many origins.
     gp_fit_window, gp_restarts:
         Samples and random restarts of each GP hyperparameter fit.
-    cal_memory, cal_min_count, cal_method:
-        Calibration memory (errors per lead), errors needed before a lead is calibrated
-        (scored origins begin once every lead has ``cal_min_count`` errors) and method (see
+    cal_memory, cal_min_count, cal_method, cal_coverage, cal_per_lead, cal_decorrelation:
+        Calibration memory (error slots per lead), errors needed before a lead is calibrated
+        (scored origins begin once every lead is), method, target coverage, errors kept per
+        lead length and decorrelation fraction (see
         :class:`~swell.forecast.calibration.LeadCalibrator`).
     n_fans:
         Number of origins (evenly spread over the scored ones) whose full forecasts are kept
@@ -270,19 +325,30 @@ def rolling_origin(
     if start < warm:
         raise ValueError(f"burn_in={start} is shorter than the longest model warm-up ({warm})")
     origins = np.arange(start, N - Lmax, stride)
-    # scored origins: every lead has cal_min_count resolved errors
-    if origins.size <= cal_min_count:
+    cal_options = dict(
+        memory=cal_memory,
+        min_count=cal_min_count,
+        method=cal_method,
+        coverage=cal_coverage,
+        per_lead=cal_per_lead,
+        decorrelation=cal_decorrelation,
+    )
+    # validates the options up front; its ready_count says when each lead is calibrated
+    probe = LeadCalibrator(lead_steps.size, lead_lengths=lead_steps / stride, **cal_options)
+    need = int(probe.ready_count.max())  # origins whose longest-lead errors must be resolved
+    # scored origins: every lead is calibrated
+    if origins.size <= need:
         raise ValueError(
             f"series of {N} samples is too short: {origins.size} origins after a burn-in of "
-            f"{start} and a longest lead of {Lmax} samples; need more than {cal_min_count}"
+            f"{start} and a longest lead of {Lmax} samples; calibration needs more than {need}"
         )
-    first_scored = origins[cal_min_count - 1] + Lmax
+    first_scored = origins[need - 1] + Lmax
     scored = origins >= first_scored
     if scored.sum() < 10:
         raise ValueError(
             f"series of {N} samples is too short to score: only {int(scored.sum())} held-out "
             f"origins (burn-in {start}, longest lead {Lmax}, calibration warm-up "
-            f"{cal_min_count} origins)"
+            f"{need} origins)"
         )
     so = origins[scored]
     fan_origins = set(int(so[i]) for i in np.linspace(0, so.size - 1, n_fans + 2)[1:-1].astype(int))
@@ -302,9 +368,7 @@ def rolling_origin(
             A = y[origins[:, None] + lead_steps[None, :]]
             base = y[origins]
             z2 = (A - F) ** 2 / V
-            fac = _causal_calibration(
-                z2, origins, lead_steps, cal_memory, cal_min_count, cal_method, cal_coverage
-            )
+            fac = _causal_calibration(z2, origins, lead_steps, stride, cal_options)
             Vc = V * fac
             a, f, v, vc = A[scored].T, F[scored].T, V[scored].T, Vc[scored].T
             b = np.broadcast_to(base[scored], a.shape)
@@ -346,6 +410,8 @@ def rolling_origin(
             "cal_min_count": cal_min_count,
             "cal_method": cal_method,
             "cal_coverage": cal_coverage,
+            "cal_per_lead": cal_per_lead,
+            "cal_decorrelation": cal_decorrelation,
             "gp_refit_every_origins": gp_refit_every,
             "gp_fit_window": gp_fit_window,
             "samples": N,

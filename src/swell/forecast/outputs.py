@@ -96,6 +96,7 @@ def write_tables(res: EvaluationResult, out: str | Path) -> list[Path]:
             "{:.0f}",
         ),
         _md_table("RMSE (Eq. 2.1), series units", res, rm, "{:.3g}"),
+        _calibration_md(res),
     ]
     p = out / "tables.md"
     p.write_text("\n".join(md))
@@ -116,6 +117,8 @@ def write_tables(res: EvaluationResult, out: str | Path) -> list[Path]:
         "cov_raw": res.cov_raw.tolist(),
         "cov_cal": res.cov_cal.tolist(),
         "rmse": res.rmse.tolist(),
+        "independent_outcomes": res.independent_outcomes.tolist(),
+        "calibration_check": res.calibration_check(),
     }
     p = out / "summary.json"
     p.write_text(json.dumps(summary, indent=1, default=str))
@@ -216,6 +219,51 @@ def plot_fans(res: EvaluationResult, out: str | Path, context_s: float = 3.0) ->
         plt.close(fig)
         paths.append(p)
     return paths
+
+
+def _calibration_md(res: EvaluationResult) -> str:
+    """The calibration check as Markdown: cells in the target bands, raw and calibrated."""
+    chk = res.calibration_check()
+    lo, hi = chk["se_band"]
+    clo, chi = chk["coverage_band"]
+    lines = [
+        "### Calibration check",
+        "",
+        f"Cells (model x DOF x lead) with sigma_SE in [{lo:g}, {hi:g}] and 95% coverage in "
+        f"[{100 * clo:.0f}%, {100 * chi:.0f}%]:",
+        "",
+        "| | sigma_SE in band | coverage in band | both |",
+        "|---|---|---|---|",
+    ]
+    for tag, name in (("raw", "raw"), ("cal", "calibrated")):
+        c = chk[tag]
+        lines.append(
+            f"| {name} | {c['se_in_band']}/{c['cells']} | {c['coverage_in_band']}/{c['cells']} "
+            f"| {c['both_in_band']}/{c['cells']} ({100 * c['fraction_both']:.0f}%) |"
+        )
+    ind = ", ".join(
+        f"{lead_label(s)} s: {n:.0f}"
+        for s, n in zip(res.leads, res.independent_outcomes, strict=True)
+    )
+    lines += [
+        "",
+        "Roughly independent held-out outcomes per lead (one per lead length; a coverage figure "
+        f"resting on a few dozen of them scatters by several percent): {ind}.",
+    ]
+    if chk["failing_cal"]:
+        worst = sorted(chk["failing_cal"], key=lambda c: abs(c["coverage"] - 0.95), reverse=True)
+        shown = "; ".join(
+            f"{c['model']} {c['dof']} {lead_label(c['lead_s'])} s "
+            f"(SE {c['se']:.2f}, {100 * c['coverage']:.0f}%)"
+            for c in worst[:12]
+        )
+        more = len(worst) - 12
+        lines += [
+            "",
+            f"Calibrated cells outside the bands: {shown}"
+            + (f"; and {more} more." if more > 0 else "."),
+        ]
+    return "\n".join(lines) + "\n"
 
 
 def write_all(res: EvaluationResult, out: str | Path) -> list[Path]:
