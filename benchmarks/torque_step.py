@@ -6,8 +6,9 @@ The ticks replay a closed-loop torque run on `spir` motion at 100 Hz (the ch5_pj
 forecast of the base rotations), so each step sees realistic states. Timed per tick: the
 controller step alone (the per-tick dynamics from Pinocchio, the PD law of Eq. 5.20, the
 resolution of Eq. 5.12 or 5.14 and, for PJTM, the predicted gravity of Eq. 5.17 and dM/dt). Also
-the wall time of the torque plant per control tick (RK4, 10 substeps) and the real-time factor
-of the whole loop. The EJTM runs (Chapter 6) hold a 3 kg payload (a world-frame wrench at the
+the wall time of the torque plant per control tick (RK4, 10 substeps: ``plant_step_*``, timed
+around ``TorquePlant.step``), the rest of the loop per tick and the real-time factor of the whole
+loop. The EJTM runs (Chapter 6) hold a 3 kg payload (a world-frame wrench at the
 end-effector, applied by the plant too) and add the wrench torque, the cost gradient of
 Eqs. 6.9-6.10 (dJ/dq from 7 Jacobian time variations) and the weighting of Eqs. 6.17-6.18.
 """
@@ -29,6 +30,7 @@ from swell.motion import generate  # noqa: E402
 from swell.robots import load  # noqa: E402
 from swell.sim.metrics import run_metrics  # noqa: E402
 from swell.sim.reference import straight_line  # noqa: E402
+from swell.sim.torque_plant import TorquePlant  # noqa: E402
 from swell.sim.torque_runner import TorqueLoopConfig, run_torque_loop  # noqa: E402
 from timing import write_json  # noqa: E402
 
@@ -46,15 +48,31 @@ def replay(name: str, make, ticks: int, wrench=None) -> dict:
     line = straight_line([0.6, -0.2, 0.3], [0.6, 0.2, 0.3], DOWN, 1.0, duration - 1.0)
     config = TorqueLoopConfig(dt=DT, duration=duration)
     controller = make(robot)
-    start = time.perf_counter()
-    log = run_torque_loop(robot, controller, base, line, config, name=name, wrench=wrench)
-    wall = time.perf_counter() - start
+    plant_times: list[float] = []
+    untimed = TorquePlant.step
+
+    def timed(self, *args, **kwargs):
+        t0 = time.perf_counter()
+        out = untimed(self, *args, **kwargs)
+        plant_times.append(time.perf_counter() - t0)
+        return out
+
+    TorquePlant.step = timed
+    try:
+        start = time.perf_counter()
+        log = run_torque_loop(robot, controller, base, line, config, name=name, wrench=wrench)
+        wall = time.perf_counter() - start
+    finally:
+        TorquePlant.step = untimed
     steps = log.step_time[: log.n] * 1e6
+    plant = np.array(plant_times) * 1e6
     metrics = run_metrics(log)
     return {
         "ticks": int(log.n),
         "step_p50_us": float(np.median(steps)),
         "step_p99_us": float(np.percentile(steps, 99)),
+        "plant_step_p50_us": float(np.median(plant)),
+        "plant_step_mean_us": float(plant.mean()),
         "plant_and_loop_per_tick_us": float((wall - steps.sum() * 1e-6) / log.n * 1e6),
         "realtime_factor": float(log.n * DT / wall),
         "mean_sum_abs_torque_Nm": metrics["sum_abs_torque_Nm"]["mean"],
@@ -71,6 +89,7 @@ def main() -> None:
         "pjtm_L0": lambda r: PJTM(r, DT, horizon=0, gamma=0.5),
         "pjtm_L30": lambda r: PJTM(r, DT, horizon=30, gamma=0.5),
     }
+    replay("warmup", methods["wln"], 200)  # imports, caches, first-call costs: not reported
     results = {
         "robot": "sawyer",
         "rate_hz": 1 / DT,

@@ -4,7 +4,11 @@
 
 Reads each folder's metrics.json; prints per method the mean/max position error (mm), mean angle
 error (deg), the reduction of the mean position error against the scenario's baseline, the
-largest joint speed over its limit, QP solves/failures and the controller step time.
+largest joint speed over its limit, QP solves/failures and the controller step time. Torque-level
+runs (Chapters 5-6) get a table of their own instead: the mean sum of absolute joint torques
+(Table 5.2) and its reduction against the first method and against the best-tuned baseline, the
+largest demanded torque over its limit, ticks over a torque limit, ticks at a joint position
+limit, the tracking error and whether the run diverged.
 """
 
 from __future__ import annotations
@@ -18,9 +22,42 @@ def _fmt(value: float | None, digits: int = 3) -> str:
     return "n/a" if value is None else f"{value:.{digits}g}"
 
 
+def _torque_table(doc: dict) -> str:
+    methods = doc["methods"]
+    first = next(iter(methods))
+    tuned = next((n for n in methods if n.endswith("_tuned")), None)
+    lines = [
+        f"### {doc['scenario']}",
+        "",
+        "| method | mean sum abs tau (N m) | vs first | vs tuned | max tau/limit | torque-limit "
+        "ticks | joint-limit ticks | pos. mean (mm) | diverged | step p50/p99 (us) |",
+        "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | --- | ---: |",
+    ]
+
+    def gain(name: str, ref: str | None) -> str:
+        if ref is None or name == ref:
+            return ""
+        r = methods[ref]["sum_abs_torque_Nm"]["mean"]
+        return f"{100 * (1 - methods[name]['sum_abs_torque_Nm']['mean'] / r):.1f}%"
+
+    for name, m in methods.items():
+        lines.append(
+            f"| {name} | {m['sum_abs_torque_Nm']['mean']:.2f} | {gain(name, first)} | "
+            f"{gain(name, tuned)} | {m['max_torque_ratio']:.2f} | {m['torque_limit_violations']} | "
+            f"{m['joint_limit_violations']} | {_fmt(m['position_error_mm']['mean'])} | "
+            f"{'yes' if m.get('diverged') else ''} | "
+            f"{m['step_time_us']['p50']:.0f}/{m['step_time_us']['p99']:.0f} |"
+        )
+    for note in doc.get("notes", []):
+        lines.append(f"\n- {note}")
+    return "\n".join(lines) + "\n"
+
+
 def summarise(folder: Path) -> str:
     doc = json.loads((folder / "metrics.json").read_text())
     methods = doc["methods"]
+    if all("sum_abs_torque_Nm" in m for m in methods.values()):
+        return _torque_table(doc)
     lines = [
         f"### {doc['scenario']}",
         "",

@@ -308,3 +308,122 @@ def test_bad_input_names_the_argument(sawyer):
     nan_fc = StaticForecast(np.zeros((5, 3)), np.full((5, 3, 3), np.nan))
     cmd = pjtm.step(arm, base, nan_fc, ref)
     assert "forecast_rejected" in cmd.status and pjtm.forecast_rejections == 1
+
+
+# ---------------------------------------------------------------------- fast paths (performance)
+def test_terms_match_the_two_rnea_form(sawyer):
+    """torque_terms (one RNEA, base-aligned frame, generalized gravity, Cholesky M^-1) gives the
+    numbers of the direct form: two world-frame free-flyer RNEAs, np.linalg.inv, FK with R."""
+    _, q, dq, base = _state(sawyer, 7)
+    p = np.array([0.3, -0.2, 0.1])
+    g = STANDARD_GRAVITY
+    terms = torque_terms(sawyer, q, dq, base, p, g)
+    ff_model, ff_data = sawyer.free_flyer()
+    v_b, a_b = base.free_flyer_velocity()
+    q_ff = np.concatenate((p, pin.Quaternion(base.R_world_base).coeffs(), q))
+    v_ff, a_ff = np.concatenate((v_b, dq)), np.concatenate((a_b, np.zeros(sawyer.nv)))
+    ff_model.gravity.linear = np.zeros(3)
+    bias = pin.rnea(ff_model, ff_data, q_ff, v_ff, a_ff)[6:].copy()
+    ff_model.gravity.linear = g
+    gravity = pin.rnea(ff_model, ff_data, q_ff, v_ff, a_ff)[6:] - bias
+    fid = ff_model.getFrameId(sawyer.ee_frame)
+    pin.forwardKinematics(ff_model, ff_data, q_ff, v_ff, a_ff)
+    pin.updateFramePlacement(ff_model, ff_data, fid)
+    lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+    acc = pin.getFrameClassicalAcceleration(ff_model, ff_data, fid, lwa)
+    vel = pin.getFrameVelocity(ff_model, ff_data, fid, lwa)
+    np.testing.assert_allclose(terms.bias, bias, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(terms.gravity, gravity, rtol=1e-12, atol=1e-11)
+    np.testing.assert_allclose(terms.mass_inv, np.linalg.inv(terms.mass), rtol=1e-10, atol=1e-9)
+    np.testing.assert_allclose(terms.drift_world, np.r_[acc.linear, acc.angular], atol=1e-12)
+    np.testing.assert_allclose(terms.ee_twist_world, np.r_[vel.linear, vel.angular], atol=1e-12)
+    np.testing.assert_allclose(
+        terms.T_world_ee.homogeneous, ff_data.oMf[fid].homogeneous, atol=1e-14
+    )
+    R = base.R_world_base
+    np.testing.assert_allclose(
+        terms.drift_base, np.r_[R.T @ acc.linear, R.T @ acc.angular], atol=1e-12
+    )
+    xdd = terms.task_acceleration(np.arange(6.0))
+    np.testing.assert_allclose(
+        terms.task_error(np.arange(6.0)), xdd - terms.jacobian_dot @ dq, atol=1e-12
+    )
+
+
+@pytest.mark.parametrize("lam2", [0.0, 1e-3])
+def test_resolution_applies_the_pseudoinverse_and_projector(sawyer, lam2):
+    from swell.control.wln import Resolution, manipulability
+
+    _, q, dq, base = _state(sawyer, 8)
+    terms = torque_terms(sawyer, q, dq, base)
+    jac, a = terms.jacobian, terms.mass_inv
+    res = Resolution(jac, a, lam2)
+    gram = jac @ a @ jac.T + lam2 * np.eye(6)
+    pinv = a @ jac.T @ np.linalg.inv(gram)
+    null = np.eye(sawyer.nv) - pinv @ jac
+    u, v = np.arange(1.0, 7.0), np.linspace(-1, 1, sawyer.nv)
+    np.testing.assert_allclose(res.pinv(u), pinv @ u, rtol=1e-10, atol=1e-10)
+    np.testing.assert_allclose(res.null(v), null @ v, rtol=1e-10, atol=1e-10)
+    P, N = res.matrices()
+    np.testing.assert_allclose(P, pinv, rtol=1e-10, atol=1e-10)
+    np.testing.assert_allclose(N, null, rtol=1e-10, atol=1e-10)
+    assert manipulability(jac) == pytest.approx(np.sqrt(np.linalg.det(jac @ jac.T)), rel=1e-12)
+    assert manipulability(np.zeros((6, 7))) == 0.0
+
+
+def test_wrench_terms_match_the_jacobian_derivative_form():
+    """EJTM's fused wrench torque / cost / gradient equal the public functions (gradient from the
+    seven Jacobian time variations) for world, base and local wrenches, virtual joints too."""
+    from swell.control.ejtm import (
+        ExternalWrench,
+        _wrench_terms,
+        ejtm_cost,
+        ejtm_gradient,
+        external_wrench_torque,
+        torque_weighting,
+    )
+
+    cases = [
+        ("sawyer", ExternalWrench.payload(3.0)),
+        ("sawyer", ExternalWrench(np.array([1.0, -2.0, 3.0, 0.2, 0.1, -0.3]), None, "base")),
+        ("sawyer", ExternalWrench(np.array([1.0, -2.0, 3.0, 0.2, 0.1, -0.3]), None, "local")),
+        ("robolink_blasting", ExternalWrench(np.array([0, 0, 25.0, 0, 0.2, 0]), "nozzle", "local")),
+    ]
+    for name, wrench in cases:
+        robot = load(name)
+        rng = np.random.default_rng(3)
+        weight = torque_weighting(robot.effort_limit)
+        for _ in range(3):
+            q = robot.random_configuration(rng)
+            R = pin.exp3(0.3 * rng.standard_normal(3))
+            ext, cost, grad = _wrench_terms(robot, q, wrench, weight, R)
+            np.testing.assert_allclose(ext, external_wrench_torque(robot, q, wrench, R), atol=1e-12)
+            assert cost == pytest.approx(ejtm_cost(robot, q, wrench, weight, R), rel=1e-12)
+            expected = ejtm_gradient(robot, q, wrench, weight, R)
+            np.testing.assert_allclose(
+                grad, expected, rtol=1e-9, atol=1e-12 * np.abs(expected).max()
+            )
+
+
+def test_compiled_limit_penalty_equals_the_numpy_form(monkeypatch):
+    """EJTM's joint-limit weighting (Eqs. 6.17-6.18) from the numba kernel is bit-for-bit the
+    numpy form (joint_limit_gradient and its central difference)."""
+    import swell.control.ejtm as ejtm
+
+    if ejtm._limit_penalty_kernel is None:
+        pytest.skip("numba not installed")
+    for name in ("sawyer", "robolink_blasting"):
+        robot = load(name)
+        frame = "nozzle" if robot.virtual.any() else None
+        ctrl = ejtm.EJTM(robot, DT, ejtm.ExternalWrench.payload(1.0, frame=frame))
+        rng = np.random.default_rng(5)
+        states = [
+            (robot.random_configuration(rng, margin=0.0), rng.standard_normal(robot.nv))
+            for _ in range(200)
+        ]
+        compiled = [ctrl.limit_penalty(q, dq) for q, dq in states]
+        monkeypatch.setattr(ejtm, "_limit_penalty_kernel", None)
+        for (q, dq), (penalty, rate) in zip(states, compiled, strict=True):
+            ref_penalty, ref_rate = ctrl.limit_penalty(q, dq)
+            assert np.array_equal(penalty, ref_penalty) and np.array_equal(rate, ref_rate)
+        monkeypatch.undo()

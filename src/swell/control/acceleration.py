@@ -39,6 +39,7 @@ K_o = 30 is this library's choice.
 from __future__ import annotations
 
 import logging
+import weakref
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -121,6 +122,8 @@ class TorqueTerms:
         bias: tau_c + tau_b (n,): Coriolis/centripetal and base-induced torques at qdd = 0.
         gravity: tau_g (n,) for the base's current tilt (App. C eq. 24).
         dq: the joint velocities the terms were evaluated at.
+        drift_base: ``drift_world`` expressed in the base frame, R^T a_drift (None: computed
+            from ``drift_world`` when needed).
     """
 
     T_world_ee: pin.SE3
@@ -134,6 +137,7 @@ class TorqueTerms:
     bias: np.ndarray
     gravity: np.ndarray
     dq: np.ndarray
+    drift_base: np.ndarray | None = None
 
     def world_acceleration(self, ddq: np.ndarray) -> np.ndarray:
         """a_world = a_drift + blockdiag(R, R) J qdd: the end-effector's world acceleration."""
@@ -147,6 +151,21 @@ class TorqueTerms:
         R_t = self.R_world_base.T
         rel = np.concatenate((R_t @ d[:3], R_t @ d[3:]))
         return rel + self.jacobian_dot @ self.dq
+
+    def task_error(self, accel_world: np.ndarray) -> np.ndarray:
+        """xdd - Jdot qd = R^T (``accel_world`` - a_drift), the right-hand side J qdd must meet
+        (what WLN, PJTM and EJTM resolve; ``task_acceleration`` minus Jdot qd, without forming
+        and cancelling Jdot qd)."""
+        R = self.R_world_base
+        drift = self.drift_base
+        if drift is None:
+            return _rotate_pair_t(R, accel_world - self.drift_world)
+        return _rotate_pair_t(R, accel_world) - drift
+
+
+def _rotate_pair_t(R: np.ndarray, pair: np.ndarray) -> np.ndarray:
+    """blockdiag(R, R)^T pair for a 6-vector ``pair`` (one matrix product)."""
+    return (pair.reshape(2, 3) @ R).reshape(6)
 
 
 def _ee_frame_in_free_flyer(robot: Robot) -> int:
@@ -172,6 +191,103 @@ def free_flyer_state(
     return q_ff, v_ff, a_ff
 
 
+class _Workspace:
+    """Per-robot buffers and indices of the per-tick terms (built once, reused every tick)."""
+
+    def __init__(self, robot: Robot) -> None:
+        self.ff_model, self.ff_data = robot.free_flyer()
+        self.fid = _ee_frame_in_free_flyer(robot)
+        nv = robot.nv
+        # base at the origin with identity orientation: see _compute_terms
+        self.q_ff = np.zeros(7 + nv)
+        self.q_ff[6] = 1.0
+        self.v_ff = np.zeros(6 + nv)
+        self.a_ff = np.zeros(6 + nv)
+        self.has_virtual = bool(np.any(robot.virtual))
+
+
+_WORKSPACES: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def _workspace(robot: Robot) -> _Workspace:
+    ws = _WORKSPACES.get(robot)
+    if ws is None:
+        ws = _WORKSPACES[robot] = _Workspace(robot)
+    return ws
+
+
+def _compute_terms(
+    robot: Robot,
+    ws: _Workspace,
+    q: np.ndarray,
+    dq: np.ndarray,
+    R: np.ndarray,
+    twist_world: np.ndarray,
+    acceleration_world: np.ndarray,
+    p_world_base: np.ndarray,
+    gravity_world: np.ndarray,
+) -> TorqueTerms:
+    """``torque_terms`` on validated inputs: one call per quantity.
+
+    The free-flyer passes put the base at the origin of a frame aligned with the base at this
+    instant (an inertial frame: the base moves through it with its true velocity and
+    acceleration, Pinocchio's free-flyer velocity being in the base frame anyway) and gravity
+    rotated into it, R^T g. Joint torques do not depend on which inertial frame is used, so the
+    one free-flyer RNEA (gravity off) gives tau_c + tau_b, and the free-flyer kinematics give
+    the end-effector's pose, twist and drift in the base frame, rotated to the world once. tau_g
+    for R^T g is the fixed-base generalized gravity (the same numbers as the difference of two
+    free-flyer RNEAs, gravity entering linearly). M^-1 comes from Pinocchio's Cholesky factor
+    of the CRBA's M (an arm without virtual joints).
+    """
+    ff_model, ff_data, fid = ws.ff_model, ws.ff_data, ws.fid
+    # free-flyer velocity/acceleration in the base frame (BaseState.free_flyer_velocity)
+    rows = np.concatenate((twist_world, acceleration_world)).reshape(4, 3) @ R
+    rows[2] -= pin.skew(rows[1]) @ rows[0]
+    q_ff, v_ff, a_ff = ws.q_ff, ws.v_ff, ws.a_ff
+    q_ff[7:] = q
+    v_ff[:6] = rows[:2].reshape(6)
+    v_ff[6:] = dq
+    a_ff[:6] = rows[2:].reshape(6)
+
+    ff_model.gravity.linear = _ZERO3
+    bias = pin.rnea(ff_model, ff_data, q_ff, v_ff, a_ff)[6:].copy()
+    ff_model.gravity.linear = gravity_world
+    pin.forwardKinematics(ff_model, ff_data, q_ff, v_ff, a_ff)
+    pin.updateFramePlacement(ff_model, ff_data, fid)
+    acc = pin.getFrameClassicalAcceleration(ff_model, ff_data, fid, _LWA)
+    vel = pin.getFrameVelocity(ff_model, ff_data, fid, _LWA)
+    motion_base = np.concatenate((vel.linear, vel.angular, acc.linear, acc.angular))
+    motion_world = (motion_base.reshape(4, 3) @ R.T).reshape(12)
+
+    model, data = robot.model, robot.data
+    pin.computeJointJacobiansTimeVariation(model, data, q, dq)
+    eid = robot.ee_frame_id
+    jac = pin.getFrameJacobian(model, data, eid, _LWA)
+    jac_dot = pin.getFrameJacobianTimeVariation(model, data, eid, _LWA)
+    mass = pin.crba(model, data, q).copy()
+    if ws.has_virtual:
+        mass_inv = mass_inverse(mass, robot.virtual)
+    else:
+        pin.cholesky.decompose(model, data)
+        mass_inv = pin.cholesky.computeMinv(model, data).copy()
+    model.gravity.linear = gravity_world @ R  # R^T g: gravity in the base frame
+    gravity = pin.computeGeneralizedGravity(model, data, q).copy()
+    return TorqueTerms(
+        T_world_ee=pin.SE3(R, p_world_base) * ff_data.oMf[fid],
+        ee_twist_world=motion_world[:6],
+        drift_world=motion_world[6:],
+        R_world_base=R,
+        jacobian=jac,
+        jacobian_dot=jac_dot,
+        mass=mass,
+        mass_inv=mass_inv,
+        bias=bias,
+        gravity=gravity,
+        dq=dq,
+        drift_base=motion_base[6:],
+    )
+
+
 def torque_terms(
     robot: Robot,
     q: np.ndarray,
@@ -182,46 +298,25 @@ def torque_terms(
 ) -> TorqueTerms:
     """The dynamic and kinematic terms of one tick (Eqs. 5.8, 5.20), all from Pinocchio.
 
-    Two free-flyer RNEAs at qdd = 0 (with and without gravity) give tau_c + tau_b and tau_g
-    (gravity enters linearly); a free-flyer forward-kinematics pass with the base acceleration gives
-    the end-effector's world pose, twist and drift acceleration; the fixed-base model gives J, Jdot
-    and M (CRBA).
+    One free-flyer RNEA at qdd = 0 without gravity gives tau_c + tau_b; a free-flyer
+    forward-kinematics pass with the base acceleration gives the end-effector's world pose, twist
+    and drift acceleration; the fixed-base model gives J and Jdot (one time-variation pass), M
+    (CRBA), M^-1 (its Cholesky factor) and tau_g for the base's tilt (generalized gravity with
+    R^T g). See ``_compute_terms``.
     """
-    ff_model, ff_data = robot.free_flyer()
-    p = np.zeros(3) if p_world_base is None else check_vector(p_world_base, 3, "p_world_base")
-    q_ff, v_ff, a_ff = free_flyer_state(robot, q, dq, base, p)
-
-    ff_model.gravity.linear = _ZERO3
-    bias = pin.rnea(ff_model, ff_data, q_ff, v_ff, a_ff)[6:].copy()
-    ff_model.gravity.linear = check_vector(gravity_world, 3, "gravity_world")
-    gravity = pin.rnea(ff_model, ff_data, q_ff, v_ff, a_ff)[6:] - bias
-
-    fid = _ee_frame_in_free_flyer(robot)
-    pin.forwardKinematics(ff_model, ff_data, q_ff, v_ff, a_ff)
-    pin.updateFramePlacement(ff_model, ff_data, fid)
-    acc = pin.getFrameClassicalAcceleration(ff_model, ff_data, fid, _LWA)
-    vel = pin.getFrameVelocity(ff_model, ff_data, fid, _LWA)
-
-    model, data = robot.model, robot.data
-    pin.computeJointJacobiansTimeVariation(model, data, q, dq)
-    pin.updateFramePlacements(model, data)
-    jac = pin.getFrameJacobian(model, data, robot.ee_frame_id, _LWA)
-    jac_dot = pin.getFrameJacobianTimeVariation(model, data, robot.ee_frame_id, _LWA)
-    mass = pin.crba(model, data, q).copy()
-    terms = TorqueTerms(
-        T_world_ee=ff_data.oMf[fid].copy(),
-        ee_twist_world=np.concatenate((vel.linear, vel.angular)),
-        drift_world=np.concatenate((acc.linear, acc.angular)),
-        R_world_base=base.R_world_base,
-        jacobian=jac,
-        jacobian_dot=jac_dot,
-        mass=mass,
-        mass_inv=mass_inverse(mass, robot.virtual),
-        bias=bias,
-        gravity=gravity,
-        dq=dq,
+    p = _ZERO3 if p_world_base is None else check_vector(p_world_base, 3, "p_world_base")
+    g = check_vector(gravity_world, 3, "gravity_world")
+    return _compute_terms(
+        robot,
+        _workspace(robot),
+        q,
+        dq,
+        base.R_world_base,
+        base.twist_world,
+        base.acceleration_world,
+        p,
+        g,
     )
-    return terms
 
 
 def mass_inverse(mass: np.ndarray, virtual: np.ndarray | None = None) -> np.ndarray:
@@ -236,6 +331,20 @@ def mass_inverse(mass: np.ndarray, virtual: np.ndarray | None = None) -> np.ndar
     return out
 
 
+def desired_acceleration(terms: TorqueTerms, reference: Reference, gains: PDGains) -> np.ndarray:
+    """a_des of Eq. 5.20 (world frame, 6,): ``pd_acceleration`` without the task acceleration."""
+    T = terms.T_world_ee
+    rot_d = reference.rotations[0]
+    error = np.concatenate((reference.positions[0] - T.translation, pin.log3(rot_d @ T.rotation.T)))
+    acc_d = getattr(reference, "acceleration_world", None)
+    kp, ko, kv, kw = gains.kp, gains.ko, gains.kv, gains.kw
+    stiffness = np.array((kp, kp, kp, ko, ko, ko))
+    damping = np.array((kv, kv, kv, kw, kw, kw))
+    a_des = stiffness * error if acc_d is None else acc_d + stiffness * error
+    a_des += damping * (reference.twist_world - terms.ee_twist_world)
+    return a_des
+
+
 def pd_acceleration(
     terms: TorqueTerms, reference: Reference, gains: PDGains
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -245,17 +354,5 @@ def pd_acceleration(
     the reference is ``reference.acceleration_world`` when the reference carries one
     (``AccelerationReference``), else zero.
     """
-    T = terms.T_world_ee
-    e_p = reference.positions[0] - T.translation
-    e_o = pin.log3(reference.rotations[0] @ T.rotation.T)
-    twist_d = reference.twist_world
-    acc_d = getattr(reference, "acceleration_world", None)
-    acc_d = np.zeros(6) if acc_d is None else acc_d
-    tw = terms.ee_twist_world
-    a_des = np.concatenate(
-        (
-            acc_d[:3] + gains.kp * e_p + gains.kv * (twist_d[:3] - tw[:3]),
-            acc_d[3:] + gains.ko * e_o + gains.kw * (twist_d[3:] - tw[3:]),
-        )
-    )
+    a_des = desired_acceleration(terms, reference, gains)
     return a_des, terms.task_acceleration(a_des)

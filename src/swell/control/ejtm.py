@@ -93,24 +93,29 @@ from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
+from scipy.linalg import lapack
 
-from swell.control.acceleration import PDGains, TorqueTerms, pd_acceleration
+from swell.control.acceleration import PDGains, TorqueTerms, desired_acceleration
 from swell.control.base import ArmState, BaseForecast, BaseMeasurement, Command, Reference
 from swell.control.pjtm import PJTM, mass_matrix_derivative
 from swell.control.redundancy import (
     Damping,
     joint_limit_gradient,
-    null_space_projector,
-    weighted_pseudoinverse,
 )
 from swell.control.wln import WLN
 from swell.robots import Robot
-from swell.robots.dynamics import STANDARD_GRAVITY, gravity_torque
+from swell.robots.dynamics import STANDARD_GRAVITY
 from swell.robots.validation import check_vector
+
+try:
+    from numba import njit
+except ImportError:  # pragma: no cover - numba is a declared dependency
+    njit = None
 
 logger = logging.getLogger(__name__)
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+_WORLD = pin.ReferenceFrame.WORLD
 EXPRESSED_IN = ("world", "base", "local")
 
 
@@ -250,12 +255,93 @@ def ejtm_gradient(
     return grad
 
 
+def _wrench_terms(
+    robot: Robot,
+    q: np.ndarray,
+    wrench: ExternalWrench,
+    weight: np.ndarray,
+    R_world_base: np.ndarray,
+) -> tuple[np.ndarray, float, np.ndarray]:
+    """(J^T R w, c(q), grad c(q)) of ``external_wrench_torque``, ``ejtm_cost`` and
+    ``ejtm_gradient`` from one frame Jacobian and one first-order kinematics-derivative pass.
+
+    grad_j = w_hat^T (dJ/dq_j) u with u = G tau_hat is the q-derivative of w_hat . (J u), the
+    frame's twist for joint velocity u. Pinocchio differentiates the spatial velocity [v_o; omega]
+    (WORLD, at the origin of the base frame); the frame's linear velocity is v_o + omega x p, so
+
+        d(J u)/dq_j = [dv_o/dq_j + d omega/dq_j x p + omega x J_v e_j;  d omega/dq_j]
+
+    and grad = (dV/dq)^T [w_f; p x w_f + w_m] + J_v^T (w_f x omega), [w_f; w_m] = w_hat. The
+    tests check it against the Jacobian derivatives and against finite differences of c.
+    """
+    fid = wrench.frame_id(robot)
+    model, data = robot.model, robot.data
+    jac = frame_jacobian(robot, q, fid)
+    rot = wrench.rotation_to_base(robot, fid, R_world_base)
+    p = data.oMf[fid].translation
+    w = wrench.wrench
+    w_b = np.concatenate((rot @ w[:3], rot @ w[3:]))
+    ext = jac.T @ w_b
+    norm = float(np.linalg.norm(w))
+    if norm == 0:
+        return ext, 0.0, np.zeros(robot.nv)
+    w_hat = w_b / norm
+    tau_hat = jac.T @ w_hat
+    g_tau = weight * tau_hat  # G tau_hat
+    cost = 0.5 * float(tau_hat @ g_tau)
+    pin.computeForwardKinematicsDerivatives(model, data, q, g_tau, np.zeros(robot.nv))
+    dv_dq = pin.getFrameVelocityDerivatives(model, data, fid, _WORLD)[0]
+    f_b, m_b = w_hat[:3], w_hat[3:]
+    omega = jac[3:] @ g_tau
+    at_origin = np.concatenate((f_b, pin.skew(p) @ f_b + m_b))
+    grad = dv_dq.T @ at_origin + jac[:3].T @ (pin.skew(f_b) @ omega)
+    if wrench.expressed_in == "local":
+        # (dR/dq_j) w_hat = [omega_j x f_b; omega_j x m_b]; J (G tau_hat) dotted with it
+        jg = jac @ g_tau  # (6,)
+        grad += jac[3:].T @ (pin.skew(f_b) @ jg[:3] + pin.skew(m_b) @ jg[3:])
+    return ext, cost, grad
+
+
+_CURVATURE_STEP = 1e-6
+
+
 def _curvature_derivative(q: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
     """d2H/dq_i^2 of the (separable) Chan & Dubey cost, by a central difference."""
-    h = 1e-6
+    h = _CURVATURE_STEP
     return (
         joint_limit_gradient(q + h, lower, upper) - joint_limit_gradient(q - h, lower, upper)
     ) / (2 * h)
+
+
+def _limit_penalty_python(q, dq, lower, upper, h, penalty, rate):
+    """``EJTM.limit_penalty`` joint by joint, the arithmetic of ``joint_limit_gradient`` (at q - h,
+    q, q + h) and ``_curvature_derivative`` in the same order (compiled with numba: the numpy
+    form is some 25 calls on 7-vectors)."""
+    for i in range(q.size):
+        low, up = lower[i], upper[i]
+        span = up - low
+        if not np.isfinite(span):
+            penalty[i] = 0.0
+            rate[i] = 0.0
+            continue
+        grads = np.empty(3)
+        for k in range(3):
+            qi = q[i] + (-h, 0.0, h)[k]
+            to_upper = max(up - qi, 1e-9)
+            to_lower = max(qi - low, 1e-9)
+            grads[k] = span**2 * (2 * qi - up - low) / (4 * to_upper**2 * to_lower**2)
+        r = np.sign(grads[1]) * ((grads[2] - grads[0]) / (2 * h)) * dq[i]
+        if r > 0:
+            penalty[i] = abs(grads[1])
+            rate[i] = r
+        else:
+            penalty[i] = 0.0
+            rate[i] = 0.0
+
+
+_limit_penalty_kernel = (
+    None if njit is None else njit(cache=True, nogil=True)(_limit_penalty_python)
+)
 
 
 def ejtm_weight_inverse(
@@ -271,7 +357,11 @@ def ejtm_weight_inverse(
         return np.diag(1.0 / (1.0 + limit_penalty)) + mass_inv
     if not np.any(limit_penalty):
         return mass_inv
-    return np.linalg.inv(mass + np.diag(limit_penalty))
+    weight = mass + np.diag(limit_penalty)
+    factor, info = lapack.dpotrf(weight)  # W is positive definite: invert by its Cholesky factor
+    if info:
+        return np.linalg.inv(weight)
+    return lapack.dpotrs(factor, np.eye(weight.shape[0]))[0]
 
 
 def resolve_acceleration(
@@ -361,12 +451,12 @@ class WLNExternal(WLN):
         terms, notes = self._terms(arm, base)
         ext = external_wrench_torque(self.robot, arm.q, self.wrench, terms.R_world_base)
         self.last_external = ext
-        _, xdd = pd_acceleration(terms, reference, self.gains)
-        pinv, null, lam2 = self._pseudoinverse(terms)
-        dq = terms.dq
-        ddq = pinv @ (xdd - terms.jacobian_dot @ dq) - null @ (
-            terms.mass_inv @ (terms.bias + ext) + self.gamma * dq
-        )
+        task = terms.task_error(desired_acceleration(terms, reference, self.gains))
+        jac, mass_inv = terms.jacobian, terms.mass_inv
+        res, lam2 = self._resolution(jac, mass_inv)
+        # J_M^+ u - N_M n0 = J_M^+ (u + J n0) - n0 (see WLN.step)
+        n0 = mass_inv @ (terms.bias + ext) + self.gamma * terms.dq
+        ddq = res.pinv(task + jac @ n0) - n0
         return self._command(terms, ddq, notes, lam2, ext)
 
 
@@ -433,6 +523,10 @@ class EJTM(PJTM):
         n = robot.nv
         if not self.joint_limits:
             return np.zeros(n), np.zeros(n)
+        if _limit_penalty_kernel is not None:
+            penalty, rate = np.empty(n), np.empty(n)
+            _limit_penalty_kernel(q, dq, robot.lower, robot.upper, _CURVATURE_STEP, penalty, rate)
+            return penalty, rate
         grad = joint_limit_gradient(q, robot.lower, robot.upper)
         rate = np.sign(grad) * _curvature_derivative(q, robot.lower, robot.upper) * dq
         active = rate > 0
@@ -472,36 +566,33 @@ class EJTM(PJTM):
         robot = self.robot
         q = np.asarray(arm.q, dtype=float)
         dq = terms.dq
-        R_wb = terms.R_world_base
-        ext = external_wrench_torque(robot, q, self.wrench, R_wb)
+        jac = terms.jacobian
+        ext, cost, grad = _wrench_terms(
+            robot, q, self.wrench, self.torque_weight, terms.R_world_base
+        )
         self.last_external = ext
-        grad = ejtm_gradient(robot, q, self.wrench, self.torque_weight, R_wb)
-        self.last_cost = ejtm_cost(robot, q, self.wrench, self.torque_weight, R_wb)
-        _, xdd = pd_acceleration(terms, reference, self.gains)
+        self.last_cost = cost
+        task = terms.task_error(desired_acceleration(terms, reference, self.gains))
 
         a, a_dot = self.weights(terms, q)
-        jac = terms.jacobian
-        lam2 = 0.0
-        if self.damping.threshold:
-            w = float(np.sqrt(max(np.linalg.det(jac @ jac.T), 0.0)))
-            lam2 = self.damping.lambda_squared(w)
-        pinv = weighted_pseudoinverse(jac, a, self.damping)
-        null = null_space_projector(jac, pinv)
+        res, lam2 = self._resolution(jac, a)
 
         dq_r = -self.alpha * (a @ grad)  # Eq. 6.11 (alpha >= 0, sign explicit)
         delta_tau_g = self._delta_tau_g(q, delta_g)
         local = terms.mass_inv @ (delta_tau_g - terms.bias - ext)
         previous = (
-            null @ dq
+            res.null(dq)
             if self.anchor_observed or self._dq_r_previous is None
             else (self._dq_r_previous)
         )
         ddq_r = (dq_r - previous) / self.dt + self.beta * local - self.gamma * dq  # 6.16 / 6.25
         self._dq_r_previous = dq_r
-        ddq = resolve_acceleration(jac, terms.jacobian_dot, a, a_dot, xdd, dq, dq_r, ddq_r, lam2)
+        # Eq. 6.4 (resolve_acceleration): with s = qdd_r + (dA/dt J^T + A Jdot^T) y,
+        # y = G^-1 J (qd - qd_r): J_W^+ task + N_W s = s + J_W^+ (task - J s)
+        y = res.solve(jac @ (dq - dq_r))
+        s = ddq_r + a_dot @ (jac.T @ y) + a @ (terms.jacobian_dot.T @ y)
+        ddq = s + res.pinv(task - jac @ s)
         return self._command(terms, ddq, notes, lam2, ext)
 
     def _delta_tau_g(self, q: np.ndarray, delta_g: np.ndarray) -> np.ndarray:
-        if not self.horizon:
-            return np.zeros(self.robot.nv)
-        return gravity_torque(self.robot, q, delta_g)
+        return self._gravity_torque(q, delta_g)

@@ -57,7 +57,7 @@ import logging
 import numpy as np
 import pinocchio as pin
 
-from swell.control.acceleration import PDGains, TorqueTerms, pd_acceleration
+from swell.control.acceleration import PDGains, TorqueTerms, desired_acceleration
 from swell.control.base import ArmState, BaseForecast, BaseMeasurement, Command, Reference
 from swell.control.redundancy import (
     NO_DAMPING,
@@ -65,9 +65,9 @@ from swell.control.redundancy import (
     null_space_projector,
     weighted_pseudoinverse,
 )
-from swell.control.wln import TorqueController
+from swell.control.wln import Resolution, TorqueController
 from swell.robots import Robot
-from swell.robots.dynamics import STANDARD_GRAVITY, gravity_torque
+from swell.robots.dynamics import STANDARD_GRAVITY
 from swell.robots.validation import check_matrix, check_vector
 
 logger = logging.getLogger(__name__)
@@ -92,6 +92,11 @@ def mean_gravity_change(
             f"R_world_base_forecast must have shape (L, 3, 3) with L >= 1, got {R_fc.shape}"
         )
     g = check_vector(gravity_world, 3, "gravity_world")
+    return _mean_gravity_change(R_now, R_fc, g)
+
+
+def _mean_gravity_change(R_now: np.ndarray, R_fc: np.ndarray, g: np.ndarray) -> np.ndarray:
+    """Eq. 5.17 on checked inputs."""
     # R^T g for every lead: g_b(t+i)[j] = sum_k R[k, j] g[k]
     return np.einsum("lkj,k->j", R_fc, g) / R_fc.shape[0] - R_now.T @ g
 
@@ -214,7 +219,7 @@ class PJTM(TorqueController):
                     f"forecast.rotations must have shape (L, 3, 3) with L >= {L}, got {rot.shape}"
                 )
             values = rot[:L]
-        if not np.all(np.isfinite(values)):
+        if not np.isfinite(values).all():
             self.forecast_rejections += 1
             log = logger.warning if self.forecast_rejections == 1 else logger.debug
             log(
@@ -224,7 +229,16 @@ class PJTM(TorqueController):
             return np.full(3, np.nan)
         if g_fc is not None:
             return mean_gravity_change_base(R_now.T @ self.gravity_world, values)
-        return mean_gravity_change(R_now, values, self.gravity_world)
+        return _mean_gravity_change(R_now, values, self.gravity_world)
+
+    def _gravity_torque(self, q: np.ndarray, delta_g: np.ndarray) -> np.ndarray:
+        """Delta tau_g = tau_g(q) for gravity ``delta_g`` in the base frame (``gravity_torque``
+        on checked inputs; zero without prediction)."""
+        robot = self.robot
+        if not self.horizon:
+            return np.zeros(robot.nv)
+        robot.model.gravity.linear = delta_g
+        return pin.computeGeneralizedGravity(robot.model, robot.data, q).copy()
 
     def step(
         self,
@@ -241,36 +255,35 @@ class PJTM(TorqueController):
             delta_g = np.zeros(3)
             notes.append("forecast_rejected: non-finite forecast, no gravity prediction")
         self.last_gravity_change = delta_g
-        robot = self.robot
         dq = terms.dq
         q = np.asarray(arm.q, dtype=float)
-        _, xdd = pd_acceleration(terms, reference, self.gains)
-        pinv, null, lam2 = self._pseudoinverse(terms)
-        delta_tau_g = gravity_torque(robot, q, delta_g) if self.horizon else np.zeros(robot.nv)
+        task = terms.task_error(desired_acceleration(terms, reference, self.gains))
+        res, lam2 = self._resolution(terms.jacobian, terms.mass_inv)
+        delta_tau_g = self._gravity_torque(q, delta_g)
         ddq_r = terms.mass_inv @ (delta_tau_g - terms.bias) - self.gamma * dq  # Eq. 5.15
-        dq_r = null @ dq if self._dq_r is None else self._dq_r
-        ddq = self._resolve(terms, q, xdd, dq, dq_r, ddq_r, pinv, null, lam2)
-        self._dq_r = null @ dq + self.dt * ddq_r  # Eq. 5.16, for the next tick
+        null_dq = res.null(dq)
+        dq_r = null_dq if self._dq_r is None else self._dq_r
+        ddq = self._resolve(terms, q, task, dq, dq_r, ddq_r, res)
+        self._dq_r = null_dq + self.dt * ddq_r  # Eq. 5.16, for the next tick
         return self._command(terms, ddq, notes, lam2)
 
     def _resolve(
         self,
         terms: TorqueTerms,
         q: np.ndarray,
-        xdd: np.ndarray,
+        task: np.ndarray,
         dq: np.ndarray,
         dq_r: np.ndarray,
         ddq_r: np.ndarray,
-        pinv: np.ndarray,
-        null: np.ndarray,
-        lam2: float,
+        res: Resolution,
     ) -> np.ndarray:
-        """Eq. 5.14 with the pseudoinverse and projector of this tick already built."""
-        jac, jac_dot, a = terms.jacobian, terms.jacobian_dot, terms.mass_inv
-        gram = jac @ a @ jac.T
-        if lam2:
-            gram = gram + lam2 * np.eye(gram.shape[0])
-        y = np.linalg.solve(gram, jac @ (dq - dq_r))
+        """Eq. 5.14 with this tick's resolution; ``task`` = xdd - Jdot qd.
+
+        With s = qdd_r + (dA/dt J^T + A Jdot^T) y, y = G^-1 J (qd - qd_r) and dA/dt = -A dM/dt A:
+        J_W^+ task + N_W s = s + J_W^+ (task - J s), one more G solve (A J^T y is ``res.aj`` y).
+        """
+        jac, a = terms.jacobian, terms.mass_inv
+        y = res.solve(jac @ (dq - dq_r))
         mass_dot = mass_matrix_derivative(self.robot, q, dq)
-        curvature = null @ (-a @ (mass_dot @ (a @ (jac.T @ y))) + a @ (jac_dot.T @ y))
-        return pinv @ (xdd - jac_dot @ dq) + null @ ddq_r + curvature
+        s = ddq_r + a @ (terms.jacobian_dot.T @ y - mass_dot @ (res.aj @ y))
+        return s + res.pinv(task - jac @ s)

@@ -32,8 +32,15 @@ from __future__ import annotations
 import logging
 
 import numpy as np
+from scipy.linalg import lapack
 
-from swell.control.acceleration import PDGains, TorqueTerms, pd_acceleration, torque_terms
+from swell.control.acceleration import (
+    PDGains,
+    TorqueTerms,
+    _compute_terms,
+    _workspace,
+    desired_acceleration,
+)
 from swell.control.acceleration import base_state_of as _base_state_of
 from swell.control.base import ArmState, BaseForecast, BaseMeasurement, Command, Reference
 from swell.control.redundancy import (
@@ -47,6 +54,62 @@ from swell.robots.dynamics import STANDARD_GRAVITY
 from swell.robots.validation import check_vector
 
 logger = logging.getLogger(__name__)
+_I3 = np.eye(3)
+
+
+def _is_rotation(R: np.ndarray) -> bool:
+    """Cheap form of ``BaseState``'s rotation check (orthonormal to 1e-6, det > 0; NaN fails)."""
+    if R.shape != (3, 3):
+        return False
+    (a, b, c), (d, e, f), (g, h, i) = R.tolist()
+    det = a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g)
+    return bool(np.abs(R.T @ R - _I3).max() <= 1e-6) and det > 0
+
+
+def manipulability(jacobian: np.ndarray) -> float:
+    """sqrt(det(J J^T)) (0 when J J^T is singular), from a Cholesky factor of J J^T."""
+    gram = jacobian @ jacobian.T
+    factor, info = lapack.dpotrf(gram)
+    if info == 0:
+        return float(np.prod(factor.diagonal()))
+    return float(np.sqrt(max(np.linalg.det(gram), 0.0)))
+
+
+class Resolution:
+    """J_W^+ = A J^T G^-1 and N_W = I - J_W^+ J (A = W^-1, G = J A J^T + lambda^2 I) applied to
+    vectors without forming either: A J^T is kept and G is Cholesky-factored once per tick (a
+    G that is not positive definite falls back to LU solves, as ``weighted_pseudoinverse``)."""
+
+    __slots__ = ("aj", "factor", "gram", "jac")
+
+    def __init__(self, jacobian: np.ndarray, weight_inv: np.ndarray, lam2: float = 0.0) -> None:
+        self.jac = jacobian
+        self.aj = weight_inv @ jacobian.T
+        gram = jacobian @ self.aj
+        if lam2:
+            gram.flat[:: gram.shape[0] + 1] += lam2
+        self.gram = gram
+        factor, info = lapack.dpotrf(gram)
+        self.factor = factor if info == 0 else None
+
+    def solve(self, rhs: np.ndarray) -> np.ndarray:
+        """G^-1 rhs."""
+        if self.factor is None:
+            return np.linalg.solve(self.gram, rhs)
+        return lapack.dpotrs(self.factor, rhs)[0]
+
+    def pinv(self, u: np.ndarray) -> np.ndarray:
+        """J_W^+ u."""
+        return self.aj @ self.solve(u)
+
+    def null(self, v: np.ndarray) -> np.ndarray:
+        """N_W v."""
+        return v - self.aj @ self.solve(self.jac @ v)
+
+    def matrices(self) -> tuple[np.ndarray, np.ndarray]:
+        """(J_W^+, N_W) as matrices (for reports and tests; the step does not need them)."""
+        pinv = self.aj @ self.solve(np.eye(self.gram.shape[0]))
+        return pinv, np.eye(pinv.shape[0]) - pinv @ self.jac
 
 
 def check_gamma(gamma: float) -> float:
@@ -132,6 +195,7 @@ class TorqueController:
         self.last_terms: TorqueTerms | None = None
         self.last_acceleration: np.ndarray | None = None
         self.last_demand: np.ndarray | None = None  # torque asked for before clipping
+        self._ws = _workspace(robot)
 
     def reset(self) -> None:
         self.torque_clips = 0
@@ -145,24 +209,45 @@ class TorqueController:
         robot = self.robot
         q = robot.check_q(arm.q, "arm.q")
         dq = robot.check_q(arm.dq, "arm.dq")
-        state, complete = _base_state_of(base)
+        T_world_base = base.T_world_base
+        R = T_world_base.rotation
+        twist = getattr(base, "twist_world", None)
+        acc = getattr(base, "acceleration_world", None)
         notes = []
-        if not complete:
-            self.incomplete_base_states += 1
-            log = logger.warning if self.incomplete_base_states == 1 else logger.debug
-            log(
-                "%s: the base measurement has no twist or acceleration; they are taken as "
-                "zero (%d ticks so far)",
-                type(self).__name__,
-                self.incomplete_base_states,
-            )
-            notes.append("base_state_incomplete")
-        terms = torque_terms(robot, q, dq, state, base.T_world_base.translation, self.gravity_world)
+        if twist is not None and acc is not None and _is_rotation(R):
+            twist = check_vector(twist, 6, "base.twist_world")
+            acc = check_vector(acc, 6, "base.acceleration_world")
+        else:  # the full checks (clear errors), and zero for a missing twist or acceleration
+            state, complete = _base_state_of(base)
+            R, twist, acc = state.R_world_base, state.twist_world, state.acceleration_world
+            if not complete:
+                self.incomplete_base_states += 1
+                log = logger.warning if self.incomplete_base_states == 1 else logger.debug
+                log(
+                    "%s: the base measurement has no twist or acceleration; they are taken as "
+                    "zero (%d ticks so far)",
+                    type(self).__name__,
+                    self.incomplete_base_states,
+                )
+                notes.append("base_state_incomplete")
+        p = check_vector(T_world_base.translation, 3, "p_world_base")
+        terms = _compute_terms(robot, self._ws, q, dq, R, twist, acc, p, self.gravity_world)
         self.last_terms = terms
         return terms, notes
 
+    def _damping_lambda2(self, jacobian: np.ndarray) -> float:
+        """lambda^2 of the damped least squares for this J (0 far from a singularity)."""
+        if not self.damping.threshold:
+            return 0.0
+        return self.damping.lambda_squared(manipulability(jacobian))
+
+    def _resolution(self, jacobian: np.ndarray, weight_inv: np.ndarray) -> tuple[Resolution, float]:
+        """J_W^+ and N_W of this tick (``Resolution``), damped near singularities, and lambda^2."""
+        lam2 = self._damping_lambda2(jacobian)
+        return Resolution(jacobian, weight_inv, lam2), lam2
+
     def _pseudoinverse(self, terms: TorqueTerms) -> tuple[np.ndarray, np.ndarray, float]:
-        """(J_W^+, N_W, lambda^2) with W = M, damped near singularities."""
+        """(J_W^+, N_W, lambda^2) with W = M, damped near singularities, as matrices."""
         jac = terms.jacobian
         lam2 = 0.0
         if self.damping.threshold:
@@ -181,7 +266,7 @@ class TorqueController:
     ) -> Command:
         """tau = M qdd + tau_c + tau_b + tau_g (+ J^T R w, Eq. 6.1, when ``external`` is given),
         clipped to the effort limits (and reported)."""
-        if not np.all(np.isfinite(ddq)):
+        if not np.isfinite(ddq).all():
             raise FloatingPointError(
                 f"{type(self).__name__} produced a non-finite joint acceleration {ddq}"
             )
@@ -228,10 +313,10 @@ class WLN(TorqueController):
         """One tick: PD task acceleration (Eq. 5.20), Eq. 5.12, computed torque; ``forecast`` is
         ignored (WLN is not predictive)."""
         terms, notes = self._terms(arm, base)
-        _, xdd = pd_acceleration(terms, reference, self.gains)
-        pinv, null, lam2 = self._pseudoinverse(terms)
-        dq = terms.dq
-        ddq = pinv @ (xdd - terms.jacobian_dot @ dq) - null @ (
-            terms.mass_inv @ terms.bias + self.gamma * dq
-        )
+        task = terms.task_error(desired_acceleration(terms, reference, self.gains))
+        jac, mass_inv = terms.jacobian, terms.mass_inv
+        res, lam2 = self._resolution(jac, mass_inv)
+        # J_W^+ u - N_W n0 = J_W^+ (u + J n0) - n0: u = xdd - Jdot qd, n0 = M^-1 h + gamma qd
+        n0 = mass_inv @ terms.bias + self.gamma * terms.dq
+        ddq = res.pinv(task + jac @ n0) - n0
         return self._command(terms, ddq, notes, lam2)

@@ -80,13 +80,41 @@ class BaseSamples:
         R_t = np.swapaxes(R, 1, 2)
         v = np.einsum("kij,kj->ki", R_t, self.twists[:, :3])
         w = np.einsum("kij,kj->ki", R_t, self.twists[:, 3:])
-        dv = np.einsum("kij,kj->ki", R_t, self.accelerations[:, :3]) - np.cross(w, v)
+        dv = np.einsum("kij,kj->ki", R_t, self.accelerations[:, :3]) - _cross(w, v)
         dw = np.einsum("kij,kj->ki", R_t, self.accelerations[:, 3:])
         if self.quaternions is not None:
             quats = self.quaternions
         else:
             quats = np.array([pin.Quaternion(r).normalized().coeffs() for r in R])
         return quats, np.hstack((v, w)), np.hstack((dv, dw))
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise a x b of (K, 3) arrays (``np.cross``'s arithmetic without its overhead)."""
+    out = np.empty_like(a)
+    out[:, 0] = a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1]
+    out[:, 1] = a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2]
+    out[:, 2] = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+    return out
+
+
+def _rotations_of(quaternions: np.ndarray) -> np.ndarray:
+    """Rotation matrices (K, 3, 3) of unit quaternions (K, 4) (x, y, z, w)."""
+    x, y, z, w = quaternions.T
+    return np.stack(
+        (
+            1 - 2 * (y * y + z * z),
+            2 * (x * y - z * w),
+            2 * (x * z + y * w),
+            2 * (x * y + z * w),
+            1 - 2 * (x * x + z * z),
+            2 * (y * z - x * w),
+            2 * (x * z - y * w),
+            2 * (y * z + x * w),
+            1 - 2 * (x * x + y * y),
+        ),
+        axis=-1,
+    ).reshape(-1, 3, 3)
 
 
 @dataclass
@@ -145,6 +173,7 @@ class TorquePlant:
         self.virtual = robot.virtual.copy()
         self._real = ~self.virtual
         self._virtual_acc = np.zeros(int(self.virtual.sum()))
+        self._real_block = np.ix_(self._real, self._real)
 
     @property
     def samples_per_tick(self) -> int:
@@ -161,41 +190,69 @@ class TorquePlant:
         a_base: np.ndarray,
     ) -> np.ndarray:
         """Forward dynamics qdd = M^-1 (tau - h) with the base state in free-flyer form."""
-        ff_model, ff_data = self.robot.free_flyer()
+        self.robot.free_flyer()[0].gravity.linear = self.gravity_world
+        rot = None
+        if self.wrench is not None and self.wrench.expressed_in == "world":
+            rot = pin.Quaternion(np.asarray(quaternion)).toRotationMatrix()
+        return self._qdd(q, dq, tau, quaternion, v_base, a_base, rot)
+
+    def _qdd(
+        self,
+        q: np.ndarray,
+        dq: np.ndarray,
+        tau: np.ndarray,
+        quaternion: np.ndarray,
+        v_base: np.ndarray,
+        a_base: np.ndarray,
+        R_world_base: np.ndarray | None,
+    ) -> np.ndarray:
+        """``acceleration`` with the free-flyer gravity already set (the RK4 loop sets it once a
+        tick) and, for a world-frame wrench, the base orientation as a matrix: one free-flyer
+        RNEA for h, one CRBA for M and Pinocchio's Cholesky solve (a sub-block solve on the real
+        joints when there are virtual ones)."""
+        robot = self.robot
+        ff_model, ff_data = robot.free_flyer()
         qff, vff, aff = self._qff, self._vff, self._aff
         qff[3:7] = quaternion
         qff[7:] = q
         vff[:6] = v_base
         vff[6:] = dq
         aff[:6] = a_base
-        ff_model.gravity.linear = self.gravity_world
         if self._virtual_acc.size:
             aff[6:][self.virtual] = self._virtual_acc
-        bias = pin.rnea(ff_model, ff_data, qff, vff, aff)[6:]
+        rhs = tau - pin.rnea(ff_model, ff_data, qff, vff, aff)[6:]
         if self.wrench is not None:
-            bias = bias + self.wrench_torque(q, quaternion)
-        mass = pin.crba(self.robot.model, self.robot.data, q)
+            rhs -= self._wrench_torque(q, R_world_base)
+        model, data = robot.model, robot.data
+        mass = pin.crba(model, data, q)
         if not self._virtual_acc.size:
-            return np.linalg.solve(mass, tau - bias)
+            pin.cholesky.decompose(model, data)
+            return pin.cholesky.solve(model, data, rhs)
         real = self._real
-        out = np.empty(self.robot.nv)
+        out = np.empty(robot.nv)
         out[self.virtual] = self._virtual_acc
-        out[real] = np.linalg.solve(mass[np.ix_(real, real)], tau[real] - bias[real])
+        out[real] = np.linalg.solve(mass[self._real_block], rhs[real])
         return out
 
     def wrench_torque(self, q: np.ndarray, quaternion: np.ndarray) -> np.ndarray:
         """J^T R w of the plant's wrench at (q, base orientation ``quaternion`` x, y, z, w)."""
+        rot = None
+        if self.wrench.expressed_in == "world":
+            rot = pin.Quaternion(np.asarray(quaternion)).toRotationMatrix()
+        return self._wrench_torque(q, rot)
+
+    def _wrench_torque(self, q: np.ndarray, R_world_base: np.ndarray | None) -> np.ndarray:
+        """J^T R w with R_world_base given as a matrix (used for a world-frame wrench only)."""
         wrench, robot, fid = self.wrench, self.robot, self._wrench_frame
         jac = pin.computeFrameJacobian(robot.model, robot.data, q, fid, _LWA)
         if wrench.expressed_in == "world":
-            rot = pin.Quaternion(np.asarray(quaternion)).toRotationMatrix().T
+            w = (wrench.wrench.reshape(2, 3) @ R_world_base).reshape(6)  # R^T f, R^T m
         elif wrench.expressed_in == "base":
-            rot = np.eye(3)
+            w = wrench.wrench
         else:
             pin.updateFramePlacement(robot.model, robot.data, fid)
-            rot = robot.data.oMf[fid].rotation
-        w = wrench.wrench
-        return jac.T @ np.concatenate((rot @ w[:3], rot @ w[3:]))
+            w = (robot.data.oMf[fid].rotation @ wrench.wrench.reshape(2, 3).T).T.reshape(6)
+        return jac.T @ w
 
     def clip(self, tau: np.ndarray) -> tuple[np.ndarray, bool]:
         """``tau`` within the effort limits, and whether clipping was needed (counted, logged)."""
@@ -241,28 +298,43 @@ class TorquePlant:
             )
         applied, clipped = self.clip(tau)
         quats, v_b, a_b = base.free_flyer()
-        q, dq, h = self.q, self.dq, self.h
+        if self.wrench is not None and self.wrench.expressed_in == "world":
+            rots = _rotations_of(quats)  # the orientations the free-flyer states use
+        else:
+            rots = [None] * k
+        self.robot.free_flyer()[0].gravity.linear = self.gravity_world
+        f = self._qdd
+        n, h = self.robot.nv, self.h
+        half, sixth = 0.5 * h, h / 6.0
         lower, upper = self.robot.lower, self.robot.upper
         hit = False
+        # RK4 on the stacked state x = [q; qd], x' = [qd; qdd]: the same arithmetic, element by
+        # element, as stepping q and qd separately
+        x = np.concatenate((self.q, self.dq))
+        k1, k2, k3, k4 = (np.empty(2 * n) for _ in range(4))
         for s in range(self.substeps):
             i0, i1, i2 = 2 * s, 2 * s + 1, 2 * s + 2
-            k1v = self.acceleration(q, dq, applied, quats[i0], v_b[i0], a_b[i0])
-            k1q = dq
-            k2q = dq + 0.5 * h * k1v
-            k2v = self.acceleration(q + 0.5 * h * k1q, k2q, applied, quats[i1], v_b[i1], a_b[i1])
-            k3q = dq + 0.5 * h * k2v
-            k3v = self.acceleration(q + 0.5 * h * k2q, k3q, applied, quats[i1], v_b[i1], a_b[i1])
-            k4q = dq + h * k3v
-            k4v = self.acceleration(q + h * k3q, k4q, applied, quats[i2], v_b[i2], a_b[i2])
-            q = q + h / 6.0 * (k1q + 2 * k2q + 2 * k3q + k4q)
-            dq = dq + h / 6.0 * (k1v + 2 * k2v + 2 * k3v + k4v)
-            if (q < lower).any() or (q > upper).any():
+            k1[:n] = x[n:]
+            k1[n:] = f(x[:n], x[n:], applied, quats[i0], v_b[i0], a_b[i0], rots[i0])
+            x2 = x + half * k1
+            k2[:n] = x2[n:]
+            k2[n:] = f(x2[:n], x2[n:], applied, quats[i1], v_b[i1], a_b[i1], rots[i1])
+            x3 = x + half * k2
+            k3[:n] = x3[n:]
+            k3[n:] = f(x3[:n], x3[n:], applied, quats[i1], v_b[i1], a_b[i1], rots[i1])
+            x4 = x + h * k3
+            k4[:n] = x4[n:]
+            k4[n:] = f(x4[:n], x4[n:], applied, quats[i2], v_b[i2], a_b[i2], rots[i2])
+            x = x + sixth * (k1 + 2 * k2 + 2 * k3 + k4)
+            q = x[:n]
+            low, high = q < lower, q > upper
+            if low.any() or high.any():
                 hit = True
-                low, high = q < lower, q > upper
-                q = np.clip(q, lower, upper)
-                dq = dq.copy()
+                x[:n] = np.clip(q, lower, upper)
+                dq = x[n:]
                 dq[low & (dq < 0)] = 0.0
                 dq[high & (dq > 0)] = 0.0
+        q, dq = x[:n].copy(), x[n:].copy()
         if hit:
             self.limit_hits += 1
             log = logger.warning if self.limit_hits == 1 else logger.debug
