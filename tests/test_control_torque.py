@@ -241,6 +241,12 @@ def test_pjtm_gravity_torque_uses_the_predicted_change(sawyer):
         diff, N @ terms.mass_inv @ gravity_torque(sawyer, q, delta_g), atol=1e-9
     )
     assert np.abs(diff).max() > 1e-4
+    # gravity_sign=-1 (Eq. 24 read by its formula) mirrors the null-space response
+    follow = PJTM(sawyer, DT, horizon=L, gamma=0.0, gravity_sign=-1)
+    follow.step(arm, base, fc, ref)
+    np.testing.assert_allclose(follow.last_acceleration - flat.last_acceleration, -diff, atol=1e-9)
+    with pytest.raises(ValueError, match="gravity_sign"):
+        PJTM(sawyer, DT, horizon=L, gravity_sign=0.5)
 
 
 def test_controllers_clip_torque_and_say_so(sawyer):

@@ -171,3 +171,10 @@ def test_ch5_scenario_file_errors_name_the_key():
     data["plant"]["substeps"] = 0
     with pytest.raises(ScenarioError, match="plant.substeps"):
         parse_scenario(data)
+    data = tomllib.loads(text)
+    data["methods"][2]["gravity_sign"] = 2
+    with pytest.raises(ScenarioError, match=r"methods\[2\].gravity_sign"):
+        parse_scenario(data)
+    data = tomllib.loads(text)
+    data["methods"][2]["gravity_sign"] = -1
+    assert parse_scenario(data).methods[2].gravity_sign == -1.0

@@ -474,6 +474,7 @@ class EJTM(PJTM):
         joint_limits: use the Chan & Dubey weighting of Eqs. 6.17-6.18 (Section 6.3.3).
         null_space_anchor: ``"observed"`` (default) or ``"printed"``: which qd_r(t - dt) the
             backward difference of Eq. 6.15 uses (module docstring).
+        gravity_sign: sign of PJTM's Delta tau_g (``swell.control.pjtm``), +1 or -1.
     """
 
     def __init__(
@@ -491,8 +492,11 @@ class EJTM(PJTM):
         gravity_world: np.ndarray = STANDARD_GRAVITY,
         joint_limits: bool = True,
         null_space_anchor: str = "observed",
+        gravity_sign: float = 1.0,
     ) -> None:
-        super().__init__(robot, dt, horizon, gamma, gains, damping, effort_limit, gravity_world)
+        super().__init__(
+            robot, dt, horizon, gamma, gains, damping, effort_limit, gravity_world, gravity_sign
+        )
         self.wrench = _check_wrench(robot, wrench)
         self.alpha = _check_coefficient(alpha, "alpha")
         self.beta = _check_coefficient(beta, "beta")

@@ -45,6 +45,15 @@ forecast directly in the base frame (Eqs. 5.18-5.19): Delta g = mean_i g_b(t+i) 
 thesis writes R_B^I(t+i) g; gravity (a world vector) enters the base frame through R^T, which is
 what Eqs. 5.18-5.19 forecast directly, so both forms agree. L = 0: no gravity prediction.
 
+Sign of Delta tau_g. App. C eq. 24 calls tau_g "the joint torques required to oppose
+gravitational forces" but writes sum_i J_i^T [m_i g; 0], which with g the (downward) gravity
+vector is the torque gravity exerts, the opposite sign. swell's ``gravity_torque`` is the
+holding torque (Pinocchio's generalized gravity), and ``gravity_sign=+1`` (default) adds it as
+Eq. 5.15 prints, reading Eq. 24 by its words; ``gravity_sign=-1`` reads Eq. 24 by its formula
+(the null-space motion then follows the change of gravity, like the -tau_c - tau_b terms). Both
+were simulated (RESULTS.md): neither makes the gravity prediction save torque on our models,
+and -1 loses the task at long horizons sooner.
+
 The applied torque is tau = M qdd + tau_c + tau_b + tau_g, clipped to the effort limits and
 reported (see ``swell.control.wln.TorqueController``). A non-finite forecast is not used: Delta g
 is set to 0 for that tick, counted in ``forecast_rejections``, logged and given in the status.
@@ -167,6 +176,8 @@ class PJTM(TorqueController):
     Args:
         robot, dt, gamma, gains, damping, effort_limit, gravity_world: as ``TorqueController``.
         horizon: L, forecast steps used for the mean change of gravity (0: no prediction).
+        gravity_sign: +1 or -1, the sign of Delta tau_g in Eq. 5.15 relative to the holding
+            torque ``gravity_torque`` (see the module docstring).
     """
 
     def __init__(
@@ -179,8 +190,12 @@ class PJTM(TorqueController):
         damping: Damping | None = None,
         effort_limit: np.ndarray | None = None,
         gravity_world: np.ndarray = STANDARD_GRAVITY,
+        gravity_sign: float = 1.0,
     ) -> None:
         super().__init__(robot, dt, gamma, gains, damping, effort_limit, gravity_world)
+        if gravity_sign not in (1, -1):
+            raise ValueError(f"gravity_sign must be +1 or -1, got {gravity_sign!r}")
+        self.gravity_sign = float(gravity_sign)
         self.horizon = _horizon(horizon)
         self.forecast_rejections = 0
         self._dq_r: np.ndarray | None = None
@@ -238,7 +253,8 @@ class PJTM(TorqueController):
         if not self.horizon:
             return np.zeros(robot.nv)
         robot.model.gravity.linear = delta_g
-        return pin.computeGeneralizedGravity(robot.model, robot.data, q).copy()
+        tau = pin.computeGeneralizedGravity(robot.model, robot.data, q)
+        return tau * self.gravity_sign
 
     def step(
         self,

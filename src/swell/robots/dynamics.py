@@ -148,8 +148,10 @@ def coriolis_torque(robot: Robot, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
 def gravity_torque(robot: Robot, q: np.ndarray, gravity_base: np.ndarray) -> np.ndarray:
     """tau_g for an arbitrary gravity vector expressed in the base frame (App. C eq. 24).
 
-    tau_g = sum_i J_{q,i}^T [m_i g; 0], the torque that holds the arm still against ``g``
-    (m/s^2, base frame). Needed by the predicted-gravity term of Eq. 5.17.
+    The torque that holds the arm still against ``g`` (m/s^2, base frame): Pinocchio's
+    generalized gravity, -sum_i J_{q,i}^T [m_i g; 0]. Eq. 24 of App. C describes tau_g in these
+    words ("required to oppose gravitational forces") but prints the sum without the minus sign.
+    Needed by the predicted-gravity term of Eq. 5.17.
     """
     q = robot.check_q(q)
     robot.model.gravity.linear = check_vector(gravity_base, 3, "gravity_base")

@@ -133,6 +133,7 @@ class MethodSpec:
     alpha: float = 0.8  # EJTM gradient step (Eq. 6.11)
     beta: float = 0.1  # EJTM weight of the local dynamic torques (Eqs. 6.16, 6.25)
     joint_limits: bool = True  # EJTM joint-limit weighting (Eqs. 6.17-6.18)
+    gravity_sign: float = 1.0  # sign of Delta tau_g in Eq. 5.15 (see swell.control.pjtm)
 
     @property
     def torque_level(self) -> bool:
@@ -286,6 +287,13 @@ def _reference(table: _Table) -> ReferenceSpec:
     return ReferenceSpec(kind, points, times, rpy)
 
 
+def _gravity_sign(table) -> float:
+    value = table.number("gravity_sign", 1.0)
+    if value not in (1.0, -1.0):
+        raise ScenarioError(f"{table.key('gravity_sign')!r} must be 1 or -1, got {value}")
+    return value
+
+
 def _method(table: _Table, index: int) -> MethodSpec:
     spec = MethodSpec(table.get("name", str), table.get("controller", str))
     if spec.controller not in CONTROLLERS:
@@ -298,6 +306,7 @@ def _method(table: _Table, index: int) -> MethodSpec:
         spec.alpha = table.number("alpha", 0.8, minimum=0.0)
         spec.beta = table.number("beta", 0.1, minimum=0.0)
         spec.joint_limits = table.get("joint_limits", bool, True)
+        spec.gravity_sign = _gravity_sign(table)
         horizon = table.get("horizon", int, 0)
         if horizon < 0:
             raise ScenarioError(f"'{table.key('horizon')}' must be >= 0 steps, got {horizon}")
@@ -305,6 +314,7 @@ def _method(table: _Table, index: int) -> MethodSpec:
     elif spec.controller in TORQUE_CONTROLLERS:
         spec.gamma = table.number("gamma", 0.5, minimum=0.0)
         if spec.controller == "pjtm":
+            spec.gravity_sign = _gravity_sign(table)
             horizon = table.get("horizon", int, 0)
             if horizon < 0:
                 raise ScenarioError(f"'{table.key('horizon')}' must be >= 0 steps, got {horizon}")

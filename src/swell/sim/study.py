@@ -174,13 +174,21 @@ def make_controller(
             horizon=method.horizon,
             gains=pd,
             joint_limits=method.joint_limits,
+            gravity_sign=method.gravity_sign,
         )
     if method.controller == "wln" and wrench is not None:
         return WLNExternal(robot, scenario.dt, wrench, method.gamma, pd)
     if method.controller == "wln":
         return WLN(robot, scenario.dt, method.gamma, PDGains(**scenario.pd))
     if method.controller == "pjtm":
-        return PJTM(robot, scenario.dt, method.horizon, method.gamma, PDGains(**scenario.pd))
+        return PJTM(
+            robot,
+            scenario.dt,
+            method.horizon,
+            method.gamma,
+            PDGains(**scenario.pd),
+            gravity_sign=method.gravity_sign,
+        )
     cap = None if scenario.joint_speed_cap is None else np.full(robot.nv, scenario.joint_speed_cap)
     limit = robot.velocity_limit if cap is None else np.minimum(cap, robot.velocity_limit)
     resolver = JointResolver(robot, scenario.dt, velocity_limit=limit)
@@ -221,6 +229,7 @@ def _settings(method: MethodSpec, controller, scenario: Scenario, sensor: Sensor
             out["forecaster"] = forecast if method.horizon else "none (L = 0)"
         elif method.controller == "pjtm":
             out["horizon"] = method.horizon
+            out["gravity_sign"] = method.gravity_sign
             forecast = "perfect" if scenario.forecast_model == "perfect" else "online"
             out["forecaster"] = forecast if method.horizon else "none (L = 0)"
         else:
