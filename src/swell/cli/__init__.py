@@ -21,7 +21,7 @@ def _register() -> None:
     from swell.cli import robots as robots_cli
 
     robots_cli.register(app)
-    for name in ("motion", "forecast", "run"):
+    for name in ("motion", "forecast", "run", "sweep"):
         try:
             module = __import__(f"swell.cli.{name}", fromlist=["register"])
         except ModuleNotFoundError as exc:  # command group not built yet

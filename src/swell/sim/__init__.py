@@ -8,6 +8,15 @@ from swell.sim.plant import KinematicPlant
 from swell.sim.reference import FixedPose, Waypoints, straight_line
 from swell.sim.runner import LoopConfig, run_closed_loop
 from swell.sim.sensor import BaseSensor, SensorConfig
+from swell.sim.sweep import (
+    SweepError,
+    SweepParameter,
+    SweepResult,
+    build_variants,
+    parse_set,
+    run_sweep,
+    write_sweep,
+)
 from swell.sim.torque_plant import BaseSamples, TorquePlant
 from swell.sim.torque_runner import TorqueLoopConfig, run_torque_loop
 
@@ -28,4 +37,11 @@ __all__ = [
     "run_closed_loop",
     "run_metrics",
     "straight_line",
+    "SweepError",
+    "SweepParameter",
+    "SweepResult",
+    "build_variants",
+    "parse_set",
+    "run_sweep",
+    "write_sweep",
 ]

@@ -1,0 +1,820 @@
+"""Parameter sweeps: one scenario, some of its keys varied, every variant run (on Dask).
+
+A sweep is a scenario plus one or more parameters, each a dotted key into the scenario's TOML
+data (``methods[2].horizon``, ``methods[peec_L10].horizon``, ``base.hs``, ``sensor.latency``,
+``duration``...) with a list of values. The variants are the Cartesian product of the value
+lists (``mode="grid"``, first parameter slowest) or the lists taken side by side
+(``mode="zip"``, equal lengths).
+
+Each variant is a deep copy of the TOML data with the values set, re-parsed by
+``parse_scenario``: every value is checked by the same loader as a scenario file, and a rejected
+value is reported with the variant's parameters and the loader's message (the other variants
+still run). A key the loader does not know (``base.hss``, ``methods[9].horizon``, ``horizon`` on
+a PID method) is a ``SweepError`` naming it, raised before anything runs.
+
+Variants run in worker processes of a ``dask.distributed`` cluster: a ``LocalCluster`` of
+``workers`` single-threaded processes by default, or an existing cluster given by its scheduler
+address (whose workers must have swell installed). ``workers=1`` or ``scheduler="sync"`` runs
+them one after the other in this process, without Dask. Workers return plain data (the metrics,
+settings and labels of each method, as JSON types), never robot models or logs. Scenarios are
+seeded, so a variant's metrics do not depend on where it ran; only the wall-clock timings
+(``TIMING_METRICS``) do.
+
+Outputs (``write_sweep``): ``sweep.csv`` and ``sweep.md`` (one row per variant x method, and one
+per failed variant), ``sweep.json`` (settings and every metric) and ``sweep_METRIC.png`` (the
+chosen metric against the first parameter, one line per method).
+"""
+
+from __future__ import annotations
+
+import copy
+import csv
+import itertools
+import json
+import math
+import os
+import re
+import time
+import tomllib
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+from swell.sim.scenario import (
+    SCENARIO_PACKAGE,
+    TORQUE_CONTROLLERS,
+    ScenarioError,
+    parse_scenario,
+    shipped_scenarios,
+)
+
+MODES = ("grid", "zip")
+SYNC = "sync"  # scheduler value: run in this process, without Dask
+TIMING_METRICS = ("step_time_us",)  # wall-clock measurements: differ from run to run
+DEFAULT_METRIC = "position_error_mm.mean"
+DEFAULT_TORQUE_METRIC = "sum_abs_torque_Nm.mean"
+
+# The table columns: (metric path, header); the torque ones only when a torque method ran.
+COLUMNS = (
+    ("position_error_mm.mean", "pos. error mean (mm)"),
+    ("position_error_mm.max", "pos. error max (mm)"),
+    ("angle_error_deg.mean", "angle mean (deg)"),
+    ("max_joint_speed_ratio", "max qd/limit (commanded)"),
+)
+TORQUE_COLUMNS = (
+    ("max_joint_speed_ratio_actual", "max qd/limit (simulated)"),
+    ("sum_abs_torque_Nm.mean", "mean sum |tau| (N m)"),
+    ("torque_limit_violations", "torque limit ticks"),
+)
+
+# Top-level metric names of ``swell.sim.metrics.run_metrics`` (velocity and torque level), to
+# check ``--metric`` before a sweep runs (a test checks this against real metrics).
+KNOWN_METRICS = (
+    "position_error_mm",
+    "angle_error_deg",
+    "max_joint_speed_ratio",
+    "joint_speed_violations",
+    "qp_failures",
+    "qp_solves",
+    "forecast_rejections",
+    "step_time_us",
+    "saturated_ticks",
+    "position_limit_hits",
+    "diverged",
+    "first_joint_limit_s",
+    "first_joint_limit_joint",
+    "sum_abs_torque_Nm",
+    "max_torque_ratio",
+    "torque_limit_violations",
+    "controller_torque_clips",
+    "plant_torque_clips",
+    "joint_limit_violations",
+    "max_joint_speed_ratio_actual",
+    "joint_speed_violations_actual",
+)
+_STAT_NAMES = ("mean", "min", "max", "rms", "p50", "p99")
+
+
+class SweepError(ValueError):
+    """A sweep is wrong (bad key path, bad ``--set`` syntax, mismatched zip lengths...)."""
+
+
+# ---------------------------------------------------------------------------- parameters
+@dataclass(frozen=True)
+class SweepParameter:
+    """One swept key (``methods[2].horizon``) and the values it takes."""
+
+    key: str
+    values: tuple
+
+    def __post_init__(self) -> None:
+        parse_key(self.key)
+        if not self.values:
+            raise SweepError(f"parameter {self.key!r} has no values")
+
+
+_SEGMENT = re.compile(r"([A-Za-z_][A-Za-z0-9_\-]*)((?:\[[^\[\]]+\])*)$")
+_INDEX = re.compile(r"\[([^\[\]]+)\]")
+
+
+def parse_key(key: str) -> list[str | int]:
+    """``methods[2].horizon`` -> ``["methods", 2, "horizon"]``.
+
+    An index may also be a method name: ``methods[peec_L10].horizon`` selects the element of
+    the ``methods`` array whose ``name`` is ``peec_L10`` (kept as the string ``"=peec_L10"``).
+    """
+    if not isinstance(key, str) or not key.strip():
+        raise SweepError("empty parameter key")
+    path: list[str | int] = []
+    for part in key.strip().split("."):
+        match = _SEGMENT.fullmatch(part)
+        if match is None:
+            raise SweepError(
+                f"bad parameter key {key!r}: expected dotted names with optional [index], "
+                "e.g. 'base.hs' or 'methods[2].horizon'"
+            )
+        path.append(match.group(1))
+        for index in _INDEX.findall(match.group(2)):
+            index = index.strip()
+            path.append(int(index) if index.isdigit() else f"={index}")
+    return path
+
+
+def _split_values(text: str) -> list[str]:
+    """Split ``1,2,"a,b",[1,2]`` on the commas outside quotes and brackets."""
+    parts, current, depth, quote = [], [], 0, ""
+    for ch in text:
+        if quote:
+            current.append(ch)
+            if ch == quote:
+                quote = ""
+            continue
+        if ch in "\"'":
+            quote = ch
+        elif ch in "[{":
+            depth += 1
+        elif ch in "]}":
+            depth -= 1
+        elif ch == "," and depth == 0:
+            parts.append("".join(current))
+            current = []
+            continue
+        current.append(ch)
+    if quote or depth:
+        raise SweepError(f"unbalanced quotes or brackets in {text!r}")
+    parts.append("".join(current))
+    return [p.strip() for p in parts]
+
+
+_BARE = re.compile(r"[A-Za-z_][A-Za-z0-9_\-.:/]*")
+
+
+def parse_value(text: str) -> Any:
+    """A value written as a TOML value (``5``, ``0.5``, ``true``, ``"arma:5,0"``, ``[1, 2]``); a
+    bare word that is not TOML (``antarctic_auv``) is taken as a string."""
+    text = text.strip()
+    if not text:
+        raise SweepError("empty value")
+    try:
+        return tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        if _BARE.fullmatch(text):
+            return text
+        raise SweepError(f"cannot read value {text!r} (write it as in a TOML file)") from None
+
+
+def parse_set(text: str) -> SweepParameter:
+    """``KEY=V1,V2,...`` (the ``--set`` syntax) -> a ``SweepParameter``."""
+    if "=" not in text:
+        raise SweepError(f"--set {text!r}: expected KEY=V1,V2,... (e.g. base.hs=1.0,2.0)")
+    key, _, values = text.partition("=")
+    key = key.strip()
+    if not key:
+        raise SweepError(f"--set {text!r}: no key before '='")
+    parse_key(key)
+    if not values.strip():
+        raise SweepError(f"--set {text!r}: no values after '='")
+    try:
+        parsed = tuple(parse_value(v) for v in _split_values(values))
+    except SweepError as exc:
+        raise SweepError(f"--set {text!r}: {exc}") from None
+    return SweepParameter(key, parsed)
+
+
+# ---------------------------------------------------------------------------- editing TOML data
+def _describe(value: Any) -> str:
+    return {dict: "a table", list: "an array"}.get(type(value), f"the value {value!r}")
+
+
+def set_key(data: dict, key: str, value: Any) -> None:
+    """Set ``key`` (a dotted path) in the TOML ``data`` in place. Missing tables on the way are
+    created (the loader then decides whether they are allowed); array indices must exist."""
+    path = parse_key(key)
+    node: Any = data
+    shown = ""
+    for i, step in enumerate(path):
+        last = i == len(path) - 1
+        if isinstance(step, str) and not step.startswith("="):
+            shown = f"{shown}.{step}" if shown else step
+            if not isinstance(node, dict):
+                raise SweepError(f"{key!r}: {shown.rsplit('.', 1)[0]!r} is {_describe(node)}")
+            if last:
+                node[step] = copy.deepcopy(value)
+                return
+            node = node.setdefault(step, {})
+            continue
+        if not isinstance(node, list):
+            raise SweepError(f"{key!r}: {shown!r} is {_describe(node)}, not an array")
+        if isinstance(step, int):
+            if step >= len(node):
+                raise SweepError(
+                    f"{key!r}: {shown!r} has {len(node)} entries (indices 0-{len(node) - 1})"
+                )
+            position = step
+        else:
+            name = step[1:]
+            names = [e.get("name") if isinstance(e, dict) else None for e in node]
+            if name not in names:
+                raise SweepError(f"{key!r}: no entry of {shown!r} is named {name!r}; {names}")
+            position = names.index(name)
+        shown = f"{shown}[{step if isinstance(step, int) else step[1:]}]"
+        if last:
+            node[position] = copy.deepcopy(value)
+            return
+        node = node[position]
+
+
+class _KeyProbe:
+    """A value no TOML file holds: the loader's complaint about it shows that it read the key."""
+
+    def __repr__(self) -> str:
+        return "_KeyProbe"
+
+
+def check_key(data: dict, key: str, source: str = "") -> None:
+    """``SweepError`` unless the loader reads ``key`` in this scenario (so a value set there is
+    used, not ignored). ``data`` must be a valid scenario."""
+    probe = copy.deepcopy(data)
+    set_key(probe, key, _KeyProbe())
+    try:
+        parse_scenario(probe, source)
+    except ScenarioError as exc:
+        message = str(exc)
+        leaf = next(s for s in reversed(parse_key(key)) if isinstance(s, str))
+        if "_KeyProbe" not in message and message.startswith("unknown key"):
+            raise SweepError(
+                f"unknown parameter key {key!r}: the scenario loader does not read it here "
+                f"({message})"
+            ) from None
+        if f"'{leaf}': _KeyProbe" in message:  # the probe landed in a table made for it
+            raise SweepError(
+                f"unknown parameter key {key!r}: the loader wants a value, not a table, at "
+                f"its parent ({message})"
+            ) from None
+    except Exception:  # noqa: BLE001 - the loader touched the probe: the key is read
+        return
+
+
+# ---------------------------------------------------------------------------- variants
+@dataclass
+class SweepVariant:
+    """One point of the sweep: its parameter values, its edited TOML data, or why the loader
+    rejected it."""
+
+    index: int
+    params: dict[str, Any]
+    data: dict | None
+    error: str = ""
+
+    def describe(self) -> str:
+        return ", ".join(f"{k}={v!r}" for k, v in self.params.items())
+
+
+def scenario_data(scenario: str | Path | dict) -> tuple[dict, str]:
+    """The TOML data and source of a shipped scenario name, a .toml path or a data dict."""
+    if isinstance(scenario, dict):
+        return copy.deepcopy(scenario), str(scenario.get("name", "scenario data"))
+    path = Path(scenario)
+    if path.suffix == ".toml" or path.exists():
+        if not path.is_file():
+            raise FileNotFoundError(f"scenario file not found: {path}")
+        text, source = path.read_text(), str(path)
+    else:
+        name = str(scenario)
+        if name not in shipped_scenarios():
+            raise ScenarioError(
+                f"unknown scenario {name!r}; shipped scenarios: {shipped_scenarios()} "
+                "(or give the path of a .toml file)"
+            )
+        text = resources.files(SCENARIO_PACKAGE).joinpath(f"{name}.toml").read_text()
+        source = f"{SCENARIO_PACKAGE}/{name}.toml"
+    try:
+        return tomllib.loads(text), source
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"{source} is not valid TOML: {exc}") from exc
+
+
+def build_variants(
+    data: dict, parameters: Sequence[SweepParameter], mode: str = "grid", source: str = ""
+) -> list[SweepVariant]:
+    """The variants of a sweep, each parsed by the scenario loader.
+
+    ``SweepError`` (before anything runs) for no parameters, a repeated key, an unknown key
+    path, an unknown mode or zip lists of different lengths; ``ScenarioError`` if the scenario
+    itself is invalid. A value the loader rejects makes that variant's ``error``.
+    """
+    if mode not in MODES:
+        raise SweepError(f"unknown sweep mode {mode!r}; modes: {MODES}")
+    if not parameters:
+        raise SweepError("a sweep needs at least one parameter (--set KEY=V1,V2,...)")
+    keys = [p.key for p in parameters]
+    repeated = sorted({k for k in keys if keys.count(k) > 1})
+    if repeated:
+        raise SweepError(f"parameter(s) {repeated} given more than once")
+    parse_scenario(copy.deepcopy(data), source)  # the scenario itself must be valid
+    for p in parameters:
+        check_key(data, p.key, source)
+    if mode == "zip":
+        lengths = {p.key: len(p.values) for p in parameters}
+        if len(set(lengths.values())) > 1:
+            raise SweepError(f"--zip needs value lists of one length, got {lengths}")
+        combos = list(zip(*(p.values for p in parameters), strict=True))
+    else:
+        combos = list(itertools.product(*(p.values for p in parameters)))
+    variants = []
+    for i, combo in enumerate(combos):
+        params = dict(zip(keys, combo, strict=True))
+        edited = copy.deepcopy(data)
+        for key, value in params.items():
+            set_key(edited, key, value)
+        variant = SweepVariant(i, params, edited)
+        try:
+            parse_scenario(copy.deepcopy(edited), source)
+        except Exception as exc:  # noqa: BLE001 - reported with the variant, not raised
+            variant.error = f"{type(exc).__name__}: {exc}"
+            variant.data = None
+        variants.append(variant)
+    return variants
+
+
+# ---------------------------------------------------------------------------- running
+def run_variant(data: dict, source: str = "", duration: float | None = None) -> dict:
+    """Run one variant (in a worker): plain, picklable results, or the error that stopped it.
+
+    ``{"status": "ok", "methods": {NAME: {"metrics", "settings", "label"}}, "baseline",
+    "notes", "elapsed_s"}`` or ``{"status": "failed", "error": "...", "elapsed_s"}``.
+    """
+    from threadpoolctl import threadpool_limits
+
+    from swell.sim.result import _jsonable
+    from swell.sim.study import run_scenario
+
+    start = time.perf_counter()
+    try:
+        scenario = parse_scenario(copy.deepcopy(data), source)
+        if duration is not None:
+            scenario = scenario.shortened(duration)
+        # One BLAS thread, wherever the variant runs: the processes are the parallelism, and
+        # OpenBLAS's results depend (in the last bits) on its thread count.
+        with threadpool_limits(limits=1):
+            result = run_scenario(scenario)
+    except Exception as exc:  # noqa: BLE001 - the variant failed; the sweep goes on
+        return {
+            "status": "failed",
+            "error": f"{type(exc).__name__}: {exc}",
+            "elapsed_s": time.perf_counter() - start,
+        }
+    methods = {
+        name: {
+            "metrics": _jsonable(m.metrics),
+            "settings": _jsonable(m.settings),
+            "label": m.label,
+            "torque_level": "sum_abs_torque_Nm" in m.metrics,
+        }
+        for name, m in result.methods.items()
+    }
+    return {
+        "status": "ok",
+        "methods": methods,
+        "baseline": result.baseline,
+        "notes": list(result.notes),
+        "elapsed_s": time.perf_counter() - start,
+    }
+
+
+@dataclass
+class VariantResult:
+    """What one variant produced: ``status`` is ``ok``, ``invalid`` (the loader rejected a
+    value; it did not run) or ``failed`` (it raised while running)."""
+
+    index: int
+    params: dict[str, Any]
+    status: str
+    error: str = ""
+    methods: dict[str, dict] = field(default_factory=dict)
+    baseline: str = ""
+    notes: list[str] = field(default_factory=list)
+    elapsed_s: float = 0.0
+
+    def describe(self) -> str:
+        return ", ".join(f"{k}={v!r}" for k, v in self.params.items())
+
+    def document(self) -> dict:
+        return {
+            "index": self.index,
+            "parameters": dict(self.params),
+            "status": self.status,
+            "error": self.error,
+            "baseline": self.baseline,
+            "notes": list(self.notes),
+            "elapsed_s": self.elapsed_s,
+            "methods": self.methods,
+        }
+
+
+@dataclass
+class SweepResult:
+    """Every variant's result, in grid order, with the sweep's settings."""
+
+    scenario: str
+    source: str
+    parameters: list[SweepParameter]
+    mode: str
+    duration: float | None
+    variants: list[VariantResult]
+    runner: dict = field(default_factory=dict)  # where it ran, workers, wall time
+
+    @property
+    def failures(self) -> list[VariantResult]:
+        return [v for v in self.variants if v.status != "ok"]
+
+    @property
+    def torque_level(self) -> bool:
+        return any(m.get("torque_level") for v in self.variants for m in v.methods.values())
+
+    def default_metric(self) -> str:
+        return DEFAULT_TORQUE_METRIC if self.torque_level else DEFAULT_METRIC
+
+    def columns(self) -> list[tuple[str, str]]:
+        return list(COLUMNS) + (list(TORQUE_COLUMNS) if self.torque_level else [])
+
+    def rows(self) -> list[dict[str, Any]]:
+        """One row per variant x method (and one per failed variant): the parameter values,
+        ``method``, ``status``, the main metrics (``COLUMNS``), ``diverged`` and ``error``."""
+        metrics = [path for path, _ in self.columns()]
+        out = []
+        for v in self.variants:
+            base = {p.key: v.params[p.key] for p in self.parameters}
+            if v.status != "ok":
+                row = {**base, "method": "", "status": v.status}
+                row.update({path: None for path in metrics})
+                out.append({**row, "diverged": None, "error": v.error})
+                continue
+            for name, m in v.methods.items():
+                row = {**base, "method": name, "status": "ok"}
+                row.update({path: metric_value(m["metrics"], path) for path in metrics})
+                diverged = bool(m["metrics"].get("diverged", False))
+                reason = m["metrics"].get("divergence", "") if diverged else ""
+                out.append({**row, "diverged": diverged, "error": reason or ""})
+        return out
+
+    def document(self) -> dict:
+        """The ``sweep.json`` content: settings and every variant's metrics."""
+        return {
+            "scenario": self.scenario,
+            "source": self.source,
+            "mode": self.mode,
+            "duration": self.duration,
+            "parameters": [{"key": p.key, "values": list(p.values)} for p in self.parameters],
+            "runner": dict(self.runner),
+            "failures": len(self.failures),
+            "variants": [v.document() for v in self.variants],
+        }
+
+
+def metric_value(metrics: dict, path: str) -> Any:
+    """The value at the dotted ``path`` (``position_error_mm.mean``) of a metrics dict, or
+    None where it is missing."""
+    node: Any = metrics
+    for part in path.split("."):
+        if not isinstance(node, dict) or part not in node:
+            return None
+        node = node[part]
+    return node
+
+
+def check_metric(path: str) -> None:
+    """``SweepError`` unless ``path`` names a scalar metric of ``run_metrics``."""
+    head, _, stat = path.partition(".")
+    if head not in KNOWN_METRICS or (stat and stat not in _STAT_NAMES) or "." in stat:
+        raise SweepError(
+            f"unknown metric {path!r}; e.g. {DEFAULT_METRIC!r}, {DEFAULT_TORQUE_METRIC!r}, "
+            f"'max_joint_speed_ratio'; metrics: {list(KNOWN_METRICS)} (statistics with "
+            f".mean/.min/.max/.rms, step_time_us with .p50/.p99)"
+        )
+
+
+VariantProgress = Callable[[int, int, VariantResult], None]  # (done, total, the one just done)
+
+
+def run_sweep(
+    scenario: str | Path | dict,
+    parameters: Sequence[SweepParameter],
+    *,
+    mode: str = "grid",
+    workers: int | None = None,
+    scheduler: str | None = None,
+    duration: float | None = None,
+    progress: VariantProgress | None = None,
+    variants: list[SweepVariant] | None = None,
+    source: str | None = None,
+) -> SweepResult:
+    """Run every variant of a sweep and gather their results (see the module docstring).
+
+    ``workers``: local worker processes (default: one per core, at most one per variant);
+    ``workers=1`` or ``scheduler="sync"`` runs in this process without Dask. ``scheduler``: the
+    address of an existing Dask scheduler (``tcp://host:8786``) to run on instead. ``duration``
+    shortens every variant (``Scenario.shortened``). ``progress(done, total, result)`` is called
+    as each variant completes, in completion order. ``variants``: already built by
+    ``build_variants`` (to report rejected ones before running). ``source``: the name the
+    scenario is reported under when ``scenario`` is a data dict.
+    """
+    if duration is not None and not duration > 0:
+        raise SweepError(f"duration must be > 0 s, got {duration}")
+    if workers is not None and workers < 1:
+        raise SweepError(f"workers must be >= 1, got {workers}")
+    data, found = scenario_data(scenario)
+    source = source or found
+    if variants is None:
+        variants = build_variants(data, parameters, mode, source)
+    name = str(data.get("name", source))
+    results: dict[int, VariantResult] = {}
+    total = len(variants)
+
+    def finish(variant: SweepVariant, outcome: dict) -> None:
+        result = VariantResult(
+            variant.index,
+            dict(variant.params),
+            outcome["status"],
+            outcome.get("error", ""),
+            outcome.get("methods", {}),
+            outcome.get("baseline", ""),
+            outcome.get("notes", []),
+            float(outcome.get("elapsed_s", 0.0)),
+        )
+        results[variant.index] = result
+        if progress is not None:
+            progress(len(results), total, result)
+
+    for v in variants:
+        if v.error:
+            finish(v, {"status": "invalid", "error": v.error})
+    runnable = [v for v in variants if not v.error]
+    start = time.perf_counter()
+    sequential = scheduler == SYNC or (scheduler is None and workers == 1)
+    if sequential or not runnable:
+        runner = {"scheduler": "in-process", "workers": 1}
+        for v in runnable:
+            finish(v, run_variant(v.data, source, duration))
+    else:
+        runner = _run_dask(runnable, source, duration, workers, scheduler, finish)
+    runner["wall_time_s"] = time.perf_counter() - start
+    return SweepResult(
+        scenario=name,
+        source=source,
+        parameters=list(parameters),
+        mode=mode,
+        duration=duration,
+        variants=[results[v.index] for v in variants],
+        runner=runner,
+    )
+
+
+def _run_dask(
+    runnable: list[SweepVariant],
+    source: str,
+    duration: float | None,
+    workers: int | None,
+    scheduler: str | None,
+    finish: Callable[[SweepVariant, dict], None],
+) -> dict:
+    """Submit the variants to a Dask cluster (a new LocalCluster, or ``scheduler``'s)."""
+    import contextlib
+    import logging
+
+    from distributed import Client, LocalCluster, as_completed
+
+    with contextlib.ExitStack() as stack:
+        if scheduler:
+            client = stack.enter_context(Client(scheduler, timeout="20s"))
+            info = client.scheduler_info()
+            runner = {"scheduler": scheduler, "workers": len(info.get("workers", {}))}
+        else:
+            n = min(workers or os.cpu_count() or 1, len(runnable))
+            cluster = stack.enter_context(
+                LocalCluster(
+                    n_workers=n,
+                    threads_per_worker=1,
+                    processes=True,
+                    dashboard_address=":0",  # any free port: never clash with a dashboard
+                    silence_logs=logging.ERROR,
+                )
+            )
+            client = stack.enter_context(Client(cluster))
+            runner = {"scheduler": "local processes (dask LocalCluster)", "workers": n}
+        futures = {}
+        for v in runnable:
+            future = client.submit(
+                run_variant, v.data, source, duration, key=f"swell-variant-{v.index}", pure=False
+            )
+            futures[future.key] = (future, v)
+        for future in as_completed([f for f, _ in futures.values()]):
+            variant = futures[future.key][1]
+            if future.status == "error":
+                exc = future.exception()
+                outcome = {"status": "failed", "error": f"{type(exc).__name__}: {exc}"}
+            elif future.status == "cancelled":
+                outcome = {"status": "failed", "error": "cancelled by the Dask scheduler"}
+            else:
+                outcome = future.result()
+            finish(variant, outcome)
+    return runner
+
+
+# ---------------------------------------------------------------------------- outputs
+def _cell(value: Any) -> str:
+    from swell.report.tables import fmt_number
+
+    if value is None:
+        return "n/a"
+    if isinstance(value, bool):
+        return "yes" if value else "no"
+    if isinstance(value, int):
+        return str(value)
+    if isinstance(value, float):
+        return fmt_number(value, 3)
+    return str(value)
+
+
+def sweep_markdown(result: SweepResult, plot: Path | None = None) -> str:
+    """``sweep.md``: settings, one table row per variant x method, the failures."""
+    from swell.report.tables import _md_table
+
+    keys = [p.key for p in result.parameters]
+    columns = result.columns()
+    header = [*keys, "method", *[h for _, h in columns], "diverged"]
+    rows = []
+    for row in result.rows():
+        if row["status"] != "ok":
+            continue
+        cells = [str(row[k]) for k in keys] + [row["method"]]
+        cells += [_cell(row[path]) for path, _ in columns]
+        cells.append("DIVERGED" if row["diverged"] else "no")
+        rows.append(cells)
+    params = "; ".join(f"`{p.key}` = {', '.join(map(repr, p.values))}" for p in result.parameters)
+    runner = result.runner
+    lines = [
+        f"# Sweep: {result.scenario}",
+        "",
+        f"- scenario: `{result.source}`",
+        f"- parameters ({result.mode}): {params}",
+        f"- variants: {len(result.variants)}, failed: {len(result.failures)}",
+    ]
+    if result.duration is not None:
+        lines.append(f"- duration: shortened to {result.duration:g} s")
+    if runner:
+        lines.append(
+            f"- ran on: {runner.get('scheduler')}, {runner.get('workers')} worker(s), "
+            f"{runner.get('wall_time_s', float('nan')):.1f} s wall time"
+        )
+    lines += [
+        "",
+        _md_table(header, rows, "l" * (len(keys) + 1) + "r" * (len(header) - 1 - len(keys))),
+    ]
+    lines += [
+        "",
+        "max qd/limit (commanded) is the largest commanded joint speed over its limit; for "
+        "torque-level methods the simulated one is in its own column (torque control does not "
+        "bound joint speed).",
+    ]
+    if result.failures:
+        lines += ["", "## Failed variants", ""]
+        lines += [f"- {v.describe()} ({v.status}): {v.error}" for v in result.failures]
+    if plot is not None:
+        lines += ["", "## Figure", "", f"![{plot.stem}]({plot.name})"]
+    return "\n".join(lines) + "\n"
+
+
+def _jsonable(obj: Any) -> Any:
+    from swell.sim.result import _jsonable as plain
+
+    return plain(obj)
+
+
+def _is_number(value: Any) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool)
+
+
+def plot_sweep(result: SweepResult, metric: str, path: Path) -> Path:
+    """``metric`` against the first parameter: one line per method (and per combination of the
+    other parameters, in grid mode); diverged points marked with a red X, failed ones absent."""
+    import numpy as np
+    from matplotlib.figure import Figure
+
+    from swell.report.figures import _COLORS, _STYLES, _save
+
+    first = result.parameters[0]
+    others = [p.key for p in result.parameters[1:]] if result.mode == "grid" else []
+    values = list(first.values)
+    numeric = all(_is_number(v) for v in values)
+    x_of = {repr(v): (float(v) if numeric else float(i)) for i, v in enumerate(values)}
+    lines: dict[tuple[str, tuple], dict[float, tuple[float, bool]]] = {}
+    methods: list[str] = []
+    for v in result.variants:
+        for name, m in v.methods.items():
+            if name not in methods:
+                methods.append(name)
+            y = metric_value(m["metrics"], metric)
+            y = float(y) if _is_number(y) else float("nan")
+            other = tuple((k, repr(v.params[k])) for k in others)  # hashable
+            diverged = bool(m["metrics"].get("diverged", False))
+            lines.setdefault((name, other), {})[x_of[repr(v.params[first.key])]] = (y, diverged)
+    combos: list[tuple] = []
+    for _, other in lines:
+        if other not in combos:
+            combos.append(other)
+    fig = Figure(figsize=(8, 5))
+    fig.subplots_adjust(left=0.11, right=0.97, top=0.9, bottom=0.12)
+    ax = fig.subplots()
+    any_diverged = False
+    for (name, other), points in lines.items():
+        xs = sorted(points)
+        ys = np.array([points[x][0] for x in xs])
+        color = _COLORS[methods.index(name) % len(_COLORS)]
+        style = _STYLES[combos.index(other) % len(_STYLES)]
+        label = name + ("" if not other else " (" + ", ".join(f"{k}={v}" for k, v in other) + ")")
+        ax.plot(xs, ys, style, marker="o", ms=4, color=color, label=label)
+        bad = [x for x in xs if points[x][1]]
+        if bad:
+            any_diverged = True
+            ax.plot(bad, [points[x][0] for x in bad], "x", color="red", ms=9, mew=2.2)
+    if any_diverged:
+        ax.plot([], [], "x", color="red", ms=9, mew=2.2, label="diverged")
+    finite = [y for pts in lines.values() for y, _ in pts.values() if math.isfinite(y) and y > 0]
+    if finite and max(finite) / min(finite) > 20.0:  # methods orders of magnitude apart
+        ax.set_yscale("log")
+    if not numeric:
+        ax.set_xticks([x_of[repr(v)] for v in values], [str(v) for v in values])
+    ax.set_xlabel(first.key)
+    ax.set_ylabel(metric)
+    ax.grid(True, alpha=0.3)
+    if lines:
+        ax.legend(fontsize="small", loc="best")
+    fails = len(result.failures)
+    note = f" ({fails} variant(s) failed, not shown)" if fails else ""
+    fig.suptitle(f"{result.scenario}: {metric} against {first.key}{note}", fontsize="medium")
+    return _save(fig, path)
+
+
+def write_sweep(result: SweepResult, out_dir: Path, metric: str | None = None) -> dict[str, Path]:
+    """``sweep.csv``, ``sweep.md``, ``sweep.json`` and ``sweep_METRIC.png`` in ``out_dir``."""
+    metric = metric or result.default_metric()
+    check_metric(metric)
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    rows = result.rows()
+    csv_path = out_dir / "sweep.csv"
+    fields = [p.key for p in result.parameters] + ["method", "status"]
+    fields += [path for path, _ in result.columns()] + ["diverged", "error"]
+    with csv_path.open("w", newline="", encoding="utf-8") as fh:
+        writer = csv.DictWriter(fh, fieldnames=fields)
+        writer.writeheader()
+        for row in rows:
+            writer.writerow({k: _csv_cell(row[k]) for k in fields})
+    json_path = out_dir / "sweep.json"
+    document = result.document()
+    document["metric"] = metric
+    json_path.write_text(json.dumps(_jsonable(document), indent=2) + "\n", encoding="utf-8")
+    safe = re.sub(r"[^A-Za-z0-9_.-]+", "_", metric)
+    plot = plot_sweep(result, metric, out_dir / f"sweep_{safe}.png")
+    md_path = out_dir / "sweep.md"
+    md_path.write_text(sweep_markdown(result, plot), encoding="utf-8")
+    return {"csv": csv_path, "markdown": md_path, "json": json_path, "plot": plot}
+
+
+def _csv_cell(value: Any) -> Any:
+    if value is None or (isinstance(value, float) and not math.isfinite(value)):
+        return ""
+    if isinstance(value, list | dict):
+        return json.dumps(value)
+    return value
+
+
+def torque_scenario(data: dict) -> bool:
+    """True if any method of the TOML ``data`` is torque-level (its default metric is torque)."""
+    return any(
+        isinstance(m, dict) and m.get("controller") in TORQUE_CONTROLLERS
+        for m in data.get("methods", [])
+    )

@@ -1,0 +1,306 @@
+"""Parameter sweeps (swell.sim.sweep, `swell sweep`): key paths, grids, failures, Dask."""
+
+from __future__ import annotations
+
+import csv
+import json
+
+import pytest
+
+from swell.sim.sweep import (
+    KNOWN_METRICS,
+    TIMING_METRICS,
+    SweepError,
+    SweepParameter,
+    build_variants,
+    check_metric,
+    parse_set,
+    run_sweep,
+    scenario_data,
+    write_sweep,
+)
+
+# A small Chapter 4 scenario: ch4_unconstrained without the tuned baselines (their grid search
+# would dominate the run time), PID and PEEC L=5 only.
+MINI_TOML = """
+name = "mini_sweep"
+description = "test scenario"
+robot = "sawyer"
+rate = 100.0
+duration = 60.0
+warmup = 2.0
+skip = 0.2
+baseline = "pid"
+
+[base]
+kind = "preset"
+preset = "antarctic_auv"
+seed = 1
+
+[reference]
+kind = "shuttle"
+start = [0.6, -0.2, 0.3]
+end = [0.6, 0.2, 0.3]
+t_start = 0.2
+leg = 4.0
+pause = 1.0
+legs = 3
+rpy = [3.14159265, 0.0, 0.0]
+
+[[methods]]
+name = "pid"
+controller = "pid"
+
+[[methods]]
+name = "peec_L5"
+controller = "peec"
+horizon = 5
+"""
+
+
+@pytest.fixture
+def mini() -> dict:
+    import tomllib
+
+    return tomllib.loads(MINI_TOML)
+
+
+def _plain_metrics(result) -> list[dict]:
+    """Every variant's metrics without the wall-clock timings, for exact comparison."""
+    return [
+        {
+            "params": v.params,
+            "status": v.status,
+            "methods": {
+                name: {k: x for k, x in m["metrics"].items() if k not in TIMING_METRICS}
+                for name, m in v.methods.items()
+            },
+            "settings": {name: m["settings"] for name, m in v.methods.items()},
+        }
+        for v in result.variants
+    ]
+
+
+# ---------------------------------------------------------------- --set syntax and grids
+def test_parse_set_reads_toml_values():
+    assert parse_set("base.hs=1,2.5").values == (1, 2.5)
+    assert parse_set("methods[1].constrained=true,false").values == (True, False)
+    p = parse_set('forecast.model="arma:5,0",arma:2,0,gp')
+    assert p.values == ("arma:5,0", "arma:2", 0, "gp")  # quote a value holding a comma
+    assert parse_set("reference.end=[0.6, 0.2, 0.3],[0.6,0.1,0.3]").values == (
+        [0.6, 0.2, 0.3],
+        [0.6, 0.1, 0.3],
+    )
+    assert parse_set("base.preset=antarctic_auv,spir").values == ("antarctic_auv", "spir")
+
+
+@pytest.mark.parametrize(
+    "text, words",
+    [
+        ("base.hs", "KEY=V1,V2"),
+        ("=1,2", "no key"),
+        ("base.hs=", "no values"),
+        ("base.hs=1,,2", "empty value"),
+        ("methods[.horizon=1", "bad parameter key"),
+        ("base.hs=[1,2", "unbalanced"),
+        ("base.hs=1 2", "cannot read value"),
+    ],
+)
+def test_parse_set_errors_name_the_problem(text, words):
+    with pytest.raises(SweepError, match=words):
+        parse_set(text)
+
+
+def test_grid_is_the_cartesian_product_and_zip_pairs(mini):
+    a = SweepParameter("methods[1].horizon", (3, 5, 8))
+    b = SweepParameter("base.hs", (1.0, 2.0))
+    grid = build_variants(mini, [a, b])
+    assert [tuple(v.params.values()) for v in grid] == [
+        (3, 1.0),
+        (3, 2.0),
+        (5, 1.0),
+        (5, 2.0),
+        (8, 1.0),
+        (8, 2.0),
+    ]
+    assert grid[3].data["methods"][1]["horizon"] == 5 and grid[3].data["base"]["hs"] == 2.0
+    assert "hs" not in mini["base"]  # the scenario's data is not edited
+    zipped = build_variants(mini, [a, SweepParameter("base.hs", (1.0, 2.0, 3.0))], mode="zip")
+    assert [tuple(v.params.values()) for v in zipped] == [(3, 1.0), (5, 2.0), (8, 3.0)]
+    with pytest.raises(SweepError, match="one length"):
+        build_variants(mini, [a, b], mode="zip")
+    with pytest.raises(SweepError, match="more than once"):
+        build_variants(mini, [a, a])
+    by_name = build_variants(mini, [SweepParameter("methods[peec_L5].horizon", (7,))])
+    assert by_name[0].data["methods"][1]["horizon"] == 7
+
+
+@pytest.mark.parametrize(
+    "key, words",
+    [
+        ("base.hss", "unknown parameter key 'base.hss'"),
+        ("sensr.latency", "unknown parameter key 'sensr.latency'"),
+        ("methods[0].horizon", "unknown parameter key 'methods\\[0\\].horizon'"),  # PID: no L
+        ("methods[7].horizon", "'methods' has 2 entries"),
+        ("methods[peec_L9].horizon", "no entry of 'methods' is named 'peec_L9'"),
+        ("base.hs.x", "unknown parameter key 'base.hs.x'"),
+        ("duration.x", "is the value 60.0"),
+    ],
+)
+def test_unknown_key_path_is_an_error_before_running(mini, key, words):
+    with pytest.raises(SweepError, match=words):
+        build_variants(mini, [SweepParameter(key, (1.0,))])
+
+
+def test_optional_keys_absent_from_the_file_are_known(mini):
+    # [sensor], base.hs and limits.joint_speed_rpm are not in the file but the loader reads them
+    params = [
+        SweepParameter("sensor.latency", (0.02,)),
+        SweepParameter("base.hs", (1.5,)),
+        SweepParameter("limits.joint_speed_rpm", (10.0,)),
+        SweepParameter("duration", (5.0,)),
+    ]
+    (variant,) = build_variants(mini, params)
+    assert variant.error == "" and variant.data["sensor"] == {"latency": 0.02}
+
+
+def test_metric_names_are_checked():
+    check_metric("position_error_mm.mean")
+    check_metric("sum_abs_torque_Nm.mean")
+    check_metric("max_joint_speed_ratio")
+    for bad in ("position_error.mean", "position_error_mm.avg", "nope"):
+        with pytest.raises(SweepError, match="unknown metric"):
+            check_metric(bad)
+
+
+# ---------------------------------------------------------------- running
+def test_rejected_and_failing_variants_are_reported_and_the_others_run(mini, tmp_path):
+    params = [
+        SweepParameter("methods[peec_L5].horizon", (0, 3)),  # 0: the loader rejects it
+        SweepParameter("reference.end", ([0.6, 0.2, 0.3], [3.0, 0.0, 0.3])),  # unreachable
+    ]
+    result = run_sweep(mini, params, workers=1, duration=0.5)
+    status = [(v.params["methods[peec_L5].horizon"], v.status) for v in result.variants]
+    assert status == [(0, "invalid"), (0, "invalid"), (3, "ok"), (3, "failed")]
+    rejected = result.variants[0]
+    assert "'methods[1].horizon' must be >= 1 step, got 0" in rejected.error
+    assert rejected.params == {"methods[peec_L5].horizon": 0, "reference.end": [0.6, 0.2, 0.3]}
+    assert "reference.end" in result.variants[3].error  # the IK error names the key
+    ok = result.variants[2]
+    assert (
+        set(ok.methods) == {"pid", "peec_L5"} and ok.methods["peec_L5"]["settings"]["horizon"] == 3
+    )
+    # every numeric metric a run produces is known to --metric
+    names = {k for k, v in ok.methods["pid"]["metrics"].items() if not isinstance(v, str | list)}
+    assert names <= set(KNOWN_METRICS)
+
+    files = write_sweep(result, tmp_path)
+    rows = list(csv.DictReader(files["csv"].open()))
+    assert len(rows) == 3 + 2  # the failures have a row each, the good variant one per method
+    assert [r["status"] for r in rows].count("invalid") == 2
+    failed = [r for r in rows if r["status"] == "failed"]
+    assert failed and failed[0]["reference.end"] == "[3.0, 0.0, 0.3]" and failed[0]["error"]
+    md = files["markdown"].read_text()
+    assert "## Failed variants" in md and "must be >= 1 step, got 0" in md
+    doc = json.loads(files["json"].read_text())
+    assert doc["failures"] == 3 and doc["variants"][2]["methods"]["pid"]["metrics"]
+    assert files["plot"].stat().st_size > 5000
+
+
+def test_dask_local_processes_equal_in_process_exactly(mini):
+    """A real LocalCluster of two worker processes gives bit-identical metrics."""
+    params = [SweepParameter("methods[1].horizon", (3, 6))]
+    sequential = run_sweep(mini, params, workers=1, duration=1.0)
+    seen = []
+    parallel = run_sweep(
+        mini, params, workers=2, duration=1.0, progress=lambda d, t, r: seen.append((d, t))
+    )
+    assert parallel.runner["workers"] == 2 and "LocalCluster" in parallel.runner["scheduler"]
+    assert sequential.runner["scheduler"] == "in-process"
+    assert all(v.status == "ok" for v in parallel.variants)
+    assert _plain_metrics(parallel) == _plain_metrics(sequential)
+    assert sorted(seen) == [(1, 2), (2, 2)]
+    # the horizon really changed the run
+    a, b = (v.methods["peec_L5"]["metrics"]["position_error_mm"] for v in sequential.variants)
+    assert a != b
+
+
+# ---------------------------------------------------------------- CLI
+def test_cli_writes_the_files(tmp_path):
+    from typer.testing import CliRunner
+
+    from swell.cli import app
+
+    scenario = tmp_path / "mini.toml"
+    scenario.write_text(MINI_TOML)
+    out = tmp_path / "out"
+    r = CliRunner().invoke(
+        app,
+        [
+            "sweep",
+            str(scenario),
+            "--set",
+            "base.hs=0.5,1.0",
+            "--workers",
+            "1",
+            "--duration",
+            "0.5",
+            "--out",
+            str(out),
+        ],
+    )
+    assert r.exit_code == 0, r.output
+    for name in ("sweep.csv", "sweep.md", "sweep.json", "sweep_position_error_mm.mean.png"):
+        assert (out / name).is_file(), name
+    rows = list(csv.DictReader((out / "sweep.csv").open()))
+    assert [(r["base.hs"], r["method"]) for r in rows] == [
+        ("0.5", "pid"),
+        ("0.5", "peec_L5"),
+        ("1.0", "pid"),
+        ("1.0", "peec_L5"),
+    ]
+    assert float(rows[0]["position_error_mm.mean"]) > 0
+    assert "variants" in r.output and "wrote 4 files" in r.output
+
+
+@pytest.mark.parametrize(
+    "args, words",
+    [
+        (["--set", "base.hs"], "expected KEY=V1,V2"),
+        (["--set", "base.hss=1,2"], "unknown parameter key 'base.hss'"),
+        (["--set", "base.hs=1", "--metric", "nope"], "unknown metric 'nope'"),
+        ([], "at least one --set"),
+    ],
+)
+def test_cli_usage_errors(tmp_path, args, words):
+    from typer.testing import CliRunner
+
+    from swell.cli import app
+
+    out = tmp_path / "out"
+    r = CliRunner().invoke(app, ["sweep", "ch4_unconstrained", *args, "--out", str(out)])
+    assert r.exit_code == 2
+    assert words in " ".join(r.output.split())
+    assert not out.exists()
+
+
+def test_cli_reports_a_rejected_value_with_its_variant(tmp_path):
+    from typer.testing import CliRunner
+
+    from swell.cli import app
+
+    scenario = tmp_path / "mini.toml"
+    scenario.write_text(MINI_TOML)
+    args = ["sweep", str(scenario), "--set", "methods[1].horizon=0", "--workers", "1"]
+    r = CliRunner().invoke(app, [*args, "--out", str(tmp_path / "out")])
+    assert r.exit_code == 1
+    text = " ".join(r.output.split())
+    assert "rejected by the scenario loader: methods[1].horizon=0" in text
+    assert "1 of 1 variant(s) failed" in text
+
+
+def test_scenario_data_by_name_and_errors(tmp_path):
+    data, source = scenario_data("ch4_unconstrained")
+    assert data["name"] == "ch4_unconstrained" and source.endswith("ch4_unconstrained.toml")
+    with pytest.raises(FileNotFoundError):
+        scenario_data(tmp_path / "missing.toml")
