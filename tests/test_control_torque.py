@@ -6,6 +6,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+import swell.control.ejtm as _ejtm
 from swell.control import ArmState, StaticForecast
 from swell.control.acceleration import (
     AccelerationReference,
@@ -411,13 +412,11 @@ def test_wrench_terms_match_the_jacobian_derivative_form():
             )
 
 
+@pytest.mark.skipif(_ejtm._limit_penalty_kernel is None, reason="numba is not installed")
 def test_compiled_limit_penalty_equals_the_numpy_form(monkeypatch):
     """EJTM's joint-limit weighting (Eqs. 6.17-6.18) from the numba kernel is bit-for-bit the
     numpy form (joint_limit_gradient and its central difference)."""
-    import swell.control.ejtm as ejtm
-
-    if ejtm._limit_penalty_kernel is None:
-        pytest.skip("numba not installed")
+    ejtm = _ejtm
     for name in ("sawyer", "robolink_blasting"):
         robot = load(name)
         frame = "nozzle" if robot.virtual.any() else None
