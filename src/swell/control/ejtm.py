@@ -561,12 +561,7 @@ class EJTM(PJTM):
     ) -> Command:
         """One tick: PD (Eq. 5.20), W (6.17-6.18 / 6.24), grad c (6.9-6.10), qd_r (6.11),
         qdd_r (6.15-6.16 / 6.25), qdd (6.4), tau (6.1)."""
-        delta_g = self.gravity_change(base, forecast)
-        terms, notes = self._terms(arm, base)
-        if not np.all(np.isfinite(delta_g)):
-            delta_g = np.zeros(3)
-            notes.append("forecast_rejected: non-finite forecast, no gravity prediction")
-        self.last_gravity_change = delta_g
+        delta_g, terms, notes = self._predicted_terms(arm, base, forecast)
         robot = self.robot
         q = np.asarray(arm.q, dtype=float)
         dq = terms.dq

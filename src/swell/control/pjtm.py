@@ -210,8 +210,9 @@ class PJTM(TorqueController):
     def gravity_change(self, base: BaseMeasurement, forecast: BaseForecast | None) -> np.ndarray:
         """Delta g for this tick (Eq. 5.17, or 5.18-5.19 if the forecast has ``gravity_base``).
 
-        ``ValueError`` for a missing or wrongly shaped forecast; a non-finite one gives zero
-        (counted in ``forecast_rejections``).
+        ``ValueError`` for a missing or wrongly shaped forecast; a non-finite one gives NaN
+        (counted in ``forecast_rejections``), which :meth:`_predicted_terms` turns into no
+        prediction for the tick.
         """
         L = self.horizon
         if L == 0:
@@ -246,6 +247,19 @@ class PJTM(TorqueController):
             return mean_gravity_change_base(R_now.T @ self.gravity_world, values)
         return _mean_gravity_change(R_now, values, self.gravity_world)
 
+    def _predicted_terms(
+        self, arm: ArmState, base: BaseMeasurement, forecast: BaseForecast | None
+    ) -> tuple[np.ndarray, TorqueTerms, list[str]]:
+        """Delta g of this tick (Eq. 5.17; zero, with a note, if the forecast was not finite),
+        the tick's dynamic terms and the status notes so far."""
+        delta_g = self.gravity_change(base, forecast)
+        terms, notes = self._terms(arm, base)
+        if not np.all(np.isfinite(delta_g)):
+            delta_g = np.zeros(3)
+            notes.append("forecast_rejected: non-finite forecast, no gravity prediction")
+        self.last_gravity_change = delta_g
+        return delta_g, terms, notes
+
     def _gravity_torque(self, q: np.ndarray, delta_g: np.ndarray) -> np.ndarray:
         """Delta tau_g = tau_g(q) for gravity ``delta_g`` in the base frame (``gravity_torque``
         on checked inputs; zero without prediction)."""
@@ -265,12 +279,7 @@ class PJTM(TorqueController):
     ) -> Command:
         """One tick: PD task acceleration (5.20), predicted gravity (5.17), redundant task
         (5.15), acceleration resolution (5.14), discrete task velocity (5.16), computed torque."""
-        delta_g = self.gravity_change(base, forecast)
-        terms, notes = self._terms(arm, base)
-        if not np.all(np.isfinite(delta_g)):
-            delta_g = np.zeros(3)
-            notes.append("forecast_rejected: non-finite forecast, no gravity prediction")
-        self.last_gravity_change = delta_g
+        delta_g, terms, notes = self._predicted_terms(arm, base, forecast)
         dq = terms.dq
         q = np.asarray(arm.q, dtype=float)
         task = terms.task_error(desired_acceleration(terms, reference, self.gains))

@@ -512,8 +512,12 @@ def shipped_scenarios() -> list[str]:
     return sorted(f.name[:-5] for f in files if f.name.endswith(".toml"))
 
 
-def load_scenario(name_or_path: str | Path) -> Scenario:
-    """A shipped scenario by name (``ch4_unconstrained``) or a user's TOML file by path."""
+def load_scenario_data(name_or_path: str | Path) -> tuple[dict, str]:
+    """The TOML data of a shipped scenario (by name) or a user's file (by path), and its source.
+
+    The data is not checked yet: :func:`parse_scenario` does that (``swell sweep`` edits it
+    first).
+    """
     path = Path(name_or_path)
     if path.suffix == ".toml" or path.exists():
         if not path.is_file():
@@ -529,7 +533,12 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
         text = resources.files(SCENARIO_PACKAGE).joinpath(f"{name}.toml").read_text()
         source = f"{SCENARIO_PACKAGE}/{name}.toml"
     try:
-        data = tomllib.loads(text)
+        return tomllib.loads(text), source
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(f"{source} is not valid TOML: {exc}") from exc
+
+
+def load_scenario(name_or_path: str | Path) -> Scenario:
+    """A shipped scenario by name (``ch4_unconstrained``) or a user's TOML file by path."""
+    data, source = load_scenario_data(name_or_path)
     return parse_scenario(data, source)

@@ -38,16 +38,14 @@ import time
 import tomllib
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from importlib import resources
 from pathlib import Path
 from typing import Any
 
 from swell.sim.scenario import (
-    SCENARIO_PACKAGE,
     TORQUE_CONTROLLERS,
     ScenarioError,
+    load_scenario_data,
     parse_scenario,
-    shipped_scenarios,
 )
 
 MODES = ("grid", "zip")
@@ -296,24 +294,7 @@ def scenario_data(scenario: str | Path | dict) -> tuple[dict, str]:
     """The TOML data and source of a shipped scenario name, a .toml path or a data dict."""
     if isinstance(scenario, dict):
         return copy.deepcopy(scenario), str(scenario.get("name", "scenario data"))
-    path = Path(scenario)
-    if path.suffix == ".toml" or path.exists():
-        if not path.is_file():
-            raise FileNotFoundError(f"scenario file not found: {path}")
-        text, source = path.read_text(), str(path)
-    else:
-        name = str(scenario)
-        if name not in shipped_scenarios():
-            raise ScenarioError(
-                f"unknown scenario {name!r}; shipped scenarios: {shipped_scenarios()} "
-                "(or give the path of a .toml file)"
-            )
-        text = resources.files(SCENARIO_PACKAGE).joinpath(f"{name}.toml").read_text()
-        source = f"{SCENARIO_PACKAGE}/{name}.toml"
-    try:
-        return tomllib.loads(text), source
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"{source} is not valid TOML: {exc}") from exc
+    return load_scenario_data(scenario)
 
 
 def build_variants(
