@@ -40,25 +40,20 @@ ForecastFactory = Callable[[], object]
 
 
 @dataclass
-class LoopConfig:
-    """Timing and plant options of one closed-loop run.
+class LoopTiming:
+    """Timing shared by the kinematic and torque-level loops, checked on construction.
 
     Attributes:
         dt: control period (s).
         duration: controlled time (s).
         warmup: time (s) before control starts, for the forecaster to fill its window.
-        plant_lag: first-order time constant (s) of the joint velocity response.
-        plant_delay_steps: whole steps between command and joints.
         divergence_threshold: end-effector error (m) beyond which the run is declared diverged.
     """
 
     dt: float = 0.01
     duration: float = 10.0
     warmup: float = 1.0
-    plant_lag: float = 0.0
-    plant_delay_steps: int = 0
     divergence_threshold: float = 0.5
-    sensor: SensorConfig = field(default_factory=SensorConfig)
 
     def __post_init__(self) -> None:
         if not (self.dt > 0 and np.isfinite(self.dt)):
@@ -75,6 +70,21 @@ class LoopConfig:
     @property
     def warmup_steps(self) -> int:
         return int(round(self.warmup / self.dt))
+
+
+@dataclass
+class LoopConfig(LoopTiming):
+    """Timing and plant options of one closed-loop run (kinematic plant).
+
+    Attributes (besides those of :class:`LoopTiming`):
+        plant_lag: first-order time constant (s) of the joint velocity response.
+        plant_delay_steps: whole steps between command and joints.
+        sensor: latency and noise of the base sensor.
+    """
+
+    plant_lag: float = 0.0
+    plant_delay_steps: int = 0
+    sensor: SensorConfig = field(default_factory=SensorConfig)
 
 
 def sample_base(

@@ -40,6 +40,7 @@ from swell.robots.ik import solve_ik
 from swell.sim.forecasting import ForecastSource, OnlineForecast, PerfectForecast
 from swell.sim.log import RunLog
 from swell.sim.reference import ReferenceTrajectory
+from swell.sim.runner import LoopTiming
 from swell.sim.torque_plant import BaseSamples, TorquePlant
 
 if TYPE_CHECKING:
@@ -49,44 +50,25 @@ _REF_EPS = 1e-3  # s, half-width of the central difference of the reference twis
 
 
 @dataclass
-class TorqueLoopConfig:
+class TorqueLoopConfig(LoopTiming):
     """Timing and plant options of one torque-level run.
 
-    Attributes:
-        dt: control period (s).
-        duration: controlled time (s).
-        warmup: time (s) before control for an online forecaster to fill its window.
+    Attributes (besides those of :class:`~swell.sim.runner.LoopTiming`; ``warmup`` defaults to
+    0 here, only an online forecaster needs it):
         substeps: RK4 steps of the plant per control tick (10: 1 kHz at 100 Hz control).
-        divergence_threshold: end-effector error (m) beyond which the run is declared diverged.
         gravity_world: gravity in the world frame (m/s^2).
     """
 
-    dt: float = 0.01
-    duration: float = 10.0
     warmup: float = 0.0
     substeps: int = 10
-    divergence_threshold: float = 0.5
     gravity_world: tuple[float, float, float] = tuple(STANDARD_GRAVITY)
 
     def __post_init__(self) -> None:
-        if not (self.dt > 0 and np.isfinite(self.dt)):
-            raise ValueError(f"dt must be > 0 s, got {self.dt}")
-        if not self.duration > 0:
-            raise ValueError(f"duration must be > 0 s, got {self.duration}")
-        if self.warmup < 0:
-            raise ValueError(f"warmup must be >= 0 s, got {self.warmup}")
+        super().__post_init__()
         if isinstance(self.substeps, bool) or int(self.substeps) != self.substeps:
             raise ValueError(f"substeps must be an integer >= 1, got {self.substeps!r}")
         if self.substeps < 1:
             raise ValueError(f"substeps must be an integer >= 1, got {self.substeps!r}")
-
-    @property
-    def steps(self) -> int:
-        return int(round(self.duration / self.dt))
-
-    @property
-    def warmup_steps(self) -> int:
-        return int(round(self.warmup / self.dt))
 
 
 def _check_covers(base: BaseTrajectory, t0: float, t1: float) -> None:
