@@ -11,14 +11,17 @@ A controller is called once per control tick with what a real control loop has:
   i = 0..L plus the desired twist at t.
 
 It returns a ``Command``. Velocity-level controllers fill ``joint_velocity``; torque-level ones
-(Chapters 5-6) fill ``joint_torque``. The command always satisfies the arm's limits; when the
-controller had to saturate or fall back it says so in the command (``saturated``, ``fallback``,
-``status``). Nothing here knows about simulation.
+(Chapters 5-6) fill ``joint_torque`` (and, as a prediction, ``joint_velocity``). The command
+always satisfies the controller's limits (``velocity_limit`` at velocity level, ``effort_limit``
+at torque level); when the controller had to saturate or fall back it says so in the command
+(``saturated``, ``fallback``, ``status``). What it did over the run (QP solves and failures,
+rejected forecasts, clipped torques...) it keeps in one typed ``Diagnostics`` object, which loops
+and runtimes read. Nothing here knows about simulation.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from typing import Protocol, runtime_checkable
 
 import numpy as np
@@ -89,8 +92,13 @@ class Command:
     """What a controller returns for one tick.
 
     Attributes:
-        joint_velocity: commanded joint velocities (rad/s), within the limits.
-        joint_torque: commanded joint torques (N m) for torque-level controllers, else None.
+        joint_velocity: velocity-level controllers: the commanded joint velocities (rad/s),
+            within the controller's ``velocity_limit``. Torque-level controllers: the joint
+            velocity the torque is expected to produce one tick later, dq + dt qdd (a
+            prediction, not a command: torque control does not bound joint speed, so it may
+            exceed the limits; the metrics report by how much).
+        joint_torque: commanded joint torques (N m) for torque-level controllers, within their
+            ``effort_limit``; None for velocity-level ones.
         ee_twist_base: the end-effector twist the controller asked for (base frame), if any.
         saturated: True if the controller had to scale or clip to respect a limit.
         scale: the uniform scale factor applied (1 if none).
@@ -107,12 +115,60 @@ class Command:
     status: str = "ok"
 
 
+@dataclass
+class Diagnostics:
+    """What a controller reports about its own work: counters since the last ``reset`` and the
+    internals of the last tick. Every controller keeps one (``controller.diagnostics``), updates
+    it in ``step`` and clears it in ``reset``; a field a controller has no use for stays at its
+    default (0 or None).
+
+    Attributes:
+        qp_solves: constrained QPs solved (PEEC).
+        qp_failures: QPs that failed, answered by the documented fallback (PEEC).
+        forecast_rejections: base forecasts rejected as non-finite or implausible (PEEC).
+        torque_clips: ticks on which the commanded torque was clipped to the effort limits.
+        damped_steps: ticks resolved with damped least squares near a singularity.
+        incomplete_base_states: ticks whose base measurement lacked twist or acceleration
+            (taken as zero).
+        joint_acceleration: last tick's commanded joint acceleration qdd (rad/s^2), torque level.
+        torque_demand: last tick's torque before clipping (N m), torque level.
+        gravity_change: last tick's predicted gravity change Delta g (Eq. 5.17, base frame,
+            m/s^2), PJTM and EJTM with a horizon.
+    """
+
+    qp_solves: int = 0
+    qp_failures: int = 0
+    forecast_rejections: int = 0
+    torque_clips: int = 0
+    damped_steps: int = 0
+    incomplete_base_states: int = 0
+    joint_acceleration: np.ndarray | None = None
+    torque_demand: np.ndarray | None = None
+    gravity_change: np.ndarray | None = None
+
+    def reset(self) -> None:
+        """Back to the defaults (zero counts, no last tick)."""
+        for f in fields(self):
+            setattr(self, f.name, f.default)
+
+
 @runtime_checkable
 class Controller(Protocol):
-    """Every swell controller: ``step`` once per tick; ``horizon`` forecast steps it needs."""
+    """Every swell controller.
+
+    Attributes:
+        horizon: forecast steps it needs (0: none).
+        dt: control period (s).
+        velocity_limit: the joint speed limits its velocity commands respect (rad/s).
+        effort_limit: the joint torque limits its torque commands respect (N m).
+        diagnostics: its telemetry (see ``Diagnostics``).
+    """
 
     horizon: int
     dt: float
+    velocity_limit: np.ndarray
+    effort_limit: np.ndarray
+    diagnostics: Diagnostics
 
     def step(
         self,

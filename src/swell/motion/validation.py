@@ -17,6 +17,8 @@ from typing import Literal
 
 import numpy as np
 
+from swell.errors import MotionDataError
+
 __all__ = [
     "MotionDataError",
     "check_angle_units",
@@ -30,10 +32,6 @@ __all__ = [
 GapPolicy = Literal["error", "interpolate", "keep"]
 InvalidPolicy = Literal["error", "drop"]
 DuplicatePolicy = Literal["error", "drop"]
-
-
-class MotionDataError(ValueError):
-    """Motion samples that cannot be used as given (message names problem and location)."""
 
 
 def _where(i: int, t: np.ndarray | None, rows: Sequence[int] | np.ndarray | None) -> str:

@@ -10,11 +10,8 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
+from swell.errors import UnreachableError
 from swell.robots.model import Robot
-
-
-class UnreachableError(ValueError):
-    """The requested end-effector pose cannot be reached within the joint limits."""
 
 
 def solve_ik(

@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from swell.errors import ScenarioError
 from swell.robots import BUILTIN
 
 SCENARIO_PACKAGE = "swell.sim.scenarios"
@@ -25,10 +26,6 @@ TORQUE_CONTROLLERS = ("wln", "pjtm", "ejtm")  # torque-level (Chapters 5-6): the
 WRENCH_FRAMES = ("world", "base", "local")
 BASE_KINDS = ("preset", "file", "hand_moved_board", "relative_target", "still")
 REFERENCE_KINDS = ("line", "shuttle", "waypoints", "fixed")
-
-
-class ScenarioError(ValueError):
-    """A scenario file is wrong; the message names the key."""
 
 
 class _Table:

@@ -41,6 +41,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from swell.errors import SweepError
 from swell.sim.scenario import (
     TORQUE_CONTROLLERS,
     ScenarioError,
@@ -93,10 +94,6 @@ KNOWN_METRICS = (
     "joint_speed_violations_actual",
 )
 _STAT_NAMES = ("mean", "min", "max", "rms", "p50", "p99")
-
-
-class SweepError(ValueError):
-    """A sweep is wrong (bad key path, bad ``--set`` syntax, mismatched zip lengths...)."""
 
 
 # ---------------------------------------------------------------------------- parameters
