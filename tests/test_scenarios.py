@@ -142,7 +142,7 @@ def test_a_line_that_leaves_the_workspace_names_the_key():
 def test_unknown_scenario_and_missing_file(tmp_path):
     with pytest.raises(ScenarioError, match="unknown scenario 'ch9'"):
         load_scenario("ch9")
-    with pytest.raises(FileNotFoundError):
+    with pytest.raises(ScenarioError, match="scenario file not found"):
         load_scenario(tmp_path / "mine.toml")
     bad = tmp_path / "bad.toml"
     bad.write_text("name = 'x\n")

@@ -6,11 +6,10 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from swell.control import PEEC, PID, Command, JointResolver, PIDFeedforward
+from swell.control import PEEC, PID, Command, Diagnostics, JointResolver, PIDFeedforward
 from swell.forecast.pose import PoseForecaster
 from swell.motion import generate
-from swell.robots import load
-from swell.robots.ik import UnreachableError
+from swell.errors import InvalidArgumentError, UnreachableError
 from swell.sim import (
     KinematicPlant,
     LoopConfig,
@@ -23,11 +22,6 @@ from swell.sim.sensor import BaseSensor
 
 DT = 0.01
 DOWN = np.diag([1.0, -1.0, -1.0])
-
-
-@pytest.fixture(scope="module")
-def sawyer():
-    return load("sawyer")
 
 
 @pytest.fixture(scope="module")
@@ -88,6 +82,9 @@ def test_divergence_is_detected_and_the_run_stops(sawyer, sea):
     class Runaway:
         horizon = 0
         dt = DT
+        velocity_limit = sawyer.velocity_limit
+        effort_limit = sawyer.effort_limit
+        diagnostics = Diagnostics()
 
         def reset(self):
             pass
@@ -114,7 +111,7 @@ def test_unreachable_reference_is_a_clear_error(sawyer, sea):
 
 
 def test_base_motion_too_short_is_a_clear_error(sawyer, sea):
-    with pytest.raises(ValueError, match="base motion covers"):
+    with pytest.raises(InvalidArgumentError, match="base motion covers"):
         _run(sawyer, PID(sawyer, JointResolver(sawyer, DT)), sea, None, duration=20.0)
 
 
@@ -142,12 +139,12 @@ def test_sensor_latency_returns_older_truth():
     pos = np.arange(n)[:, None] * np.ones(3)
     rot = np.tile(np.eye(3), (n, 1, 1))
     sensor = BaseSensor(pos, rot, np.zeros((n, 6)), DT, SensorConfig(latency=0.03))
-    T, _ = sensor.measure(10)
+    T = sensor.measure(10).T_world_base
     np.testing.assert_allclose(T.translation, pos[7])
     assert sensor.latency_steps == 3
     noisy = BaseSensor(pos, rot, np.zeros((n, 6)), DT, SensorConfig(position_noise=0.001))
-    assert not np.allclose(noisy.measure(5)[0].translation, pos[5])
-    with pytest.raises(ValueError, match="latency"):
+    assert not np.allclose(noisy.measure(5).T_world_base.translation, pos[5])
+    with pytest.raises(InvalidArgumentError, match="latency"):
         SensorConfig(latency=-0.01)
     assert isinstance(T, pin.SE3)
 

@@ -6,13 +6,17 @@ import logging
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pinocchio as pin
 
-from swell.control.base import ArmState, Command
+from swell.control.base import ArmState, Command, Diagnostics
 from swell.robots import Robot
 from swell.spatial import rotation_angle
+
+if TYPE_CHECKING:
+    from swell.sim.plant import Plant
 
 logger = logging.getLogger(__name__)
 
@@ -61,7 +65,7 @@ class RunLog:
     gravity_change: np.ndarray | None = None  # (n, 3) PJTM's Delta g (Eq. 5.17), base frame
     plant_torque_clips: int = 0
     controller_torque_clips: int = 0
-    lower: np.ndarray | None = None  # (nv,) joint position limits, torque-level runs
+    lower: np.ndarray | None = None  # (nv,) joint position limits
     upper: np.ndarray | None = None
 
     @classmethod
@@ -161,10 +165,14 @@ class RunLog:
         logger.warning("run %s diverged: %s", self.name, self.divergence)
         return False
 
-    def finish(self, qp_failures: int, qp_solves: int, forecast_rejections: int = 0) -> None:
-        self.qp_failures = int(qp_failures)
-        self.qp_solves = int(qp_solves)
-        self.forecast_rejections = int(forecast_rejections)
+    def finish(self, diagnostics: Diagnostics, plant: Plant) -> None:
+        """Copy the run-level counts of the controller's diagnostics and the plant."""
+        self.qp_failures = int(diagnostics.qp_failures)
+        self.qp_solves = int(diagnostics.qp_solves)
+        self.forecast_rejections = int(diagnostics.forecast_rejections)
+        self.controller_torque_clips = int(diagnostics.torque_clips)
+        self.position_limit_hits = int(plant.limit_hits)
+        self.plant_torque_clips = int(plant.torque_clips)
 
     # ---------------------------------------------------------------- views
     @property

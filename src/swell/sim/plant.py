@@ -1,63 +1,99 @@
-"""Plants: what the simulated arm does with a command while its base moves as prescribed.
+"""The plant protocol: what the simulated arm does with a command while its base moves.
 
-``KinematicPlant`` is a velocity-resolved arm (Chapter 4): commanded joint velocities reach the
-joints after an optional delay and through an optional first-order lag (a real arm's velocity
-loop), and are integrated over one control step. Joint positions stop at their limits; every such
-event is counted, never hidden.
+Two plants implement it: ``KinematicPlant`` (``swell.sim.kinematic_plant``, a velocity-resolved
+arm, Chapter 4) and ``TorquePlant`` (``swell.sim.torque_plant``, the rigid-body arm driven by
+joint torques, Chapters 5-6). The closed loop (``swell.sim.loop``) knows only this protocol; each
+plant is built from its configuration (``KinematicPlantConfig``, ``TorquePlantConfig``) once the
+loop knows the start configuration and the base motion.
+
+Limits are never silent: every plant counts the ticks on which a joint was stopped at a position
+limit (``limit_hits``) and, at torque level, on which a torque was clipped to the effort limits
+(``torque_clips``; always 0 for a kinematic plant).
 """
 
 from __future__ import annotations
 
-from collections import deque
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 
-from swell.robots import Robot
+from swell.control.base import Command
+
+if TYPE_CHECKING:
+    from swell.motion import BaseTrajectory
+    from swell.robots import Robot
 
 
-class KinematicPlant:
-    """Velocity-level arm: q(t + dt) = q(t) + dt * qd_actual.
+@dataclass
+class TickReport:
+    """What one plant tick did.
 
-    Args:
-        robot: the arm.
-        dt: control period (s).
-        q0: initial joint positions.
-        lag: time constant (s) of the first-order response of the joint velocity to the command
-            (0: ideal tracking). Discretised exactly: qd += (1 - exp(-dt / lag)) (qd_cmd - qd).
-        delay_steps: whole control steps between a command and the joints seeing it.
+    Attributes:
+        applied_torque: the joint torque applied (N m, within the effort limits); None for a
+            kinematic plant.
+        clipped: True if a torque had to be clipped to the effort limits.
+        limit_hit: True if a joint was stopped at a position limit.
     """
 
-    def __init__(
-        self, robot: Robot, dt: float, q0: np.ndarray, lag: float = 0.0, delay_steps: int = 0
-    ) -> None:
-        if not dt > 0:
-            raise ValueError(f"plant dt must be > 0 s, got {dt}")
-        if lag < 0 or not np.isfinite(lag):
-            raise ValueError(f"plant lag must be >= 0 s, got {lag}")
-        if delay_steps < 0:
-            raise ValueError(f"plant delay must be >= 0 steps, got {delay_steps}")
-        self.robot = robot
-        self.dt = float(dt)
-        self.alpha = 1.0 if lag == 0 else 1.0 - np.exp(-dt / lag)
-        self.q = robot.check_q(q0, "q0").copy()
-        self.dq = np.zeros(robot.nv)
-        self._queue: deque[np.ndarray] = deque([np.zeros(robot.nv)] * delay_steps)
-        self.limit_hits = 0
+    applied_torque: np.ndarray | None
+    clipped: bool
+    limit_hit: bool
 
-    def step(self, command: np.ndarray) -> None:
-        """Apply a joint velocity command for one control period."""
-        command = self.robot.check_q(command, "joint velocity command")
-        if self._queue:
-            self._queue.append(command)
-            command = self._queue.popleft()
-        self.dq = (
-            command.copy() if self.alpha == 1.0 else self.dq + self.alpha * (command - self.dq)
-        )
-        q_next = self.q + self.dt * self.dq
-        if (q_next >= self.robot.lower).all() and (q_next <= self.robot.upper).all():
-            self.q = q_next
-            return
-        clipped = np.clip(q_next, self.robot.lower, self.robot.upper)
-        self.limit_hits += 1
-        self.dq[clipped != q_next] = 0.0
-        self.q = clipped
+
+@dataclass(frozen=True)
+class TickSamples:
+    """The true base motion at the control ticks (world frame), as the loop samples it.
+
+    Attributes:
+        position: (K, 3) p_world_base (m).
+        rotation: (K, 3, 3) R_world_base.
+        quaternion: (K, 4) the same orientations, (x, y, z, w).
+        twist_world: (K, 6) [v; w] of the base origin, world frame.
+        acceleration_world: (K, 6) [dv/dt; dw/dt], world frame.
+    """
+
+    position: np.ndarray
+    rotation: np.ndarray
+    quaternion: np.ndarray
+    twist_world: np.ndarray
+    acceleration_world: np.ndarray
+
+
+class Plant(Protocol):
+    """A simulated arm: joint state, one control period per ``apply``, limit counters."""
+
+    q: np.ndarray
+    dq: np.ndarray
+    limit_hits: int
+    torque_clips: int
+    torque_level: bool
+
+    def apply(self, command: Command, k: int) -> TickReport:
+        """Apply ``command`` over control tick ``k`` (0 = the first controlled tick)."""
+        ...
+
+    def base_truth(self, ticks: TickSamples, first: int) -> TickSamples:
+        """The true base motion at the ticks as this plant integrates it (``first``: the index
+        of the first controlled tick in ``ticks``). A kinematic plant takes ``ticks`` as they
+        are; the torque plant gives its own samples of the base at the instants its integration
+        starts from, so the controller's sensor and the dynamics see one base state."""
+        ...
+
+
+class PlantConfig(Protocol):
+    """How to build a plant once the loop knows the start and the base motion."""
+
+    torque_level: bool
+
+    def build(
+        self,
+        robot: Robot,
+        dt: float,
+        q0: np.ndarray,
+        base: BaseTrajectory,
+        t_start: float,
+        steps: int,
+    ) -> Plant:
+        """The plant for a run of ``steps`` ticks of ``dt`` from absolute base time ``t_start``."""
+        ...

@@ -1,6 +1,7 @@
 """The base as the controller sees it: the true base motion, late and noisy.
 
-The base sensor samples at the control rate. Latency is a whole number of control steps (the
+The base sensor samples at the control rate and gives a ``BaseMotionMeasurement``: the base
+pose, its twist and its acceleration (world frame). Latency is a whole number of control steps (the
 requested latency is rounded to the nearest step; ``latency_steps`` says what was used). Noise is
 white and Gaussian, from a seeded generator: position (m RMS per axis), orientation (rad RMS per
 axis, applied as a small rotation in the base frame), and the base twist (m/s and rad/s RMS per
@@ -14,6 +15,9 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 from scipy.spatial.transform import Rotation
+
+from swell.control.acceleration import BaseMotionMeasurement
+from swell.errors import InvalidArgumentError
 
 
 @dataclass(frozen=True)
@@ -37,7 +41,7 @@ class SensorConfig:
         ):
             value = getattr(self, name)
             if not (np.isfinite(value) and value >= 0):
-                raise ValueError(f"sensor {name} must be finite and >= 0, got {value}")
+                raise InvalidArgumentError(f"sensor {name} must be finite and >= 0, got {value}")
 
     @property
     def noisy(self) -> bool:
@@ -52,13 +56,15 @@ class SensorConfig:
 
 
 class BaseSensor:
-    """Measured base pose and twist at each control tick, from the true samples at the ticks.
+    """Measured base pose, twist and acceleration at each control tick, from the true samples.
 
     Args:
         positions, rotations, twists: true base motion at the control ticks (world frame),
             covering the ticks the run will ask for.
         dt: control period (s).
         config: latency and noise.
+        accelerations: true base accelerations at the ticks (world frame), or None (the
+            measurement then carries no acceleration).
     """
 
     def __init__(
@@ -68,6 +74,7 @@ class BaseSensor:
         twists: np.ndarray,
         dt: float,
         config: SensorConfig,
+        accelerations: np.ndarray | None = None,
     ) -> None:
         self.config = config
         self.latency_steps = int(round(config.latency / dt))
@@ -84,6 +91,7 @@ class BaseSensor:
             axis=1,
         )
         self.twists = twists + noise
+        self.accelerations = accelerations
         # built once: the loop asks for one per tick
         self._poses = [pin.SE3(R, p) for R, p in zip(self.rotations, self.positions, strict=True)]
         self.quaternions = Rotation.from_matrix(self.rotations).as_quat()  # x, y, z, w
@@ -93,8 +101,10 @@ class BaseSensor:
         held at the first sample before the record starts)."""
         return max(tick - self.latency_steps, 0)
 
-    def measure(self, tick: int) -> tuple[pin.SE3, np.ndarray]:
-        """(T_world_base, twist_world) as measured at ``tick``: the truth ``latency_steps`` earlier
-        (held at the first sample before the record starts), plus noise. Treat as read-only."""
+    def measure(self, tick: int) -> BaseMotionMeasurement:
+        """The base as measured at ``tick``: the truth ``latency_steps`` earlier (held at the
+        first sample before the record starts), plus noise. Its arrays are the sensor's own:
+        treat them as read-only."""
         k = max(tick - self.latency_steps, 0)
-        return self._poses[k], self.twists[k]
+        acc = None if self.accelerations is None else self.accelerations[k]
+        return BaseMotionMeasurement(self._poses[k], self.twists[k], acc)

@@ -20,22 +20,19 @@ from typing import TYPE_CHECKING
 import numpy as np
 import pinocchio as pin
 
-from swell.control import PEEC, PID, JointResolver, PIDFeedforward, PIDGains
-from swell.control.acceleration import PDGains
-from swell.control.ejtm import EJTM, ExternalWrench, WLNExternal
-from swell.control.pjtm import PJTM
-from swell.control.wln import WLN
+from swell.control import PIDGains
+from swell.errors import DivergedError, ScenarioError, UnreachableError
 from swell.robots import Robot, load
-from swell.robots.dynamics import STANDARD_GRAVITY
-from swell.robots.ik import UnreachableError, solve_ik
-from swell.sim.log import RunLog
+from swell.robots.ik import solve_ik
+from swell.sim.controllers import build_wrench, make_controller, method_settings
+from swell.sim.kinematic_plant import KinematicPlantConfig
+from swell.sim.loop import LoopConfig, run_closed_loop
 from swell.sim.metrics import run_metrics
 from swell.sim.reference import Waypoints
 from swell.sim.result import MethodResult, ScenarioResult, Sweep
-from swell.sim.runner import LoopConfig, run_closed_loop
-from swell.sim.scenario import MethodSpec, Scenario, ScenarioError
+from swell.sim.scenario import MethodSpec, Scenario, parse_scenario
 from swell.sim.sensor import SensorConfig
-from swell.sim.torque_runner import TorqueLoopConfig, run_torque_loop
+from swell.sim.torque_plant import TorquePlantConfig
 
 if TYPE_CHECKING:
     from swell.motion import BaseTrajectory
@@ -146,117 +143,26 @@ def forecaster_factory(scenario: Scenario) -> Callable[[], object]:
     return make
 
 
-def build_wrench(scenario: Scenario) -> ExternalWrench | None:
-    """The scenario's external wrench (Chapter 6), or None."""
-    spec = scenario.wrench
-    if spec is None:
-        return None
-    frame = spec.frame or None
-    if spec.payload_mass is not None:
-        wrench = ExternalWrench.payload(spec.payload_mass, np.array(STANDARD_GRAVITY), frame)
-        return replace(wrench, wrench=wrench.wrench + np.concatenate((np.zeros(3), spec.moment)))
-    return ExternalWrench(np.concatenate((spec.force, spec.moment)), frame, spec.expressed_in)
-
-
-def make_controller(
-    robot: Robot, scenario: Scenario, method: MethodSpec, gains: PIDGains | None = None
-) -> PEEC | PID | WLN | PJTM | EJTM:
-    wrench = build_wrench(scenario)
-    pd = PDGains(**scenario.pd)
-    if method.controller == "ejtm":
-        return EJTM(
-            robot,
-            scenario.dt,
-            wrench,
-            alpha=method.alpha,
-            beta=method.beta,
-            gamma=method.gamma,
-            horizon=method.horizon,
-            gains=pd,
-            joint_limits=method.joint_limits,
-            gravity_sign=method.gravity_sign,
-        )
-    if method.controller == "wln" and wrench is not None:
-        return WLNExternal(robot, scenario.dt, wrench, method.gamma, pd)
-    if method.controller == "wln":
-        return WLN(robot, scenario.dt, method.gamma, PDGains(**scenario.pd))
-    if method.controller == "pjtm":
-        return PJTM(
-            robot,
-            scenario.dt,
-            method.horizon,
-            method.gamma,
-            PDGains(**scenario.pd),
-            gravity_sign=method.gravity_sign,
-        )
-    cap = None if scenario.joint_speed_cap is None else np.full(robot.nv, scenario.joint_speed_cap)
-    limit = robot.velocity_limit if cap is None else np.minimum(cap, robot.velocity_limit)
-    resolver = JointResolver(robot, scenario.dt, velocity_limit=limit)
-    if method.controller == "peec":
-        return PEEC(robot, resolver, method.horizon, method.G, method.Q, method.constrained)
-    gains = gains or PIDGains(**scenario.pid)
-    cls = PIDFeedforward if method.controller == "pid_feedforward" else PID
-    return cls(robot, resolver, gains)
-
-
-def _loop_config(scenario: Scenario, duration: float, sensor: SensorConfig) -> LoopConfig:
-    return LoopConfig(
-        dt=scenario.dt,
-        duration=duration,
-        warmup=scenario.warmup,
-        plant_lag=scenario.plant_lag,
-        plant_delay_steps=scenario.plant_delay_steps,
-        sensor=sensor,
-    )
-
-
-def _settings(method: MethodSpec, controller, scenario: Scenario, sensor: SensorConfig) -> dict:
-    out: dict = {"controller": method.controller, "latency_s": sensor.latency}
-    if method.torque_level:
-        out = {"controller": method.controller, "gamma": method.gamma, **scenario.pd}
-        out["plant"] = f"rigid body, RK4, {scenario.plant_substeps} substeps per tick"
-        wrench = getattr(controller, "wrench", None)
-        if wrench is not None:
-            out["wrench"] = {
-                "wrench": wrench.wrench.tolist(),
-                "frame": wrench.frame or "end-effector",
-                "expressed_in": wrench.expressed_in,
-            }
-        if method.controller == "ejtm":
-            out.update(alpha=method.alpha, beta=method.beta, joint_limits=method.joint_limits)
-            out["horizon"] = method.horizon
-            forecast = "perfect" if scenario.forecast_model == "perfect" else "online"
-            out["forecaster"] = forecast if method.horizon else "none (L = 0)"
-        elif method.controller == "pjtm":
-            out["horizon"] = method.horizon
-            out["gravity_sign"] = method.gravity_sign
-            forecast = "perfect" if scenario.forecast_model == "perfect" else "online"
-            out["forecaster"] = forecast if method.horizon else "none (L = 0)"
-        else:
-            out["tuned"] = method.tuned
-        return out
-    if isinstance(controller, PEEC):
-        out.update(
-            horizon=method.horizon,
-            G=method.G,
-            Q=method.Q,
-            constrained=method.constrained,
-            forecaster=f"{scenario.forecast_model} window {scenario.forecast_window}",
-        )
-    else:
-        g = controller.gains
-        out.update(kp=g.kp, ki=g.ki, ko=g.ko, ki_orientation=g.ki_orientation, tuned=method.tuned)
-    if scenario.joint_speed_cap is not None:
-        out["joint_speed_cap_rad_s"] = scenario.joint_speed_cap
-    return out
-
-
 class ScenarioRunner:
-    """Runs the methods of one scenario on a shared robot, base motion and task."""
+    """Runs the methods of one scenario on a shared robot, base motion and task.
 
-    def __init__(self, scenario: Scenario, progress: Progress | None = None) -> None:
+    ``shared``: another runner of a variant of the same scenario (a latency study's), whose
+    robot, base motion and task this one reuses instead of building and checking them again.
+    """
+
+    def __init__(
+        self,
+        scenario: Scenario,
+        progress: Progress | None = None,
+        shared: ScenarioRunner | None = None,
+    ) -> None:
         self.scenario = scenario
         self.progress = progress
+        self.sensor = SensorConfig(**scenario.sensor)
+        self.forecaster = forecaster_factory(scenario)
+        if shared is not None:
+            self.robot, self.base, self.reference = shared.robot, shared.base, shared.reference
+            return
         self.robot = load(scenario.robot)
         horizon = max((m.horizon for m in scenario.methods), default=0)
         latency = max([scenario.sensor["latency"], *[v / 1000 for v in _sweep_values(scenario)]])
@@ -264,23 +170,34 @@ class ScenarioRunner:
         self.base = build_base(scenario, needed)
         self.reference = build_reference(scenario)
         check_reachable(scenario, self.robot, self.base)
-        self.sensor = SensorConfig(**scenario.sensor)
-        self.forecaster = forecaster_factory(scenario)
+
+    def loop_config(self, method: MethodSpec, duration: float) -> LoopConfig:
+        """The loop of one run of ``method``: kinematic plant with the scenario's sensor, or the
+        torque plant (with the scenario's wrench) with the base state measured exactly. An
+        online forecaster needs the warm-up; the true future motion (``"perfect"``) does not,
+        so torque-level runs with it start at once."""
+        scenario = self.scenario
+        if not method.torque_level:
+            plant = KinematicPlantConfig(scenario.plant_lag, scenario.plant_delay_steps)
+            return LoopConfig(scenario.dt, duration, scenario.warmup, sensor=self.sensor,
+                              plant=plant)  # fmt: skip
+        plant = TorquePlantConfig(substeps=scenario.plant_substeps, wrench=build_wrench(scenario))
+        perfect = scenario.forecast_model == "perfect"
+        warmup = 0.0 if perfect else scenario.warmup
+        return LoopConfig(scenario.dt, duration, warmup, sensor=SensorConfig(), plant=plant)
 
     def run(
         self,
         method: MethodSpec,
         gains: PIDGains | None = None,
-        sensor: SensorConfig | None = None,
         duration: float | None = None,
         label: str | None = None,
         quiet: bool = False,
     ) -> MethodResult:
-        """One closed-loop run of ``method`` (optionally with other gains, sensor or length)."""
+        """One closed-loop run of ``method`` (optionally with other PID gains or length)."""
         scenario = self.scenario
-        sensor = sensor or self.sensor
         controller = make_controller(self.robot, scenario, method, gains)
-        config = _loop_config(scenario, duration or scenario.duration, sensor)
+        config = self.loop_config(method, duration or scenario.duration)
         name = label or method.name
         progress = None
         if self.progress is not None and not quiet:
@@ -289,47 +206,20 @@ class ScenarioRunner:
             def progress(done: int, total: int) -> None:
                 report(name, done, total)
 
-        if method.torque_level:
-            log = self._run_torque(controller, duration or scenario.duration, name, progress)
-            metrics = run_metrics(log, skip=scenario.skip)
-            settings = _settings(method, controller, scenario, sensor)
-            return MethodResult(name, log, metrics, settings, method.label)
-        log: RunLog = run_closed_loop(
+        forecaster = "perfect" if scenario.forecast_model == "perfect" else self.forecaster
+        log = run_closed_loop(
             self.robot,
             controller,
             self.base,
             self.reference,
             config,
-            forecaster=self.forecaster if method.controller == "peec" else None,
+            forecaster=forecaster,
             name=name,
             progress=progress,
         )
         metrics = run_metrics(log, skip=scenario.skip)
-        return MethodResult(
-            name, log, metrics, _settings(method, controller, scenario, sensor), method.label
-        )
-
-    def _run_torque(self, controller, duration: float, name: str, progress) -> RunLog:
-        """A torque-level run (Chapter 5): true base state, perfect or online forecast."""
-        scenario = self.scenario
-        perfect = scenario.forecast_model == "perfect"
-        config = TorqueLoopConfig(
-            dt=scenario.dt,
-            duration=duration,
-            warmup=0.0 if perfect else scenario.warmup,
-            substeps=scenario.plant_substeps,
-        )
-        return run_torque_loop(
-            self.robot,
-            controller,
-            self.base,
-            self.reference,
-            config,
-            forecaster="perfect" if perfect else self.forecaster,
-            name=name,
-            progress=progress,
-            wrench=build_wrench(scenario),
-        )
+        settings = method_settings(scenario, method, controller, self.sensor)
+        return MethodResult(name, log, metrics, settings, method.label)
 
     def tune_gamma(self, method: MethodSpec) -> tuple[float, list[tuple[float, float]]]:
         """Best null-space damping gamma for a tuned WLN on the ``tuning.gamma`` grid.
@@ -361,10 +251,10 @@ class ScenarioRunner:
             if ok and score < best_score:
                 best, best_score = gamma, score
         if best is None:
-            raise ScenarioError(f"every gamma on the tuning grid failed for {method.name!r}")
+            raise DivergedError(f"every gamma on the tuning grid failed for {method.name!r}")
         return float(best), scores
 
-    def tune(self, method: MethodSpec, sensor: SensorConfig | None = None) -> PIDGains:
+    def tune(self, method: MethodSpec) -> PIDGains:
         """Best (kp, ki, ko) on the grid of the scenario's [tuning] table.
 
         Each gain set runs the first ``tuning.duration`` seconds; its score is the mean position
@@ -374,7 +264,7 @@ class ScenarioRunner:
         tuning = self.scenario.tuning
         if tuning is None:
             raise ScenarioError(f"method {method.name!r} is tuned but there is no [tuning] table")
-        reference = self.run(method, None, sensor, tuning.duration, quiet=True).metrics
+        reference = self.run(method, None, tuning.duration, quiet=True).metrics
         pos_ref = max(reference["position_error_mm"]["mean"], 1e-3)
         ang_ref = max(reference["angle_error_deg"]["mean"], 1e-3)
         best, best_score = None, np.inf
@@ -383,7 +273,7 @@ class ScenarioRunner:
             gains = PIDGains(
                 kp=kp, ki=ki, ko=ko, ki_orientation=self.scenario.pid["ki_orientation"]
             )
-            metrics = self.run(method, gains, sensor, tuning.duration, quiet=True).metrics
+            metrics = self.run(method, gains, tuning.duration, quiet=True).metrics
             if self.progress is not None:
                 self.progress(f"tuning {method.name}", i + 1, len(grid))
             score = (
@@ -393,7 +283,7 @@ class ScenarioRunner:
             if not metrics["diverged"] and np.isfinite(score) and score < best_score:
                 best, best_score = gains, score
         if best is None:
-            raise ScenarioError(f"every gain set on the tuning grid diverged for {method.name!r}")
+            raise DivergedError(f"every gain set on the tuning grid diverged for {method.name!r}")
         return best
 
 
@@ -443,8 +333,26 @@ def run_scenario(scenario: Scenario, progress: Progress | None = None) -> Scenar
     )
 
 
+def _latency_variants(scenario: Scenario, noise: dict[str, float]) -> list[Scenario]:
+    """The scenario at each latency of its ``[sweep]`` table, with ``noise`` set on the sensor:
+    variants built by the sweep machinery (``swell.sim.sweep``), so each is checked by the
+    loader exactly as a ``swell sweep`` variant is."""
+    from swell.sim.sweep import SweepParameter, build_variants
+
+    latencies = SweepParameter(
+        "sensor.latency", tuple(v / 1000.0 for v in scenario.sweep.latency_ms)
+    )
+    fixed = [SweepParameter(f"sensor.{key}", (value,)) for key, value in noise.items()]
+    variants = build_variants(scenario.data, [latencies, *fixed], "grid", scenario.source)
+    for v in variants:
+        if v.error:
+            raise ScenarioError(f"[sweep] variant {v.describe()}: {v.error}", "sweep")
+    return [parse_scenario(v.data, scenario.source) for v in variants]
+
+
 def _run_sweep(runner: ScenarioRunner) -> ScenarioResult:
-    """The latency study: each sweep method at each latency, without and with sensor noise."""
+    """The latency study: each sweep method at each latency, without and with sensor noise,
+    each variant on the parent's base motion and task (built once, for the longest latency)."""
     scenario = runner.scenario
     sweep = scenario.sweep
     by_name = {m.name: m for m in scenario.methods}
@@ -452,18 +360,23 @@ def _run_sweep(runner: ScenarioRunner) -> ScenarioResult:
     series: dict[str, dict[str, list[float]]] = {}
     diverged: dict[str, dict[str, list[float]]] = {}
     notes: list[str] = []
-    conditions = [("", {}), ("+noise", sweep.noise)]
+    conditions = [("", "no noise", {}), ("+noise", "noise", sweep.noise)]
+    runners = {
+        suffix: [
+            ScenarioRunner(variant, runner.progress, shared=runner)
+            for variant in _latency_variants(scenario, noise)
+        ]
+        for suffix, _, noise in conditions
+    }
     for name in sweep.methods:
         method = by_name[name]
         series[name] = {"no noise": [], "noise": []}
         diverged[name] = {"no noise": [], "noise": []}
-        for suffix, noise in conditions:
-            condition = "noise" if suffix else "no noise"
-            for latency_ms in sweep.latency_ms:
-                sensor = replace(runner.sensor, latency=latency_ms / 1000.0, **noise)
+        for suffix, condition, _ in conditions:
+            for latency_ms, variant in zip(sweep.latency_ms, runners[suffix], strict=True):
                 key = f"{name}@{latency_ms:g}ms{suffix}"
-                gains = runner.tune(method, sensor) if method.tuned else None
-                result = runner.run(method, gains, sensor, label=key)
+                gains = variant.tune(method) if method.tuned else None
+                result = variant.run(method, gains, label=key)
                 methods[key] = result
                 mean = result.metrics["position_error_mm"]["mean"]
                 if result.metrics["diverged"]:

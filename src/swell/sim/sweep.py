@@ -44,7 +44,6 @@ from typing import Any
 from swell.errors import SweepError
 from swell.sim.scenario import (
     TORQUE_CONTROLLERS,
-    ScenarioError,
     load_scenario_data,
     parse_scenario,
 )
@@ -241,35 +240,50 @@ def set_key(data: dict, key: str, value: Any) -> None:
         node = node[position]
 
 
-class _KeyProbe:
-    """A value no TOML file holds: the loader's complaint about it shows that it read the key."""
-
-    def __repr__(self) -> str:
-        return "_KeyProbe"
-
-
 def check_key(data: dict, key: str, source: str = "") -> None:
-    """``SweepError`` unless the loader reads ``key`` in this scenario (so a value set there is
-    used, not ignored). ``data`` must be a valid scenario."""
-    probe = copy.deepcopy(data)
-    set_key(probe, key, _KeyProbe())
-    try:
-        parse_scenario(probe, source)
-    except ScenarioError as exc:
-        message = str(exc)
-        leaf = next(s for s in reversed(parse_key(key)) if isinstance(s, str))
-        if "_KeyProbe" not in message and message.startswith("unknown key"):
-            raise SweepError(
-                f"unknown parameter key {key!r}: the scenario loader does not read it here "
-                f"({message})"
-            ) from None
-        if f"'{leaf}': _KeyProbe" in message:  # the probe landed in a table made for it
-            raise SweepError(
-                f"unknown parameter key {key!r}: the loader wants a value, not a table, at "
-                f"its parent ({message})"
-            ) from None
-    except Exception:  # noqa: BLE001 - the loader touched the probe: the key is read
+    """``SweepError`` unless the scenario loader reads ``key`` in this scenario (so a value set
+    there is used, not ignored), decided from the declared schema (``swell.sim.scenario_keys``):
+    the key must name a declared key of its table, for a ``[base]``, ``[reference]`` or
+    ``[[methods]]`` entry of the kind or controller the scenario gives it; anything below a
+    free-form table key (``base.options.amplitude``) is passed on as it is. Array indices and
+    method names must exist (``set_key``'s errors)."""
+    from swell.sim import scenario_keys as keys
+
+    set_key(copy.deepcopy(data), key, 0)  # the path exists: indices, names, tables
+    path = parse_key(key)
+    unknown = SweepError(
+        f"unknown parameter key {key!r}: the scenario loader does not read it here "
+        "(see docs/scenario-keys.md)",
+        key,
+    )
+    head, rest = path[0], path[1:]
+    if head == "methods" and rest:
+        index, rest = rest[0], rest[1:]
+        methods = data.get("methods", [])
+        names = [m.get("name") if isinstance(m, dict) else None for m in methods]
+        entry = methods[index if isinstance(index, int) else names.index(index[1:])]
+        table, node = keys.METHOD, entry
+    elif not rest:
+        if head not in {k.name for k in keys.TOP.keys}:
+            raise unknown
         return
+    elif head in keys.TOP.tables:
+        table, node = keys.BY_PATH[head], data.get(head, {})
+    else:
+        raise unknown
+    while rest:
+        leaf, rest = rest[0], rest[1:]
+        declared = {k.name: k for k in table.keys_for(node if isinstance(node, dict) else None)}
+        if isinstance(leaf, str) and leaf in declared:
+            if rest and declared[leaf].kind != "table":
+                raise unknown
+            return
+        sub = f"{table.path}.{leaf}"
+        if isinstance(leaf, str) and leaf in table.tables and sub in keys.BY_PATH and rest:
+            table, node = keys.BY_PATH[sub], node.get(leaf, {})
+            continue
+        raise unknown
+    raise unknown
 
 
 # ---------------------------------------------------------------------------- variants

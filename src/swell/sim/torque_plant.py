@@ -37,15 +37,22 @@ Limits, never silent:
 from __future__ import annotations
 
 import logging
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pinocchio as pin
 
+from swell.control.base import Command
 from swell.control.ejtm import ExternalWrench
+from swell.errors import InvalidArgumentError
 from swell.robots import Robot
 from swell.robots.dynamics import STANDARD_GRAVITY
 from swell.robots.validation import check_vector
+from swell.sim.plant import TickReport, TickSamples
+
+if TYPE_CHECKING:
+    from swell.motion import BaseTrajectory
 
 logger = logging.getLogger(__name__)
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
@@ -117,13 +124,48 @@ def _rotations_of(quaternions: np.ndarray) -> np.ndarray:
     ).reshape(-1, 3, 3)
 
 
-@dataclass
-class TickReport:
-    """What one plant tick did: the torque applied and whether it had to clip or stop."""
+@dataclass(frozen=True)
+class TorquePlantConfig:
+    """Options of the torque plant (scenario keys ``plant.substeps``; the ``[wrench]`` table).
 
-    applied_torque: np.ndarray
-    clipped: bool
-    limit_hit: bool
+    Attributes:
+        substeps: RK4 steps per control tick (10: 1 kHz at 100 Hz control).
+        gravity_world: gravity in the world frame (m/s^2).
+        wrench: an external wrench the arm applies (Chapter 6), or None.
+    """
+
+    substeps: int = 10
+    gravity_world: tuple[float, float, float] = tuple(STANDARD_GRAVITY)
+    wrench: ExternalWrench | None = None
+    torque_level = True
+
+    def __post_init__(self) -> None:
+        substeps = self.substeps
+        if isinstance(substeps, bool) or int(substeps) != substeps or substeps < 1:
+            raise InvalidArgumentError(
+                f"substeps must be an integer >= 1, got {substeps!r}", "substeps"
+            )
+
+    def build(
+        self,
+        robot: Robot,
+        dt: float,
+        q0: np.ndarray,
+        base: BaseTrajectory,
+        t_start: float,
+        steps: int,
+    ) -> TorquePlant:
+        """The plant, with the base sampled every half substep over the ``steps`` ticks."""
+        sub = int(self.substeps)
+        fine_times = t_start + np.arange(steps * 2 * sub + 1) * (dt / (2 * sub))
+        fine = base.sample(np.clip(fine_times, base.t[0], base.t[-1]))
+        motion = BaseSamples(
+            fine.rotation, fine.twist_world, fine.acceleration_world, fine.quaternion
+        )
+        gravity = np.asarray(self.gravity_world, dtype=float)
+        plant = TorquePlant(robot, dt, q0, substeps=sub, gravity_world=gravity, wrench=self.wrench)
+        plant.base_motion = motion
+        return plant
 
 
 class TorquePlant:
@@ -149,11 +191,11 @@ class TorquePlant:
         wrench: ExternalWrench | None = None,
     ) -> None:
         if not (np.isfinite(dt) and dt > 0):
-            raise ValueError(f"plant dt must be > 0 s, got {dt}")
+            raise InvalidArgumentError(f"plant dt must be > 0 s, got {dt}")
         if isinstance(substeps, bool) or not isinstance(substeps, int | np.integer):
-            raise ValueError(f"substeps must be an integer >= 1, got {substeps!r}")
+            raise InvalidArgumentError(f"substeps must be an integer >= 1, got {substeps!r}")
         if substeps < 1:
-            raise ValueError(f"substeps must be an integer >= 1, got {substeps!r}")
+            raise InvalidArgumentError(f"substeps must be an integer >= 1, got {substeps!r}")
         self.robot = robot
         self.dt = float(dt)
         self.substeps = int(substeps)
@@ -167,13 +209,66 @@ class TorquePlant:
         self._vff = np.zeros(6 + robot.nv)
         self._aff = np.zeros(6 + robot.nv)
         if wrench is not None and not isinstance(wrench, ExternalWrench):
-            raise ValueError(f"wrench must be an ExternalWrench, got {type(wrench).__name__}")
+            raise InvalidArgumentError(
+                f"wrench must be an ExternalWrench, got {type(wrench).__name__}"
+            )
         self.wrench = wrench
         self._wrench_frame = None if wrench is None else wrench.frame_id(robot)
         self.virtual = robot.virtual.copy()
         self._real = ~self.virtual
         self._virtual_acc = np.zeros(int(self.virtual.sum()))
         self._real_block = np.ix_(self._real, self._real)
+        self.base_motion: BaseSamples | None = None  # the run's base, for ``apply``
+
+    torque_level = True
+
+    def apply(self, command: Command, k: int) -> TickReport:
+        """``step`` over tick ``k`` of the run's base motion (the ``Plant`` protocol), with the
+        command's torque and, on an arm with massless virtual joints, the joint accelerations
+        the command was computed for (``Command.joint_acceleration``)."""
+        if command.joint_torque is None:
+            raise InvalidArgumentError(
+                "the command has no joint_torque: the torque plant needs a torque-level "
+                "controller (WLN, PJTM, EJTM)",
+                "command",
+            )
+        if self.base_motion is None:
+            raise InvalidArgumentError(
+                "the plant has no base motion: build it with TorquePlantConfig.build"
+            )
+        span = 2 * self.substeps
+        f = span * k
+        m = self.base_motion
+        samples = BaseSamples(
+            m.rotations[f : f + span + 1],
+            m.twists[f : f + span + 1],
+            m.accelerations[f : f + span + 1],
+            m.quaternions[f : f + span + 1],
+        )
+        virtual_acc = None
+        if self.virtual.any():
+            if command.joint_acceleration is None:
+                raise InvalidArgumentError(
+                    f"{self.robot.name!r} has virtual joints: the command must carry the joint "
+                    "accelerations it was computed for (Command.joint_acceleration)",
+                    "command",
+                )
+            virtual_acc = np.asarray(command.joint_acceleration)[self.virtual]
+        return self.step(command.joint_torque, samples, virtual_acc)
+
+    def base_truth(self, ticks: TickSamples, first: int) -> TickSamples:
+        """``ticks`` with the twist and acceleration of the controlled ticks taken from this
+        plant's own base samples at the start of each tick (the state its integration starts
+        from)."""
+        m = self.base_motion
+        if m is None:
+            return ticks
+        span = 2 * self.substeps
+        count = (m.twists.shape[0] - 1) // span
+        twists, accelerations = ticks.twist_world.copy(), ticks.acceleration_world.copy()
+        twists[first : first + count] = m.twists[:-1:span][:count]
+        accelerations[first : first + count] = m.accelerations[:-1:span][:count]
+        return replace(ticks, twist_world=twists, acceleration_world=accelerations)
 
     @property
     def samples_per_tick(self) -> int:
@@ -234,13 +329,6 @@ class TorquePlant:
         out[real] = np.linalg.solve(mass[self._real_block], rhs[real])
         return out
 
-    def wrench_torque(self, q: np.ndarray, quaternion: np.ndarray) -> np.ndarray:
-        """J^T R w of the plant's wrench at (q, base orientation ``quaternion`` x, y, z, w)."""
-        rot = None
-        if self.wrench.expressed_in == "world":
-            rot = pin.Quaternion(np.asarray(quaternion)).toRotationMatrix()
-        return self._wrench_torque(q, rot)
-
     def _wrench_torque(self, q: np.ndarray, R_world_base: np.ndarray | None) -> np.ndarray:
         """J^T R w with R_world_base given as a matrix (used for a world-frame wrench only)."""
         wrench, robot, fid = self.wrench, self.robot, self._wrench_frame
@@ -283,7 +371,9 @@ class TorquePlant:
         tau = self.robot.check_q(tau, "joint torque command")
         n_virtual = int(self.virtual.sum())
         if virtual_acceleration is not None and n_virtual == 0:
-            raise ValueError(f"{self.robot.name!r} has no virtual joints for virtual_acceleration")
+            raise InvalidArgumentError(
+                f"{self.robot.name!r} has no virtual joints for virtual_acceleration"
+            )
         if n_virtual:
             self._virtual_acc = (
                 np.zeros(n_virtual)
@@ -292,7 +382,7 @@ class TorquePlant:
             )
         k = self.samples_per_tick
         if base.rotations.shape[0] != k:
-            raise ValueError(
+            raise InvalidArgumentError(
                 f"base samples must cover the tick at {k} instants (2 * substeps + 1), got "
                 f"{base.rotations.shape[0]}"
             )

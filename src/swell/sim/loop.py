@@ -1,0 +1,238 @@
+"""The closed loop, one skeleton for both plants: base motion -> sensor -> forecaster ->
+controller -> plant -> log.
+
+Run time tau = 0 is when control starts. Before it, a warm-up lets an online forecaster fill its
+window from the measured base (the arm is not simulated then). At each control tick k:
+
+1. the sensor gives the measured base pose, twist and acceleration (late and noisy as
+   configured, ``swell.sim.sensor``);
+2. the forecast source observes the measured pose and forecasts the base over the controller's
+   horizon (``swell.sim.forecasting``: the true future, or an online pose forecaster);
+3. the controller gets the arm state, the measurement, the forecast and the world reference over
+   t .. t+L with the desired acceleration at t (``AccelerationReference``: the central
+   difference of the reference twist over +-1 ms, exact to rounding for the minimum-jerk
+   profiles of ``swell.sim.reference``), and returns a ``Command`` (timed);
+4. the error of the end-effector against the reference at t, in the world frame with the *true*
+   base pose, is logged with the command;
+5. the plant (``swell.sim.plant.Plant``: kinematic or torque-level, chosen by the
+   configuration's ``plant``) applies the command for one control period; at torque level the
+   torque it applied and whether it clipped are logged too.
+
+What the controller did over the run (QP solves and failures, rejected forecasts, clipped
+torques) is read from its ``diagnostics`` when the run ends.
+
+A run stops early, and says so, if the end-effector error becomes non-finite or exceeds
+``divergence_threshold`` (the loop went unstable).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
+
+import numpy as np
+import pinocchio as pin
+
+from swell.control.acceleration import AccelerationReference
+from swell.control.base import ArmState, Controller
+from swell.errors import InvalidArgumentError
+from swell.robots import Robot
+from swell.robots.ik import solve_ik
+from swell.sim.forecasting import ForecastSource, OnlineForecast, PerfectForecast
+from swell.sim.kinematic_plant import KinematicPlantConfig
+from swell.sim.log import RunLog
+from swell.sim.plant import PlantConfig, TickSamples
+from swell.sim.reference import ReferenceTrajectory
+from swell.sim.sensor import BaseSensor, SensorConfig
+
+if TYPE_CHECKING:
+    from swell.motion import BaseTrajectory
+
+ForecastFactory = Callable[[], object]
+_REF_EPS = 1e-3  # s, half-width of the central difference of the reference twist
+
+
+@dataclass
+class LoopConfig:
+    """Timing, sensor and plant of one closed-loop run, checked on construction.
+
+    Attributes:
+        dt: control period (s).
+        duration: controlled time (s).
+        warmup: time (s) before control starts, for an online forecaster to fill its window.
+        divergence_threshold: end-effector error (m) beyond which the run is declared diverged.
+        sensor: latency and noise of the base sensor.
+        plant: the plant and its options: ``KinematicPlantConfig`` (velocity-resolved arm,
+            the default) or ``swell.sim.torque_plant.TorquePlantConfig`` (rigid-body dynamics).
+    """
+
+    dt: float = 0.01
+    duration: float = 10.0
+    warmup: float = 1.0
+    divergence_threshold: float = 0.5
+    sensor: SensorConfig = field(default_factory=SensorConfig)
+    plant: PlantConfig = field(default_factory=KinematicPlantConfig)
+
+    def __post_init__(self) -> None:
+        if not (self.dt > 0 and np.isfinite(self.dt)):
+            raise InvalidArgumentError(f"dt must be > 0 s, got {self.dt}", "dt")
+        if not self.duration > 0:
+            raise InvalidArgumentError(f"duration must be > 0 s, got {self.duration}", "duration")
+        if self.warmup < 0:
+            raise InvalidArgumentError(f"warmup must be >= 0 s, got {self.warmup}", "warmup")
+
+    @property
+    def steps(self) -> int:
+        return int(round(self.duration / self.dt))
+
+    @property
+    def warmup_steps(self) -> int:
+        return int(round(self.warmup / self.dt))
+
+
+def sample_ticks(base: BaseTrajectory, times: np.ndarray) -> TickSamples:
+    """The true base motion at ``times`` (absolute), which the base motion must cover."""
+    if times[0] < base.t[0] - 1e-9 or times[-1] > base.t[-1] + 1e-9:
+        raise InvalidArgumentError(
+            f"the base motion covers {base.t[0]:.3f}-{base.t[-1]:.3f} s but the run needs "
+            f"{times[0]:.3f}-{times[-1]:.3f} s (warm-up + duration + horizon): give a longer "
+            "base motion or a shorter run",
+            "base",
+        )
+    s = base.sample(np.clip(times, base.t[0], base.t[-1]))
+    return TickSamples(s.position, s.rotation, s.quaternion, s.twist_world, s.acceleration_world)
+
+
+def sample_reference(
+    reference: ReferenceTrajectory, count: int, dt: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Positions, rotations, twists and accelerations (world frame) of ``reference`` at the
+    first ``count`` ticks from tau = 0; the acceleration is the central difference of the
+    twist over +-1 ms (one-sided at tau = 0)."""
+    tau = np.arange(count) * dt
+    ref_pos, ref_rot, ref_twist = reference.sample(tau)
+    _, _, tw_plus = reference.sample(tau + _REF_EPS)
+    _, _, tw_minus = reference.sample(np.maximum(tau - _REF_EPS, 0.0))
+    ref_acc = (tw_plus - tw_minus) / (tau + _REF_EPS - np.maximum(tau - _REF_EPS, 0.0))[:, None]
+    return ref_pos, ref_rot, ref_twist, ref_acc
+
+
+def initial_configuration(
+    robot: Robot, T_world_base: pin.SE3, position: np.ndarray, rotation: np.ndarray
+) -> np.ndarray:
+    """Joint positions that put the end-effector on the reference pose at t = 0 (by IK)."""
+    T_base_target = T_world_base.actInv(pin.SE3(rotation, position))
+    return solve_ik(robot, T_base_target, what="reference pose at t = 0")
+
+
+def forecast_source(
+    forecaster: ForecastFactory | str | None,
+    horizon: int,
+    ticks: TickSamples,
+    first: int,
+    latency_steps: int,
+) -> ForecastSource | None:
+    """Where the controller's forecast comes from: None (no forecast, or horizon 0), the true
+    future base poses (``"perfect"``) or an online forecaster built by the factory."""
+    if forecaster is None or horizon == 0:
+        return None
+    if isinstance(forecaster, str) and forecaster == "perfect":
+        return PerfectForecast(ticks.position[first:], ticks.rotation[first:])
+    if callable(forecaster):
+        return OnlineForecast(forecaster(), latency_steps)
+    raise InvalidArgumentError(
+        f"forecaster must be 'perfect', None or a factory, got {forecaster!r}", "forecaster"
+    )
+
+
+def run_closed_loop(
+    robot: Robot,
+    controller: Controller,
+    base: BaseTrajectory,
+    reference: ReferenceTrajectory,
+    config: LoopConfig,
+    forecaster: ForecastFactory | str | None = "perfect",
+    q0: np.ndarray | None = None,
+    name: str = "",
+    progress: Callable[[int, int], None] | None = None,
+) -> RunLog:
+    """Run ``controller`` on ``robot`` over ``base`` (a ``BaseTrajectory``) tracking ``reference``.
+
+    ``config.plant`` chooses the plant: a velocity-level controller on the kinematic plant, a
+    torque-level one (WLN, PJTM, EJTM) on ``TorquePlantConfig``'s rigid-body arm, whose external
+    wrench the controller is told of separately (its own ``wrench``). ``forecaster`` is
+    ``"perfect"`` (true future poses), None (no forecast: feedback controllers), or a factory
+    returning a pose forecaster fed the measured base each tick. ``q0`` defaults to the inverse
+    kinematics of the reference's first pose; the arm starts at rest.
+    """
+    dt = config.dt
+    horizon = int(controller.horizon)
+    n_steps, n_warm = config.steps, config.warmup_steps
+    total = n_warm + n_steps + horizon + 1
+    t_start = base.t[0] + config.warmup  # absolute time of tau = 0
+    ticks = sample_ticks(base, t_start + (np.arange(total) - n_warm) * dt)
+    ref_pos, ref_rot, ref_twist, ref_acc = sample_reference(reference, n_steps + horizon + 1, dt)
+    if q0 is None:
+        T_world_base0 = pin.SE3(ticks.rotation[n_warm], ticks.position[n_warm])
+        q0 = initial_configuration(robot, T_world_base0, ref_pos[0], ref_rot[0])
+    plant = config.plant.build(robot, dt, q0, base, t_start, n_steps)
+    truth = plant.base_truth(ticks, n_warm)
+    sensor = BaseSensor(
+        truth.position, truth.rotation, truth.twist_world, dt, config.sensor,
+        truth.acceleration_world,
+    )  # fmt: skip
+    source = forecast_source(forecaster, horizon, ticks, n_warm, sensor.latency_steps)
+    if source is not None:
+        for k in range(n_warm):
+            measured = sensor.measure(k).T_world_base
+            source.observe(k - n_warm, measured, sensor.quaternions[sensor.sample_index(k)])
+    true_poses = [pin.SE3(R, p) for R, p in zip(ticks.rotation, ticks.position, strict=True)]
+
+    controller.reset()
+    log = RunLog.allocate(
+        name, robot, n_steps, dt, horizon, sensor.latency_steps, controller.velocity_limit
+    )
+    if plant.torque_level:
+        log.allocate_torque(controller.effort_limit)
+    log.q0 = np.asarray(q0, dtype=float).copy()
+    log.lower, log.upper = robot.lower.copy(), robot.upper.copy()
+    diagnostics = controller.diagnostics
+    for k in range(n_steps):
+        tick = n_warm + k
+        measurement = sensor.measure(tick)
+        forecast = None
+        if source is not None:
+            quaternion = sensor.quaternions[sensor.sample_index(tick)]
+            source.observe(k, measurement.T_world_base, quaternion)
+            forecast = source.forecast(k, horizon)
+        window = slice(k, k + horizon + 1)
+        ref = AccelerationReference(ref_pos[window], ref_rot[window], ref_twist[k], ref_acc[k])
+        arm = ArmState(plant.q.copy(), plant.dq.copy())
+
+        start = time.perf_counter()
+        command = controller.step(arm, measurement, forecast, ref)
+        elapsed = time.perf_counter() - start
+
+        T_world_ee = true_poses[tick] * robot.fk(arm.q)
+        log.record(k, arm, command, elapsed, T_world_ee, ref_pos[k], ref_rot[k])
+        if not log.healthy(k, config.divergence_threshold):
+            break
+        report = plant.apply(command, k)
+        if plant.torque_level:
+            demand = diagnostics.torque_demand
+            log.record_torque(
+                k,
+                command.joint_torque if demand is None else demand,
+                report.applied_torque,
+                command.saturated or report.clipped,
+                diagnostics.gravity_change,
+            )
+        if progress is not None:
+            progress(k + 1, n_steps)
+    log.finish(diagnostics, plant)
+    log.base_positions = ticks.position[n_warm : n_warm + log.n]
+    log.base_rotations = ticks.rotation[n_warm : n_warm + log.n]
+    log.reference_positions = ref_pos[: log.n]
+    return log

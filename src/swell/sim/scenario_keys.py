@@ -1,0 +1,260 @@
+"""Every table and key of a scenario file (the declarations ``swell.sim.schema`` reads).
+
+``TABLES`` is the whole schema in document order; ``docs/scenario-keys.md`` is generated from it.
+A method table's keys per controller come from the controller registry
+(``swell.sim.controllers.REGISTRY``).
+"""
+
+from __future__ import annotations
+
+from swell.errors import ScenarioError
+from swell.robots import BUILTIN
+from swell.sim.controllers import REGISTRY
+from swell.sim.schema import Key, TableSchema
+
+BASE_KINDS = ("preset", "file", "hand_moved_board", "relative_target", "still")
+REFERENCE_KINDS = ("line", "shuttle", "waypoints", "fixed")
+WRENCH_FRAMES = ("world", "base", "local")
+SENSOR_NOISES = (
+    "position_noise",
+    "angle_noise",
+    "linear_velocity_noise",
+    "angular_velocity_noise",
+)
+_NOISE_DOCS = {
+    "position_noise": "m RMS per axis",
+    "angle_noise": "rad RMS per axis",
+    "linear_velocity_noise": "m/s RMS per axis",
+    "angular_velocity_noise": "rad/s RMS per axis",
+}
+
+
+def _builtin_robot(value: str, where: str) -> None:
+    if value not in BUILTIN:
+        raise ScenarioError(
+            f"{where!r}: unknown robot {value!r}; built-in robots: {list(BUILTIN)}", where
+        )
+
+
+def _sea_preset(value: str, where: str) -> None:
+    from swell.motion import PRESETS
+
+    if value not in PRESETS:
+        raise ScenarioError(
+            f"{where!r}: unknown preset {value!r}; presets: {sorted(PRESETS)}", where
+        )
+
+
+def _nonneg(name: str, default: float, doc: str) -> Key:
+    return Key(name, "float", default, doc, minimum=0.0)
+
+
+TOP = TableSchema(
+    "",
+    (
+        Key("name", "str", doc="the scenario's name (output folder runs/NAME)"),
+        Key("description", "str", "", "one line for `swell scenarios` and the report"),
+        Key("robot", "str", doc="a built-in robot: see `swell robots`", check=_builtin_robot),
+        Key("rate", "float", doc="control rate (Hz); also the sensor and forecast rate",
+            minimum=0.0, strict=True),
+        Key("duration", "float", doc="controlled time (s)", minimum=0.0, strict=True),
+        _nonneg("warmup", 2.0, "time before control for an online forecaster to fill its "
+                "window (s)"),
+        _nonneg("skip", 1.0, "start-up transient left out of the metrics (s)"),
+        Key("baseline", "str", None, "the method improvements are reported against (default: "
+            "the first method)"),
+        Key("methods", "list", doc="the methods to compare: an array of [[methods]] tables"),
+    ),
+    tables=("base", "reference", "forecast", "sensor", "plant", "pd", "limits", "pid",
+            "tuning", "sweep", "wrench"),
+)  # fmt: skip
+
+BASE = TableSchema(
+    "base",
+    (Key("kind", "str", doc="where the base motion comes from", choices=BASE_KINDS),),
+    "The base motion.",
+    selector="kind",
+    by_kind={
+        "preset": (
+            Key("preset", "str", doc="a sea-state preset of swell.motion (`antarctic_auv`, `spir`)",
+                check=_sea_preset),
+            Key("seed", "int", 0, "random phases of the sea state"),
+            Key("hs", "float", None, "significant wave height override (m)", minimum=0.0,
+                strict=True),
+        ),
+        "file": (
+            Key("file", "str", doc="a motion log (any format of `swell motion import`)"),
+            Key("format", "str", doc="its format, as `swell motion import --format`"),
+        ),
+        "hand_moved_board": (
+            Key("options", "table", {}, "keyword arguments of "
+                "swell.motion.scripted.hand_moved_board"),
+        ),
+        "relative_target": (
+            Key("options", "table", {}, "keyword arguments of "
+                "swell.motion.scripted.relative_target"),
+        ),
+        "still": (),
+    },
+)  # fmt: skip
+
+_START = Key("start", "vector", doc="first end of the line, world frame (m)", length=3)
+_END = Key("end", "vector", doc="second end of the line, world frame (m)", length=3)
+_T_START = _nonneg("t_start", 0.0, "when the motion starts, after control starts (s)")
+REFERENCE = TableSchema(
+    "reference",
+    (
+        Key("kind", "str", doc="the end-effector task, in the world frame",
+            choices=REFERENCE_KINDS),
+        Key("rpy", "vector", [0.0, 0.0, 0.0], "orientation of the desired frame (roll, pitch, "
+            "yaw; rad)", length=3),
+    ),
+    "The end-effector reference (minimum-jerk segments at a fixed orientation).",
+    selector="kind",
+    by_kind={
+        "line": (_START, _END, _T_START,
+                 Key("duration", "float", doc="time to travel the line (s)", minimum=0.0,
+                     strict=True)),
+        "shuttle": (
+            _START, _END, _T_START,
+            Key("leg", "float", doc="time per pass along the line (s)", minimum=0.0,
+                strict=True),
+            _nonneg("pause", 0.0, "time held at each end (s)"),
+            Key("legs", "int", doc="passes along the line", minimum=1),
+        ),
+        "waypoints": (
+            Key("points", "list", doc="[x, y, z] points, world frame (m)"),
+            Key("times", "list", doc="one strictly increasing time per point (s)"),
+        ),
+        "fixed": (Key("position", "vector", doc="the held position (m)", length=3),),
+    },
+)  # fmt: skip
+
+FORECAST = TableSchema(
+    "forecast",
+    (
+        Key("model", "str", "arma:5,0", "a swell.forecast model spec, or \"perfect\" (the true "
+            "future motion)"),
+        Key("window", "int", 100, "moving window (samples)"),
+        Key("kalman", "bool", True, "Kalman correction of state and forecasts (Eq. 3.12), "
+            "ARMA only"),
+    ),
+    "The base forecaster of the predictive methods.",
+)  # fmt: skip
+
+SENSOR = TableSchema(
+    "sensor",
+    (
+        _nonneg("latency", 0.0, "base measurement latency (s, rounded to whole control steps)"),
+        *(_nonneg(name, 0.0, _NOISE_DOCS[name]) for name in SENSOR_NOISES),
+        Key("seed", "int", 0, "seed of the measurement noise"),
+    ),
+    "How the base pose and twist are measured.",
+)
+
+PLANT = TableSchema(
+    "plant",
+    (
+        _nonneg("lag", 0.0, "kinematic plant: first-order time constant of the joint "
+                "velocity loop (s)"),
+        Key("delay_steps", "int", 0, "kinematic plant: command delay (control steps)",
+            minimum=0),
+        Key("substeps", "int", 10, "torque plant: RK4 substeps per control tick", minimum=1),
+    ),
+    "The simulated arm.",
+)  # fmt: skip
+
+PD = TableSchema(
+    "pd",
+    tuple(
+        _nonneg(name, default, doc)
+        for name, default, doc in (
+            ("kp", 30.0, "position stiffness (Eq. 5.20, Table 5.1)"),
+            ("kv", 12.0, "linear velocity damping"),
+            ("ko", 30.0, "orientation stiffness (see swell.control.acceleration)"),
+            ("kw", 12.0, "angular velocity damping"),
+        )
+    ),
+    "Gains of the task-space PD law of the torque-level methods (Eq. 5.20).",
+)
+
+LIMITS = TableSchema(
+    "limits",
+    (
+        Key("joint_speed_rpm", "float", None, "cap on every joint's speed (RPM; the robot's "
+            "own limit if lower)", minimum=0.0, strict=True),
+    ),
+)  # fmt: skip
+
+PID = TableSchema(
+    "pid",
+    (
+        _nonneg("kp", 10.0, "position gain (Table 4.1)"),
+        _nonneg("ki", 3.0, "integral gain"),
+        _nonneg("ko", 10.0, "orientation gain"),
+        _nonneg("ki_orientation", 1.0, "integral gain on the orientation error (App. C eq. 54)"),
+    ),
+    "The thesis's PID gains (the `pid` and `pid_feedforward` methods).",
+)
+
+TUNING = TableSchema(
+    "tuning",
+    (
+        Key("kp", "list", None, "PID kp values to try (required if a PID method is tuned)"),
+        Key("ki", "list", None, "PID ki values to try"),
+        Key("ko", "list", None, "PID ko values to try"),
+        Key("duration", "float", None, "seconds of each tuning run (default: the scenario's "
+            "duration)", minimum=0.0, strict=True),
+        Key("gamma", "list", [], "null-space damping values to try for a tuned WLN"),
+    ),
+    "The grids of the `tuned = true` baselines, scored on the scenario itself.",
+)  # fmt: skip
+
+SWEEP = TableSchema(
+    "sweep",
+    (
+        Key("latency_ms", "list", doc="sensor latencies to run (ms)"),
+        Key("methods", "list", doc="names of the methods to run at each latency"),
+    ),
+    "A latency study: each listed method at each latency, without and with sensor noise.",
+    tables=("noise",),
+)
+
+SWEEP_NOISE = TableSchema(
+    "sweep.noise",
+    tuple(_nonneg(name, 0.0, _NOISE_DOCS[name]) for name in SENSOR_NOISES),
+    "The sensor noise of the noisy condition.",
+)
+
+WRENCH = TableSchema(
+    "wrench",
+    (
+        Key("payload_mass", "float", None, "a payload's mass (kg): force = m g downwards in "
+            "the world (Eq. 6.20)", minimum=0.0),
+        Key("force", "vector", None, "the force the arm applies (N), unless payload_mass",
+            length=3),
+        Key("moment", "vector", [0.0, 0.0, 0.0], "the moment it applies (N m)", length=3),
+        Key("frame", "str", "", "the frame it acts at (\"\": the end-effector)"),
+        Key("expressed_in", "str", "world", "the frame the wrench is expressed in",
+            choices=WRENCH_FRAMES),
+    ),
+    "An external wrench the arm applies (Chapter 6): a payload's weight or a tool's force.",
+)  # fmt: skip
+
+METHOD = TableSchema(
+    "methods[]",
+    (
+        Key("name", "str", doc="unique name (metrics.json key)"),
+        Key("controller", "str", doc="which controller", choices=tuple(REGISTRY)),
+        Key("label", "str", None, "human-readable name (default: name)"),
+    ),
+    "One entry per method compared; the keys depend on the controller.",
+    selector="controller",
+    by_kind={name: kind.keys for name, kind in REGISTRY.items()},
+)
+
+TABLES: tuple[TableSchema, ...] = (
+    TOP, BASE, REFERENCE, FORECAST, SENSOR, PLANT, PD, LIMITS, PID, TUNING, SWEEP, SWEEP_NOISE,
+    WRENCH, METHOD,
+)  # fmt: skip
+BY_PATH = {t.path: t for t in TABLES}
