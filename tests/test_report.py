@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import copy
+import dataclasses
 
 import matplotlib.image as mpimg
 import numpy as np
@@ -12,10 +13,10 @@ from rich.console import Console
 
 from swell.control import PEEC, PID, Command, JointResolver
 from swell.motion import generate
-from swell.report import console_table, markdown_tables, write_report
+from swell.report import console_table, markdown_tables, write_report, write_run
 from swell.report.figures import arm_points, error_over_time, joint_speeds, rpy_series
 from swell.report.markdown import report_markdown
-from swell.robots import load
+from swell.report.torque import TORQUE_HEADER, torque_console_table, torque_markdown, torque_rows
 from swell.sim import LoopConfig, run_closed_loop, run_metrics, straight_line
 from swell.sim.result import MethodResult, ScenarioResult, Sweep
 
@@ -36,11 +37,6 @@ class Runaway:
 
     def step(self, arm, base, forecast, reference):
         return Command(joint_velocity=np.full(7, 0.5))
-
-
-@pytest.fixture(scope="module")
-def sawyer():
-    return load("sawyer")
 
 
 @pytest.fixture(scope="module")
@@ -267,3 +263,74 @@ def test_figure_functions_leave_no_pyplot_figures(result, tmp_path):
     before = set(plt.get_fignums())
     assert error_over_time(result, tmp_path / "e.png") == tmp_path / "e.png"
     assert set(plt.get_fignums()) == before
+
+
+# ---------------------------------------------------------------- Table 5.2 and the run's files
+def _with_torque_metrics(result: ScenarioResult) -> ScenarioResult:
+    """``result`` with made-up torque metrics on pid (the baseline) and peec_L5."""
+    methods = {}
+    for name, m in result.methods.items():
+        m = copy.copy(m)
+        m.metrics = copy.deepcopy(m.metrics)
+        if name in ("pid", "peec_L5"):
+            m.metrics.update(
+                sum_abs_torque_Nm={"mean": 100.0 if name == "pid" else 80.0},
+                max_torque_ratio=0.5,
+                torque_limit_violations=0,
+                joint_limit_violations=3,
+                max_joint_speed_ratio_actual=0.25,
+            )
+            m.settings = {"gamma": 0.5}
+        methods[name] = m
+    return dataclasses.replace(result, methods=methods)
+
+
+def test_torque_table_rows_and_its_place_in_report_md(result, tmp_path):
+    torque = _with_torque_metrics(result)
+    rows = torque_rows(torque)
+    assert [r[0] for r in rows] == ["pid", "peec_L5"]
+    assert rows[1][:5] == ["peec_L5", "0.5", "80.00", "20.0%", "-"]  # no wln_tuned here
+    assert torque_rows(result) == [] and torque_markdown(result) == ""
+    assert torque_console_table(result) is None
+    text = report_markdown(torque, {}, tmp_path)
+    section = torque_markdown(torque)
+    assert section.startswith("## Joint torques (Table 5.2)\n")
+    assert "| " + " | ".join(TORQUE_HEADER) + " |" in section
+    # after the results, the diverged runs and the sweep; before the notes
+    assert section.rstrip() in text
+    order = [text.index(h) for h in ("## Results", "## Sweep", "## Joint torques", "## Notes")]
+    assert order == sorted(order)
+    assert "## Joint torques" not in report_markdown(result, {}, tmp_path)
+    console = Console(record=True, width=200)
+    console.print(torque_console_table(torque))
+    assert "20.0%" in console.export_text()
+
+
+def test_write_run_writes_metrics_timeseries_report_and_figures(result, tmp_path):
+    import json
+
+    files = write_run(result, tmp_path)
+    assert list(files)[:3] == ["metrics", "timeseries", "report"]
+    assert set(files) == {"metrics", "timeseries", "report"} | FIGURES | {"sweep"}
+    assert json.loads(files["metrics"].read_text()) == json.loads(
+        json.dumps(result.metrics_document())
+    )
+    series = np.load(files["timeseries"])
+    log = result.methods["peec_L5"].log
+    for key, value in log.arrays().items():
+        assert np.array_equal(series[f"peec_L5/{key}"], value), key
+    assert series["runaway/t"].shape == (result.methods["runaway"].log.n,)  # trimmed
+
+
+def test_run_log_arrays_are_trimmed_and_save_npz_writes_them(result, tmp_path):
+    log = result.methods["runaway"].log
+    arrays = log.arrays()
+    for key in ("t", "q", "dq", "dq_command", "position_error", "angle_error", "ee_position"):
+        assert len(arrays[key]) == log.n < len(log.t), key
+    for key in ("step_time", "saturated", "fallback", "base_position", "base_rotation"):
+        assert len(arrays[key]) == log.n, key
+    assert arrays["velocity_limit"].shape == (7,)
+    assert "tau_applied" not in arrays  # a kinematic run
+    saved = np.load(log.save_npz(tmp_path / "log.npz"))
+    assert sorted(saved.files) == sorted(arrays)
+    assert all(np.array_equal(saved[k], v) for k, v in arrays.items())

@@ -1,4 +1,5 @@
-"""Parameter sweeps (swell.sim.sweep, `swell sweep`): key paths, grids, failures, Dask."""
+"""Parameter sweeps (swell.sim.sweep, swell.report.sweep, `swell sweep`): key paths, grids,
+failures, Dask, and the sweep's files."""
 
 from __future__ import annotations
 
@@ -7,17 +8,26 @@ import json
 
 import pytest
 
-from swell.sim.sweep import (
+from swell.errors import ScenarioError
+from swell.report.sweep import (
     KNOWN_METRICS,
+    check_metric,
+    metric_value,
+    scenario_metric,
+    sweep_console_table,
+    sweep_rows,
+    write_sweep,
+)
+from swell.sim.sweep import (
     TIMING_METRICS,
     SweepError,
     SweepParameter,
+    SweepResult,
+    VariantResult,
     build_variants,
-    check_metric,
     parse_set,
     run_sweep,
     scenario_data,
-    write_sweep,
 )
 
 # A small Chapter 4 scenario: ch4_unconstrained without the tuned baselines (their grid search
@@ -174,6 +184,7 @@ def test_metric_names_are_checked():
 
 
 # ---------------------------------------------------------------- running
+@pytest.mark.slow
 def test_rejected_and_failing_variants_are_reported_and_the_others_run(mini, tmp_path):
     params = [
         SweepParameter("methods[peec_L5].horizon", (0, 3)),  # 0: the loader rejects it
@@ -207,6 +218,7 @@ def test_rejected_and_failing_variants_are_reported_and_the_others_run(mini, tmp
     assert files["plot"].stat().st_size > 5000
 
 
+@pytest.mark.slow
 def test_dask_local_processes_equal_in_process_exactly(mini):
     """A real LocalCluster of two worker processes gives bit-identical metrics."""
     params = [SweepParameter("methods[1].horizon", (3, 6))]
@@ -226,6 +238,7 @@ def test_dask_local_processes_equal_in_process_exactly(mini):
 
 
 # ---------------------------------------------------------------- CLI
+@pytest.mark.slow
 def test_cli_writes_the_files(tmp_path):
     from typer.testing import CliRunner
 
@@ -302,5 +315,73 @@ def test_cli_reports_a_rejected_value_with_its_variant(tmp_path):
 def test_scenario_data_by_name_and_errors(tmp_path):
     data, source = scenario_data("ch4_unconstrained")
     assert data["name"] == "ch4_unconstrained" and source.endswith("ch4_unconstrained.toml")
-    with pytest.raises(FileNotFoundError):
+    with pytest.raises((FileNotFoundError, ScenarioError)):
         scenario_data(tmp_path / "missing.toml")
+
+
+# ---------------------------------------------------------------- the files, without running
+def _made_up_sweep() -> SweepResult:
+    """Two ok variants (one with a diverged torque-level run), one invalid; nothing runs."""
+
+    def method(mean: float, torque: float, diverged: bool = False) -> dict:
+        metrics = {
+            "position_error_mm": {"mean": mean, "max": 2 * mean},
+            "angle_error_deg": {"mean": 0.1},
+            "max_joint_speed_ratio": 0.5,
+            "max_joint_speed_ratio_actual": 0.7,
+            "sum_abs_torque_Nm": {"mean": torque},
+            "torque_limit_violations": 0,
+            "diverged": diverged,
+        }
+        if diverged:
+            metrics["divergence"] = "error 300 mm at t = 1.00 s"
+        return {"metrics": metrics, "settings": {}, "label": "", "torque_level": True}
+
+    p = SweepParameter("methods[1].gamma", (0.5, 1.0, float("nan")))
+    variants = [
+        VariantResult(0, {p.key: 0.5}, "ok", methods={"wln": method(1.0, 100.0)}),
+        VariantResult(1, {p.key: 1.0}, "ok", methods={"wln": method(2.0, 90.0, True)}),
+        VariantResult(2, {p.key: float("nan")}, "invalid", error="bad [methods] gamma"),
+    ]
+    return SweepResult("made_up", "made_up.toml", [p], "grid", None, variants, {"workers": 1})
+
+
+def test_write_sweep_tables_json_and_plot_of_a_torque_sweep(tmp_path):
+    result = _made_up_sweep()
+    files = write_sweep(result, tmp_path)  # default metric: torque, a torque method ran
+    assert files["plot"].name == "sweep_sum_abs_torque_Nm.mean.png"
+    assert files["plot"].stat().st_size > 5000
+    rows = list(csv.DictReader(files["csv"].open()))
+    assert [(r["methods[1].gamma"], r["status"]) for r in rows] == [
+        ("0.5", "ok"),
+        ("1.0", "ok"),
+        ("", "invalid"),  # non-finite: empty
+    ]
+    assert rows[1]["diverged"] == "True" and rows[1]["error"].startswith("error 300 mm")
+    assert rows[0]["sum_abs_torque_Nm.mean"] == "100.0" and rows[2]["position_error_mm.mean"] == ""
+    md = files["markdown"].read_text()
+    assert "mean sum \\|tau\\| (N m)" in md and "DIVERGED" in md
+    assert "- methods[1].gamma=nan (invalid): bad [methods] gamma" in md
+    doc = json.loads(files["json"].read_text())  # strict JSON: NaN written as null
+    assert doc["metric"] == "sum_abs_torque_Nm.mean" and doc["failures"] == 1
+    assert doc["parameters"][0]["values"] == [0.5, 1.0, None]
+    assert doc["variants"][2]["parameters"] == {"methods[1].gamma": None}
+    assert [r["method"] for r in sweep_rows(result)] == ["wln", "wln", ""]
+    assert metric_value(doc["variants"][0]["methods"]["wln"]["metrics"], "angle_error_deg.mean")
+    assert metric_value({}, "position_error_mm.mean") is None
+
+
+def test_sweep_console_table_prints_brackets_literally():
+    from rich.console import Console
+
+    result = _made_up_sweep()
+    console = Console(record=True, width=120)
+    console.print(sweep_console_table(result, "position_error_mm.mean"))
+    text = console.export_text()
+    assert "methods[1].gamma" in text and "2.000 DIVERGED" in text and "INVALID" in text
+
+
+def test_default_metric_of_a_scenario(mini):
+    assert scenario_metric(mini) == "position_error_mm.mean"
+    data, _ = scenario_data("ch6_heavy_lifting")
+    assert scenario_metric(data) == "sum_abs_torque_Nm.mean"

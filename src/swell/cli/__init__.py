@@ -1,8 +1,15 @@
-"""The ``swell`` command. Each command group lives in its own module and is registered here."""
+"""The ``swell`` command. Each command group lives in its own module and is registered here.
+
+Every command only parses its arguments, calls the library and prints; errors follow one
+policy (``swell.cli.common``): a ``SwellError`` is a one-line message and exit status 2,
+anything else a traceback.
+"""
 
 from __future__ import annotations
 
 import typer
+
+from swell.cli import forecast, motion, robots, run, sweep
 
 app = typer.Typer(
     name="swell",
@@ -17,21 +24,8 @@ def _root() -> None:
     """swell: control of robot arms on moving platforms."""
 
 
-def _register() -> None:
-    from swell.cli import robots as robots_cli
-
-    robots_cli.register(app)
-    for name in ("motion", "forecast", "run", "sweep"):
-        try:
-            module = __import__(f"swell.cli.{name}", fromlist=["register"])
-        except ModuleNotFoundError as exc:  # command group not built yet
-            if exc.name != f"swell.cli.{name}":
-                raise
-            continue
-        module.register(app)
-
-
-_register()
+for _module in (robots, motion, forecast, run, sweep):
+    _module.register(app)
 
 
 def main() -> None:

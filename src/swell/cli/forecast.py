@@ -6,6 +6,9 @@ import re
 from pathlib import Path
 
 import typer
+from rich.console import Console
+
+from swell.cli.common import progress_bar, reports_errors
 
 forecast_app = typer.Typer(
     help="Base-motion forecasting (thesis Chapter 3): rolling-origin evaluation.",
@@ -13,6 +16,21 @@ forecast_app = typer.Typer(
 )
 
 DEFAULT_MODELS = "arma:40,0 arma:40,1 fourier:5 fourier:10 gp:matern gp:prq last"
+FORMAT_HELP = (
+    "Reader format (tank-pose-csv, pose-csv, imu-csv, nmea, rosbag, npz); default from the file "
+    "extension."
+)
+RATE_HELP = "Sample rate (Hz): of the generated motion (default 50), or to resample --data to."
+MODELS_HELP = f"Model specs, space separated or repeated (default: '{DEFAULT_MODELS}')."
+LEADS_HELP = (
+    "Leads in seconds, space/comma separated or repeated (default: the thesis's 0.02, 0.2, "
+    "0.6 ... 5)."
+)
+DOFS_HELP = "Comma-separated DOFs (default: the measured ones)."
+CAL_PER_LEAD_HELP = "Calibration errors kept per lead length (0: keep every error)."
+CAL_DECORRELATION_HELP = (
+    "Lead fraction after which errors count as independent (0: no small-sample widening)."
+)
 
 
 def _split_specs(values: list[str] | None, default: str) -> list[str]:
@@ -38,38 +56,17 @@ def _split_leads(values: list[str] | None) -> list[float] | None:
 
 
 @forecast_app.command("evaluate")
+@reports_errors
 def evaluate_cmd(
     data: Path | None = typer.Option(None, "--data", help="Base-motion file to evaluate on."),
-    format: str | None = typer.Option(
-        None,
-        "--format",
-        help="Reader format (tank-pose-csv, pose-csv, imu-csv, nmea, rosbag, "
-        "npz); default from the file extension.",
-    ),
-    preset: str | None = typer.Option(
-        None, "--preset", help="Generate motion instead: antarctic_auv or spir."
-    ),
+    format: str | None = typer.Option(None, "--format", help=FORMAT_HELP),
+    preset: str | None = typer.Option(None, help="Generate motion instead: antarctic_auv or spir."),
     duration: float = typer.Option(60.0, "--duration", help="Generated duration (s)."),
-    rate: float | None = typer.Option(
-        None,
-        "--rate",
-        help="Sample rate (Hz): of the generated motion (default 50), or to resample --data to.",
-    ),
+    rate: float | None = typer.Option(None, "--rate", help=RATE_HELP),
     seed: int = typer.Option(0, "--seed", help="Seed of the generated motion."),
-    models: list[str] | None = typer.Option(
-        None,
-        "--models",
-        help=f"Model specs, space separated or repeated (default: '{DEFAULT_MODELS}').",
-    ),
-    leads: list[str] | None = typer.Option(
-        None,
-        "--leads",
-        help="Leads in seconds, space/comma separated or repeated "
-        "(default: the thesis's 0.02, 0.2, 0.6 ... 5).",
-    ),
-    dofs: str | None = typer.Option(
-        None, "--dofs", help="Comma-separated DOFs (default: the measured ones)."
-    ),
+    models: list[str] | None = typer.Option(None, "--models", help=MODELS_HELP),
+    leads: list[str] | None = typer.Option(None, "--leads", help=LEADS_HELP),
+    dofs: str | None = typer.Option(None, help=DOFS_HELP),
     out: Path = typer.Option(Path("forecast_eval"), "--out", help="Output directory."),
     stride: int = typer.Option(1, "--stride", help="Samples between forecast origins."),
     gp_refit_every: int = typer.Option(
@@ -80,34 +77,22 @@ def evaluate_cmd(
     ),
     gp_restarts: int = typer.Option(1, "--gp-restarts", help="Random restarts per GP fit."),
     cal_memory: int = typer.Option(500, "--cal-memory", help="Calibration error slots per lead."),
-    cal_per_lead: float = typer.Option(
-        50.0,
-        "--cal-per-lead",
-        help="Calibration errors kept per lead length (0: keep every error).",
-    ),
+    cal_per_lead: float = typer.Option(50.0, "--cal-per-lead", help=CAL_PER_LEAD_HELP),
     cal_decorrelation: float = typer.Option(
-        0.15,
-        "--cal-decorrelation",
-        help="Lead fraction after which errors count as independent (0: no small-sample widening).",
+        0.15, "--cal-decorrelation", help=CAL_DECORRELATION_HELP
     ),
     start: float | None = typer.Option(None, "--start", help="Use data from this time (s)."),
     end: float | None = typer.Option(None, "--end", help="Use data up to this time (s)."),
 ) -> None:
     """Rolling-origin evaluation: Theil's U, sigma_SE, 95% coverage (raw and calibrated)."""
-    from rich.console import Console
-    from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
-
     from swell.forecast.evaluate import THESIS_LEADS, evaluate_trajectory, warmup_samples
     from swell.forecast.outputs import write_all
     from swell.forecast.specs import parse_spec
 
     console = Console(stderr=True)
     specs = _split_specs(models, DEFAULT_MODELS)
-    try:
-        for s in specs:
-            parse_spec(s)
-    except ValueError as exc:
-        raise typer.BadParameter(str(exc), param_hint="--models") from None
+    for spec in specs:
+        parse_spec(spec)  # a bad spec is an error before anything runs
     lead_list = _split_leads(leads) or list(THESIS_LEADS)
     if (data is None) == (preset is None):
         raise typer.BadParameter("give exactly one of --data FILE or --preset NAME")
@@ -134,39 +119,28 @@ def evaluate_cmd(
     n_samples = int(round(traj.duration * r)) + 1
     warm = max(warmup_samples(s, None, gp_fit_window) for s in specs)
     total = len(specs) * n_dofs * max(n_samples - int(max(lead_list) * r), warm)
-    with Progress(
-        TextColumn("[bold]forecast evaluate"),
-        BarColumn(),
-        TextColumn("{task.percentage:>3.0f}%"),
-        TimeRemainingColumn(),
-        console=console,
-    ) as prog:
-        task = prog.add_task("eval", total=total)
-        try:
-            res = evaluate_trajectory(
-                traj,
-                specs,
-                lead_list,
-                dofs=dof_list,
-                rate=resample,
-                stride=stride,
-                gp_refit_every=gp_refit_every,
-                gp_fit_window=gp_fit_window,
-                gp_restarts=gp_restarts,
-                cal_memory=cal_memory,
-                cal_per_lead=cal_per_lead or None,
-                cal_decorrelation=cal_decorrelation,
-                progress=lambda k: prog.advance(task, k),
-            )
-        except ValueError as exc:
-            console.print(f"[red]error:[/red] {exc}")
-            raise typer.Exit(2) from None
+    with progress_bar(console, label_width=17, remaining=True) as prog:
+        task = prog.add_task("forecast evaluate", total=total)
+        res = evaluate_trajectory(
+            traj,
+            specs,
+            lead_list,
+            dofs=dof_list,
+            rate=resample,
+            stride=stride,
+            gp_refit_every=gp_refit_every,
+            gp_fit_window=gp_fit_window,
+            gp_restarts=gp_restarts,
+            cal_memory=cal_memory,
+            cal_per_lead=cal_per_lead or None,
+            cal_decorrelation=cal_decorrelation,
+            progress=lambda k: prog.advance(task, k),
+        )
         prog.update(task, completed=total)
     paths = write_all(res, out)
-    console.print(
-        res.summary([s for s in (0.2, 1.0, 2.0) if s <= max(lead_list)] or [lead_list[0]])
-    )
-    console.print(f"wrote {len(paths)} files to {out}/")
+    shown = [s for s in (0.2, 1.0, 2.0) if s <= max(lead_list)] or [lead_list[0]]
+    console.print(res.summary(shown), markup=False)
+    console.print(f"wrote {len(paths)} files to {out}/", markup=False)
 
 
 def _guess_format(path: Path) -> str:

@@ -7,6 +7,8 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
+from swell.cli.common import reports_errors
+
 
 def _fmt(values: np.ndarray, digits: int = 2) -> str:
     return " ".join("inf" if np.isinf(v) else f"{v:.{digits}f}" for v in values)
@@ -42,6 +44,7 @@ def register(app: typer.Typer) -> None:
     """Add the ``robots`` command to the ``swell`` app."""
 
     @app.command("robots")
+    @reports_errors
     def robots() -> None:
         """Print the built-in robot models: DOF, moving mass, reach and joint limits."""
         Console(width=160).print(robots_table())

@@ -1,7 +1,7 @@
 """``swell sweep SCENARIO --set KEY=V1,V2 ... --out DIR``: a parameter sweep, on Dask.
 
 Writes ``sweep.csv``, ``sweep.md``, ``sweep.json`` and ``sweep_METRIC.png`` (see
-``swell.sim.sweep``). Exit status: 0 when every variant ran, 1 when some failed or were rejected
+``swell.report.sweep``). Exit status: 0 when every variant ran, 1 when some failed or were rejected
 by the scenario loader (they are listed, with their parameters and the error, and the files hold
 the others), 2 for a usage error (bad ``--set``, unknown key or metric, unknown scenario).
 """
@@ -12,8 +12,22 @@ import time
 from pathlib import Path
 
 import typer
-from rich.console import Console
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+from rich.markup import escape
+
+from swell.cli.common import console, progress_bar, reports_errors
+
+SET_HELP = (
+    "KEY=V1,V2,...: a dotted key of the scenario file (methods[2].horizon, "
+    "methods[peec_L10].horizon, base.hs, sensor.latency, duration) and its values, written as "
+    "TOML values; repeat for more parameters (grid of all combinations)"
+)
+SCHEDULER_HELP = (
+    "address of an existing Dask scheduler (tcp://host:8786), or 'sync' to run in this process"
+)
+METRIC_HELP = (
+    "metric to plot: position_error_mm.mean (default), sum_abs_torque_Nm.mean (default for "
+    "torque-level scenarios), max_joint_speed_ratio, ..."
+)
 
 
 def sweep_and_report(
@@ -27,20 +41,10 @@ def sweep_and_report(
     metric: str | None = None,
 ) -> int:
     """Build the variants, run them with a progress bar, write the files; the exit status."""
-    from swell.sim.sweep import (
-        DEFAULT_METRIC,
-        DEFAULT_TORQUE_METRIC,
-        SweepError,
-        build_variants,
-        check_metric,
-        parse_set,
-        run_sweep,
-        scenario_data,
-        torque_scenario,
-        write_sweep,
-    )
+    from swell.report.sweep import check_metric, scenario_metric, sweep_console_table, write_sweep
+    from swell.sim.sweep import SweepError, build_variants, parse_set, run_sweep, scenario_data
 
-    console = Console(width=160)
+    out_console = console()
     if not sets:
         raise SweepError("give at least one --set KEY=V1,V2,... (e.g. --set base.hs=1.0,2.0)")
     if duration is not None and not duration > 0:
@@ -49,33 +53,30 @@ def sweep_and_report(
         raise SweepError(f"--workers must be >= 1, got {workers}")
     parameters = [parse_set(text) for text in sets]
     data, source = scenario_data(scenario)
-    metric = metric or (DEFAULT_TORQUE_METRIC if torque_scenario(data) else DEFAULT_METRIC)
+    metric = metric or scenario_metric(data)
     check_metric(metric)
     mode = "zip" if zip_mode else "grid"
     variants = build_variants(data, parameters, mode, source)
     rejected = [v for v in variants if v.error]
     where = scheduler or ("in-process" if workers == 1 else f"{workers or 'auto'} local workers")
-    console.print(
-        f"[bold]{data.get('name', source)}[/]: {len(variants)} variant(s) "
-        f"({mode} of {', '.join(p.key for p in parameters)}) on {where}"
+    keys = ", ".join(p.key for p in parameters)
+    out_console.print(
+        f"[bold]{escape(str(data.get('name', source)))}[/]: {len(variants)} variant(s) "
+        f"({mode} of {escape(keys)}) on {escape(str(where))}"
     )
     for v in rejected:
-        console.print(f"[red]rejected by the scenario loader:[/] {v.describe()}: {v.error}")
+        out_console.print(
+            f"[red]rejected by the scenario loader:[/] {escape(v.describe())}: {escape(v.error)}"
+        )
     start = time.perf_counter()
-    with Progress(
-        TextColumn("{task.description:<24}"),
-        BarColumn(),
-        MofNCompleteColumn(),
-        TimeElapsedColumn(),
-        console=console,
-        transient=False,
-    ) as progress:
+    with progress_bar(out_console, label_width=24, counts=True) as progress:
         task = progress.add_task("variants", total=len(variants))
 
         def report(done: int, total: int, result) -> None:
             progress.update(task, completed=done)
             if result.status == "failed":
-                progress.console.print(f"[red]failed:[/] {result.describe()}: {result.error}")
+                what = f"{escape(result.describe())}: {escape(result.error)}"
+                progress.console.print(f"[red]failed:[/] {what}")
 
         result = run_sweep(
             data,
@@ -90,12 +91,12 @@ def sweep_and_report(
         )
     files = write_sweep(result, out, metric)
     elapsed = time.perf_counter() - start
-    _print_table(console, result, metric)
-    console.print(f"wrote {len(files)} files to {out}/ in {elapsed:.1f} s:")
+    out_console.print(sweep_console_table(result, metric))
+    out_console.print(f"wrote {len(files)} files to {out}/ in {elapsed:.1f} s:", markup=False)
     for key, path in files.items():
-        console.print(f"  {key:<9} {path}")
+        out_console.print(f"  {key:<9} {path}", markup=False)
     if result.failures:
-        console.print(
+        out_console.print(
             f"[red]{len(result.failures)} of {len(result.variants)} variant(s) failed[/] "
             "(listed in sweep.md and sweep.csv)"
         )
@@ -103,84 +104,30 @@ def sweep_and_report(
     return 0
 
 
-def _print_table(console: Console, result, metric: str) -> None:
-    from rich.table import Table
-
-    from swell.sim.sweep import _cell, metric_value
-
-    keys = [p.key for p in result.parameters]
-    table = Table(title=f"{result.scenario}: {metric}", title_justify="left")
-    for key in keys:
-        table.add_column(key)
-    methods: list[str] = []
-    for v in result.variants:
-        methods += [m for m in v.methods if m not in methods]
-    for m in methods:
-        table.add_column(m, justify="right")
-    for v in result.variants:
-        cells = [str(v.params[k]) for k in keys]
-        for m in methods:
-            entry = v.methods.get(m)
-            if v.status != "ok":
-                cells.append(v.status.upper())
-            elif entry is None:
-                cells.append("-")
-            else:
-                value = _cell(metric_value(entry["metrics"], metric))
-                cells.append(value + (" DIVERGED" if entry["metrics"].get("diverged") else ""))
-        table.add_row(*cells)
-    console.print(table)
-
-
 def register(app: typer.Typer) -> None:
     """Add ``sweep`` to the ``swell`` app."""
 
     @app.command("sweep")
+    @reports_errors
     def sweep(
         scenario: str = typer.Argument(
             ..., help="a shipped scenario name (see `swell scenarios`) or a .toml file"
         ),
-        sets: list[str] = typer.Option(
-            [],
-            "--set",
-            help="KEY=V1,V2,...: a dotted key of the scenario file (methods[2].horizon, "
-            "methods[peec_L10].horizon, base.hs, sensor.latency, duration) and its values, "
-            "written as TOML values; repeat for more parameters (grid of all combinations)",
-        ),
+        sets: list[str] = typer.Option([], "--set", help=SET_HELP),
         zip_mode: bool = typer.Option(
             False, "--zip", help="take the value lists side by side instead of their grid"
         ),
         workers: int | None = typer.Option(
             None, "--workers", help="local worker processes (default: one per core; 1: no Dask)"
         ),
-        scheduler: str | None = typer.Option(
-            None,
-            "--scheduler",
-            help="address of an existing Dask scheduler (tcp://host:8786), or 'sync' to run "
-            "in this process",
-        ),
+        scheduler: str | None = typer.Option(None, "--scheduler", help=SCHEDULER_HELP),
         duration: float | None = typer.Option(
             None, "--duration", help="shorten every variant's controlled time (s)"
         ),
-        metric: str | None = typer.Option(
-            None,
-            "--metric",
-            help="metric to plot: position_error_mm.mean (default), sum_abs_torque_Nm.mean "
-            "(default for torque-level scenarios), max_joint_speed_ratio, ...",
-        ),
+        metric: str | None = typer.Option(None, "--metric", help=METRIC_HELP),
         out: Path = typer.Option(..., "--out", help="output folder"),
     ) -> None:
         """Sweep scenario parameters over local processes or a Dask cluster: table and plot."""
-        from swell.robots.ik import UnreachableError
-        from swell.sim.scenario import ScenarioError
-        from swell.sim.sweep import SweepError
-
-        try:
-            code = sweep_and_report(
-                scenario, sets, out, zip_mode, workers, scheduler, duration, metric
-            )
-        except (SweepError, ScenarioError, UnreachableError, FileNotFoundError) as exc:
-            Console(stderr=True).print(f"[red]error:[/] {exc}")
-            raise typer.Exit(2) from exc
+        code = sweep_and_report(scenario, sets, out, zip_mode, workers, scheduler, duration, metric)
         if code:
             raise typer.Exit(code)

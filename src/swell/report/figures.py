@@ -14,8 +14,8 @@ None when the figure does not apply (no base motion logged, only sweep entries, 
 - ``joint_torques_and_positions`` (torque-level runs): per joint, |tau| / effort limit and the
   joint position with its limits, one line per method (Figs. 5.5, 5.6 and 6.4).
 
-Figures are built as ``matplotlib.figure.Figure`` objects, not through ``pyplot``: no GUI
-backend is touched and nothing stays registered after the file is written.
+The two torque-level figures are drawn by ``swell.report.torque_figures``, the shared colours
+and saving by ``swell.report.plotting``; ``write_figures`` draws every figure that applies.
 """
 
 from __future__ import annotations
@@ -28,59 +28,22 @@ import pinocchio as pin
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
+from swell.report.plotting import (
+    COLORS,
+    STYLES,
+    mark_divergence,
+    method_colors,
+    overview_methods,
+    run_time,
+    save_figure,
+)
 from swell.report.tables import axis_label, display_name, is_diverged
+from swell.report.torque_figures import joint_torques_and_positions, torque_over_time
 from swell.robots import Robot
 from swell.sim.result import MethodResult, ScenarioResult, Sweep
 
-DPI = 120
-_COLORS = (
-    "#1f77b4",
-    "#ff7f0e",
-    "#2ca02c",
-    "#9467bd",
-    "#8c564b",
-    "#e377c2",
-    "#17becf",
-    "#bcbd22",
-    "#7f7f7f",
-    "#d62728",
-)
-_STYLES = ("-", "--", ":", "-.")
-
 
 # ---------------------------------------------------------------- helpers
-def method_colors(result: ScenarioResult) -> dict[str, str]:
-    """A stable colour per method (the order of ``result.methods``), shared by every figure."""
-    return {name: _COLORS[i % len(_COLORS)] for i, name in enumerate(result.methods)}
-
-
-def overview_methods(result: ScenarioResult) -> list[MethodResult]:
-    """Methods drawn in the time-series figures: those whose name has no ``@`` (sweep entry)."""
-    return [m for name, m in result.methods.items() if "@" not in name]
-
-
-def _save(fig: Figure, path: Path) -> Path:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=DPI, pil_kwargs={"compress_level": 3})
-    fig.clear()
-    return path
-
-
-def _time(m: MethodResult) -> np.ndarray:
-    return m.log.t[: m.log.n]
-
-
-def _mark_divergence(ax, m: MethodResult, y: np.ndarray) -> None:
-    """A red X at the last logged tick of a diverged run, annotated ``diverged``."""
-    if not is_diverged(m) or m.log.n == 0:
-        return
-    t_end = float(m.log.t[m.log.n - 1])
-    y_end = float(y[-1]) if np.isfinite(y[-1]) else float(np.nanmax(y, initial=0.0))
-    ax.plot([t_end], [y_end], "x", color="red", markersize=9, markeredgewidth=2)
-    ax.annotate("diverged", (t_end, y_end), xytext=(4, 4), textcoords="offset points", color="red")
-
-
 def joint_unit(robot: Robot, j: int) -> str:
     """``rad/s`` for a revolute joint, ``m/s`` for a prismatic one."""
     short = robot.model.joints[j + 1].shortname()
@@ -115,14 +78,14 @@ def error_over_time(result: ScenarioResult, path: Path) -> Path | None:
     fig.subplots_adjust(left=0.09, right=0.97, top=0.92, bottom=0.09, hspace=0.08)
     ax_p, ax_a = fig.subplots(2, 1, sharex=True)
     for m in methods:
-        t = _time(m)
+        t = run_time(m)
         err = m.log.position_error_norm * 1000.0
         ang = np.degrees(m.log.angle_error[: m.log.n])
         label = display_name(m) + (" (diverged)" if is_diverged(m) else "")
         ax_p.plot(t, err, color=colors[m.name], lw=1.0, label=label)
         ax_a.plot(t, ang, color=colors[m.name], lw=1.0, label=label)
-        _mark_divergence(ax_p, m, err)
-        _mark_divergence(ax_a, m, ang)
+        mark_divergence(ax_p, m, err)
+        mark_divergence(ax_a, m, ang)
     ax_p.set_ylabel("position error norm (mm)")
     ax_a.set_ylabel("angle error (deg)")
     ax_a.set_xlabel("time (s)")
@@ -131,7 +94,7 @@ def error_over_time(result: ScenarioResult, path: Path) -> Path | None:
         ax.set_ylim(bottom=0.0)
     ax_p.legend(loc="upper right", fontsize="small")
     fig.suptitle(f"{result.scenario}: end-effector tracking error")
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 # ---------------------------------------------------------------- joint speeds
@@ -182,7 +145,7 @@ def joint_speeds(result: ScenarioResult, path: Path) -> Path | None:
     for j in range(nv):
         ax = axes[j]
         for m in methods:
-            ax.plot(_time(m), m.log.dq_command[: m.log.n, j], color=colors[m.name], lw=0.9)
+            ax.plot(run_time(m), m.log.dq_command[: m.log.n, j], color=colors[m.name], lw=0.9)
         for g, (limit, members) in enumerate(groups):
             color = "black" if g == 0 else colors[members[0].name]
             if np.isfinite(limit[j]):
@@ -207,7 +170,7 @@ def joint_speeds(result: ScenarioResult, path: Path) -> Path | None:
     else:
         fig.legend(handles=handles, loc="lower center", ncols=2, fontsize="small")
     fig.suptitle(f"{result.scenario}: commanded joint speeds and limits")
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 # ---------------------------------------------------------------- base motion
@@ -247,7 +210,7 @@ def base_motion(result: ScenarioResult, path: Path) -> Path | None:
         ax.grid(True, alpha=0.3)
         ax.legend(loc="upper right", fontsize="small", ncols=3)
     fig.suptitle(f"{result.scenario}: base motion in the world frame")
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 # ---------------------------------------------------------------- arm snapshots
@@ -356,7 +319,7 @@ def arm_snapshots(result: ScenarioResult, path: Path, instants: int = 4) -> Path
         ax.set_title(f"{display_name(m)}\n{subtitle}", fontsize="medium")
         ax.legend(loc="upper left", fontsize="x-small")
     fig.suptitle(f"{result.scenario}: arm in the world frame (base triad: x red, y green, z blue)")
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def _instant_colors(count: int) -> list[tuple[float, ...]]:
@@ -393,12 +356,12 @@ def sweep(result: ScenarioResult, path: Path) -> Path | None:
     ax = fig.subplots()
     finite: list[float] = []
     for i, (method, conds) in enumerate(sw.series.items()):
-        color = _COLORS[i % len(_COLORS)]
+        color = COLORS[i % len(COLORS)]
         for cond, values in conds.items():
             y = np.full(len(x), np.nan)
             vals = np.asarray(values, dtype=float)[: len(x)]
             y[: len(vals)] = vals
-            style = _STYLES[conditions.index(cond) % len(_STYLES)]
+            style = STYLES[conditions.index(cond) % len(STYLES)]
             label = f"{method} ({cond})" if cond else method
             ax.plot(x, y, style, marker="o", ms=4, color=color, label=label)
             finite += [v for v in y if np.isfinite(v) and v > 0]
@@ -443,84 +406,7 @@ def sweep(result: ScenarioResult, path: Path) -> Path | None:
         labels.append("diverged")
     ax.legend(handles, labels, fontsize="small", loc="best")
     fig.suptitle(f"{result.scenario}: mean position error against {axis_label(sw.parameter)}")
-    return _save(fig, path)
-
-
-# ---------------------------------------------------------------- torque level (Chapters 5-6)
-def _torque_methods(result: ScenarioResult) -> list[MethodResult]:
-    return [m for m in overview_methods(result) if m.log.n > 0 and m.log.tau_applied is not None]
-
-
-def torque_over_time(result: ScenarioResult, path: Path) -> Path | None:
-    """Sum of absolute applied joint torques (N m) against time, one line per method (Fig. 5.4).
-
-    The mean of this curve is the figure of Table 5.2. Skipped (None) for kinematic runs.
-    """
-    methods = _torque_methods(result)
-    if not methods:
-        return None
-    colors = method_colors(result)
-    fig = Figure(figsize=(9, 4.5))
-    fig.subplots_adjust(left=0.09, right=0.97, top=0.9, bottom=0.12)
-    ax = fig.subplots()
-    for m in methods:
-        total = np.abs(m.log.tau_applied[: m.log.n]).sum(axis=1)
-        label = f"{display_name(m)} (mean {total.mean():.1f} N m)"
-        ax.plot(_time(m), total, color=colors[m.name], lw=1.0, label=label)
-        _mark_divergence(ax, m, total)
-    ax.set_xlabel("time (s)")
-    ax.set_ylabel("sum of |joint torque| (N m)")
-    ax.grid(True, alpha=0.3)
-    ax.set_ylim(bottom=0.0)
-    ax.legend(loc="lower left", fontsize="small", ncol=2, framealpha=0.9)
-    fig.suptitle(f"{result.scenario}: joint torque (Table 5.2's quantity)")
-    return _save(fig, path)
-
-
-def joint_torques_and_positions(result: ScenarioResult, path: Path) -> Path | None:
-    """Per joint: |tau| over its effort limit, and the joint position with its limits (dashed).
-
-    Like Figs. 5.5-5.6 and 6.4: which joint a method loads, and which one drifts into a limit.
-    Skipped (None) for kinematic runs.
-    """
-    methods = _torque_methods(result)
-    if not methods:
-        return None
-    colors = method_colors(result)
-    nv = methods[0].log.tau_applied.shape[1]
-    height = 1.7 * nv + 1.6
-    fig = Figure(figsize=(11, height))
-    fig.subplots_adjust(
-        left=0.08, right=0.98, top=1 - 0.5 / height, bottom=1.0 / height, hspace=0.15, wspace=0.18
-    )
-    axes = fig.subplots(nv, 2, sharex=True, squeeze=False)
-    for m in methods:
-        t = _time(m)
-        n = m.log.n
-        limit = np.where(np.isfinite(m.log.effort_limit), m.log.effort_limit, np.nan)
-        ratio = np.abs(m.log.tau_command[:n]) / limit
-        for j in range(nv):
-            axes[j, 0].plot(t, ratio[:, j], color=colors[m.name], lw=0.8, label=display_name(m))
-            axes[j, 1].plot(t, m.log.q[:n, j], color=colors[m.name], lw=0.8)
-    first = methods[0].log
-    for j in range(nv):
-        axes[j, 0].axhline(1.0, color="0.3", ls="--", lw=0.8)
-        axes[j, 0].set_ylabel(f"joint {j + 1}\n|tau|/limit")
-        axes[j, 0].set_ylim(bottom=0.0)
-        if first.lower is not None and first.upper is not None:
-            for bound in (first.lower[j], first.upper[j]):
-                if np.isfinite(bound):
-                    axes[j, 1].axhline(bound, color="0.3", ls="--", lw=0.8)
-        axes[j, 1].set_ylabel("q (rad)")
-        for ax in axes[j]:
-            ax.grid(True, alpha=0.3)
-    axes[0, 0].set_title("demanded torque over its limit")
-    axes[0, 1].set_title("joint position and its limits")
-    axes[-1, 0].set_xlabel("time (s)")
-    axes[-1, 1].set_xlabel("time (s)")
-    handles, labels = axes[0, 0].get_legend_handles_labels()
-    fig.legend(handles, labels, loc="lower center", fontsize="small", ncol=3, frameon=False)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 FIGURES: dict[str, Callable[[ScenarioResult, Path], Path | None]] = {

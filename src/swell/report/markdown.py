@@ -1,8 +1,10 @@
 """``report.md``: the written report of a scenario run, with its tables and figures.
 
 ``write_report`` draws the figures (``swell.report.figures``) into the output directory and
-writes ``report.md`` next to them, linking each PNG by a relative path. It does not write
-``metrics.json`` or the time series: the runner does.
+writes ``report.md`` next to them, linking each PNG by a relative path. Sections: settings,
+results (Tables 4.2/4.3 layout), diverged runs, the scenario's sweep, the joint torques of
+torque-level methods (Table 5.2, ``swell.report.torque``), notes, figures, how to reproduce.
+``swell.report.outputs.write_run`` adds ``metrics.json`` and the time series.
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ from swell.report.tables import (
     markdown_tables,
     sweep_table_markdown,
 )
+from swell.report.torque import torque_markdown
 from swell.sim.result import ScenarioResult
 
 CAPTIONS = {
@@ -120,6 +123,9 @@ def report_markdown(result: ScenarioResult, figures: Mapping[str, Path], out_dir
             + sweep_table_markdown(result.sweep)
         )
         parts.append(sweep_text)
+    torque = torque_markdown(result)
+    if torque:
+        parts.append(torque.rstrip("\n"))
     if result.notes:
         parts.append("## Notes\n\n" + "\n".join(f"- {note}" for note in result.notes))
 

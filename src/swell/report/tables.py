@@ -113,17 +113,17 @@ def _stat(method: MethodResult, metric: str, stat: str) -> Any:
     return (method.metrics.get(metric) or {}).get(stat)
 
 
-def _md_row(cells: Sequence[str]) -> str:
+def markdown_row(cells: Sequence[str]) -> str:
     return "| " + " | ".join(c.replace("|", "\\|") for c in cells) + " |"
 
 
-def _md_table(header: Sequence[str], rows: Sequence[Sequence[str]], align: str = "") -> str:
+def markdown_table(header: Sequence[str], rows: Sequence[Sequence[str]], align: str = "") -> str:
     """A GitHub-flavoured Markdown table; first column left-aligned, the rest right-aligned."""
     seps = [":---"] + ["---:"] * (len(header) - 1)
     if align:
         seps = [{"l": ":---", "r": "---:", "c": ":---:"}[a] for a in align]
-    lines = [_md_row(header), _md_row(seps)]
-    lines += [_md_row(r) for r in rows]
+    lines = [markdown_row(header), markdown_row(seps)]
+    lines += [markdown_row(r) for r in rows]
     return "\n".join(lines)
 
 
@@ -210,7 +210,7 @@ def error_table_markdown(result: ScenarioResult, metric: str) -> str:
         cells += [fmt_number(_stat(method, metric, s)) for s in _STATS]
         cells.append(improvement_text(result, name, metric))
         rows.append(cells)
-    return _md_table(["method", "mean", "min", "max", "rms", "mean improvement"], rows)
+    return markdown_table(["method", "mean", "min", "max", "rms", "mean improvement"], rows)
 
 
 def limits_table_markdown(result: ScenarioResult) -> str:
@@ -248,7 +248,7 @@ def limits_table_markdown(result: ScenarioResult) -> str:
     if rejections:
         header.append("forecast rejections")
     header += ["step p50 (us)", "step p99 (us)", "status"]
-    return _md_table(header, rows, align="l" + "r" * (len(header) - 2) + "l")
+    return markdown_table(header, rows, align="l" + "r" * (len(header) - 2) + "l")
 
 
 def markdown_tables(result: ScenarioResult) -> str:
@@ -302,7 +302,7 @@ def sweep_table_markdown(sweep: Sweep) -> str:
             else:
                 cells.append(fmt_number(_sweep_value(sweep, m, c, i)))
         rows.append(cells)
-    text = _md_table([label] + [column(m, c) for m, c in columns], rows)
+    text = markdown_table([label] + [column(m, c) for m, c in columns], rows)
 
     methods = list(sweep.series)
     if len(methods) < 2:
@@ -322,7 +322,7 @@ def sweep_table_markdown(sweep: Sweep) -> str:
     header = [label] + [column(m, c) for m, c in others]
     text += (
         f"\n\nReduction of the mean position error against `{reference}` under the same "
-        f"condition and {label} (n/a where either run diverged):\n\n" + _md_table(header, rows)
+        f"condition and {label} (n/a where either run diverged):\n\n" + markdown_table(header, rows)
     )
     return text
 

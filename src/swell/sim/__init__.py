@@ -15,7 +15,6 @@ from swell.sim.sweep import (
     build_variants,
     parse_set,
     run_sweep,
-    write_sweep,
 )
 from swell.sim.torque_plant import BaseSamples, TorquePlant
 from swell.sim.torque_runner import TorqueLoopConfig, run_torque_loop
@@ -43,5 +42,4 @@ __all__ = [
     "build_variants",
     "parse_set",
     "run_sweep",
-    "write_sweep",
 ]

@@ -171,25 +171,40 @@ class RunLog:
     def position_error_norm(self) -> np.ndarray:
         return np.linalg.norm(self.position_error[: self.n], axis=1)
 
-    def save_npz(self, path: str | Path) -> Path:
-        """Write the time series (SI units: s, rad, rad/s, m) to a compressed .npz."""
-        path = Path(path)
+    def arrays(self) -> dict[str, np.ndarray]:
+        """Every time series trimmed to the ``n`` ticks that ran (SI units: s, rad, rad/s, m, N m).
+
+        Keys: ``t``, ``q``, ``dq``, ``dq_command``, ``velocity_limit`` (nv,), ``position_error``,
+        ``angle_error``, ``ee_position``, ``step_time``, ``saturated``, ``fallback``; the torque
+        series of ``torque_arrays`` for a torque-level run; ``base_position`` (n, 3) and
+        ``base_rotation`` (n, 3, 3), world frame, when the base motion was logged. The one export
+        of a log: ``save_npz`` writes it, and so does the report's ``timeseries.npz``.
+        """
         n = self.n
-        np.savez_compressed(
-            path,
-            t=self.t[:n],
-            q=self.q[:n],
-            dq=self.dq[:n],
-            dq_command=self.dq_command[:n],
-            velocity_limit=self.velocity_limit,
-            position_error=self.position_error[:n],
-            angle_error=self.angle_error[:n],
-            ee_position=self.ee_position[:n],
-            step_time=self.step_time[:n],
-            saturated=self.saturated[:n],
-            fallback=self.fallback[:n],
+        out = {
+            "t": self.t[:n],
+            "q": self.q[:n],
+            "dq": self.dq[:n],
+            "dq_command": self.dq_command[:n],
+            "velocity_limit": self.velocity_limit,
+            "position_error": self.position_error[:n],
+            "angle_error": self.angle_error[:n],
+            "ee_position": self.ee_position[:n],
+            "step_time": self.step_time[:n],
+            "saturated": self.saturated[:n],
+            "fallback": self.fallback[:n],
             **self.torque_arrays(),
-        )
+        }
+        if self.base_positions is not None:
+            out["base_position"] = self.base_positions[:n]
+        if self.base_rotations is not None:
+            out["base_rotation"] = self.base_rotations[:n]
+        return out
+
+    def save_npz(self, path: str | Path) -> Path:
+        """Write ``arrays()`` to a compressed .npz."""
+        path = Path(path)
+        np.savez_compressed(path, **self.arrays())
         return path
 
     def torque_arrays(self) -> dict[str, np.ndarray]:

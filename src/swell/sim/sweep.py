@@ -20,18 +20,14 @@ settings and labels of each method, as JSON types), never robot models or logs. 
 seeded, so a variant's metrics do not depend on where it ran; only the wall-clock timings
 (``TIMING_METRICS``) do.
 
-Outputs (``write_sweep``): ``sweep.csv`` and ``sweep.md`` (one row per variant x method, and one
-per failed variant), ``sweep.json`` (settings and every metric) and ``sweep_METRIC.png`` (the
-chosen metric against the first parameter, one line per method).
+``run_sweep`` returns a ``SweepResult``; its files (``sweep.csv``, ``sweep.md``, ``sweep.json``
+and ``sweep_METRIC.png``) are written by ``swell.report.sweep.write_sweep``.
 """
 
 from __future__ import annotations
 
 import copy
-import csv
 import itertools
-import json
-import math
 import os
 import re
 import time
@@ -42,58 +38,11 @@ from pathlib import Path
 from typing import Any
 
 from swell.errors import SweepError
-from swell.sim.scenario import (
-    TORQUE_CONTROLLERS,
-    ScenarioError,
-    load_scenario_data,
-    parse_scenario,
-)
+from swell.sim.scenario import ScenarioError, load_scenario_data, parse_scenario
 
 MODES = ("grid", "zip")
 SYNC = "sync"  # scheduler value: run in this process, without Dask
 TIMING_METRICS = ("step_time_us",)  # wall-clock measurements: differ from run to run
-DEFAULT_METRIC = "position_error_mm.mean"
-DEFAULT_TORQUE_METRIC = "sum_abs_torque_Nm.mean"
-
-# The table columns: (metric path, header); the torque ones only when a torque method ran.
-COLUMNS = (
-    ("position_error_mm.mean", "pos. error mean (mm)"),
-    ("position_error_mm.max", "pos. error max (mm)"),
-    ("angle_error_deg.mean", "angle mean (deg)"),
-    ("max_joint_speed_ratio", "max qd/limit (commanded)"),
-)
-TORQUE_COLUMNS = (
-    ("max_joint_speed_ratio_actual", "max qd/limit (simulated)"),
-    ("sum_abs_torque_Nm.mean", "mean sum |tau| (N m)"),
-    ("torque_limit_violations", "torque limit ticks"),
-)
-
-# Top-level metric names of ``swell.sim.metrics.run_metrics`` (velocity and torque level), to
-# check ``--metric`` before a sweep runs (a test checks this against real metrics).
-KNOWN_METRICS = (
-    "position_error_mm",
-    "angle_error_deg",
-    "max_joint_speed_ratio",
-    "joint_speed_violations",
-    "qp_failures",
-    "qp_solves",
-    "forecast_rejections",
-    "step_time_us",
-    "saturated_ticks",
-    "position_limit_hits",
-    "diverged",
-    "first_joint_limit_s",
-    "first_joint_limit_joint",
-    "sum_abs_torque_Nm",
-    "max_torque_ratio",
-    "torque_limit_violations",
-    "controller_torque_clips",
-    "plant_torque_clips",
-    "joint_limit_violations",
-    "max_joint_speed_ratio_actual",
-    "joint_speed_violations_actual",
-)
-_STAT_NAMES = ("mean", "min", "max", "rms", "p50", "p99")
 
 
 # ---------------------------------------------------------------------------- parameters
@@ -399,18 +348,6 @@ class VariantResult:
     def describe(self) -> str:
         return ", ".join(f"{k}={v!r}" for k, v in self.params.items())
 
-    def document(self) -> dict:
-        return {
-            "index": self.index,
-            "parameters": dict(self.params),
-            "status": self.status,
-            "error": self.error,
-            "baseline": self.baseline,
-            "notes": list(self.notes),
-            "elapsed_s": self.elapsed_s,
-            "methods": self.methods,
-        }
-
 
 @dataclass
 class SweepResult:
@@ -431,67 +368,6 @@ class SweepResult:
     @property
     def torque_level(self) -> bool:
         return any(m.get("torque_level") for v in self.variants for m in v.methods.values())
-
-    def default_metric(self) -> str:
-        return DEFAULT_TORQUE_METRIC if self.torque_level else DEFAULT_METRIC
-
-    def columns(self) -> list[tuple[str, str]]:
-        return list(COLUMNS) + (list(TORQUE_COLUMNS) if self.torque_level else [])
-
-    def rows(self) -> list[dict[str, Any]]:
-        """One row per variant x method (and one per failed variant): the parameter values,
-        ``method``, ``status``, the main metrics (``COLUMNS``), ``diverged`` and ``error``."""
-        metrics = [path for path, _ in self.columns()]
-        out = []
-        for v in self.variants:
-            base = {p.key: v.params[p.key] for p in self.parameters}
-            if v.status != "ok":
-                row = {**base, "method": "", "status": v.status}
-                row.update({path: None for path in metrics})
-                out.append({**row, "diverged": None, "error": v.error})
-                continue
-            for name, m in v.methods.items():
-                row = {**base, "method": name, "status": "ok"}
-                row.update({path: metric_value(m["metrics"], path) for path in metrics})
-                diverged = bool(m["metrics"].get("diverged", False))
-                reason = m["metrics"].get("divergence", "") if diverged else ""
-                out.append({**row, "diverged": diverged, "error": reason or ""})
-        return out
-
-    def document(self) -> dict:
-        """The ``sweep.json`` content: settings and every variant's metrics."""
-        return {
-            "scenario": self.scenario,
-            "source": self.source,
-            "mode": self.mode,
-            "duration": self.duration,
-            "parameters": [{"key": p.key, "values": list(p.values)} for p in self.parameters],
-            "runner": dict(self.runner),
-            "failures": len(self.failures),
-            "variants": [v.document() for v in self.variants],
-        }
-
-
-def metric_value(metrics: dict, path: str) -> Any:
-    """The value at the dotted ``path`` (``position_error_mm.mean``) of a metrics dict, or
-    None where it is missing."""
-    node: Any = metrics
-    for part in path.split("."):
-        if not isinstance(node, dict) or part not in node:
-            return None
-        node = node[part]
-    return node
-
-
-def check_metric(path: str) -> None:
-    """``SweepError`` unless ``path`` names a scalar metric of ``run_metrics``."""
-    head, _, stat = path.partition(".")
-    if head not in KNOWN_METRICS or (stat and stat not in _STAT_NAMES) or "." in stat:
-        raise SweepError(
-            f"unknown metric {path!r}; e.g. {DEFAULT_METRIC!r}, {DEFAULT_TORQUE_METRIC!r}, "
-            f"'max_joint_speed_ratio'; metrics: {list(KNOWN_METRICS)} (statistics with "
-            f".mean/.min/.max/.rms, step_time_us with .p50/.p99)"
-        )
 
 
 VariantProgress = Callable[[int, int, VariantResult], None]  # (done, total, the one just done)
@@ -619,180 +495,3 @@ def _run_dask(
                 outcome = future.result()
             finish(variant, outcome)
     return runner
-
-
-# ---------------------------------------------------------------------------- outputs
-def _cell(value: Any) -> str:
-    from swell.report.tables import fmt_number
-
-    if value is None:
-        return "n/a"
-    if isinstance(value, bool):
-        return "yes" if value else "no"
-    if isinstance(value, int):
-        return str(value)
-    if isinstance(value, float):
-        return fmt_number(value, 3)
-    return str(value)
-
-
-def sweep_markdown(result: SweepResult, plot: Path | None = None) -> str:
-    """``sweep.md``: settings, one table row per variant x method, the failures."""
-    from swell.report.tables import _md_table
-
-    keys = [p.key for p in result.parameters]
-    columns = result.columns()
-    header = [*keys, "method", *[h for _, h in columns], "diverged"]
-    rows = []
-    for row in result.rows():
-        if row["status"] != "ok":
-            continue
-        cells = [str(row[k]) for k in keys] + [row["method"]]
-        cells += [_cell(row[path]) for path, _ in columns]
-        cells.append("DIVERGED" if row["diverged"] else "no")
-        rows.append(cells)
-    params = "; ".join(f"`{p.key}` = {', '.join(map(repr, p.values))}" for p in result.parameters)
-    runner = result.runner
-    lines = [
-        f"# Sweep: {result.scenario}",
-        "",
-        f"- scenario: `{result.source}`",
-        f"- parameters ({result.mode}): {params}",
-        f"- variants: {len(result.variants)}, failed: {len(result.failures)}",
-    ]
-    if result.duration is not None:
-        lines.append(f"- duration: shortened to {result.duration:g} s")
-    if runner:
-        lines.append(
-            f"- ran on: {runner.get('scheduler')}, {runner.get('workers')} worker(s), "
-            f"{runner.get('wall_time_s', float('nan')):.1f} s wall time"
-        )
-    lines += [
-        "",
-        _md_table(header, rows, "l" * (len(keys) + 1) + "r" * (len(header) - 1 - len(keys))),
-    ]
-    lines += [
-        "",
-        "max qd/limit (commanded) is the largest commanded joint speed over its limit; for "
-        "torque-level methods the simulated one is in its own column (torque control does not "
-        "bound joint speed).",
-    ]
-    if result.failures:
-        lines += ["", "## Failed variants", ""]
-        lines += [f"- {v.describe()} ({v.status}): {v.error}" for v in result.failures]
-    if plot is not None:
-        lines += ["", "## Figure", "", f"![{plot.stem}]({plot.name})"]
-    return "\n".join(lines) + "\n"
-
-
-def _jsonable(obj: Any) -> Any:
-    from swell.sim.result import _jsonable as plain
-
-    return plain(obj)
-
-
-def _is_number(value: Any) -> bool:
-    return isinstance(value, int | float) and not isinstance(value, bool)
-
-
-def plot_sweep(result: SweepResult, metric: str, path: Path) -> Path:
-    """``metric`` against the first parameter: one line per method (and per combination of the
-    other parameters, in grid mode); diverged points marked with a red X, failed ones absent."""
-    import numpy as np
-    from matplotlib.figure import Figure
-
-    from swell.report.figures import _COLORS, _STYLES, _save
-
-    first = result.parameters[0]
-    others = [p.key for p in result.parameters[1:]] if result.mode == "grid" else []
-    values = list(first.values)
-    numeric = all(_is_number(v) for v in values)
-    x_of = {repr(v): (float(v) if numeric else float(i)) for i, v in enumerate(values)}
-    lines: dict[tuple[str, tuple], dict[float, tuple[float, bool]]] = {}
-    methods: list[str] = []
-    for v in result.variants:
-        for name, m in v.methods.items():
-            if name not in methods:
-                methods.append(name)
-            y = metric_value(m["metrics"], metric)
-            y = float(y) if _is_number(y) else float("nan")
-            other = tuple((k, repr(v.params[k])) for k in others)  # hashable
-            diverged = bool(m["metrics"].get("diverged", False))
-            lines.setdefault((name, other), {})[x_of[repr(v.params[first.key])]] = (y, diverged)
-    combos: list[tuple] = []
-    for _, other in lines:
-        if other not in combos:
-            combos.append(other)
-    fig = Figure(figsize=(8, 5))
-    fig.subplots_adjust(left=0.11, right=0.97, top=0.9, bottom=0.12)
-    ax = fig.subplots()
-    any_diverged = False
-    for (name, other), points in lines.items():
-        xs = sorted(points)
-        ys = np.array([points[x][0] for x in xs])
-        color = _COLORS[methods.index(name) % len(_COLORS)]
-        style = _STYLES[combos.index(other) % len(_STYLES)]
-        label = name + ("" if not other else " (" + ", ".join(f"{k}={v}" for k, v in other) + ")")
-        ax.plot(xs, ys, style, marker="o", ms=4, color=color, label=label)
-        bad = [x for x in xs if points[x][1]]
-        if bad:
-            any_diverged = True
-            ax.plot(bad, [points[x][0] for x in bad], "x", color="red", ms=9, mew=2.2)
-    if any_diverged:
-        ax.plot([], [], "x", color="red", ms=9, mew=2.2, label="diverged")
-    finite = [y for pts in lines.values() for y, _ in pts.values() if math.isfinite(y) and y > 0]
-    if finite and max(finite) / min(finite) > 20.0:  # methods orders of magnitude apart
-        ax.set_yscale("log")
-    if not numeric:
-        ax.set_xticks([x_of[repr(v)] for v in values], [str(v) for v in values])
-    ax.set_xlabel(first.key)
-    ax.set_ylabel(metric)
-    ax.grid(True, alpha=0.3)
-    if lines:
-        ax.legend(fontsize="small", loc="best")
-    fails = len(result.failures)
-    note = f" ({fails} variant(s) failed, not shown)" if fails else ""
-    fig.suptitle(f"{result.scenario}: {metric} against {first.key}{note}", fontsize="medium")
-    return _save(fig, path)
-
-
-def write_sweep(result: SweepResult, out_dir: Path, metric: str | None = None) -> dict[str, Path]:
-    """``sweep.csv``, ``sweep.md``, ``sweep.json`` and ``sweep_METRIC.png`` in ``out_dir``."""
-    metric = metric or result.default_metric()
-    check_metric(metric)
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    rows = result.rows()
-    csv_path = out_dir / "sweep.csv"
-    fields = [p.key for p in result.parameters] + ["method", "status"]
-    fields += [path for path, _ in result.columns()] + ["diverged", "error"]
-    with csv_path.open("w", newline="", encoding="utf-8") as fh:
-        writer = csv.DictWriter(fh, fieldnames=fields)
-        writer.writeheader()
-        for row in rows:
-            writer.writerow({k: _csv_cell(row[k]) for k in fields})
-    json_path = out_dir / "sweep.json"
-    document = result.document()
-    document["metric"] = metric
-    json_path.write_text(json.dumps(_jsonable(document), indent=2) + "\n", encoding="utf-8")
-    safe = re.sub(r"[^A-Za-z0-9_.-]+", "_", metric)
-    plot = plot_sweep(result, metric, out_dir / f"sweep_{safe}.png")
-    md_path = out_dir / "sweep.md"
-    md_path.write_text(sweep_markdown(result, plot), encoding="utf-8")
-    return {"csv": csv_path, "markdown": md_path, "json": json_path, "plot": plot}
-
-
-def _csv_cell(value: Any) -> Any:
-    if value is None or (isinstance(value, float) and not math.isfinite(value)):
-        return ""
-    if isinstance(value, list | dict):
-        return json.dumps(value)
-    return value
-
-
-def torque_scenario(data: dict) -> bool:
-    """True if any method of the TOML ``data`` is torque-level (its default metric is torque)."""
-    return any(
-        isinstance(m, dict) and m.get("controller") in TORQUE_CONTROLLERS
-        for m in data.get("methods", [])
-    )

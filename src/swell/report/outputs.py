@@ -1,0 +1,56 @@
+"""The output folder of a scenario run: ``write_run`` writes every file ``swell run`` leaves.
+
+- ``metrics.json``: ``ScenarioResult.metrics_document()`` (schema ``swell.sim.result``);
+- ``timeseries.npz``: every method's ``RunLog.arrays()``, keys ``METHOD/signal``
+  (``pid/t``, ``peec_L10/position_error``, ``wln_tuned/tau_applied``...);
+- ``report.md`` and the PNG figures (``swell.report.markdown.write_report``).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from swell.report.markdown import write_report
+from swell.sim.result import ScenarioResult
+
+
+def write_metrics(result: ScenarioResult, path: Path) -> Path:
+    """``metrics.json``: the metrics and settings of every method, as JSON."""
+    path = Path(path)
+    path.write_text(json.dumps(result.metrics_document(), indent=2) + "\n")
+    return path
+
+
+def timeseries_arrays(result: ScenarioResult) -> dict[str, np.ndarray]:
+    """Every method's time series (``RunLog.arrays()``), keyed ``METHOD/signal``."""
+    return {
+        f"{name}/{key}": value
+        for name, method in result.methods.items()
+        for key, value in method.log.arrays().items()
+    }
+
+
+def write_timeseries(result: ScenarioResult, path: Path) -> Path:
+    """``timeseries.npz``: ``timeseries_arrays(result)``, compressed."""
+    path = Path(path)
+    np.savez_compressed(path, **timeseries_arrays(result))
+    return path
+
+
+def write_run(result: ScenarioResult, out_dir: Path) -> dict[str, Path]:
+    """``metrics.json``, ``timeseries.npz``, ``report.md`` and the figures in ``out_dir``.
+
+    Returns ``{"metrics": ..., "timeseries": ..., "report": ..., FIGURE: ...}`` in that order
+    (the figures that apply, as ``write_report`` returns them).
+    """
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    files = {
+        "metrics": write_metrics(result, out_dir / "metrics.json"),
+        "timeseries": write_timeseries(result, out_dir / "timeseries.npz"),
+    }
+    files.update(write_report(result, out_dir))
+    return files
