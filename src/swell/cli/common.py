@@ -28,6 +28,7 @@ from rich.text import Text
 
 from swell.errors import SwellError
 
+SCENARIO_HELP = "a shipped scenario name (see `swell scenarios`) or a .toml file"
 EXIT_USAGE = 2  # a SwellError or a bad path: the user's input, not a bug
 # A path the user gave that cannot be read or written: their input, not a bug.
 PATH_ERRORS = (FileNotFoundError, IsADirectoryError, NotADirectoryError, PermissionError)

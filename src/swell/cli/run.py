@@ -10,7 +10,7 @@ from pathlib import Path
 import typer
 from rich.markup import escape
 
-from swell.cli.common import console, progress_bar, reports_errors
+from swell.cli.common import SCENARIO_HELP, console, progress_bar, reports_errors
 
 DEMO_SCENARIO = "ch4_unconstrained"
 
@@ -59,9 +59,7 @@ def register(app: typer.Typer) -> None:
     @app.command("run")
     @reports_errors
     def run(
-        scenario: str = typer.Argument(
-            ..., help="a shipped scenario name (see `swell scenarios`) or a .toml file"
-        ),
+        scenario: str = typer.Argument(..., help=SCENARIO_HELP),
         out: Path | None = typer.Option(None, "--out", help="output folder (runs/NAME)"),
         duration: float | None = typer.Option(
             None, "--duration", help="shorten the controlled time (s), e.g. for a quick look"

@@ -14,7 +14,7 @@ from pathlib import Path
 import typer
 from rich.markup import escape
 
-from swell.cli.common import console, progress_bar, reports_errors
+from swell.cli.common import SCENARIO_HELP, console, progress_bar, reports_errors
 
 SET_HELP = (
     "KEY=V1,V2,...: a dotted key of the scenario file (methods[2].horizon, "
@@ -41,8 +41,9 @@ def sweep_and_report(
     metric: str | None = None,
 ) -> int:
     """Build the variants, run them with a progress bar, write the files; the exit status."""
+    from swell.errors import SweepError
     from swell.report.sweep import check_metric, scenario_metric, sweep_console_table, write_sweep
-    from swell.sim.sweep import SweepError, build_variants, parse_set, run_sweep, scenario_data
+    from swell.sim.sweep import build_variants, parse_set, run_sweep, scenario_data
 
     out_console = console()
     if not sets:
@@ -110,9 +111,7 @@ def register(app: typer.Typer) -> None:
     @app.command("sweep")
     @reports_errors
     def sweep(
-        scenario: str = typer.Argument(
-            ..., help="a shipped scenario name (see `swell scenarios`) or a .toml file"
-        ),
+        scenario: str = typer.Argument(..., help=SCENARIO_HELP),
         sets: list[str] = typer.Option([], "--set", help=SET_HELP),
         zip_mode: bool = typer.Option(
             False, "--zip", help="take the value lists side by side instead of their grid"
