@@ -7,9 +7,9 @@ import pinocchio as pin
 import pytest
 
 from swell.control import PEEC, PID, Command, Diagnostics, JointResolver, PIDFeedforward
+from swell.errors import InvalidArgumentError, UnreachableError
 from swell.forecast.pose import PoseForecaster
 from swell.motion import generate
-from swell.errors import InvalidArgumentError, UnreachableError
 from swell.sim import (
     KinematicPlant,
     LoopConfig,
