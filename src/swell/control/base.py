@@ -99,6 +99,9 @@ class Command:
             exceed the limits; the metrics report by how much).
         joint_torque: commanded joint torques (N m) for torque-level controllers, within their
             ``effort_limit``; None for velocity-level ones.
+        joint_acceleration: the joint acceleration qdd (rad/s^2) a torque command was computed
+            for (torque-level controllers; None otherwise). A plant needs it for joints that
+            have no dynamics of their own (the massless virtual joints of Section 6.4.2).
         ee_twist_base: the end-effector twist the controller asked for (base frame), if any.
         saturated: True if the controller had to scale or clip to respect a limit.
         scale: the uniform scale factor applied (1 if none).
@@ -108,6 +111,7 @@ class Command:
 
     joint_velocity: np.ndarray
     joint_torque: np.ndarray | None = None
+    joint_acceleration: np.ndarray | None = None
     ee_twist_base: np.ndarray | None = None
     saturated: bool = False
     scale: float = 1.0

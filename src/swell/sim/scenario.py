@@ -134,6 +134,12 @@ class Scenario:
     def dt(self) -> float:
         return 1.0 / self.rate
 
+    @property
+    def online_forecast(self) -> bool:
+        """Whether a method forecasts the base with an online forecaster (which needs the
+        warm-up to fill its window)."""
+        return _online_forecast(self.methods, self.forecast_model)
+
     def shortened(self, duration: float, tuning_duration: float | None = None) -> Scenario:
         """A copy that stops after ``duration`` seconds (the task keeps its timing and is cut
         short) with tuning runs no longer than that, e.g. for tests or a quick look."""
@@ -286,6 +292,52 @@ def _check_methods(methods: list[MethodSpec], wrench: WrenchSpec | None) -> None
             )
 
 
+_LEVEL_NAMES = {"kinematic": "velocity-level", "torque": "torque-level"}
+
+
+def _refuse(where: str, why: str) -> None:
+    raise ScenarioError(f"'{where}' is not used by this scenario: {why}; remove it", where)
+
+
+def _refuse_unused(data: dict, methods: list[MethodSpec], forecast_model: str) -> None:
+    """A key the scenario's loops would not read is an error, never silently ignored: a key of
+    one control level (``plant.lag``, ``[pd]``...) in a scenario without methods of that level,
+    forecaster keys where no method forecasts (or the forecast is the true motion), and the
+    warm-up where no run has one."""
+    levels = {"torque" if m.torque_level else "kinematic" for m in methods}
+    for table in keys.TABLES:
+        if table.path in ("", keys.METHOD.path):
+            continue
+        head, _, sub = table.path.partition(".")
+        node = data.get(head)
+        node = node.get(sub) if sub and isinstance(node, dict) else node
+        if not isinstance(node, dict):
+            continue
+        for key in table.keys_for(node):
+            level = table.level_of(key)
+            if key.name in node and level and level not in levels:
+                _refuse(
+                    f"{table.path}.{key.name}",
+                    f"only {_LEVEL_NAMES[level]} methods read it, and it has none",
+                )
+    forecast = data.get("forecast", {})
+    if isinstance(forecast, dict):
+        if not any(m.horizon > 0 for m in methods):
+            for name in forecast:
+                _refuse(f"forecast.{name}", "no method forecasts the base (horizon 0)")
+        if forecast_model == "perfect":
+            for name in ("window", "kalman"):
+                if name in forecast:
+                    _refuse(f"forecast.{name}", "the forecast is the true motion ('perfect')")
+    if "warmup" in data and levels == {"torque"} and not _online_forecast(methods, forecast_model):
+        _refuse("warmup", "torque-level runs without an online forecaster start at once")
+
+
+def _online_forecast(methods: list[MethodSpec], forecast_model: str) -> bool:
+    """Whether a method of the scenario forecasts the base with an online forecaster."""
+    return forecast_model != "perfect" and any(m.horizon > 0 for m in methods)
+
+
 def _required_table(data: dict, name: str) -> object:
     if name not in data:
         raise ScenarioError(f"missing table [{name}]", name)
@@ -316,6 +368,7 @@ def parse_scenario(data: dict, source: str = "") -> Scenario:
             f"'baseline' {baseline!r} is not one of the methods {names}", "baseline"
         )
     forecast, plant = tables["forecast"], tables["plant"]
+    _refuse_unused(data, methods, forecast["model"])
     sensor = tables["sensor"]
     rpm = tables["limits"]["joint_speed_rpm"]
     return Scenario(

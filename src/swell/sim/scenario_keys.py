@@ -149,17 +149,20 @@ SENSOR = TableSchema(
         *(_nonneg(name, 0.0, _NOISE_DOCS[name]) for name in SENSOR_NOISES),
         Key("seed", "int", 0, "seed of the measurement noise"),
     ),
-    "How the base pose and twist are measured.",
+    "How the base pose and twist are measured (velocity-level methods; torque-level ones get "
+    "the exact base state).",
+    level="kinematic",
 )
 
 PLANT = TableSchema(
     "plant",
     (
-        _nonneg("lag", 0.0, "kinematic plant: first-order time constant of the joint "
-                "velocity loop (s)"),
+        Key("lag", "float", 0.0, "kinematic plant: first-order time constant of the joint "
+            "velocity loop (s)", minimum=0.0, level="kinematic"),
         Key("delay_steps", "int", 0, "kinematic plant: command delay (control steps)",
-            minimum=0),
-        Key("substeps", "int", 10, "torque plant: RK4 substeps per control tick", minimum=1),
+            minimum=0, level="kinematic"),
+        Key("substeps", "int", 10, "torque plant: RK4 substeps per control tick", minimum=1,
+            level="torque"),
     ),
     "The simulated arm.",
 )  # fmt: skip
@@ -176,6 +179,7 @@ PD = TableSchema(
         )
     ),
     "Gains of the task-space PD law of the torque-level methods (Eq. 5.20).",
+    level="torque",
 )
 
 LIMITS = TableSchema(
@@ -184,6 +188,8 @@ LIMITS = TableSchema(
         Key("joint_speed_rpm", "float", None, "cap on every joint's speed (RPM; the robot's "
             "own limit if lower)", minimum=0.0, strict=True),
     ),
+    "Limits of the velocity-level methods.",
+    level="kinematic",
 )  # fmt: skip
 
 PID = TableSchema(
@@ -195,17 +201,20 @@ PID = TableSchema(
         _nonneg("ki_orientation", 1.0, "integral gain on the orientation error (App. C eq. 54)"),
     ),
     "The thesis's PID gains (the `pid` and `pid_feedforward` methods).",
+    level="kinematic",
 )
 
 TUNING = TableSchema(
     "tuning",
     (
-        Key("kp", "list", None, "PID kp values to try (required if a PID method is tuned)"),
-        Key("ki", "list", None, "PID ki values to try"),
-        Key("ko", "list", None, "PID ko values to try"),
+        Key("kp", "list", None, "PID kp values to try (required if a PID method is tuned)",
+            level="kinematic"),
+        Key("ki", "list", None, "PID ki values to try", level="kinematic"),
+        Key("ko", "list", None, "PID ko values to try", level="kinematic"),
         Key("duration", "float", None, "seconds of each tuning run (default: the scenario's "
             "duration)", minimum=0.0, strict=True),
-        Key("gamma", "list", [], "null-space damping values to try for a tuned WLN"),
+        Key("gamma", "list", [], "null-space damping values to try for a tuned WLN",
+            level="torque"),
     ),
     "The grids of the `tuned = true` baselines, scored on the scenario itself.",
 )  # fmt: skip
@@ -239,6 +248,7 @@ WRENCH = TableSchema(
             choices=WRENCH_FRAMES),
     ),
     "An external wrench the arm applies (Chapter 6): a payload's weight or a tool's force.",
+    level="torque",
 )  # fmt: skip
 
 METHOD = TableSchema(

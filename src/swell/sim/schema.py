@@ -60,6 +60,8 @@ class Key:
         length: a vector's length.
         check: a further check of the value, ``check(value, where)``, raising ``ScenarioError``
             (for choices known only at run time, such as the built-in robots), or None.
+        level: ``"kinematic"`` or ``"torque"`` if only that level's loop reads it ("" for
+            both); a scenario whose methods are all of the other level refuses it.
     """
 
     name: str
@@ -71,6 +73,7 @@ class Key:
     choices: tuple = ()
     length: int | None = None
     check: Callable[[Any, str], None] | None = field(default=None, compare=False, repr=False)
+    level: str = ""
 
     @property
     def required(self) -> bool:
@@ -83,7 +86,7 @@ class TableSchema:
 
     ``by_kind`` maps the value of the key ``selector`` (``kind``, ``controller``) to the extra
     keys of that kind; ``tables`` names the sub-tables it may hold (read by the loader with
-    their own schema).
+    their own schema); ``level`` is the level of every key that does not give its own.
     """
 
     path: str
@@ -92,6 +95,11 @@ class TableSchema:
     selector: str = ""
     by_kind: Mapping[str, tuple[Key, ...]] = field(default_factory=dict)
     tables: tuple[str, ...] = ()
+    level: str = ""
+
+    def level_of(self, key: Key) -> str:
+        """``"kinematic"``, ``"torque"`` or "" (both): which loops read ``key``."""
+        return key.level or self.level
 
     def keys_for(self, data: Mapping[str, Any] | None = None) -> tuple[Key, ...]:
         """The keys read for this table's data: the common ones and those of its kind."""

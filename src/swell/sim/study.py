@@ -173,17 +173,17 @@ class ScenarioRunner:
 
     def loop_config(self, method: MethodSpec, duration: float) -> LoopConfig:
         """The loop of one run of ``method``: kinematic plant with the scenario's sensor, or the
-        torque plant (with the scenario's wrench) with the base state measured exactly. An
-        online forecaster needs the warm-up; the true future motion (``"perfect"``) does not,
-        so torque-level runs with it start at once."""
+        torque plant (with the scenario's wrench) with the base state measured exactly. Only
+        an online forecaster needs the warm-up, so torque-level runs of a scenario without one
+        start at once (velocity-level runs always spend it: the shipped Chapter 4 scenarios are
+        defined on that timing)."""
         scenario = self.scenario
         if not method.torque_level:
             plant = KinematicPlantConfig(scenario.plant_lag, scenario.plant_delay_steps)
             return LoopConfig(scenario.dt, duration, scenario.warmup, sensor=self.sensor,
                               plant=plant)  # fmt: skip
         plant = TorquePlantConfig(substeps=scenario.plant_substeps, wrench=build_wrench(scenario))
-        perfect = scenario.forecast_model == "perfect"
-        warmup = 0.0 if perfect else scenario.warmup
+        warmup = scenario.warmup if scenario.online_forecast else 0.0
         return LoopConfig(scenario.dt, duration, warmup, sensor=SensorConfig(), plant=plant)
 
     def run(

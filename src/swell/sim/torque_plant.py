@@ -49,6 +49,7 @@ from swell.errors import InvalidArgumentError
 from swell.robots import Robot
 from swell.robots.dynamics import STANDARD_GRAVITY
 from swell.robots.validation import check_vector
+from swell.sim.actuator import ActuatorConfig, TorqueActuator
 from swell.sim.plant import TickReport, TickSamples
 
 if TYPE_CHECKING:
@@ -132,11 +133,17 @@ class TorquePlantConfig:
         substeps: RK4 steps per control tick (10: 1 kHz at 100 Hz control).
         gravity_world: gravity in the world frame (m/s^2).
         wrench: an external wrench the arm applies (Chapter 6), or None.
+        actuator: delay, lag and noise between the torque command and the joints.
+        end_stops: True: a joint that reaches a position limit is stopped there (an inelastic
+            end stop). False: joints pass their limits freely, as in the thesis's simulations,
+            and every tick with a joint beyond a limit is counted (``limit_hits``).
     """
 
     substeps: int = 10
     gravity_world: tuple[float, float, float] = tuple(STANDARD_GRAVITY)
     wrench: ExternalWrench | None = None
+    actuator: ActuatorConfig = ActuatorConfig()
+    end_stops: bool = True
     torque_level = True
 
     def __post_init__(self) -> None:
@@ -163,8 +170,17 @@ class TorquePlantConfig:
             fine.rotation, fine.twist_world, fine.acceleration_world, fine.quaternion
         )
         gravity = np.asarray(self.gravity_world, dtype=float)
-        plant = TorquePlant(robot, dt, q0, substeps=sub, gravity_world=gravity, wrench=self.wrench)
+        plant = TorquePlant(
+            robot,
+            dt,
+            q0,
+            substeps=sub,
+            gravity_world=gravity,
+            wrench=self.wrench,
+            end_stops=self.end_stops,
+        )
         plant.base_motion = motion
+        plant.actuator = TorqueActuator(robot.nv, dt, self.actuator)
         return plant
 
 
@@ -178,6 +194,8 @@ class TorquePlant:
         substeps: RK4 steps per control tick (>= 1).
         gravity_world: gravity in the world frame (m/s^2).
         wrench: an ``ExternalWrench`` the arm applies (None: no contact or payload).
+        end_stops: stop joints at their position limits (True) or let them pass, counting the
+            ticks beyond (False); see ``TorquePlantConfig``.
     """
 
     def __init__(
@@ -189,6 +207,7 @@ class TorquePlant:
         substeps: int = 10,
         gravity_world: np.ndarray = STANDARD_GRAVITY,
         wrench: ExternalWrench | None = None,
+        end_stops: bool = True,
     ) -> None:
         if not (np.isfinite(dt) and dt > 0):
             raise InvalidArgumentError(f"plant dt must be > 0 s, got {dt}")
@@ -219,6 +238,8 @@ class TorquePlant:
         self._virtual_acc = np.zeros(int(self.virtual.sum()))
         self._real_block = np.ix_(self._real, self._real)
         self.base_motion: BaseSamples | None = None  # the run's base, for ``apply``
+        self.actuator: TorqueActuator | None = None  # between command and joints, in ``apply``
+        self.end_stops = bool(end_stops)
 
     torque_level = True
 
@@ -254,7 +275,10 @@ class TorquePlant:
                     "command",
                 )
             virtual_acc = np.asarray(command.joint_acceleration)[self.virtual]
-        return self.step(command.joint_torque, samples, virtual_acc)
+        tau = command.joint_torque
+        if self.actuator is not None:
+            tau = self.actuator(self.robot.check_q(tau, "joint torque command"))
+        return self.step(tau, samples, virtual_acc)
 
     def base_truth(self, ticks: TickSamples, first: int) -> TickSamples:
         """``ticks`` with the twist and acceleration of the controlled ticks taken from this
@@ -420,6 +444,8 @@ class TorquePlant:
             low, high = q < lower, q > upper
             if low.any() or high.any():
                 hit = True
+                if not self.end_stops:  # free to pass: counted, not stopped
+                    continue
                 x[:n] = np.clip(q, lower, upper)
                 dq = x[n:]
                 dq[low & (dq < 0)] = 0.0
@@ -429,7 +455,8 @@ class TorquePlant:
             self.limit_hits += 1
             log = logger.warning if self.limit_hits == 1 else logger.debug
             log(
-                "torque plant: a joint reached its position limit (%d ticks so far)",
+                "torque plant: a joint %s its position limit (%d ticks so far)",
+                "reached" if self.end_stops else "is beyond",
                 self.limit_hits,
             )
         self.q, self.dq = q, dq
