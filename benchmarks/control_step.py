@@ -30,15 +30,8 @@ import numpy as np
 import pinocchio as pin
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from swell.control import (  # noqa: E402
-    PEEC,
-    ArmState,
-    BaseMeasurement,
-    JointResolver,
-    Reference,
-    horizon_errors,
-    horizon_matrices,
-)
+from swell.control import PEEC, ArmState, BaseMeasurement, JointResolver, Reference  # noqa: E402
+from swell.control.peec import horizon_errors, horizon_matrices  # noqa: E402
 from swell.forecast.pose import PoseForecaster  # noqa: E402
 from swell.motion import PRESETS, generate  # noqa: E402
 from swell.robots import load  # noqa: E402
@@ -89,13 +82,13 @@ def replay(constrained: bool, ticks: int, cvx=None) -> dict:
         quat = pin.Quaternion(rotations[i]).coeffs()
         ref = Reference(ref_pos[k : k + HORIZON + 1], ref_rot[k : k + HORIZON + 1], ref_twist[k])
         arm = ArmState(plant.q.copy(), plant.dq.copy())
-        solves_before = peec.qp_solves
+        solves_before = peec.diagnostics.qp_solves
         start = time.perf_counter()
         forecaster.update(positions[i], quat)
         fc = forecaster.forecast(HORIZON)
         cmd = peec.step(arm, BaseMeasurement(meas, None), fc, ref)
         step_times.append(time.perf_counter() - start)
-        if peec.qp_solves > solves_before:
+        if peec.diagnostics.qp_solves > solves_before:
             qp_active += 1
         if cvx is not None:
             cvx_times.append(cvx(robot, resolver, peec, arm, fc, ref))
@@ -106,7 +99,7 @@ def replay(constrained: bool, ticks: int, cvx=None) -> dict:
     out = _percentiles(step_times)
     out["ticks"] = ticks
     out["qp_active_fraction"] = qp_active / ticks
-    out["qp_failures"] = peec.qp_failures
+    out["qp_failures"] = peec.diagnostics.qp_failures
     if cvx is not None:
         out["cvxpy_full_qp"] = _percentiles(cvx_times)
         out["swell_step_same_ticks"] = _percentiles(swell_qp_times)

@@ -23,11 +23,11 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from swell.control.ejtm import EJTM, ExternalWrench  # noqa: E402
+from swell.control.ejtm import EJTM  # noqa: E402
 from swell.control.pjtm import PJTM  # noqa: E402
 from swell.control.wln import WLN  # noqa: E402
 from swell.motion import generate  # noqa: E402
-from swell.robots import load  # noqa: E402
+from swell.robots import ExternalWrench, load  # noqa: E402
 from swell.sim.metrics import run_metrics  # noqa: E402
 from swell.sim.reference import straight_line  # noqa: E402
 from swell.sim.torque_plant import TorquePlant  # noqa: E402

@@ -1,68 +1,53 @@
-"""Controllers (Chapters 4-6, Appendix C) behind one interface (``swell.control.base``)."""
+"""Controllers (Chapters 4-6, Appendix C) behind one interface (``swell.control.base``).
 
-from swell.control.acceleration import (
-    AccelerationReference,
-    BaseMotionMeasurement,
-    PDGains,
-    pd_acceleration,
-    torque_terms,
-)
+Velocity level: ``PID``, ``PIDFeedforward`` (App. C eq. 56) and ``PEEC`` (Chapter 4), each on a
+``JointResolver``. Torque level: ``WLN`` (Eq. 5.12), ``PJTM`` (Chapter 5), ``WLNExternal``
+(Eq. 6.6) and ``EJTM`` (Chapter 6); the wrench they are told of is a
+``swell.robots.ExternalWrench``. Every controller keeps its telemetry in ``diagnostics``.
+"""
+
+from swell.control.acceleration import AccelerationReference, BaseMotionMeasurement, PDGains
 from swell.control.base import (
     ArmState,
     BaseForecast,
     BaseMeasurement,
     Command,
     Controller,
+    Diagnostics,
     Reference,
     StaticForecast,
 )
-from swell.control.ejtm import EJTM, ExternalWrench, WLNExternal
+from swell.control.ejtm import EJTM
 from swell.control.feedback import PID, PIDFeedforward, PIDGains
-from swell.control.peec import PEEC, closed_form, horizon_errors, horizon_matrices
-from swell.control.pjtm import PJTM, mean_gravity_change, mean_gravity_change_base
-from swell.control.redundancy import (
-    Damping,
-    JointLimitWeighting,
-    null_space_projector,
-    scale_to_limits,
-    weighted_pseudoinverse,
-)
+from swell.control.peec import PEEC
+from swell.control.pjtm import PJTM
+from swell.control.redundancy import Damping, JointLimitWeighting
 from swell.control.resolve import JointResolver, joint_limit_centering
-from swell.control.wln import WLN, TorqueController
+from swell.control.wln import WLN
+from swell.control.wln_external import WLNExternal
 
 __all__ = [
     "EJTM",
-    "ExternalWrench",
-    "WLNExternal",
     "PEEC",
     "PID",
     "PJTM",
     "WLN",
     "AccelerationReference",
-    "BaseMotionMeasurement",
-    "PDGains",
-    "TorqueController",
-    "mean_gravity_change",
-    "mean_gravity_change_base",
-    "pd_acceleration",
-    "torque_terms",
     "ArmState",
     "BaseForecast",
     "BaseMeasurement",
+    "BaseMotionMeasurement",
     "Command",
     "Controller",
     "Damping",
+    "Diagnostics",
     "JointLimitWeighting",
     "JointResolver",
+    "PDGains",
     "PIDFeedforward",
     "PIDGains",
     "Reference",
     "StaticForecast",
-    "closed_form",
-    "horizon_errors",
-    "horizon_matrices",
+    "WLNExternal",
     "joint_limit_centering",
-    "null_space_projector",
-    "scale_to_limits",
-    "weighted_pseudoinverse",
 ]

@@ -4,27 +4,14 @@
 
 It computes exactly what ``swell.control.peec.horizon_errors`` and
 ``PEEC.first_action_unconstrained`` compute with numpy and Pinocchio, in one call instead of
-about twenty; ``PEEC`` falls back to those when numba is missing, and the tests check that both
-agree. Orientation errors go through a unit quaternion obtained with Shepperd's method, which is
-accurate at every angle, including half turns.
+about twenty; the tests check that both agree. Orientation errors go through a unit quaternion
+obtained with Shepperd's method, which is accurate at every angle, including half turns.
 """
 
 from __future__ import annotations
 
 import numpy as np
-
-try:
-    from numba import njit
-
-    AVAILABLE = True
-except ImportError:  # pragma: no cover - numba is a declared dependency
-    AVAILABLE = False
-
-    def njit(*args, **kwargs):  # type: ignore[no-redef]
-        def wrap(fn):
-            return fn
-
-        return wrap
+from numba import njit
 
 
 @njit(cache=True, nogil=True)

@@ -46,9 +46,11 @@ import numpy as np
 import pinocchio as pin
 
 from swell.control.base import BaseMeasurement, Reference
-from swell.robots import Robot
-from swell.robots.dynamics import STANDARD_GRAVITY, BaseState
-from swell.robots.validation import check_vector
+from swell.errors import RobotModelError
+from swell.robots.dynamics import BaseState
+from swell.robots.gravity import STANDARD_GRAVITY
+from swell.robots.model import Robot
+from swell.robots.validation import check_nonnegative, check_vector
 
 logger = logging.getLogger(__name__)
 
@@ -86,9 +88,7 @@ class PDGains:
 
     def __post_init__(self) -> None:
         for name in ("kp", "kv", "ko", "kw"):
-            value = getattr(self, name)
-            if not (np.isfinite(value) and value >= 0):
-                raise ValueError(f"PD gain {name} must be finite and >= 0, got {value}")
+            check_nonnegative(getattr(self, name), f"PD gain {name}")
 
 
 def base_state_of(base: BaseMeasurement) -> tuple[BaseState, bool]:
@@ -172,23 +172,10 @@ def _ee_frame_in_free_flyer(robot: Robot) -> int:
     ff_model, _ = robot.free_flyer()
     name = robot.ee_frame
     if not ff_model.existFrame(name):  # appendModel keeps the arm's frame names
-        raise ValueError(f"free-flyer model of {robot.name!r} has no frame {name!r}")
+        raise RobotModelError(
+            f"free-flyer model of {robot.name!r} has no frame {name!r}", robot=robot.name
+        )
     return int(ff_model.getFrameId(name))
-
-
-def free_flyer_state(
-    robot: Robot, q: np.ndarray, dq: np.ndarray, base: BaseState, p_world_base: np.ndarray
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Pinocchio free-flyer (q, v, a) with the base's motion prescribed and qdd = 0."""
-    v_base, a_base = base.free_flyer_velocity()
-    nv = robot.nv
-    q_ff = np.empty(7 + nv)
-    q_ff[:3] = p_world_base
-    q_ff[3:7] = pin.Quaternion(base.R_world_base).normalized().coeffs()
-    q_ff[7:] = q
-    v_ff = np.concatenate((v_base, dq))
-    a_ff = np.concatenate((a_base, np.zeros(nv)))
-    return q_ff, v_ff, a_ff
 
 
 class _Workspace:

@@ -31,9 +31,18 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from swell.control.base import ArmState, BaseForecast, BaseMeasurement, Command, Reference
+from swell.control.base import (
+    ArmState,
+    BaseForecast,
+    BaseMeasurement,
+    Command,
+    Diagnostics,
+    Reference,
+)
 from swell.control.resolve import JointResolver
-from swell.robots import Robot
+from swell.errors import InvalidArgumentError
+from swell.robots.model import Robot
+from swell.robots.validation import check_nonnegative
 from swell.spatial import quaternion_error_vector
 
 
@@ -48,13 +57,15 @@ class PIDGains:
 
     def __post_init__(self) -> None:
         for name in ("kp", "ki", "ko", "ki_orientation"):
-            value = getattr(self, name)
-            if not (np.isfinite(value) and value >= 0):
-                raise ValueError(f"PID gain {name} must be finite and >= 0, got {value}")
+            check_nonnegative(getattr(self, name), f"PID gain {name}")
 
 
 class PID:
-    """PID end-effector velocity control (App. C eq. 56), the thesis's feedback baseline."""
+    """PID end-effector velocity control (App. C eq. 56), the thesis's feedback baseline.
+
+    Its joint velocities respect ``velocity_limit`` (the resolver's); it reports nothing in
+    ``diagnostics`` beyond the defaults (no QP, no forecast).
+    """
 
     feedforward = False
 
@@ -64,12 +75,24 @@ class PID:
         self.gains = gains or PIDGains()
         self.dt = resolver.dt
         self.horizon = 0
+        self.diagnostics = Diagnostics()
         self._int_p = np.zeros(3)
         self._int_o = np.zeros(3)
+
+    @property
+    def velocity_limit(self) -> np.ndarray:
+        """The joint speed limits the commands respect (rad/s): the resolver's."""
+        return self.resolver.velocity_limit
+
+    @property
+    def effort_limit(self) -> np.ndarray:
+        """The robot's joint torque limits (N m); a velocity command does not use them."""
+        return self.robot.effort_limit
 
     def reset(self) -> None:
         self._int_p[:] = 0.0
         self._int_o[:] = 0.0
+        self.diagnostics.reset()
         self.resolver.reset()
 
     def desired_twist_base(self, base: BaseMeasurement, reference: Reference) -> np.ndarray:
@@ -121,7 +144,10 @@ class PIDFeedforward(PID):
 
     def desired_twist_base(self, base: BaseMeasurement, reference: Reference) -> np.ndarray:
         if base.twist_world is None:
-            raise ValueError("PIDFeedforward needs the measured base twist (twist_world)")
+            raise InvalidArgumentError(
+                "PIDFeedforward needs the measured base twist (twist_world)",
+                name="base.twist_world",
+            )
         rot_t = base.T_world_base.rotation.T
         v_b = base.twist_world[:3]
         w_b = base.twist_world[3:]

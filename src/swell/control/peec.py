@@ -28,8 +28,14 @@ row r_d of H_d^-1 gives, per tick and with no factorisation:
   That 6-variable QP goes to qpsolvers (daqp by default). The tests check it against the full
   6L-variable QP of Eqs. 4.28-4.29.
 
-If the QP fails, the scaled unconstrained solution is used, counted in ``qp_failures`` and logged.
-A null-space secondary task is scaled into the remaining joint speed capacity (Eq. 4.32).
+If the QP fails, the scaled unconstrained solution is used, counted in
+``diagnostics.qp_failures`` and logged (``diagnostics.qp_solves`` counts the QPs solved). A
+null-space secondary task is scaled into the remaining joint speed capacity (Eq. 4.32).
+
+The per-tick arithmetic (errors over the horizon, forecast checks, first action, and the
+resolution when no weighting or damping is configured) runs compiled (``_peec_kernels``); the
+numpy and Pinocchio forms (``horizon_errors``, ``PEEC.first_action_unconstrained``) are what the
+tests check the kernels against.
 """
 
 from __future__ import annotations
@@ -47,12 +53,14 @@ from swell.control.base import (
     BaseForecast,
     BaseMeasurement,
     Command,
+    Diagnostics,
     Reference,
     StaticForecast,
 )
 from swell.control.redundancy import null_space_projector, scale_into_capacity, scale_to_limits
 from swell.control.resolve import JointResolver
-from swell.robots import Robot
+from swell.errors import InvalidArgumentError
+from swell.robots.model import Robot
 from swell.spatial import quaternion_error_vector
 
 logger = logging.getLogger(__name__)
@@ -68,13 +76,14 @@ def _weights(value: float | np.ndarray, horizon: int, name: str) -> np.ndarray:
     elif arr.shape in ((6 * horizon,), (horizon, 6)):
         out = arr.reshape(horizon, 6).copy()
     else:
-        raise ValueError(
+        raise InvalidArgumentError(
             f"{name} must be a scalar, 6 per-DOF weights or {6 * horizon} diagonal weights "
             f"(horizon {horizon}); got shape {arr.shape}. Full (non-diagonal) weight matrices "
-            "are not supported."
+            "are not supported.",
+            name=name,
         )
     if not np.all(np.isfinite(out)):
-        raise ValueError(f"{name} contains NaN or inf")
+        raise InvalidArgumentError(f"{name} contains NaN or inf", name=name)
     return out
 
 
@@ -187,8 +196,8 @@ class PEEC:
         max_forecast_deviation: (m, rad) how far a forecast base pose may stray from the measured
             one before the forecast is rejected as broken. A rejected (or non-finite) forecast is
             replaced by the measured pose held over the horizon, counted in
-            ``forecast_rejections`` and logged: a forecaster fault then degrades PEEC to
-            feedback on the measurement instead of sending the arm after a wild target.
+            ``diagnostics.forecast_rejections`` and logged: a forecaster fault then degrades PEEC
+            to feedback on the measurement instead of sending the arm after a wild target.
     """
 
     def __init__(
@@ -204,7 +213,9 @@ class PEEC:
         max_forecast_deviation: tuple[float, float] = (1.0, 1.0),
     ) -> None:
         if isinstance(horizon, bool) or not isinstance(horizon, int | np.integer) or horizon < 1:
-            raise ValueError(f"PEEC horizon must be an integer >= 1 step, got {horizon!r}")
+            raise InvalidArgumentError(
+                f"PEEC horizon must be an integer >= 1 step, got {horizon!r}", name="horizon"
+            )
         self.robot = robot
         self.resolver = resolver
         self.dt = resolver.dt
@@ -212,18 +223,22 @@ class PEEC:
         self.G = _weights(G, self.horizon, "G")
         self.Q = _weights(Q, self.horizon, "Q")
         if np.any(self.G <= 0):
-            raise ValueError("G must be positive definite: every weight > 0")
+            raise InvalidArgumentError("G must be positive definite: every weight > 0", name="G")
         if np.any(self.Q < 0):
-            raise ValueError("Q must be positive semi-definite: every weight >= 0")
+            raise InvalidArgumentError(
+                "Q must be positive semi-definite: every weight >= 0", name="Q"
+            )
         self.constrained = bool(constrained)
         if solver not in qpsolvers.available_solvers:
-            raise ValueError(
-                f"QP solver {solver!r} is not available; installed: {qpsolvers.available_solvers}"
+            raise InvalidArgumentError(
+                f"QP solver {solver!r} is not available; installed: {qpsolvers.available_solvers}",
+                name="solver",
             )
         self.solver = solver
         if orientation_error not in ORIENTATION_ERRORS:
-            raise ValueError(
-                f"orientation_error must be one of {ORIENTATION_ERRORS}, got {orientation_error!r}"
+            raise InvalidArgumentError(
+                f"orientation_error must be one of {ORIENTATION_ERRORS}, got {orientation_error!r}",
+                name="orientation_error",
             )
         self.orientation_error = orientation_error
         self.gains = HorizonGains.build(self.horizon, self.dt, self.G, self.Q)
@@ -232,15 +247,21 @@ class PEEC:
             float(max_forecast_deviation[0]),
             float(max_forecast_deviation[1]),
         )
-        self.qp_failures = 0
-        self.qp_solves = 0
-        self.forecast_rejections = 0
+        self.diagnostics = Diagnostics()
+
+    @property
+    def velocity_limit(self) -> np.ndarray:
+        """The joint speed limits the commands respect (rad/s): the resolver's."""
+        return self.resolver.velocity_limit
+
+    @property
+    def effort_limit(self) -> np.ndarray:
+        """The robot's joint torque limits (N m); a velocity command does not use them."""
+        return self.robot.effort_limit
 
     def reset(self) -> None:
         self.resolver.reset()
-        self.qp_failures = 0
-        self.qp_solves = 0
-        self.forecast_rejections = 0
+        self.diagnostics.reset()
 
     def _forecast_plausible(self, max_deviation: float, min_trace: float) -> bool:
         """Is a forecast within ``max_forecast_deviation`` of the measured pose? ``max_deviation``
@@ -252,29 +273,20 @@ class PEEC:
 
     def _held_measurement(self, base: BaseMeasurement) -> StaticForecast:
         """The replacement for a rejected forecast: the measured pose held over the horizon."""
-        self.forecast_rejections += 1
-        log = logger.warning if self.forecast_rejections == 1 else logger.debug
+        diagnostics = self.diagnostics
+        diagnostics.forecast_rejections += 1
+        log = logger.warning if diagnostics.forecast_rejections == 1 else logger.debug
         log(
             "PEEC rejected a base forecast (non-finite or more than %.2f m / %.2f rad from the "
             "measured pose; %d so far): holding the measured pose over the horizon",
             *self.max_forecast_deviation,
-            self.forecast_rejections,
+            diagnostics.forecast_rejections,
         )
         L = self.horizon
         return StaticForecast(
             np.repeat(base.T_world_base.translation[None], L, axis=0),
             np.repeat(base.T_world_base.rotation[None], L, axis=0),
         )
-
-    def checked_forecast(self, forecast: BaseForecast, base: BaseMeasurement) -> BaseForecast:
-        """``forecast`` if it is finite and near the measured base pose, else the measured pose
-        held over the horizon (counted in ``forecast_rejections``)."""
-        L = self.horizon
-        deviation = float(np.abs(forecast.positions[:L] - base.T_world_base.translation).max())
-        traces = np.einsum("ij,lij->l", base.T_world_base.rotation, forecast.rotations[:L])
-        if self._forecast_plausible(deviation, float(traces.min())):
-            return forecast
-        return self._held_measurement(base)
 
     def _errors_and_first_action(
         self,
@@ -285,12 +297,9 @@ class PEEC:
         reference: Reference,
     ) -> tuple[np.ndarray, np.ndarray]:
         """Checked forecast -> errors over the horizon -> unconstrained first action, compiled
-        (``_peec_kernels.horizon_step``) when numba is available, else numpy and Pinocchio."""
+        (``_peec_kernels.horizon_step``): a forecast that is not finite or not near the measured
+        base pose is replaced by the measured pose held over the horizon."""
         L = self.horizon
-        if not _peec_kernels.AVAILABLE:
-            forecast = self.checked_forecast(forecast, base)
-            errors = horizon_errors(T_base_ee, forecast, reference, L, self.orientation_error)
-            return errors, self.first_action_unconstrained(errors, twist_now)
         args = (
             reference.positions[1 : L + 1],
             reference.rotations[1 : L + 1],
@@ -325,7 +334,7 @@ class PEEC:
 
         Returns None if the solver fails.
         """
-        self.qp_solves += 1
+        self.diagnostics.qp_solves += 1
         try:
             return qpsolvers.solve_qp(
                 self._P,
@@ -354,11 +363,7 @@ class PEEC:
         T_base_ee, jac = robot.pose_and_jacobian_checked(q, robot.ee_frame_id)
         _, target = self._errors_and_first_action(T_base_ee, jac @ dq, forecast, base, reference)
         resolver = self.resolver
-        if (
-            _peec_kernels.AVAILABLE
-            and resolver.weighting is None
-            and not resolver.damping.threshold
-        ):
+        if resolver.weighting is None and not resolver.damping.threshold:
             pinv, lo, hi, joint_velocity, inside = _peec_kernels.resolve_first_action(
                 jac, target, q, robot.lower, robot.upper, resolver.velocity_limit, self.dt
             )
@@ -378,13 +383,14 @@ class PEEC:
             if self.constrained:
                 solution = self.solve_constrained(target, pinv, lo, hi)
                 if solution is None or not np.all(np.isfinite(solution)):
-                    self.qp_failures += 1
+                    self.diagnostics.qp_failures += 1
+                    failures = self.diagnostics.qp_failures
                     fallback = True
                     status = "qp_failed: using the scaled unconstrained solution"
-                    log = logger.warning if self.qp_failures == 1 else logger.debug
+                    log = logger.warning if failures == 1 else logger.debug
                     log(
                         "PEEC QP failed (%d so far); using the scaled unconstrained solution",
-                        self.qp_failures,
+                        failures,
                     )
                 else:
                     ee_twist = solution
@@ -409,14 +415,18 @@ class PEEC:
 
     def _check_inputs(self, forecast: BaseForecast | None, reference: Reference) -> None:
         if forecast is None:
-            raise ValueError("PEEC needs a base forecast over its horizon; got None")
+            raise InvalidArgumentError(
+                "PEEC needs a base forecast over its horizon; got None", name="forecast"
+            )
         n = len(forecast.positions)
         if n < self.horizon or len(forecast.rotations) < self.horizon:
-            raise ValueError(
-                f"base forecast covers {n} steps but the PEEC horizon is {self.horizon}"
+            raise InvalidArgumentError(
+                f"base forecast covers {n} steps but the PEEC horizon is {self.horizon}",
+                name="forecast",
             )
         if reference.horizon < self.horizon:
-            raise ValueError(
+            raise InvalidArgumentError(
                 f"reference covers {reference.horizon} steps ahead but the PEEC horizon is "
-                f"{self.horizon}: give L + 1 poses (t, t+1, ..., t+L)"
+                f"{self.horizon}: give L + 1 poses (t, t+1, ..., t+L)",
+                name="reference",
             )

@@ -28,7 +28,8 @@ task-space part and the null-space part and keeps each exact:
 
 For W = M, with A = M^-1 and G = J A J^T: N_W Jd_W^+ = N_W (dA/dt J^T + A Jdot^T) G^-1 (the
 N_W A J^T = 0 term drops), dA/dt = -A (dM/dt) A and dM/dt = C + C^T with Pinocchio's Coriolis
-matrix C (the tests check dM/dt against finite differences).
+matrix C (the tests check dM/dt against finite differences). The resolution is
+``swell.control.redundancy.resolve_acceleration``, which EJTM shares with a general W (Eq. 6.4).
 
 Redundant task (Eq. 5.15) and its discrete velocity (Eq. 5.16):
 
@@ -56,7 +57,8 @@ and -1 loses the task at long horizons sooner.
 
 The applied torque is tau = M qdd + tau_c + tau_b + tau_g, clipped to the effort limits and
 reported (see ``swell.control.wln.TorqueController``). A non-finite forecast is not used: Delta g
-is set to 0 for that tick, counted in ``forecast_rejections``, logged and given in the status.
+is set to 0 for that tick, counted in ``diagnostics.forecast_rejections``, logged and given in the
+status. ``diagnostics.gravity_change`` holds the last tick's Delta g.
 """
 
 from __future__ import annotations
@@ -68,15 +70,11 @@ import pinocchio as pin
 
 from swell.control.acceleration import PDGains, TorqueTerms, desired_acceleration
 from swell.control.base import ArmState, BaseForecast, BaseMeasurement, Command, Reference
-from swell.control.redundancy import (
-    NO_DAMPING,
-    Damping,
-    null_space_projector,
-    weighted_pseudoinverse,
-)
-from swell.control.wln import Resolution, TorqueController
-from swell.robots import Robot
-from swell.robots.dynamics import STANDARD_GRAVITY
+from swell.control.redundancy import Damping, resolve_acceleration
+from swell.control.wln import TorqueController
+from swell.errors import InvalidArgumentError
+from swell.robots.gravity import STANDARD_GRAVITY
+from swell.robots.model import Robot
 from swell.robots.validation import check_matrix, check_vector
 
 logger = logging.getLogger(__name__)
@@ -97,8 +95,9 @@ def mean_gravity_change(
     R_now = check_matrix(R_world_base, (3, 3), "R_world_base")
     R_fc = np.asarray(R_world_base_forecast, dtype=float)
     if R_fc.ndim != 3 or R_fc.shape[1:] != (3, 3) or R_fc.shape[0] < 1:
-        raise ValueError(
-            f"R_world_base_forecast must have shape (L, 3, 3) with L >= 1, got {R_fc.shape}"
+        raise InvalidArgumentError(
+            f"R_world_base_forecast must have shape (L, 3, 3) with L >= 1, got {R_fc.shape}",
+            name="R_world_base_forecast",
         )
     g = check_vector(gravity_world, 3, "gravity_world")
     return _mean_gravity_change(R_now, R_fc, g)
@@ -116,8 +115,9 @@ def mean_gravity_change_base(gravity_base: np.ndarray, gravity_base_forecast: np
     g_now = check_vector(gravity_base, 3, "gravity_base")
     g_fc = np.asarray(gravity_base_forecast, dtype=float)
     if g_fc.ndim != 2 or g_fc.shape[1] != 3 or g_fc.shape[0] < 1:
-        raise ValueError(
-            f"gravity_base_forecast must have shape (L, 3) with L >= 1, got {g_fc.shape}"
+        raise InvalidArgumentError(
+            f"gravity_base_forecast must have shape (L, 3) with L >= 1, got {g_fc.shape}",
+            name="gravity_base_forecast",
         )
     return g_fc.mean(axis=0) - g_now
 
@@ -128,45 +128,11 @@ def mass_matrix_derivative(robot: Robot, q: np.ndarray, dq: np.ndarray) -> np.nd
     return C + C.T
 
 
-def pjtm_acceleration(
-    jacobian: np.ndarray,
-    jacobian_dot: np.ndarray,
-    mass_inv: np.ndarray,
-    mass_dot: np.ndarray,
-    xdd: np.ndarray,
-    dq: np.ndarray,
-    dq_r: np.ndarray,
-    ddq_r: np.ndarray,
-    damping: Damping | None = None,
-) -> np.ndarray:
-    """qdd of Eq. 5.14 as derived in the module docstring, W = M:
-
-        qdd = J_W^+ (xdd - Jdot qd) + N_W qdd_r + N_W Jd_W^+ J (qd - qd_r).
-
-    Args:
-        jacobian, jacobian_dot: J and dJ/dt (m x n).
-        mass_inv: M^-1; mass_dot: dM/dt (n x n).
-        xdd: task acceleration (m,).
-        dq: joint velocities; dq_r, ddq_r: redundant task velocity and acceleration (n,).
-        damping: damped least squares near singularities (None: exact pseudoinverse).
-    """
-    damping = damping or NO_DAMPING
-    jac = jacobian
-    pinv = weighted_pseudoinverse(jac, mass_inv, damping)
-    null = null_space_projector(jac, pinv)
-    gram = jac @ mass_inv @ jac.T
-    if damping.threshold:
-        w = float(np.sqrt(max(np.linalg.det(jac @ jac.T), 0.0)))
-        gram = gram + damping.lambda_squared(w) * np.eye(gram.shape[0])
-    y = np.linalg.solve(gram, jac @ (dq - dq_r))  # G^-1 J (qd - qd_r)
-    a_dot_jt_y = -mass_inv @ (mass_dot @ (mass_inv @ (jac.T @ y)))
-    curvature = null @ (a_dot_jt_y + mass_inv @ (jacobian_dot.T @ y))
-    return pinv @ (xdd - jacobian_dot @ dq) + null @ ddq_r + curvature
-
-
 def _horizon(value: object) -> int:
     if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 0:
-        raise ValueError(f"PJTM horizon L must be an integer >= 0 steps, got {value!r}")
+        raise InvalidArgumentError(
+            f"PJTM horizon L must be an integer >= 0 steps, got {value!r}", name="horizon"
+        )
     return int(value)
 
 
@@ -194,53 +160,57 @@ class PJTM(TorqueController):
     ) -> None:
         super().__init__(robot, dt, gamma, gains, damping, effort_limit, gravity_world)
         if gravity_sign not in (1, -1):
-            raise ValueError(f"gravity_sign must be +1 or -1, got {gravity_sign!r}")
+            raise InvalidArgumentError(
+                f"gravity_sign must be +1 or -1, got {gravity_sign!r}", name="gravity_sign"
+            )
         self.gravity_sign = float(gravity_sign)
         self.horizon = _horizon(horizon)
-        self.forecast_rejections = 0
         self._dq_r: np.ndarray | None = None
-        self.last_gravity_change = np.zeros(3)
 
     def reset(self) -> None:
         super().reset()
-        self.forecast_rejections = 0
         self._dq_r = None
-        self.last_gravity_change = np.zeros(3)
 
     def gravity_change(self, base: BaseMeasurement, forecast: BaseForecast | None) -> np.ndarray:
         """Delta g for this tick (Eq. 5.17, or 5.18-5.19 if the forecast has ``gravity_base``).
 
-        ``ValueError`` for a missing or wrongly shaped forecast; a non-finite one gives NaN
-        (counted in ``forecast_rejections``), which :meth:`_predicted_terms` turns into no
-        prediction for the tick.
+        ``InvalidArgumentError`` for a missing or wrongly shaped forecast; a non-finite one gives
+        NaN (counted in ``diagnostics.forecast_rejections``), which :meth:`_predicted_terms`
+        turns into no prediction for the tick.
         """
         L = self.horizon
         if L == 0:
             return np.zeros(3)
         if forecast is None:
-            raise ValueError(f"PJTM with horizon L = {L} needs a base forecast; got None")
+            raise InvalidArgumentError(
+                f"PJTM with horizon L = {L} needs a base forecast; got None", name="forecast"
+            )
         g_fc = getattr(forecast, "gravity_base", None)
         R_now = base.T_world_base.rotation
         if g_fc is not None:
             g_fc = np.asarray(g_fc, dtype=float)
             if g_fc.ndim != 2 or g_fc.shape[0] < L or g_fc.shape[1] != 3:
-                raise ValueError(
-                    f"forecast.gravity_base must have shape (L, 3) with L >= {L}, got {g_fc.shape}"
+                raise InvalidArgumentError(
+                    f"forecast.gravity_base must have shape (L, 3) with L >= {L}, got {g_fc.shape}",
+                    name="forecast.gravity_base",
                 )
             values = g_fc[:L]
         else:
             rot = np.asarray(forecast.rotations, dtype=float)
             if rot.ndim != 3 or rot.shape[0] < L or rot.shape[1:] != (3, 3):
-                raise ValueError(
-                    f"forecast.rotations must have shape (L, 3, 3) with L >= {L}, got {rot.shape}"
+                raise InvalidArgumentError(
+                    f"forecast.rotations must have shape (L, 3, 3) with L >= {L}, got {rot.shape}",
+                    name="forecast.rotations",
                 )
             values = rot[:L]
         if not np.isfinite(values).all():
-            self.forecast_rejections += 1
-            log = logger.warning if self.forecast_rejections == 1 else logger.debug
+            diagnostics = self.diagnostics
+            diagnostics.forecast_rejections += 1
+            log = logger.warning if diagnostics.forecast_rejections == 1 else logger.debug
             log(
-                "PJTM: non-finite base forecast, no gravity prediction this tick (%d so far)",
-                self.forecast_rejections,
+                "%s: non-finite base forecast, no gravity prediction this tick (%d so far)",
+                type(self).__name__,
+                diagnostics.forecast_rejections,
             )
             return np.full(3, np.nan)
         if g_fc is not None:
@@ -257,7 +227,7 @@ class PJTM(TorqueController):
         if not np.all(np.isfinite(delta_g)):
             delta_g = np.zeros(3)
             notes.append("forecast_rejected: non-finite forecast, no gravity prediction")
-        self.last_gravity_change = delta_g
+        self.diagnostics.gravity_change = delta_g
         return delta_g, terms, notes
 
     def _gravity_torque(self, q: np.ndarray, delta_g: np.ndarray) -> np.ndarray:
@@ -288,27 +258,9 @@ class PJTM(TorqueController):
         ddq_r = terms.mass_inv @ (delta_tau_g - terms.bias) - self.gamma * dq  # Eq. 5.15
         null_dq = res.null(dq)
         dq_r = null_dq if self._dq_r is None else self._dq_r
-        ddq = self._resolve(terms, q, task, dq, dq_r, ddq_r, res)
+        mass_dot = mass_matrix_derivative(self.robot, q, dq)
+        ddq = resolve_acceleration(  # Eq. 5.14
+            res, task, terms.jacobian_dot, terms.mass_inv, dq, dq_r, ddq_r, mass_dot=mass_dot
+        )
         self._dq_r = null_dq + self.dt * ddq_r  # Eq. 5.16, for the next tick
         return self._command(terms, ddq, notes, lam2)
-
-    def _resolve(
-        self,
-        terms: TorqueTerms,
-        q: np.ndarray,
-        task: np.ndarray,
-        dq: np.ndarray,
-        dq_r: np.ndarray,
-        ddq_r: np.ndarray,
-        res: Resolution,
-    ) -> np.ndarray:
-        """Eq. 5.14 with this tick's resolution; ``task`` = xdd - Jdot qd.
-
-        With s = qdd_r + (dA/dt J^T + A Jdot^T) y, y = G^-1 J (qd - qd_r) and dA/dt = -A dM/dt A:
-        J_W^+ task + N_W s = s + J_W^+ (task - J s), one more G solve (A J^T y is ``res.aj`` y).
-        """
-        jac, a = terms.jacobian, terms.mass_inv
-        y = res.solve(jac @ (dq - dq_r))
-        mass_dot = mass_matrix_derivative(self.robot, q, dq)
-        s = ddq_r + a @ (terms.jacobian_dot.T @ y - mass_dot @ (res.aj @ y))
-        return s + res.pinv(task - jac @ s)

@@ -15,6 +15,11 @@ threshold w_0:
 
 The defaults (w_0 = 1e-3, lambda_max = 0.05) only switch damping on close to a singularity:
 Sawyer's manipulability over its workspace is typically 0.02-0.1, the UR3's 1e-3-0.02.
+(w is ``swell.robots.model.manipulability``, the one helper for the measure.)
+
+At the acceleration level (Chapters 5-6) ``WeightedPseudoinverse`` applies J_W^+ and N_W of one
+tick to vectors, and ``resolve_acceleration`` is the resolution with a redundant task that PJTM
+(Eq. 5.14, W = M) and EJTM (Eq. 6.4, a general W) share.
 """
 
 from __future__ import annotations
@@ -22,6 +27,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.linalg import lapack
+
+from swell.errors import InvalidArgumentError
+from swell.robots.model import manipulability
 
 DEFAULT_MANIPULABILITY_THRESHOLD = 1e-3
 DEFAULT_MAX_DAMPING = 0.05
@@ -36,15 +45,26 @@ class Damping:
 
     def __post_init__(self) -> None:
         if not (self.threshold >= 0 and np.isfinite(self.threshold)):
-            raise ValueError(f"manipulability threshold must be >= 0, got {self.threshold}")
+            raise InvalidArgumentError(
+                f"manipulability threshold must be >= 0, got {self.threshold}", name="threshold"
+            )
         if not (self.max_damping >= 0 and np.isfinite(self.max_damping)):
-            raise ValueError(f"max damping must be >= 0, got {self.max_damping}")
+            raise InvalidArgumentError(
+                f"max damping must be >= 0, got {self.max_damping}", name="max_damping"
+            )
 
     def lambda_squared(self, manipulability: float) -> float:
         """lambda^2 for a manipulability value (0 when far from singular)."""
         if self.threshold == 0 or manipulability >= self.threshold:
             return 0.0
         return self.max_damping**2 * (1.0 - (manipulability / self.threshold) ** 2)
+
+    def lambda_squared_of(self, jacobian: np.ndarray) -> float:
+        """lambda^2 for this Jacobian (0 when damping is off or far from singular); the
+        manipulability is computed only when damping is on."""
+        if not self.threshold:
+            return 0.0
+        return self.lambda_squared(manipulability(jacobian))
 
 
 NO_DAMPING = Damping(threshold=0.0, max_damping=0.0)
@@ -72,19 +92,93 @@ def weighted_pseudoinverse(
         w_inv = np.asarray(weight_inv, dtype=float)
         wj = (w_inv[:, None] * jac.T) if w_inv.ndim == 1 else w_inv @ jac.T
     gram = jac @ wj
-    lam2 = damping.lambda_squared(_manipulability_from_gram(jac)) if damping.threshold else 0.0
+    lam2 = damping.lambda_squared_of(jac)
     if lam2:
         gram = gram + lam2 * np.eye(gram.shape[0])
     return np.linalg.solve(gram.T, wj.T).T  # wj @ inv(gram)
 
 
-def _manipulability_from_gram(jac: np.ndarray) -> float:
-    return float(np.sqrt(max(np.linalg.det(jac @ jac.T), 0.0)))
-
-
 def null_space_projector(jacobian: np.ndarray, pinv: np.ndarray) -> np.ndarray:
     """N_W = I - J_W^+ J (App. C eq. 32): joint motions that leave the end-effector still."""
     return np.eye(pinv.shape[0]) - pinv @ np.asarray(jacobian, dtype=float)
+
+
+class WeightedPseudoinverse:
+    """J_W^+ = A J^T G^-1 and N_W = I - J_W^+ J (A = W^-1, G = J A J^T + lambda^2 I) applied to
+    vectors without forming either: A J^T is kept and G is Cholesky-factored once per tick (a
+    G that is not positive definite falls back to LU solves, as ``weighted_pseudoinverse``)."""
+
+    __slots__ = ("aj", "factor", "gram", "jac")
+
+    def __init__(self, jacobian: np.ndarray, weight_inv: np.ndarray, lam2: float = 0.0) -> None:
+        self.jac = jacobian
+        self.aj = weight_inv @ jacobian.T
+        gram = jacobian @ self.aj
+        if lam2:
+            gram.flat[:: gram.shape[0] + 1] += lam2
+        self.gram = gram
+        factor, info = lapack.dpotrf(gram)
+        self.factor = factor if info == 0 else None
+
+    def solve(self, rhs: np.ndarray) -> np.ndarray:
+        """G^-1 rhs."""
+        if self.factor is None:
+            return np.linalg.solve(self.gram, rhs)
+        return lapack.dpotrs(self.factor, rhs)[0]
+
+    def pinv(self, u: np.ndarray) -> np.ndarray:
+        """J_W^+ u."""
+        return self.aj @ self.solve(u)
+
+    def null(self, v: np.ndarray) -> np.ndarray:
+        """N_W v."""
+        return v - self.aj @ self.solve(self.jac @ v)
+
+    def matrices(self) -> tuple[np.ndarray, np.ndarray]:
+        """(J_W^+, N_W) as matrices (for reports and tests; the step does not need them)."""
+        pinv = self.aj @ self.solve(np.eye(self.gram.shape[0]))
+        return pinv, np.eye(pinv.shape[0]) - pinv @ self.jac
+
+
+def resolve_acceleration(
+    res: WeightedPseudoinverse,
+    task: np.ndarray,
+    jacobian_dot: np.ndarray,
+    weight_inv: np.ndarray,
+    dq: np.ndarray,
+    dq_r: np.ndarray,
+    ddq_r: np.ndarray,
+    mass_dot: np.ndarray | None = None,
+    weight_inv_dot: np.ndarray | None = None,
+) -> np.ndarray:
+    """qdd of Eq. 5.14 (PJTM, W = M) and Eq. 6.4 (EJTM, a general W), as derived in
+    ``swell.control.pjtm``:
+
+        qdd = J_W^+ (xdd - Jdot qd) + N_W qdd_r + N_W Jd_W^+ J (qd - qd_r),
+        N_W Jd_W^+ = N_W (dA/dt J^T + A Jdot^T) G^-1,   A = W^-1,  G = J A J^T (+ lambda^2 I),
+
+    the minimiser of 1/2 (qdd - a)^T W (qdd - a) subject to J qdd + Jdot qd = xdd with
+    a = qdd_r + Jd_W^+ J (qd - qd_r), so J qdd + Jdot qd = xdd exactly for any state.
+
+    With s = qdd_r + (dA/dt J^T + A Jdot^T) y and y = G^-1 J (qd - qd_r),
+    J_W^+ task + N_W s = s + J_W^+ (task - J s): two G solves and no n x n product.
+
+    Args:
+        res: this tick's J_W^+ and N_W (A = ``weight_inv``).
+        task: xdd - Jdot qd (m,).
+        jacobian_dot: Jdot (m x n).
+        weight_inv: A = W^-1 (n x n).
+        dq, dq_r, ddq_r: joint velocities, redundant-task velocity and acceleration (n,).
+        mass_dot: for W = M, dM/dt: then dA/dt = -A dM/dt A is applied without forming it.
+        weight_inv_dot: for a general W, dA/dt itself (give one of the two).
+    """
+    jac, a = res.jac, weight_inv
+    y = res.solve(jac @ (dq - dq_r))
+    if weight_inv_dot is None:  # W = M: (dA/dt J^T + A Jdot^T) y = A (Jdot^T y - dM/dt A J^T y)
+        s = ddq_r + a @ (jacobian_dot.T @ y - mass_dot @ (res.aj @ y))
+    else:
+        s = ddq_r + weight_inv_dot @ (jac.T @ y) + a @ (jacobian_dot.T @ y)
+    return s + res.pinv(task - jac @ s)
 
 
 def joint_limit_gradient(q: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.ndarray:

@@ -20,7 +20,9 @@ from swell.control.redundancy import (
     scale_to_limits,
     weighted_pseudoinverse,
 )
-from swell.robots import Robot
+from swell.errors import InvalidArgumentError
+from swell.robots.model import Robot
+from swell.robots.validation import check_period
 
 NullSpaceTask = Callable[[np.ndarray], np.ndarray]
 
@@ -59,15 +61,14 @@ class JointResolver:
         damping: Damping = NO_DAMPING,
         null_space_task: NullSpaceTask | None = None,
     ) -> None:
-        if not (dt > 0 and np.isfinite(dt)):
-            raise ValueError(f"control period dt must be > 0 s, got {dt}")
         self.robot = robot
-        self.dt = float(dt)
+        self.dt = check_period(dt)
         limit = robot.velocity_limit if velocity_limit is None else velocity_limit
         limit = np.asarray(limit, dtype=float)
         if limit.shape != (robot.nv,) or np.any(limit <= 0) or not np.all(np.isfinite(limit)):
-            raise ValueError(
-                f"velocity_limit must be {robot.nv} positive finite values, got {limit.tolist()}"
+            raise InvalidArgumentError(
+                f"velocity_limit must be {robot.nv} positive finite values, got {limit.tolist()}",
+                name="velocity_limit",
             )
         self.velocity_limit = limit
         self.weighting = weighting

@@ -1,4 +1,5 @@
-"""Robot models on Pinocchio: kinematics (``Robot``) and moving-base dynamics (``dynamics``)."""
+"""Robot models on Pinocchio: kinematics (``Robot``), moving-base dynamics (``dynamics``), the
+external wrench the arm applies (``wrench``) and the gravity constant (``gravity``)."""
 
 from swell.robots.dynamics import (
     BaseState,
@@ -10,12 +11,17 @@ from swell.robots.dynamics import (
     mass_matrix,
     torque_split,
 )
+from swell.robots.gravity import STANDARD_GRAVITY
+from swell.robots.ik import solve_ik
 from swell.robots.loaders import BUILTIN, from_file, from_mjcf, from_urdf, load
-from swell.robots.model import Robot
+from swell.robots.model import Robot, manipulability
+from swell.robots.wrench import ExternalWrench, wrench_joint_torque
 
 __all__ = [
     "BUILTIN",
+    "STANDARD_GRAVITY",
     "BaseState",
+    "ExternalWrench",
     "Robot",
     "TorqueSplit",
     "coriolis_matrix",
@@ -26,6 +32,9 @@ __all__ = [
     "from_urdf",
     "gravity_torque",
     "load",
+    "manipulability",
     "mass_matrix",
+    "solve_ik",
     "torque_split",
+    "wrench_joint_torque",
 ]

@@ -13,6 +13,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
+from swell.errors import InvalidArgumentError
 from swell.robots.model import Robot
 
 BALL_JOINT_NAMES = ("virtual_ball_z", "virtual_ball_y", "virtual_ball_x")
@@ -39,7 +40,9 @@ def add_virtual_ball_joint(
     ``nozzle`` (the frame the blasting wrench acts in, Eq. 6.21-6.22).
     """
     if not np.isfinite(offset) or offset < 0:
-        raise ValueError(f"nozzle offset must be a finite distance >= 0 m, got {offset}")
+        raise InvalidArgumentError(
+            f"nozzle offset must be a finite distance >= 0 m, got {offset}", name="offset"
+        )
     model = robot.model.copy()
     ee = model.frames[robot.ee_frame_id]
     parent_joint = ee.parentJoint

@@ -14,11 +14,13 @@ Conventions.
 - Base motion (``BaseState``) is given in the world frame: R_world_base, the twist of the base
   [linear velocity of the base origin; angular velocity] and its time derivative [linear
   acceleration of the base origin; angular acceleration], all expressed in the world frame.
-- Gravity is a vector in the world frame (default [0, 0, -9.81] m/s^2).
-- External wrench ``w`` is the wrench the arm *applies to the environment* at a named frame
-  (e.g. the 25 N blasting reaction of Eq. 6.21, or the weight m_o g of a held object, Eq. 6.20),
-  [force; moment about the frame origin], expressed in a named frame (the matrix R of Eq. 6.2).
-  Its joint torque is J^T R w (App. C eq. 23).
+- Gravity is a vector in the world frame (default ``STANDARD_GRAVITY``, [0, 0, -9.81] m/s^2,
+  ``swell.robots.gravity``).
+- The external wrench is an ``ExternalWrench`` (``swell.robots.wrench``): the wrench the arm
+  *applies to the environment* at a frame (e.g. the 25 N blasting reaction of Eq. 6.21, or the
+  weight m_o g of a held object, Eq. 6.20), [force; moment about the frame origin], expressed in
+  the world (its default), the base or the acting frame (the matrix R of Eq. 6.2). Its joint
+  torque is J^T R w (App. C eq. 23, ``wrench_joint_torque``).
 
 Splitting the bilinear terms. tau_c is the Coriolis/centripetal torque of the arm alone
 (C_qq qd with the base still); tau_b is everything the base motion adds (M_qb bdd + C_qb bd,
@@ -32,13 +34,25 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
+from swell.errors import InvalidArgumentError
+from swell.robots.gravity import STANDARD_GRAVITY
 from swell.robots.model import Robot
 from swell.robots.validation import check_matrix, check_vector
+from swell.robots.wrench import ExternalWrench, wrench_as_fext, wrench_joint_torque
 
-STANDARD_GRAVITY = np.array([0.0, 0.0, -9.81])
+__all__ = [
+    "STANDARD_GRAVITY",
+    "BaseState",
+    "TorqueSplit",
+    "coriolis_matrix",
+    "coriolis_torque",
+    "forward_dynamics",
+    "gravity_torque",
+    "mass_matrix",
+    "torque_split",
+]
+
 _ZERO3 = np.zeros(3)
-_LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-_LOCAL = pin.ReferenceFrame.LOCAL
 
 
 @dataclass(frozen=True)
@@ -59,7 +73,9 @@ class BaseState:
     def __post_init__(self) -> None:
         rot = check_matrix(self.R_world_base, (3, 3), "BaseState.R_world_base")
         if np.abs(rot.T @ rot - np.eye(3)).max() > 1e-6 or np.linalg.det(rot) < 0:
-            raise ValueError("BaseState.R_world_base is not a rotation matrix")
+            raise InvalidArgumentError(
+                "BaseState.R_world_base is not a rotation matrix", name="R_world_base"
+            )
         object.__setattr__(self, "R_world_base", rot)
         object.__setattr__(
             self, "twist_world", check_vector(self.twist_world, 6, "BaseState.twist_world")
@@ -108,10 +124,6 @@ class TorqueSplit:
     base_wrench: np.ndarray  # f_b (6,), the wrench the base supplies to the arm, base frame
 
 
-def _zeros(n: int) -> np.ndarray:
-    return np.zeros(n)
-
-
 def _rnea_fixed(robot: Robot, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray, g: np.ndarray):
     """Fixed-base RNEA with gravity ``g`` given in the base frame.
 
@@ -158,37 +170,6 @@ def gravity_torque(robot: Robot, q: np.ndarray, gravity_base: np.ndarray) -> np.
     return pin.computeGeneralizedGravity(robot.model, robot.data, q).copy()
 
 
-def external_torque(
-    robot: Robot,
-    q: np.ndarray,
-    wrench: np.ndarray,
-    frame: str | None = None,
-    expressed_in: str = "base",
-    base: BaseState | None = None,
-) -> np.ndarray:
-    """J^T R w: joint torques to apply the wrench ``w`` at ``frame`` (Eq. 6.1, App. C eq. 23).
-
-    Args:
-        wrench: [force; moment about the frame origin] the arm applies, (6,).
-        frame: where it acts (default: end-effector).
-        expressed_in: ``"base"``, ``"world"`` (needs ``base`` for the orientation) or
-            ``"local"`` (the acting frame itself, the R of Eq. 6.2 / 6.22).
-    """
-    w = check_vector(wrench, 6, "wrench")
-    q = robot.check_q(q)
-    fid = robot.ee_frame_id if frame is None else robot.frame_id(frame)
-    if expressed_in == "local":
-        jac = pin.computeFrameJacobian(robot.model, robot.data, q, fid, _LOCAL)
-        return jac.T @ w
-    jac = pin.computeFrameJacobian(robot.model, robot.data, q, fid, _LWA)
-    if expressed_in == "base":
-        return jac.T @ w
-    if expressed_in == "world":
-        rot = (base or BaseState()).R_world_base.T  # R_base_world
-        return jac.T @ np.concatenate([rot @ w[:3], rot @ w[3:]])
-    raise ValueError(f"expressed_in must be 'base', 'world' or 'local', got {expressed_in!r}")
-
-
 def torque_split(
     robot: Robot,
     q: np.ndarray,
@@ -196,9 +177,7 @@ def torque_split(
     ddq: np.ndarray,
     base: BaseState | None = None,
     gravity_world: np.ndarray = STANDARD_GRAVITY,
-    wrench: np.ndarray | None = None,
-    wrench_frame: str | None = None,
-    wrench_expressed_in: str = "base",
+    wrench: ExternalWrench | None = None,
 ) -> TorqueSplit:
     """Joint torques for (q, qd, qdd) on a moving base, split by cause (Eqs. 1.2, 5.8, 6.1).
 
@@ -207,7 +186,9 @@ def torque_split(
     still-base Coriolis torque (fixed-base RNEA). Gravity enters linearly, so tau_g is the
     difference of the two free-flyer RNEAs less J^T R w; tau_b is the gravity-free RNEA less
     M qdd and tau_c. (The tests check tau_g against Pinocchio's generalized gravity and J^T R w
-    against the RNEA with external forces.) See the module docstring for frames and signs.
+    against the RNEA with external forces.) ``wrench`` is an ``ExternalWrench`` the arm applies
+    (its frame, e.g. the world, says how ``base`` rotates it). See the module docstring for frames
+    and signs.
     """
     q = robot.check_q(q)
     dq = robot.check_q(dq, "dq")
@@ -228,8 +209,8 @@ def torque_split(
     fext = None
     external = np.zeros(nv)
     if wrench is not None:
-        external = external_torque(robot, q, wrench, wrench_frame, wrench_expressed_in, base)
-        fext = _wrench_as_fext(robot, ff_model, q, wrench, wrench_frame, wrench_expressed_in, base)
+        external = wrench_joint_torque(robot, q, wrench, base.R_world_base)
+        fext = wrench_as_fext(robot, ff_model, q, wrench, base.R_world_base)
 
     ff_model.gravity.linear = g_world
     if fext is None:
@@ -241,7 +222,7 @@ def torque_split(
 
     inertial = pin.crba(robot.model, robot.data, q) @ ddq
     robot.model.gravity.linear = _ZERO3
-    coriolis = pin.rnea(robot.model, robot.data, q, dq, _zeros(nv)).copy()
+    coriolis = pin.rnea(robot.model, robot.data, q, dq, np.zeros(nv)).copy()
     # gravity enters linearly (as an extra base acceleration), so tau_g is exactly the part of
     # the full RNEA that the gravity-free RNEA lacks, less the external wrench's torque
     gravity = full[6:] - moving - external
@@ -257,34 +238,6 @@ def torque_split(
     )
 
 
-def _wrench_as_fext(
-    robot: Robot,
-    ff_model: pin.Model,
-    q: np.ndarray,
-    wrench: np.ndarray,
-    frame: str | None,
-    expressed_in: str,
-    base: BaseState,
-) -> list[pin.Force]:
-    """The environment's reaction -w as Pinocchio external forces (joint-local frames)."""
-    fid = robot.ee_frame_id if frame is None else robot.frame_id(frame)
-    w = np.asarray(wrench, dtype=float)
-    pin.framesForwardKinematics(robot.model, robot.data, q)
-    T_base_frame = robot.data.oMf[fid]
-    if expressed_in == "local":
-        rot_frame_w = np.eye(3)
-    elif expressed_in == "base":
-        rot_frame_w = T_base_frame.rotation.T
-    else:  # world
-        rot_frame_w = T_base_frame.rotation.T @ base.R_world_base.T
-    force_local = pin.Force(rot_frame_w @ w[:3], rot_frame_w @ w[3:])  # about the frame origin
-    frame_obj = robot.model.frames[fid]
-    force_joint = frame_obj.placement.act(force_local)  # expressed in its joint frame
-    fext = [pin.Force.Zero() for _ in range(ff_model.njoints)]
-    fext[frame_obj.parentJoint + 1] = -force_joint  # +1: the free-flyer joint comes first
-    return fext
-
-
 def forward_dynamics(
     robot: Robot,
     q: np.ndarray,
@@ -292,9 +245,7 @@ def forward_dynamics(
     tau: np.ndarray,
     base: BaseState | None = None,
     gravity_world: np.ndarray = STANDARD_GRAVITY,
-    wrench: np.ndarray | None = None,
-    wrench_frame: str | None = None,
-    wrench_expressed_in: str = "base",
+    wrench: ExternalWrench | None = None,
     virtual_acceleration: np.ndarray | None = None,
 ) -> np.ndarray:
     """Joint accelerations from torques with the base motion prescribed: qdd = M^-1 (tau - h).
@@ -317,9 +268,7 @@ def forward_dynamics(
             else check_vector(virtual_acceleration, n_virtual, "virtual_acceleration")
         )
         zero[robot.virtual] = acc_v
-    split = torque_split(
-        robot, q, dq, zero, base, gravity_world, wrench, wrench_frame, wrench_expressed_in
-    )
+    split = torque_split(robot, q, dq, zero, base, gravity_world, wrench)
     bias = split.total
     if not robot.virtual.any():
         return np.linalg.solve(mass_matrix(robot, q), tau - bias)

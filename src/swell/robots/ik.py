@@ -27,7 +27,8 @@ def solve_ik(
 ) -> np.ndarray:
     """Joint configuration q with fk(q) = ``T_base_target`` (within tolerances), inside limits.
 
-    Raises ``UnreachableError`` naming the pose and the best residual if no start converges.
+    Raises ``UnreachableError`` naming the pose and the best residual if no start converges
+    (its ``what`` is ``what``, its ``residual`` the best position residual in m).
     """
     rng = np.random.default_rng(seed)
     starts = [robot.home if q_init is None else robot.check_q(q_init, "q_init")]
@@ -54,10 +55,13 @@ def solve_ik(
         if score < best_err:
             best_q, best_err = q, score
     T = robot.fk(best_q)
-    residual_mm = 1000 * np.linalg.norm(T_base_target.translation - T.translation)
+    residual = float(np.linalg.norm(T_base_target.translation - T.translation))
     raise UnreachableError(
         f"{what} at {np.round(T_base_target.translation, 4).tolist()} m (base frame) is not "
-        f"reachable by {robot.name!r} within its joint limits (best residual {residual_mm:.1f} mm)"
+        f"reachable by {robot.name!r} within its joint limits (best residual "
+        f"{1000 * residual:.1f} mm)",
+        what=what,
+        residual=residual,
     )
 
 

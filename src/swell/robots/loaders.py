@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
+from swell.errors import RobotModelError
 from swell.robots.blasting import add_virtual_ball_joint
 from swell.robots.model import Robot
 
@@ -24,15 +25,15 @@ def _from_model_file(
     try:
         model = build(str(path))
     except (RuntimeError, ValueError) as exc:
-        raise ValueError(f"could not parse {kind} {path}: {exc}") from exc
+        raise RobotModelError(f"could not parse {kind} {path}: {exc}", robot=str(path)) from exc
     return Robot(model, ee_frame, name or model.name, source=str(path))
 
 
 def from_urdf(path: str | Path, ee_frame: str, name: str | None = None) -> Robot:
     """A ``Robot`` from a URDF file, with ``ee_frame`` (a link or frame name) as end-effector.
 
-    Raises ``FileNotFoundError`` if the file does not exist and ``ValueError`` if it does not
-    parse or has no frame ``ee_frame``.
+    Raises ``FileNotFoundError`` if the file does not exist and ``RobotModelError`` if it does
+    not parse or has no frame ``ee_frame``.
     """
     return _from_model_file(path, ee_frame, name, "URDF", pin.buildModelFromUrdf)
 
@@ -52,8 +53,9 @@ def from_file(path: str | Path, ee_frame: str, name: str | None = None) -> Robot
         return from_urdf(path, ee_frame, name)
     if suffix in (".xml", ".mjcf"):
         return from_mjcf(path, ee_frame, name)
-    raise ValueError(
-        f"unknown robot file type {suffix!r} for {path}: expected .urdf, .xml or .mjcf"
+    raise RobotModelError(
+        f"unknown robot file type {suffix!r} for {path}: expected .urdf, .xml or .mjcf",
+        robot=str(path),
     )
 
 
@@ -97,7 +99,7 @@ def _ur3() -> Robot:
     try:
         model = pin.buildModelFromUrdf(str(path))
     except (RuntimeError, ValueError) as exc:
-        raise ValueError(f"could not parse URDF {path}: {exc}") from exc
+        raise RobotModelError(f"could not parse URDF {path}: {exc}", robot="ur3") from exc
     # Pinocchio 4 keeps lower and upper velocity/effort bounds; set both sides consistently
     model.upperEffortLimit = np.array(UR3_EFFORT)
     model.lowerEffortLimit = -np.array(UR3_EFFORT)
@@ -138,8 +140,10 @@ def load(name: str, **options: float) -> Robot:
     distance from the nozzle outlet {6} to the virtual end-effector, default 0.1).
     """
     if name not in BUILTIN:
-        raise ValueError(f"unknown robot {name!r}; built-in robots: {', '.join(BUILTIN)}")
+        raise RobotModelError(
+            f"unknown robot {name!r}; built-in robots: {', '.join(BUILTIN)}", robot=name
+        )
     try:
         return BUILTIN[name](**options)
     except TypeError as exc:
-        raise ValueError(f"bad options for robot {name!r}: {exc}") from exc
+        raise RobotModelError(f"bad options for robot {name!r}: {exc}", robot=name) from exc

@@ -17,10 +17,27 @@ from collections.abc import Sequence
 
 import numpy as np
 import pinocchio as pin
+from scipy.linalg import lapack
 
+from swell.errors import RobotModelError
 from swell.robots.validation import check_vector
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+
+
+def manipulability(jacobian: np.ndarray) -> float:
+    """Yoshikawa's manipulability sqrt(det(J J^T)) of a Jacobian (0 when J J^T is singular).
+
+    From the Cholesky factor L of J J^T (det = prod(L_ii)^2, so the measure is prod(L_ii)); a
+    J J^T that is not positive definite falls back to the determinant, clipped at 0. The one
+    helper for the measure: ``Robot.manipulability``, the damping of
+    ``swell.control.redundancy`` and the torque controllers all use it.
+    """
+    gram = jacobian @ jacobian.T
+    factor, info = lapack.dpotrf(gram)
+    if info == 0:
+        return float(np.prod(factor.diagonal()))
+    return float(np.sqrt(max(np.linalg.det(gram), 0.0)))
 
 
 class Robot:
@@ -51,13 +68,15 @@ class Robot:
         source: str = "",
         home: np.ndarray | None = None,
     ) -> None:
+        label = name or model.name
         if model.nq != model.nv:
-            raise ValueError(
-                f"robot {name or model.name!r}: only single-DOF joints are supported "
-                f"(nq={model.nq}, nv={model.nv}); continuous, spherical or free joints are not"
+            raise RobotModelError(
+                f"robot {label!r}: only single-DOF joints are supported "
+                f"(nq={model.nq}, nv={model.nv}); continuous, spherical or free joints are not",
+                robot=label,
             )
         if model.nv == 0:
-            raise ValueError(f"robot {name or model.name!r} has no joints")
+            raise RobotModelError(f"robot {label!r} has no joints", robot=label)
         self.model = model
         self.data = model.createData()
         self.name = name or model.name
@@ -66,7 +85,9 @@ class Robot:
         self.joint_names: list[str] = list(model.names)[1:]
         unknown = [j for j in virtual_joints if j not in self.joint_names]
         if unknown:
-            raise ValueError(f"virtual joints {unknown} are not joints of {self.name!r}")
+            raise RobotModelError(
+                f"virtual joints {unknown} are not joints of {self.name!r}", robot=self.name
+            )
         self.virtual = np.array([j in virtual_joints for j in self.joint_names], dtype=bool)
         self.lower = np.array(model.lowerPositionLimit, dtype=float)
         self.upper = np.array(model.upperPositionLimit, dtype=float)
@@ -77,7 +98,10 @@ class Robot:
         self.ee_frame_id = self.frame_id(ee_frame)
         self.home = self.neutral() if home is None else self.check_q(home, "home")
         if not self.within_limits(self.home):
-            raise ValueError(f"home configuration of {self.name!r} is outside its joint limits")
+            raise RobotModelError(
+                f"home configuration of {self.name!r} is outside its joint limits",
+                robot=self.name,
+            )
         self._free_flyer: tuple[pin.Model, pin.Data] | None = None
         self._reach: float | None = None
 
@@ -88,15 +112,17 @@ class Robot:
         return [f.name for f in self.model.frames]
 
     def frame_id(self, frame: str) -> int:
-        """Index of a named frame; ``ValueError`` naming the frame if it does not exist."""
+        """Index of a named frame; ``RobotModelError`` naming the frame if it does not exist."""
         if not self.model.existFrame(frame):
-            raise ValueError(
-                f"robot {self.name!r} has no frame {frame!r}; frames: {self.frame_names}"
+            raise RobotModelError(
+                f"robot {self.name!r} has no frame {frame!r}; frames: {self.frame_names}",
+                robot=self.name,
             )
         return int(self.model.getFrameId(frame))
 
     def check_q(self, q: np.ndarray, name: str = "q") -> np.ndarray:
-        """``q`` as a float64 array of length ``nv``; ``ValueError`` on a bad length or value."""
+        """``q`` as a float64 array (a copy) of length ``nv``; ``InvalidArgumentError`` on a bad
+        length or value."""
         return check_vector(q, self.nv, name, self.name)
 
     def within_limits(self, q: np.ndarray, tol: float = 0.0) -> bool:
@@ -202,8 +228,7 @@ class Robot:
 
     def manipulability(self, q: np.ndarray, frame: str | None = None) -> float:
         """Yoshikawa manipulability sqrt(det(J J^T)) of the end-effector (or ``frame``)."""
-        jac = self.jacobian(q, frame)
-        return float(np.sqrt(max(np.linalg.det(jac @ jac.T), 0.0)))
+        return manipulability(self.jacobian(q, frame))
 
     # ------------------------------------------------------------------ figures
     @property

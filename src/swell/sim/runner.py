@@ -153,8 +153,7 @@ def run_closed_loop(
     true_poses = [pin.SE3(R, p) for R, p in zip(rotations, positions, strict=True)]
 
     controller.reset()
-    resolver = getattr(controller, "resolver", None)
-    limit = robot.velocity_limit if resolver is None else resolver.velocity_limit
+    limit = controller.velocity_limit
     log = RunLog.allocate(name, robot, n_steps, dt, horizon, latency, limit)
     log.q0 = np.asarray(q0, dtype=float).copy()
     for k in range(n_steps):
@@ -179,11 +178,8 @@ def run_closed_loop(
         if progress is not None:
             progress(k + 1, n_steps)
     log.position_limit_hits = plant.limit_hits
-    log.finish(
-        getattr(controller, "qp_failures", 0),
-        getattr(controller, "qp_solves", 0),
-        getattr(controller, "forecast_rejections", 0),
-    )
+    diagnostics = controller.diagnostics
+    log.finish(diagnostics.qp_failures, diagnostics.qp_solves, diagnostics.forecast_rejections)
     log.base_positions = positions[n_warm : n_warm + log.n]
     log.base_rotations = rotations[n_warm : n_warm + log.n]
     log.reference_positions = ref_pos[: log.n]

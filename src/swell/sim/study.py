@@ -22,12 +22,14 @@ import pinocchio as pin
 
 from swell.control import PEEC, PID, JointResolver, PIDFeedforward, PIDGains
 from swell.control.acceleration import PDGains
-from swell.control.ejtm import EJTM, ExternalWrench, WLNExternal
+from swell.control.ejtm import EJTM
 from swell.control.pjtm import PJTM
 from swell.control.wln import WLN
+from swell.control.wln_external import WLNExternal
 from swell.robots import Robot, load
-from swell.robots.dynamics import STANDARD_GRAVITY
+from swell.robots.gravity import STANDARD_GRAVITY
 from swell.robots.ik import UnreachableError, solve_ik
+from swell.robots.wrench import ExternalWrench
 from swell.sim.log import RunLog
 from swell.sim.metrics import run_metrics
 from swell.sim.reference import Waypoints

@@ -42,13 +42,12 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from swell.control.ejtm import ExternalWrench
 from swell.robots import Robot
-from swell.robots.dynamics import STANDARD_GRAVITY
+from swell.robots.gravity import STANDARD_GRAVITY
 from swell.robots.validation import check_vector
+from swell.robots.wrench import ExternalWrench, wrench_joint_torque
 
 logger = logging.getLogger(__name__)
-_LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
 
 @dataclass(frozen=True)
@@ -243,16 +242,9 @@ class TorquePlant:
 
     def _wrench_torque(self, q: np.ndarray, R_world_base: np.ndarray | None) -> np.ndarray:
         """J^T R w with R_world_base given as a matrix (used for a world-frame wrench only)."""
-        wrench, robot, fid = self.wrench, self.robot, self._wrench_frame
-        jac = pin.computeFrameJacobian(robot.model, robot.data, q, fid, _LWA)
-        if wrench.expressed_in == "world":
-            w = (wrench.wrench.reshape(2, 3) @ R_world_base).reshape(6)  # R^T f, R^T m
-        elif wrench.expressed_in == "base":
-            w = wrench.wrench
-        else:
-            pin.updateFramePlacement(robot.model, robot.data, fid)
-            w = (robot.data.oMf[fid].rotation @ wrench.wrench.reshape(2, 3).T).T.reshape(6)
-        return jac.T @ w
+        return wrench_joint_torque(
+            self.robot, q, self.wrench, R_world_base, frame_id=self._wrench_frame
+        )
 
     def clip(self, tau: np.ndarray) -> tuple[np.ndarray, bool]:
         """``tau`` within the effort limits, and whether clipping was needed (counted, logged)."""

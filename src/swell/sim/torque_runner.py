@@ -33,10 +33,10 @@ import pinocchio as pin
 
 from swell.control.acceleration import AccelerationReference, BaseMotionMeasurement
 from swell.control.base import ArmState, Controller
-from swell.control.ejtm import ExternalWrench
 from swell.robots import Robot
-from swell.robots.dynamics import STANDARD_GRAVITY
+from swell.robots.gravity import STANDARD_GRAVITY
 from swell.robots.ik import solve_ik
+from swell.robots.wrench import ExternalWrench
 from swell.sim.forecasting import ForecastSource, OnlineForecast, PerfectForecast
 from swell.sim.log import RunLog
 from swell.sim.reference import ReferenceTrajectory
@@ -99,7 +99,7 @@ def run_torque_loop(
     pose; the arm starts at rest. ``wrench`` is an external wrench the plant applies (Chapter 6:
     a payload's weight, a nozzle force); the controller is told of it separately (its own
     ``wrench``). On an arm with massless virtual joints the plant moves them with the
-    accelerations the controller commanded (``controller.last_acceleration``).
+    accelerations the controller commanded (``controller.diagnostics.joint_acceleration``).
     """
     dt = config.dt
     horizon = int(getattr(controller, "horizon", 0))
@@ -144,7 +144,7 @@ def run_torque_loop(
 
     controller.reset()
     log = RunLog.allocate(name, robot, n_steps, dt, horizon, 0)
-    limit = getattr(controller, "effort_limit", robot.effort_limit)
+    limit = controller.effort_limit
     log.allocate_torque(limit)
     log.q0 = np.asarray(q0, dtype=float).copy()
     log.lower, log.upper = robot.lower.copy(), robot.upper.copy()
@@ -187,28 +187,28 @@ def run_torque_loop(
         )
         virtual_acc = None
         if virtual.any():
-            commanded = getattr(controller, "last_acceleration", None)
+            commanded = controller.diagnostics.joint_acceleration
             if commanded is None:
                 raise ValueError(
-                    f"{robot.name!r} has virtual joints: the controller must expose the joint "
-                    "accelerations it commanded as last_acceleration"
+                    f"{robot.name!r} has virtual joints: the controller must report the joint "
+                    "accelerations it commanded in diagnostics.joint_acceleration"
                 )
             virtual_acc = np.asarray(commanded)[virtual]
         report = plant.step(command.joint_torque, samples, virtual_acc)
-        demand = getattr(controller, "last_demand", None)
+        demand = controller.diagnostics.torque_demand
         log.record_torque(
             k,
             command.joint_torque if demand is None else demand,
             report.applied_torque,
             command.saturated or report.clipped,
-            getattr(controller, "last_gravity_change", None),
+            controller.diagnostics.gravity_change,
         )
         if progress is not None:
             progress(k + 1, n_steps)
     log.position_limit_hits = plant.limit_hits
     log.plant_torque_clips = plant.torque_clips
-    log.controller_torque_clips = int(getattr(controller, "torque_clips", 0))
-    log.finish(0, 0, getattr(controller, "forecast_rejections", 0))
+    log.controller_torque_clips = controller.diagnostics.torque_clips
+    log.finish(0, 0, controller.diagnostics.forecast_rejections)
     log.base_positions = positions[n_warm : n_warm + log.n]
     log.base_rotations = rotations[n_warm : n_warm + log.n]
     log.reference_positions = ref_pos[: log.n]

@@ -1,0 +1,66 @@
+"""WLN with the external wrench (Section 6.3.1, Eqs. 6.5-6.6), the baseline of Chapter 6.
+
+With the wrench w the arm applies (``swell.robots.wrench``), the torque is
+tau = M qdd + tau_c + tau_b + tau_g + J^T R w (Eq. 6.1). Minimising 1/2 tau'^T M^-1 tau' subject to
+J qdd + Jdot qd = xdd, with tau' = M qdd + tau_c + tau_b + J^T R w + gamma M qd (gravity excluded
+as in Nedungadi & Kazerounian), gives by Lagrange multipliers
+
+    qdd = J_M^+ (xdd - Jdot qd) - N_M (M^-1 (tau_c + tau_b + J^T R w) + gamma qd).
+
+The printed Eqs. 6.5-6.6 have "+ N_M M^-1 (...)" and "N_M (M^-1 (...) - gamma qd)": the sign of the
+torque term is flipped against Eq. 5.11/5.12 and against the Lagrange solution; the tests check the
+form above against a direct KKT solve. It is Eq. 5.12 (``swell.control.wln``) with J^T R w added
+to tau_c + tau_b. With massless virtual joints M^-1 is the M~^-1 of Eq. 6.23, whose virtual block
+is zero: the virtual joints then never move (the WLN baseline on the 9-DOF blasting model is the
+exact 6-DOF solution).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from swell.control.acceleration import PDGains, desired_acceleration
+from swell.control.base import ArmState, BaseForecast, BaseMeasurement, Command, Reference
+from swell.control.redundancy import Damping
+from swell.control.wln import WLN, wln_acceleration
+from swell.robots.gravity import STANDARD_GRAVITY
+from swell.robots.model import Robot
+from swell.robots.wrench import ExternalWrench, check_wrench, wrench_joint_torque
+
+
+class WLNExternal(WLN):
+    """WLN with the external wrench (Eq. 6.6, sign corrected: see the module docstring).
+
+    Args:
+        robot, dt, gamma, gains, damping, effort_limit, gravity_world: as ``WLN``.
+        wrench: the wrench the arm applies (``ExternalWrench``).
+    """
+
+    def __init__(
+        self,
+        robot: Robot,
+        dt: float,
+        wrench: ExternalWrench,
+        gamma: float = 0.2,
+        gains: PDGains | None = None,
+        damping: Damping | None = None,
+        effort_limit: np.ndarray | None = None,
+        gravity_world: np.ndarray = STANDARD_GRAVITY,
+    ) -> None:
+        super().__init__(robot, dt, gamma, gains, damping, effort_limit, gravity_world)
+        self.wrench = check_wrench(robot, wrench)
+
+    def step(
+        self,
+        arm: ArmState,
+        base: BaseMeasurement,
+        forecast: BaseForecast | None,
+        reference: Reference,
+    ) -> Command:
+        """One tick: PD (Eq. 5.20), Eq. 6.6, tau of Eq. 6.1; ``forecast`` is ignored."""
+        terms, notes = self._terms(arm, base)
+        ext = wrench_joint_torque(self.robot, arm.q, self.wrench, terms.R_world_base)
+        task = terms.task_error(desired_acceleration(terms, reference, self.gains))
+        res, lam2 = self._resolution(terms.jacobian, terms.mass_inv)
+        ddq = wln_acceleration(res, task, terms.mass_inv, terms.bias + ext, terms.dq, self.gamma)
+        return self._command(terms, ddq, notes, lam2, ext)
