@@ -1,4 +1,5 @@
-"""Chapter 6: EJTM, WLN with external forces, the external wrench in the torque plant."""
+"""Chapter 6: EJTM, WLN with external forces, the external wrench in the torque plant (the
+wrench itself and its joint torque: ``test_robots_wrench.py``)."""
 
 from __future__ import annotations
 
@@ -6,36 +7,22 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from swell.control.acceleration import AccelerationReference, BaseMotionMeasurement
-from swell.control.base import ArmState
-from swell.control.ejtm import (
-    EJTM,
-    ExternalWrench,
-    WLNExternal,
-    ejtm_cost,
-    ejtm_gradient,
-    external_wrench_torque,
-    resolve_acceleration,
-    torque_weighting,
-)
+from control_scenes import kkt, tick
+from swell.control.acceleration import pd_acceleration
+from swell.control.ejtm import EJTM, _wrench_terms, ejtm_cost, ejtm_gradient, torque_weighting
 from swell.control.pjtm import mass_matrix_derivative
-from swell.robots import load
-from swell.robots.dynamics import BaseState, external_torque, forward_dynamics, torque_split
+from swell.control.redundancy import WeightedPseudoinverse, resolve_acceleration
+from swell.control.wln_external import WLNExternal
+from swell.errors import InvalidArgumentError, RobotModelError
+from swell.robots import BaseState, ExternalWrench, forward_dynamics, torque_split
+from swell.robots.wrench import wrench_joint_torque
 from swell.sim.scenario import ScenarioError, parse_scenario
 from swell.sim.torque_plant import BaseSamples, TorquePlant
 
 R_BASE = pin.rpy.rpyToMatrix(0.1, -0.2, 0.3)
 NOZZLE = ExternalWrench(np.array([0.0, 0.0, 25.0, 0.0, 0.0, 0.0]), "nozzle", "local")
-
-
-@pytest.fixture(scope="module")
-def sawyer():
-    return load("sawyer")
-
-
-@pytest.fixture(scope="module")
-def blasting():
-    return load("robolink_blasting")
+REF_ACCELERATION = np.array([0.1, 0.0, -0.2, 0.0, 0.05, 0.0])
+OFFSET = (0.01, -0.01, 0.005)
 
 
 def _state(robot, seed=0):
@@ -45,12 +32,8 @@ def _state(robot, seed=0):
     return q, dq
 
 
-def _kkt(weight, jac, b, a):
-    """argmin 1/2 (x - a)^T W (x - a) s.t. J x = b, by the KKT system."""
-    n, m = weight.shape[0], jac.shape[0]
-    kkt = np.block([[weight, jac.T], [jac, np.zeros((m, m))]])
-    rhs = np.concatenate((weight @ a, b))
-    return np.linalg.solve(kkt, rhs)[:n]
+def _tick(robot, q, dq, R=None):
+    return tick(robot, q, dq, R, OFFSET, REF_ACCELERATION)
 
 
 # ---------------------------------------------------------------- wrench torque and gradient
@@ -74,26 +57,29 @@ def test_gradient_matches_finite_differences(which, sawyer, blasting):
     np.testing.assert_allclose(grad, fd, atol=1e-9 * max(1.0, np.max(np.abs(fd))) + 1e-11)
 
 
-@pytest.mark.parametrize("expressed_in", ["world", "base", "local"])
-def test_external_torque_matches_rnea_with_fext(sawyer, expressed_in):
-    q, dq = _state(sawyer, 4)
-    w = np.array([3.0, -2.0, 40.0, 0.5, -1.0, 0.2])
-    wrench = ExternalWrench(w, None, expressed_in)
-    ours = external_wrench_torque(sawyer, q, wrench, R_BASE)
-    np.testing.assert_allclose(
-        ours, external_torque(sawyer, q, w, None, expressed_in, BaseState(R_BASE)), atol=1e-12
-    )
-    base = BaseState(R_BASE)
-    with_w = torque_split(
-        sawyer, q, dq, np.zeros(7), base, wrench=w, wrench_expressed_in=expressed_in
-    )
-    without = torque_split(sawyer, q, dq, np.zeros(7), base)
-    np.testing.assert_allclose(ours, with_w.total - without.total, atol=1e-9)
-
-
-def test_payload_wrench_is_weight_held_up():
-    w = ExternalWrench.payload(5.0)
-    np.testing.assert_allclose(w.wrench, [0, 0, 5.0 * 9.81, 0, 0, 0])
+@pytest.mark.parametrize(
+    "which, wrench",
+    [
+        ("sawyer", ExternalWrench.payload(3.0)),
+        ("sawyer", ExternalWrench(np.array([1.0, -2.0, 3.0, 0.2, 0.1, -0.3]), None, "base")),
+        ("sawyer", ExternalWrench(np.array([1.0, -2.0, 3.0, 0.2, 0.1, -0.3]), None, "local")),
+        ("blasting", ExternalWrench(np.array([0, 0, 25.0, 0, 0.2, 0]), "nozzle", "local")),
+    ],
+)
+def test_wrench_terms_match_the_jacobian_derivative_form(which, wrench, sawyer, blasting):
+    """EJTM's fused wrench torque / cost / gradient equal the public functions (gradient from the
+    Jacobian time variations) for world, base and local wrenches, virtual joints too."""
+    robot = sawyer if which == "sawyer" else blasting
+    rng = np.random.default_rng(3)
+    weight = torque_weighting(robot.effort_limit)
+    for _ in range(3):
+        q = robot.random_configuration(rng)
+        R = pin.exp3(0.3 * rng.standard_normal(3))
+        ext, cost, grad = _wrench_terms(robot, q, wrench, weight, R)
+        np.testing.assert_allclose(ext, wrench_joint_torque(robot, q, wrench, R), atol=1e-12)
+        assert cost == pytest.approx(ejtm_cost(robot, q, wrench, weight, R), rel=1e-12)
+        expected = ejtm_gradient(robot, q, wrench, weight, R)
+        np.testing.assert_allclose(grad, expected, rtol=1e-9, atol=1e-12 * np.abs(expected).max())
 
 
 def test_projected_gradient_step_reduces_cost(sawyer):
@@ -122,7 +108,9 @@ def test_resolution_is_the_constrained_least_squares_solution(sawyer):
     w_dot = mass_matrix_derivative(sawyer, q, dq) + np.diag(rng.normal(size=7) * 0.1)
     a_dot = -a @ w_dot @ a
     xdd, dq_r, ddq_r = rng.normal(size=6), rng.normal(size=7) * 0.1, rng.normal(size=7)
-    ddq = resolve_acceleration(jac, jac_dot, a, a_dot, xdd, dq, dq_r, ddq_r)
+    res = WeightedPseudoinverse(jac, a)
+    task = xdd - jac_dot @ dq
+    ddq = resolve_acceleration(res, task, jac_dot, a, dq, dq_r, ddq_r, weight_inv_dot=a_dot)
     np.testing.assert_allclose(jac @ ddq + jac_dot @ dq, xdd, atol=1e-9)
 
     def pinv_at(h):
@@ -132,28 +120,12 @@ def test_resolution_is_the_constrained_least_squares_solution(sawyer):
     h = 1e-6
     pinv_dot = (pinv_at(h) - pinv_at(-h)) / (2 * h)  # d/dt J_W^+, independently
     target = ddq_r + pinv_dot @ jac @ (dq - dq_r)
-    expected = _kkt(weight, jac, xdd - jac_dot @ dq, target)
+    expected = kkt(weight, jac, xdd - jac_dot @ dq, target)
     np.testing.assert_allclose(ddq, expected, atol=1e-6 * np.max(np.abs(expected)))
-
-
-def _tick(robot, q, dq, R=np.eye(3)):
-    fk = robot.fk(q)
-    T_world_base = pin.SE3(R, np.zeros(3))
-    T = T_world_base * fk
-    ref = AccelerationReference(
-        T.translation[None] + np.array([[0.01, -0.01, 0.005]]),
-        T.rotation[None],
-        np.zeros(6),
-        np.array([0.1, 0.0, -0.2, 0.0, 0.05, 0.0]),
-    )
-    base = BaseMotionMeasurement(T_world_base, np.zeros(6), np.zeros(6))
-    return ArmState(q, dq), base, ref
 
 
 @pytest.mark.parametrize("which", ["sawyer", "blasting"])
 def test_ejtm_step_tracks_the_task_exactly(which, sawyer, blasting):
-    from swell.control.acceleration import pd_acceleration
-
     robot, wrench = (
         (sawyer, ExternalWrench.payload(5.0)) if which == "sawyer" else (blasting, NOZZLE)
     )
@@ -165,13 +137,15 @@ def test_ejtm_step_tracks_the_task_exactly(which, sawyer, blasting):
     cmd = ctrl.step(arm, base, None, ref)
     terms = ctrl.last_terms
     a_des, _ = pd_acceleration(terms, ref, ctrl.gains)
-    np.testing.assert_allclose(terms.world_acceleration(ctrl.last_acceleration), a_des, atol=1e-8)
-    ext = external_wrench_torque(robot, q, wrench, R_BASE)
-    expected = terms.mass @ ctrl.last_acceleration + terms.bias + terms.gravity + ext
-    np.testing.assert_allclose(ctrl.last_demand, expected, atol=1e-9)
+    np.testing.assert_allclose(
+        terms.world_acceleration(ctrl.diagnostics.joint_acceleration), a_des, atol=1e-8
+    )
+    ext = wrench_joint_torque(robot, q, wrench, R_BASE)
+    expected = terms.mass @ ctrl.diagnostics.joint_acceleration + terms.bias + terms.gravity + ext
+    np.testing.assert_allclose(ctrl.diagnostics.torque_demand, expected, atol=1e-9)
     assert np.all(np.isfinite(cmd.joint_torque))
     if which == "blasting":  # massless virtual joints take part in the null-space motion
-        assert np.max(np.abs(ctrl.last_acceleration[robot.virtual])) > 1e-6
+        assert np.max(np.abs(ctrl.diagnostics.joint_acceleration[robot.virtual])) > 1e-6
         assert np.all(cmd.joint_torque[robot.virtual] == 0.0)
 
 
@@ -183,15 +157,13 @@ def test_wln_external_is_the_weighted_torque_minimiser(sawyer):
     arm, base, ref = _tick(sawyer, q, dq)
     ctrl.step(arm, base, None, ref)
     t = ctrl.last_terms
-    from swell.control.acceleration import pd_acceleration
-
     _, xdd = pd_acceleration(t, ref, ctrl.gains)
-    ext = external_wrench_torque(sawyer, q, wrench)
+    ext = wrench_joint_torque(sawyer, q, wrench)
     # min 1/2 tau'^T M^-1 tau', tau' = M qdd + h, h = tau_c + J^T w + gamma M qd  <=>
     # min 1/2 (qdd + M^-1 h)^T M (qdd + M^-1 h)
     h = t.bias + ext + gamma * t.mass @ dq
-    expected = _kkt(t.mass, t.jacobian, xdd - t.jacobian_dot @ dq, -t.mass_inv @ h)
-    np.testing.assert_allclose(ctrl.last_acceleration, expected, atol=1e-8)
+    expected = kkt(t.mass, t.jacobian, xdd - t.jacobian_dot @ dq, -t.mass_inv @ h)
+    np.testing.assert_allclose(ctrl.diagnostics.joint_acceleration, expected, atol=1e-8)
 
 
 def test_wln_on_massless_virtual_joints_keeps_them_still(blasting):
@@ -200,7 +172,9 @@ def test_wln_on_massless_virtual_joints_keeps_them_still(blasting):
     ctrl = WLNExternal(blasting, 0.01, NOZZLE, gamma=0.2)
     arm, base, ref = _tick(blasting, q, dq)
     ctrl.step(arm, base, None, ref)
-    np.testing.assert_allclose(ctrl.last_acceleration[blasting.virtual], 0.0, atol=1e-9)
+    np.testing.assert_allclose(
+        ctrl.diagnostics.joint_acceleration[blasting.virtual], 0.0, atol=1e-9
+    )
     m_inv = ctrl.last_terms.mass_inv  # Eq. 6.23
     assert np.all(m_inv[blasting.virtual] == 0.0)
 
@@ -221,27 +195,21 @@ def test_joint_limit_weighting_slows_a_joint_heading_for_its_limit(sawyer):
 
 # ---------------------------------------------------------------- bad input
 def test_bad_input_names_the_argument(sawyer, blasting):
-    with pytest.raises(ValueError, match="wrench must be 6"):
-        ExternalWrench(np.zeros(3))
-    with pytest.raises(ValueError, match="wrench must be finite"):
-        ExternalWrench(np.array([0, 0, np.nan, 0, 0, 0]))
-    with pytest.raises(ValueError, match="expressed_in"):
-        ExternalWrench(np.zeros(6), expressed_in="tool")
-    with pytest.raises(ValueError, match="payload mass"):
-        ExternalWrench.payload(-1.0)
     w = ExternalWrench.payload(5.0)
-    with pytest.raises(ValueError, match="alpha"):
-        EJTM(sawyer, 0.01, w, alpha=-0.8)
-    with pytest.raises(ValueError, match="beta"):
-        EJTM(sawyer, 0.01, w, beta=float("nan"))
-    with pytest.raises(ValueError, match="gamma"):
+    for bad, name in ((dict(alpha=-0.8), "alpha"), (dict(beta=float("nan")), "beta")):
+        with pytest.raises(InvalidArgumentError, match=name) as err:
+            EJTM(sawyer, 0.01, w, **bad)
+        assert err.value.name == name
+    with pytest.raises(InvalidArgumentError, match="gamma"):
         EJTM(sawyer, 0.01, w, gamma=-1.0)
-    with pytest.raises(ValueError, match="wrench must be an ExternalWrench"):
+    with pytest.raises(InvalidArgumentError, match="null_space_anchor"):
+        EJTM(sawyer, 0.01, w, null_space_anchor="later")
+    with pytest.raises(InvalidArgumentError, match="wrench must be an ExternalWrench"):
         EJTM(sawyer, 0.01, np.zeros(6))
-    with pytest.raises(ValueError, match="no_such_frame"):
+    with pytest.raises(RobotModelError, match="no_such_frame"):
         EJTM(sawyer, 0.01, ExternalWrench(np.zeros(6), "no_such_frame"))
-    with pytest.raises(ValueError, match="virtual joints"):
-        EJTM(blasting, 0.01, ExternalWrench(np.ones(6), "virtual_ee", "local"))
+    with pytest.raises(RobotModelError, match="virtual joints"):
+        WLNExternal(blasting, 0.01, ExternalWrench(np.ones(6), "virtual_ee", "local"))
     with pytest.raises(ValueError, match="virtual_acceleration"):
         TorquePlant(sawyer, 0.01, sawyer.home).step(np.zeros(7), BaseSamples.still(21), np.zeros(3))
 
@@ -268,9 +236,7 @@ def test_plant_wrench_matches_rnea_forward_dynamics(which, sawyer, blasting):
         dq,
         tau,
         BaseState(R_BASE),
-        wrench=wrench.wrench,
-        wrench_frame=wrench.frame,
-        wrench_expressed_in=wrench.expressed_in,
+        wrench=wrench,
         virtual_acceleration=va if n_v else None,
     )
     np.testing.assert_allclose(ours, ref, atol=1e-9)
@@ -281,7 +247,7 @@ def test_plant_holds_still_under_payload_with_matching_torque(sawyer):
     q = sawyer.home.copy()
     plant = TorquePlant(sawyer, 0.01, q, wrench=wrench)
     split = torque_split(sawyer, q, np.zeros(7), np.zeros(7))
-    tau = split.gravity + external_wrench_torque(sawyer, q, wrench)
+    tau = split.gravity + wrench_joint_torque(sawyer, q, wrench)
     plant.step(tau, BaseSamples.still(plant.samples_per_tick))
     assert np.max(np.abs(plant.dq)) < 1e-9
     plant2 = TorquePlant(sawyer, 0.01, q, wrench=wrench)

@@ -19,18 +19,10 @@ from swell.control import (
     Reference,
     StaticForecast,
     _peec_kernels,
-    closed_form,
-    horizon_errors,
-    horizon_matrices,
 )
-from swell.robots import load
+from swell.control.peec import closed_form, horizon_errors, horizon_matrices
 
 DT = 0.01
-
-
-@pytest.fixture(scope="module")
-def sawyer():
-    return load("sawyer")
 
 
 def _scene(robot, seed, horizon=10, spread=0.05):
@@ -124,8 +116,8 @@ def test_reduced_qp_equals_the_full_horizon_qp(sawyer, seed):
     limit=st.floats(0.05, 2.0),
     constrained=st.booleans(),
 )
-def test_commands_never_exceed_joint_speed_limits(seed, spread, limit, constrained):
-    robot = load("sawyer")
+def test_commands_never_exceed_joint_speed_limits(sawyer, seed, spread, limit, constrained):
+    robot = sawyer
     resolver = JointResolver(robot, DT, velocity_limit=np.full(7, limit))
     peec = PEEC(robot, resolver, 10, 1.0, 0.1, constrained=constrained)
     arm, base, forecast, ref = _scene(robot, seed, 10, spread)
@@ -144,7 +136,7 @@ def test_qp_failure_falls_back_to_scaled_solution_and_is_counted(sawyer, monkeyp
         cmd = peec.step(arm, base, forecast, ref)
         peec.step(arm, base, forecast, ref)
     assert cmd.fallback and cmd.status.startswith("qp_failed")
-    assert peec.qp_failures == 2
+    assert peec.diagnostics.qp_failures == 2
     assert np.all(np.abs(cmd.joint_velocity) <= limit * (1 + 1e-9))
     assert sum("QP failed" in r.message for r in caplog.records) == 1  # logged once, then counted
 
@@ -156,7 +148,7 @@ def test_qp_solver_exception_is_a_failure_not_a_crash(sawyer, monkeypatch):
     peec = PEEC(sawyer, JointResolver(sawyer, DT), 10)
     monkeypatch.setattr(qpsolvers, "solve_qp", boom)
     cmd = peec.step(*_scene(sawyer, 5))
-    assert cmd.fallback and peec.qp_failures == 1
+    assert cmd.fallback and peec.diagnostics.qp_failures == 1
 
 
 @pytest.mark.parametrize("horizon", [0, -3, 2.5, True])
@@ -199,7 +191,6 @@ def test_unknown_solver_and_orientation_error(sawyer):
         PEEC(sawyer, JointResolver(sawyer, DT), 10, orientation_error="euler")
 
 
-@pytest.mark.skipif(not _peec_kernels.AVAILABLE, reason="numba is not installed")
 @pytest.mark.parametrize("orientation_error", ["rotation_vector", "quaternion"])
 def test_compiled_horizon_step_equals_numpy_and_pinocchio(sawyer, orientation_error):
     peec = PEEC(sawyer, JointResolver(sawyer, DT), 10, orientation_error=orientation_error)
@@ -239,14 +230,13 @@ def test_broken_forecast_is_rejected_counted_and_replaced(sawyer, caplog):
     forecast.positions[3, 1] = np.nan
     with caplog.at_level(logging.WARNING, logger="swell.control.peec"):
         cmd = peec.step(arm, base, forecast, ref)
-    assert peec.forecast_rejections == 1 and "rejected a base forecast" in caplog.text
+    assert peec.diagnostics.forecast_rejections == 1 and "rejected a base forecast" in caplog.text
     assert np.all(np.isfinite(cmd.joint_velocity))
     far = StaticForecast(forecast.positions * 0 + 5.0, forecast.rotations)
     peec.step(arm, base, far, ref)
-    assert peec.forecast_rejections == 2
+    assert peec.diagnostics.forecast_rejections == 2
 
 
-@pytest.mark.skipif(not _peec_kernels.AVAILABLE, reason="numba is not installed")
 def test_compiled_resolution_equals_joint_resolver(sawyer):
     resolver = JointResolver(sawyer, DT, velocity_limit=np.full(7, 0.5))
     rng = np.random.default_rng(9)

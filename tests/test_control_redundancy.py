@@ -16,7 +16,6 @@ from swell.control.redundancy import (
     scale_to_limits,
     weighted_pseudoinverse,
 )
-from swell.robots import load
 from swell.spatial import quaternion_error_vector, rotation_angle
 
 RNG = np.random.default_rng(0)
@@ -42,8 +41,8 @@ def test_null_space_projector_leaves_the_end_effector_still():
     np.testing.assert_allclose(proj @ proj, proj, atol=1e-10)  # idempotent
 
 
-def test_damped_least_squares_bounds_the_solution_at_a_singularity():
-    robot = load("ur3")
+def test_damped_least_squares_bounds_the_solution_at_a_singularity(ur3):
+    robot = ur3
     q = np.zeros(6)  # UR3 straight: wrist singular
     jac = robot.jacobian(q)
     assert robot.manipulability(q) < 1e-6

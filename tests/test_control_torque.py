@@ -6,33 +6,49 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-import swell.control.ejtm as _ejtm
+from control_scenes import tick
 from swell.control import ArmState, StaticForecast
 from swell.control.acceleration import (
     AccelerationReference,
-    BaseMotionMeasurement,
     PDGains,
     pd_acceleration,
     torque_terms,
 )
+from swell.control.joint_limits import limit_penalty
 from swell.control.pjtm import (
     PJTM,
     mass_matrix_derivative,
     mean_gravity_change,
     mean_gravity_change_base,
-    pjtm_acceleration,
 )
-from swell.control.redundancy import Damping, null_space_projector, weighted_pseudoinverse
+from swell.control.redundancy import (
+    Damping,
+    WeightedPseudoinverse,
+    joint_limit_gradient,
+    null_space_projector,
+    resolve_acceleration,
+    weighted_pseudoinverse,
+)
 from swell.control.wln import WLN, wln_acceleration
-from swell.robots import load
-from swell.robots.dynamics import STANDARD_GRAVITY, BaseState, gravity_torque, mass_matrix
+from swell.robots import STANDARD_GRAVITY, BaseState, gravity_torque, manipulability, mass_matrix
 
 DT = 0.01
 
 
-@pytest.fixture(scope="module")
-def sawyer():
-    return load("sawyer")
+def _wln(terms, xdd, dq, gamma):
+    """Eq. 5.12 for these terms and task acceleration xdd (exact pseudoinverse)."""
+    res = WeightedPseudoinverse(terms.jacobian, terms.mass_inv)
+    task = xdd - terms.jacobian_dot @ dq
+    return wln_acceleration(res, task, terms.mass_inv, terms.bias, dq, gamma)
+
+
+def _pjtm(terms, mdot, xdd, dq, dq_r, ddq_r):
+    """Eq. 5.14 for these terms (W = M, exact pseudoinverse)."""
+    res = WeightedPseudoinverse(terms.jacobian, terms.mass_inv)
+    task = xdd - terms.jacobian_dot @ dq
+    return resolve_acceleration(
+        res, task, terms.jacobian_dot, terms.mass_inv, dq, dq_r, ddq_r, mass_dot=mdot
+    )
 
 
 def _state(robot, seed=0):
@@ -102,9 +118,7 @@ def test_pd_task_acceleration_is_realised_exactly(sawyer):
         rng.standard_normal(6),
     )
     a_des, xdd = pd_acceleration(terms, ref, PDGains())
-    ddq = wln_acceleration(
-        terms.jacobian, terms.jacobian_dot, terms.mass_inv, terms.bias, xdd, dq, 0.5
-    )
+    ddq = _wln(terms, xdd, dq, 0.5)
     np.testing.assert_allclose(terms.world_acceleration(ddq), a_des, atol=1e-8)
     # PD terms present: with zero gains only the feedforward is left
     a_ff, _ = pd_acceleration(terms, ref, PDGains(0.0, 0.0, 0.0, 0.0))
@@ -123,7 +137,7 @@ def test_wln_is_the_kkt_minimiser(sawyer, gamma):
     n = sawyer.nv
     kkt = np.block([[M, J.T], [J, np.zeros((6, 6))]])
     sol = np.linalg.solve(kkt, np.concatenate((-h, xdd - Jd @ dq)))
-    ddq = wln_acceleration(J, Jd, terms.mass_inv, terms.bias, xdd, dq, gamma)
+    ddq = _wln(terms, xdd, dq, gamma)
     np.testing.assert_allclose(ddq, sol[:n], atol=1e-8)
     # it is a minimiser: a feasible perturbation in the null space costs more
     N = null_space_projector(J, weighted_pseudoinverse(J, terms.mass_inv))
@@ -143,7 +157,7 @@ def test_wln_null_space_acceleration(sawyer):
     J = terms.jacobian
     pinv = weighted_pseudoinverse(J, terms.mass_inv)
     N = null_space_projector(J, pinv)
-    ddq = wln_acceleration(J, terms.jacobian_dot, terms.mass_inv, terms.bias, np.zeros(6), dq, 2.0)
+    ddq = _wln(terms, np.zeros(6), dq, 2.0)
     np.testing.assert_allclose(N @ ddq, -N @ (terms.mass_inv @ terms.bias + 2.0 * dq), atol=1e-9)
 
 
@@ -167,7 +181,7 @@ def test_pjtm_task_acceleration_is_exact_for_any_null_space_state(sawyer):
     xdd = rng.standard_normal(6)
     for _ in range(3):
         dq_r, ddq_r = rng.standard_normal(sawyer.nv), rng.standard_normal(sawyer.nv)
-        ddq = pjtm_acceleration(J, Jd, terms.mass_inv, mdot, xdd, dq, dq_r, ddq_r)
+        ddq = _pjtm(terms, mdot, xdd, dq, dq_r, ddq_r)
         np.testing.assert_allclose(J @ ddq + Jd @ dq, xdd, atol=1e-9)
 
 
@@ -181,7 +195,7 @@ def test_pjtm_is_the_time_derivative_of_the_velocity_law(sawyer):
     xd = J @ dq
     np.testing.assert_allclose(pinv @ xd + null_space_projector(J, pinv) @ dq_r, dq, atol=1e-10)
     xdd, ddq_r = rng.standard_normal(6), rng.standard_normal(sawyer.nv)
-    ddq = pjtm_acceleration(J, Jd, terms.mass_inv, mdot, xdd, dq, dq_r, ddq_r)
+    ddq = _pjtm(terms, mdot, xdd, dq, dq_r, ddq_r)
 
     def law(s):
         qs = q + s * dq
@@ -213,19 +227,10 @@ def test_mean_gravity_change_by_hand():
         mean_gravity_change_base(STANDARD_GRAVITY, np.zeros(3))
 
 
-def _tick(robot, q, R_world_base=None):
-    R = np.eye(3) if R_world_base is None else R_world_base
-    T_world_base = pin.SE3(R, np.zeros(3))
-    T = T_world_base * robot.fk(q)
-    base = BaseMotionMeasurement(T_world_base, np.zeros(6), acceleration_world=np.zeros(6))
-    ref = AccelerationReference(T.translation[None], T.rotation[None])
-    return ArmState(q.copy(), np.zeros(robot.nv)), base, ref
-
-
 def test_pjtm_gravity_torque_uses_the_predicted_change(sawyer):
     """Delta tau_g of Eq. 5.15 is tau_g evaluated with Delta g (Eq. 5.17) in place of g."""
     q = sawyer.home
-    arm, base, ref = _tick(sawyer, q)
+    arm, base, ref = tick(sawyer, q)
     L = 4
     R_fc = np.array([pin.rpy.rpyToMatrix(0.02 * (i + 1), 0.0, 0.0) for i in range(L)])
     fc = StaticForecast(np.zeros((L, 3)), R_fc)
@@ -233,11 +238,11 @@ def test_pjtm_gravity_torque_uses_the_predicted_change(sawyer):
     pjtm.step(arm, base, fc, ref)
     flat.step(arm, base, None, ref)
     delta_g = mean_gravity_change(np.eye(3), R_fc)
-    np.testing.assert_allclose(pjtm.last_gravity_change, delta_g)
+    np.testing.assert_allclose(pjtm.diagnostics.gravity_change, delta_g)
     # at rest, tau_c = tau_b = 0: the null-space accelerations differ by N_W M^-1 Delta tau_g
     terms = pjtm.last_terms
     N = null_space_projector(terms.jacobian, weighted_pseudoinverse(terms.jacobian, terms.mass_inv))
-    diff = pjtm.last_acceleration - flat.last_acceleration
+    diff = pjtm.diagnostics.joint_acceleration - flat.diagnostics.joint_acceleration
     np.testing.assert_allclose(
         diff, N @ terms.mass_inv @ gravity_torque(sawyer, q, delta_g), atol=1e-9
     )
@@ -245,20 +250,24 @@ def test_pjtm_gravity_torque_uses_the_predicted_change(sawyer):
     # gravity_sign=-1 (Eq. 24 read by its formula) mirrors the null-space response
     follow = PJTM(sawyer, DT, horizon=L, gamma=0.0, gravity_sign=-1)
     follow.step(arm, base, fc, ref)
-    np.testing.assert_allclose(follow.last_acceleration - flat.last_acceleration, -diff, atol=1e-9)
+    np.testing.assert_allclose(
+        follow.diagnostics.joint_acceleration - flat.diagnostics.joint_acceleration,
+        -diff,
+        atol=1e-9,
+    )
     with pytest.raises(ValueError, match="gravity_sign"):
         PJTM(sawyer, DT, horizon=L, gravity_sign=0.5)
 
 
 def test_controllers_clip_torque_and_say_so(sawyer):
-    arm, base, ref = _tick(sawyer, sawyer.home)
+    arm, base, ref = tick(sawyer, sawyer.home)
     limit = np.full(sawyer.nv, 1.0)
     for ctrl in (WLN(sawyer, DT, effort_limit=limit), PJTM(sawyer, DT, effort_limit=limit)):
         cmd = ctrl.step(arm, base, None, ref)
         assert cmd.saturated and cmd.status.startswith("torque_clipped")
         assert np.all(np.abs(cmd.joint_torque) <= limit + 1e-12)
-        assert ctrl.torque_clips == 1
-        assert np.abs(ctrl.last_demand).max() > 1.0
+        assert ctrl.diagnostics.torque_clips == 1
+        assert np.abs(ctrl.diagnostics.torque_demand).max() > 1.0
     cmd = WLN(sawyer, DT).step(arm, base, None, ref)
     assert not cmd.saturated and cmd.status == "ok"
     # holding still at rest: the torque is the gravity torque
@@ -268,16 +277,16 @@ def test_controllers_clip_torque_and_say_so(sawyer):
 
 
 def test_damped_least_squares_is_reported(sawyer):
-    arm, base, ref = _tick(sawyer, sawyer.home)
+    arm, base, ref = tick(sawyer, sawyer.home)
     ctrl = PJTM(sawyer, DT, damping=Damping(threshold=10.0, max_damping=0.05))
     cmd = ctrl.step(arm, base, None, ref)
-    assert "damped" in cmd.status and cmd.fallback and ctrl.damped_steps == 1
+    assert "damped" in cmd.status and cmd.fallback and ctrl.diagnostics.damped_steps == 1
 
 
 def test_missing_base_state_is_reported(sawyer):
     from swell.control import BaseMeasurement, Reference
 
-    arm, base, _ = _tick(sawyer, sawyer.home)
+    arm, base, _ = tick(sawyer, sawyer.home)
     T = sawyer.fk(sawyer.home)
     ctrl = WLN(sawyer, DT)
     cmd = ctrl.step(
@@ -286,11 +295,11 @@ def test_missing_base_state_is_reported(sawyer):
         None,
         Reference(T.translation[None], T.rotation[None]),
     )
-    assert "base_state_incomplete" in cmd.status and ctrl.incomplete_base_states == 1
+    assert "base_state_incomplete" in cmd.status and ctrl.diagnostics.incomplete_base_states == 1
 
 
 def test_bad_input_names_the_argument(sawyer):
-    arm, base, ref = _tick(sawyer, sawyer.home)
+    arm, base, ref = tick(sawyer, sawyer.home)
     with pytest.raises(ValueError, match="gamma"):
         WLN(sawyer, DT, gamma=-0.1)
     with pytest.raises(ValueError, match="gamma"):
@@ -314,7 +323,7 @@ def test_bad_input_names_the_argument(sawyer):
         pjtm.step(arm, base, StaticForecast(np.zeros((2, 3)), np.tile(np.eye(3), (2, 1, 1))), ref)
     nan_fc = StaticForecast(np.zeros((5, 3)), np.full((5, 3, 3), np.nan))
     cmd = pjtm.step(arm, base, nan_fc, ref)
-    assert "forecast_rejected" in cmd.status and pjtm.forecast_rejections == 1
+    assert "forecast_rejected" in cmd.status and pjtm.diagnostics.forecast_rejections == 1
 
 
 # ---------------------------------------------------------------------- fast paths (performance)
@@ -359,12 +368,10 @@ def test_terms_match_the_two_rnea_form(sawyer):
 
 @pytest.mark.parametrize("lam2", [0.0, 1e-3])
 def test_resolution_applies_the_pseudoinverse_and_projector(sawyer, lam2):
-    from swell.control.wln import Resolution, manipulability
-
     _, q, dq, base = _state(sawyer, 8)
     terms = torque_terms(sawyer, q, dq, base)
     jac, a = terms.jacobian, terms.mass_inv
-    res = Resolution(jac, a, lam2)
+    res = WeightedPseudoinverse(jac, a, lam2)
     gram = jac @ a @ jac.T + lam2 * np.eye(6)
     pinv = a @ jac.T @ np.linalg.inv(gram)
     null = np.eye(sawyer.nv) - pinv @ jac
@@ -378,57 +385,25 @@ def test_resolution_applies_the_pseudoinverse_and_projector(sawyer, lam2):
     assert manipulability(np.zeros((6, 7))) == 0.0
 
 
-def test_wrench_terms_match_the_jacobian_derivative_form():
-    """EJTM's fused wrench torque / cost / gradient equal the public functions (gradient from the
-    seven Jacobian time variations) for world, base and local wrenches, virtual joints too."""
-    from swell.control.ejtm import (
-        ExternalWrench,
-        _wrench_terms,
-        ejtm_cost,
-        ejtm_gradient,
-        external_wrench_torque,
-        torque_weighting,
-    )
-
-    cases = [
-        ("sawyer", ExternalWrench.payload(3.0)),
-        ("sawyer", ExternalWrench(np.array([1.0, -2.0, 3.0, 0.2, 0.1, -0.3]), None, "base")),
-        ("sawyer", ExternalWrench(np.array([1.0, -2.0, 3.0, 0.2, 0.1, -0.3]), None, "local")),
-        ("robolink_blasting", ExternalWrench(np.array([0, 0, 25.0, 0, 0.2, 0]), "nozzle", "local")),
-    ]
-    for name, wrench in cases:
-        robot = load(name)
-        rng = np.random.default_rng(3)
-        weight = torque_weighting(robot.effort_limit)
-        for _ in range(3):
-            q = robot.random_configuration(rng)
-            R = pin.exp3(0.3 * rng.standard_normal(3))
-            ext, cost, grad = _wrench_terms(robot, q, wrench, weight, R)
-            np.testing.assert_allclose(ext, external_wrench_torque(robot, q, wrench, R), atol=1e-12)
-            assert cost == pytest.approx(ejtm_cost(robot, q, wrench, weight, R), rel=1e-12)
-            expected = ejtm_gradient(robot, q, wrench, weight, R)
-            np.testing.assert_allclose(
-                grad, expected, rtol=1e-9, atol=1e-12 * np.abs(expected).max()
-            )
-
-
-@pytest.mark.skipif(_ejtm._limit_penalty_kernel is None, reason="numba is not installed")
-def test_compiled_limit_penalty_equals_the_numpy_form(monkeypatch):
+def test_compiled_limit_penalty_equals_the_numpy_form(sawyer, blasting):
     """EJTM's joint-limit weighting (Eqs. 6.17-6.18) from the numba kernel is bit-for-bit the
-    numpy form (joint_limit_gradient and its central difference)."""
-    ejtm = _ejtm
-    for name in ("sawyer", "robolink_blasting"):
-        robot = load(name)
-        frame = "nozzle" if robot.virtual.any() else None
-        ctrl = ejtm.EJTM(robot, DT, ejtm.ExternalWrench.payload(1.0, frame=frame))
+    numpy form: joint_limit_gradient and its central difference, active where the rate > 0."""
+    h = 1e-6
+    for robot in (sawyer, blasting):
+        lower, upper = robot.lower, robot.upper
         rng = np.random.default_rng(5)
-        states = [
-            (robot.random_configuration(rng, margin=0.0), rng.standard_normal(robot.nv))
-            for _ in range(200)
-        ]
-        compiled = [ctrl.limit_penalty(q, dq) for q, dq in states]
-        monkeypatch.setattr(ejtm, "_limit_penalty_kernel", None)
-        for (q, dq), (penalty, rate) in zip(states, compiled, strict=True):
-            ref_penalty, ref_rate = ctrl.limit_penalty(q, dq)
-            assert np.array_equal(penalty, ref_penalty) and np.array_equal(rate, ref_rate)
-        monkeypatch.undo()
+        active_seen = 0
+        for _ in range(200):
+            q, dq = robot.random_configuration(rng, margin=0.0), rng.standard_normal(robot.nv)
+            penalty, rate = limit_penalty(q, dq, lower, upper)
+            grad = joint_limit_gradient(q, lower, upper)
+            curvature = (
+                joint_limit_gradient(q + h, lower, upper)
+                - joint_limit_gradient(q - h, lower, upper)
+            ) / (2 * h)
+            ref_rate = np.sign(grad) * curvature * dq
+            active = ref_rate > 0
+            assert np.array_equal(penalty, np.where(active, np.abs(grad), 0.0))
+            assert np.array_equal(rate, np.where(active, ref_rate, 0.0))
+            active_seen += int(active.sum())
+        assert active_seen > 0

@@ -6,8 +6,12 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+from swell.control import WLN
+from swell.errors import InvalidArgumentError
 from swell.robots import (
+    STANDARD_GRAVITY,
     BaseState,
+    ExternalWrench,
     coriolis_matrix,
     coriolis_torque,
     forward_dynamics,
@@ -16,7 +20,8 @@ from swell.robots import (
     mass_matrix,
     torque_split,
 )
-from swell.robots.dynamics import external_torque
+from swell.robots.validation import check_vector
+from swell.sim.torque_plant import TorquePlant
 
 G = np.array([0.0, 0.0, -9.81])
 
@@ -48,8 +53,8 @@ def test_mass_matrix_symmetric_positive_definite(robot):
 def test_split_sums_to_full_rnea(robot):
     q, dq, ddq = _state(robot)
     base = _moving_base()
-    wrench = np.array([1.0, -2.0, 3.0, 0.1, 0.2, -0.3])
-    s = torque_split(robot, q, dq, ddq, base, G, wrench, wrench_expressed_in="world")
+    wrench = ExternalWrench(np.array([1.0, -2.0, 3.0, 0.1, 0.2, -0.3]), None, "world")
+    s = torque_split(robot, q, dq, ddq, base, G, wrench)
     total = s.inertial + s.coriolis + s.gravity + s.base + s.external
     np.testing.assert_allclose(total, s.total, atol=1e-9)
 
@@ -57,7 +62,7 @@ def test_split_sums_to_full_rnea(robot):
 def test_gravity_part_equals_generalized_gravity_for_the_tilt(robot):
     q, dq, ddq = _state(robot)
     base = _moving_base()
-    s = torque_split(robot, q, dq, ddq, base, G, np.ones(6), wrench_expressed_in="local")
+    s = torque_split(robot, q, dq, ddq, base, G, ExternalWrench(np.ones(6), None, "local"))
     expected = gravity_torque(robot, q, base.R_world_base.T @ G)
     np.testing.assert_allclose(s.gravity, expected, atol=1e-9)
 
@@ -113,32 +118,28 @@ def test_base_wrench_of_a_still_arm_is_its_weight(robot):
     np.testing.assert_allclose(s.base_wrench[:3], -total_mass * G, atol=1e-9)
 
 
-def test_external_torque_is_jacobian_transpose_and_matches_rnea(robot):
+def test_external_part_is_what_the_wrench_adds_to_the_rnea(robot):
     q, dq, ddq = _state(robot)
     base = _moving_base()
-    wrench = np.array([0.0, 0.0, 25.0, 0.0, 0.0, 0.0])
     for where in ("base", "world", "local"):
-        with_w = torque_split(robot, q, dq, ddq, base, G, wrench, wrench_expressed_in=where)
+        wrench = ExternalWrench(np.array([0.0, 0.0, 25.0, 0.0, 0.0, 0.0]), None, where)
+        with_w = torque_split(robot, q, dq, ddq, base, G, wrench)
         without = torque_split(robot, q, dq, ddq, base, G)
         np.testing.assert_allclose(with_w.total - without.total, with_w.external, atol=1e-9)
-    # local wrench along the frame's z is R_base_ee e_z in the base frame
-    rot = robot.fk(q).rotation
-    local = external_torque(robot, q, wrench, expressed_in="local")
-    in_base = robot.jacobian(q).T @ np.concatenate([rot @ wrench[:3], np.zeros(3)])
-    np.testing.assert_allclose(local, in_base, atol=1e-9)
+        assert np.abs(with_w.external).max() > 1e-3
 
 
 def test_inverse_then_forward_dynamics_returns_ddq(robot):
     q, dq, ddq = _state(robot)
     base = _moving_base()
-    wrench = np.array([2.0, 0.0, -1.0, 0.0, 0.3, 0.0])
+    wrench = ExternalWrench(np.array([2.0, 0.0, -1.0, 0.0, 0.3, 0.0]), None, "base")
     tau = torque_split(robot, q, dq, ddq, base, G, wrench).total
     np.testing.assert_allclose(forward_dynamics(robot, q, dq, tau, base, G, wrench), ddq, atol=1e-8)
 
 
-def test_power_balance_of_a_free_arm():
+def test_power_balance_of_a_free_arm(sawyer):
     """Energy balance: with tau = 0 on a still base, d/dt(kinetic + potential) = 0."""
-    robot = load("sawyer")
+    robot = sawyer
     q, dq, _ = _state(robot, seed=5)
     ddq = forward_dynamics(robot, q, dq, np.zeros(7), BaseState(), G)
     mat = mass_matrix(robot, q)
@@ -149,8 +150,8 @@ def test_power_balance_of_a_free_arm():
     assert kinetic_rate + potential_rate == pytest.approx(0.0, abs=1e-8)
 
 
-def test_blasting_arm_massless_joints_handled_as_eq_6_23():
-    robot = load("robolink_blasting")
+def test_blasting_arm_massless_joints_handled_as_eq_6_23(blasting):
+    robot = blasting
     rng = np.random.default_rng(2)
     q = robot.random_configuration(rng, margin=0.1)
     dq = rng.normal(size=9) * 0.3
@@ -158,26 +159,38 @@ def test_blasting_arm_massless_joints_handled_as_eq_6_23():
     assert np.linalg.matrix_rank(mat) == 6
     np.testing.assert_allclose(mat[6:, :], 0.0, atol=1e-12)
     ddq = rng.normal(size=9)
-    wrench = np.array([0, 0, 25.0, 0, 0, 0])
-    tau = torque_split(
-        robot, q, dq, ddq, BaseState(), G, wrench, "nozzle", wrench_expressed_in="local"
-    ).total
+    wrench = ExternalWrench(np.array([0, 0, 25.0, 0, 0, 0]), "nozzle", "local")
+    tau = torque_split(robot, q, dq, ddq, BaseState(), G, wrench).total
     np.testing.assert_allclose(tau[6:], 0.0, atol=1e-9)  # massless and the force acts before them
-    back = forward_dynamics(
-        robot, q, dq, tau, BaseState(), G, wrench, "nozzle", "local", virtual_acceleration=ddq[6:]
-    )
+    back = forward_dynamics(robot, q, dq, tau, BaseState(), G, wrench, virtual_acceleration=ddq[6:])
     np.testing.assert_allclose(back, ddq, atol=1e-8)
 
 
 @pytest.mark.parametrize("bad", [np.full(7, np.nan), np.zeros(5)])
-def test_bad_dynamics_input_is_a_clear_error(bad):
-    robot = load("sawyer")
+def test_bad_dynamics_input_is_a_clear_error(bad, sawyer):
     z = np.zeros(7)
-    with pytest.raises(ValueError, match="ddq"):
-        torque_split(robot, z, z, bad)
-    with pytest.raises(ValueError, match="twist_world"):
+    with pytest.raises(InvalidArgumentError, match="ddq") as err:
+        torque_split(sawyer, z, z, bad)
+    assert err.value.name == "ddq"
+    with pytest.raises(InvalidArgumentError, match="twist_world"):
         BaseState(np.eye(3), np.r_[0, 0, np.nan, 0, 0, 0], np.zeros(6))
-    with pytest.raises(ValueError, match="not a rotation"):
+    with pytest.raises(InvalidArgumentError, match="not a rotation"):
         BaseState(np.ones((3, 3)))
-    with pytest.raises(ValueError, match="expressed_in"):
-        torque_split(robot, z, z, z, wrench=np.ones(6), wrench_expressed_in="tool")
+
+
+def test_gravity_constant_is_read_only_and_never_shared(sawyer):
+    """STANDARD_GRAVITY is one read-only value; whoever keeps a gravity keeps a copy."""
+    assert not STANDARD_GRAVITY.flags.writeable
+    np.testing.assert_array_equal(STANDARD_GRAVITY, [0.0, 0.0, -9.81])
+    with pytest.raises(ValueError, match="read-only"):
+        STANDARD_GRAVITY[2] = -1.0
+    wln = WLN(sawyer, 0.01)
+    plant = TorquePlant(sawyer, 0.01, sawyer.home)
+    for kept in (wln.gravity_world, plant.gravity_world):
+        assert kept is not STANDARD_GRAVITY and not np.shares_memory(kept, STANDARD_GRAVITY)
+        np.testing.assert_array_equal(kept, STANDARD_GRAVITY)
+    wln.gravity_world[2] = -1.0  # one controller's gravity is its own
+    assert STANDARD_GRAVITY[2] == -9.81 and WLN(sawyer, 0.01).gravity_world[2] == -9.81
+    given = np.array([0.0, 0.0, -3.7])
+    checked = check_vector(given, 3, "g")
+    assert checked is not given and not np.shares_memory(checked, given)

@@ -6,7 +6,8 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from swell.robots import BUILTIN, load
+from swell.errors import UnreachableError
+from swell.robots import BUILTIN, load, solve_ik
 
 ROBOTS = list(BUILTIN)
 
@@ -86,9 +87,22 @@ def test_limits_have_length_nv_and_are_ordered(robot):
     assert len(robot.joint_names) == robot.nv
 
 
-def test_other_frames_are_reachable_by_name():
-    robot = load("sawyer")
+def test_other_frames_are_reachable_by_name(sawyer):
+    robot = sawyer
     q = robot.neutral()
     T_l3 = robot.fk(q, frame="right_l3")
     assert not np.allclose(T_l3.translation, robot.fk(q).translation)
     assert robot.jacobian(q, frame="right_l3")[:, 4:].any() == 0
+
+
+def test_ik_reaches_a_pose_and_names_an_unreachable_one(sawyer):
+    q_goal = sawyer.home + 0.1
+    T = sawyer.fk(q_goal)
+    q = solve_ik(sawyer, T)
+    np.testing.assert_allclose(sawyer.fk(q).translation, T.translation, atol=1e-5)
+    far = pin.SE3(T.rotation, np.array([3.0, 0.0, 0.0]))
+    with pytest.raises(UnreachableError, match="start pose .* not reachable") as err:
+        solve_ik(sawyer, far, restarts=1, what="start pose")
+    assert err.value.what == "start pose"
+    assert err.value.residual > 1.0  # m: Sawyer reaches about 1.3 m of the 3 m
+    assert f"best residual {1000 * err.value.residual:.1f} mm" in str(err.value)

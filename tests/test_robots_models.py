@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from swell.errors import InvalidArgumentError, RobotModelError
 from swell.robots import from_file, from_urdf, load
 from swell.robots.loaders import LIBRARY
 
@@ -70,8 +71,9 @@ def test_from_urdf_round_trip_and_custom_ee():
 
 @pytest.mark.parametrize("name", ["", "sawyer2", "UR3"])
 def test_unknown_robot_name_is_a_clear_error(name):
-    with pytest.raises(ValueError, match="unknown robot"):
+    with pytest.raises(RobotModelError, match="unknown robot") as err:
         load(name)
+    assert err.value.robot == name
 
 
 def test_missing_and_broken_urdf(tmp_path):
@@ -79,17 +81,17 @@ def test_missing_and_broken_urdf(tmp_path):
         from_urdf(tmp_path / "nope.urdf", "ee")
     bad = tmp_path / "bad.urdf"
     bad.write_text("<robot name='x'><link name='a'></robot")
-    with pytest.raises(ValueError, match="could not parse"):
+    with pytest.raises(RobotModelError, match="could not parse"):
         from_urdf(bad, "a")
-    with pytest.raises(ValueError, match="unknown robot file type"):
+    with pytest.raises(RobotModelError, match="unknown robot file type"):
         from_file(tmp_path / "robot.sdf", "a")
 
 
-def test_unknown_frame_is_named():
-    robot = load("sawyer")
-    with pytest.raises(ValueError, match="no frame 'gripper'"):
-        robot.fk(robot.neutral(), frame="gripper")
-    with pytest.raises(ValueError, match="no frame"):
+def test_unknown_frame_is_named(sawyer):
+    with pytest.raises(RobotModelError, match="no frame 'gripper'") as err:
+        sawyer.fk(sawyer.neutral(), frame="gripper")
+    assert err.value.robot == "sawyer"
+    with pytest.raises(RobotModelError, match="no frame"):
         from_urdf(LIBRARY / "sawyer.urdf", "tool")
 
 
@@ -103,22 +105,21 @@ def test_unknown_frame_is_named():
         ("abc", "numeric"),
     ],
 )
-def test_bad_configurations_are_clear_errors(q, message):
-    robot = load("sawyer")
-    with pytest.raises(ValueError, match=message):
-        robot.jacobian(q)
+def test_bad_configurations_are_clear_errors(sawyer, q, message):
+    with pytest.raises(InvalidArgumentError, match=message) as err:
+        sawyer.jacobian(q)
+    assert err.value.name == "q"
 
 
-def test_bad_dq_is_named():
-    robot = load("sawyer")
-    with pytest.raises(ValueError, match=r"dq\[0\] is nan"):
-        robot.jacobian_dot(robot.neutral(), np.r_[np.nan, np.zeros(6)])
+def test_bad_dq_is_named(sawyer):
+    with pytest.raises(InvalidArgumentError, match=r"dq\[0\] is nan"):
+        sawyer.jacobian_dot(sawyer.neutral(), np.r_[np.nan, np.zeros(6)])
 
 
 def test_blasting_offset_must_be_valid():
-    with pytest.raises(ValueError, match="nozzle offset"):
+    with pytest.raises(InvalidArgumentError, match="nozzle offset"):
         load("robolink_blasting", nozzle_offset=-1.0)
-    with pytest.raises(ValueError, match="bad options"):
+    with pytest.raises(RobotModelError, match="bad options"):
         load("sawyer", nozzle_offset=0.1)
 
 

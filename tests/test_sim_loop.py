@@ -6,7 +6,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from swell.control import PEEC, PID, Command, JointResolver, PIDFeedforward
+from swell.control import PEEC, PID, Command, Diagnostics, JointResolver, PIDFeedforward
 from swell.forecast.pose import PoseForecaster
 from swell.motion import generate
 from swell.robots import load
@@ -88,6 +88,9 @@ def test_divergence_is_detected_and_the_run_stops(sawyer, sea):
     class Runaway:
         horizon = 0
         dt = DT
+        velocity_limit = sawyer.velocity_limit
+        effort_limit = sawyer.effort_limit
+        diagnostics = Diagnostics()
 
         def reset(self):
             pass

@@ -2,8 +2,9 @@
 
 Velocity level: ``PID``, ``PIDFeedforward`` (App. C eq. 56) and ``PEEC`` (Chapter 4), each on a
 ``JointResolver``. Torque level: ``WLN`` (Eq. 5.12), ``PJTM`` (Chapter 5), ``WLNExternal``
-(Eq. 6.6) and ``EJTM`` (Chapter 6); the wrench they are told of is a
-``swell.robots.ExternalWrench``. Every controller keeps its telemetry in ``diagnostics``.
+(Eq. 6.6) and ``EJTM`` (Chapter 6); the wrench they are told of is an ``ExternalWrench``
+(defined in ``swell.robots.wrench``, re-exported here because these controllers take one). Every
+controller keeps its telemetry in ``diagnostics``.
 """
 
 from swell.control.acceleration import AccelerationReference, BaseMotionMeasurement, PDGains
@@ -25,6 +26,7 @@ from swell.control.redundancy import Damping, JointLimitWeighting
 from swell.control.resolve import JointResolver, joint_limit_centering
 from swell.control.wln import WLN
 from swell.control.wln_external import WLNExternal
+from swell.robots.wrench import ExternalWrench
 
 __all__ = [
     "EJTM",
@@ -41,6 +43,7 @@ __all__ = [
     "Controller",
     "Damping",
     "Diagnostics",
+    "ExternalWrench",
     "JointLimitWeighting",
     "JointResolver",
     "PDGains",

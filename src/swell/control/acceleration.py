@@ -50,7 +50,7 @@ from swell.errors import RobotModelError
 from swell.robots.dynamics import BaseState
 from swell.robots.gravity import STANDARD_GRAVITY
 from swell.robots.model import Robot
-from swell.robots.validation import check_nonnegative, check_vector
+from swell.robots.validation import check_nonnegative_fields, check_vector
 
 logger = logging.getLogger(__name__)
 
@@ -87,8 +87,7 @@ class PDGains:
     kw: float = 12.0
 
     def __post_init__(self) -> None:
-        for name in ("kp", "kv", "ko", "kw"):
-            check_nonnegative(getattr(self, name), f"PD gain {name}")
+        check_nonnegative_fields(self, "PD gain")
 
 
 def base_state_of(base: BaseMeasurement) -> tuple[BaseState, bool]:

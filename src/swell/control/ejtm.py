@@ -42,8 +42,9 @@ in one tick, so the joint-limit weighting of W (which scales qd_r down on a join
 limit) acts at the velocity level as Chan & Dubey's does. The local terms then act within the
 tick (they shape the torque, as WLN's term does) rather than accumulating into a velocity.
 ``null_space_anchor="printed"`` keeps the previous tick's qd_r (first tick: N_W qd): the local
-terms then integrate into a null-space velocity that nothing brakes, so a joint can drift into
-its limit over a long run and the run diverge, which is why it is not the default.
+terms then integrate into a null-space velocity that nothing brakes; on ch6_heavy_lifting that
+anchor ran away (RESULTS.md, Chapter 6 moving base: "the printed anchor having run away on heavy
+lifting"), which is why it is not the default.
 
 Acceleration resolution (Eq. 6.4, re-derived as for PJTM's Eq. 5.14 with a general W):
 

@@ -39,10 +39,10 @@ from swell.control.base import (
     Diagnostics,
     Reference,
 )
-from swell.control.resolve import JointResolver
+from swell.control.resolve import JointResolver, VelocityLimits
 from swell.errors import InvalidArgumentError
 from swell.robots.model import Robot
-from swell.robots.validation import check_nonnegative
+from swell.robots.validation import check_nonnegative_fields
 from swell.spatial import quaternion_error_vector
 
 
@@ -56,11 +56,10 @@ class PIDGains:
     ki_orientation: float = 1.0
 
     def __post_init__(self) -> None:
-        for name in ("kp", "ki", "ko", "ki_orientation"):
-            check_nonnegative(getattr(self, name), f"PID gain {name}")
+        check_nonnegative_fields(self, "PID gain")
 
 
-class PID:
+class PID(VelocityLimits):
     """PID end-effector velocity control (App. C eq. 56), the thesis's feedback baseline.
 
     Its joint velocities respect ``velocity_limit`` (the resolver's); it reports nothing in
@@ -78,16 +77,6 @@ class PID:
         self.diagnostics = Diagnostics()
         self._int_p = np.zeros(3)
         self._int_o = np.zeros(3)
-
-    @property
-    def velocity_limit(self) -> np.ndarray:
-        """The joint speed limits the commands respect (rad/s): the resolver's."""
-        return self.resolver.velocity_limit
-
-    @property
-    def effort_limit(self) -> np.ndarray:
-        """The robot's joint torque limits (N m); a velocity command does not use them."""
-        return self.robot.effort_limit
 
     def reset(self) -> None:
         self._int_p[:] = 0.0

@@ -58,7 +58,7 @@ from swell.control.base import (
     StaticForecast,
 )
 from swell.control.redundancy import null_space_projector, scale_into_capacity, scale_to_limits
-from swell.control.resolve import JointResolver
+from swell.control.resolve import JointResolver, VelocityLimits
 from swell.errors import InvalidArgumentError
 from swell.robots.model import Robot
 from swell.spatial import quaternion_error_vector
@@ -177,7 +177,7 @@ def horizon_errors(
     return out
 
 
-class PEEC:
+class PEEC(VelocityLimits):
     """Predictive end-effector control (Chapter 4).
 
     Args:
@@ -248,16 +248,6 @@ class PEEC:
             float(max_forecast_deviation[1]),
         )
         self.diagnostics = Diagnostics()
-
-    @property
-    def velocity_limit(self) -> np.ndarray:
-        """The joint speed limits the commands respect (rad/s): the resolver's."""
-        return self.resolver.velocity_limit
-
-    @property
-    def effort_limit(self) -> np.ndarray:
-        """The robot's joint torque limits (N m); a velocity command does not use them."""
-        return self.robot.effort_limit
 
     def reset(self) -> None:
         self.resolver.reset()

@@ -113,6 +113,24 @@ class JointResolver:
         return Resolution(primary, scale, null_scale)
 
 
+class VelocityLimits:
+    """The limits of a velocity-level controller that resolves through ``self.resolver`` (a
+    ``JointResolver``) for ``self.robot``: what the ``Controller`` protocol asks for."""
+
+    resolver: JointResolver
+    robot: Robot
+
+    @property
+    def velocity_limit(self) -> np.ndarray:
+        """The joint speed limits the commands respect (rad/s): the resolver's."""
+        return self.resolver.velocity_limit
+
+    @property
+    def effort_limit(self) -> np.ndarray:
+        """The robot's joint torque limits (N m); a velocity command does not use them."""
+        return self.robot.effort_limit
+
+
 def joint_limit_centering(robot: Robot, gain: float = 1.0) -> NullSpaceTask:
     """A secondary task that pushes joints away from their limits: qd_r = -gain grad H(q)
     (Chan & Dubey cost, App. C eq. 68), clipped to the joint speed limits."""

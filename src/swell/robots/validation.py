@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import fields
 
 import numpy as np
 
@@ -66,6 +67,13 @@ def check_nonnegative(value: object, label: str, name: str = "") -> float:
     if not (math.isfinite(out) and out >= 0):
         raise InvalidArgumentError(f"{label} must be finite and >= 0, got {value!r}", name=name)
     return out
+
+
+def check_nonnegative_fields(instance: object, label: str) -> None:
+    """``check_nonnegative`` on every field of the dataclass ``instance``, each named
+    ``"{label} {field}"`` ("PD gain kp"): the check of a dataclass of gains or noise levels."""
+    for f in fields(instance):
+        check_nonnegative(getattr(instance, f.name), f"{label} {f.name}", f.name)
 
 
 def check_period(dt: object, label: str = "control period dt") -> float:

@@ -135,10 +135,13 @@ def wrench_joint_torque(
         jacobian: the acting frame's base-frame Jacobian at q if the caller already has it
             (then ``robot.data``'s placement of the frame must be current at q, as
             ``frame_jacobian`` leaves it); computed if None.
-        frame_id: ``wrench.frame_id(robot)`` if the caller has it.
+        frame_id: ``wrench.frame_id(robot)``, for a hot loop that has looked it up and checked
+            q once (``robot.check_q``): with it, q is used as given. Without it, q is checked.
     """
-    q = robot.check_q(q)
-    fid = wrench.frame_id(robot) if frame_id is None else frame_id
+    if frame_id is None:
+        q, fid = robot.check_q(q), wrench.frame_id(robot)
+    else:
+        fid = frame_id
     jac = frame_jacobian(robot, q, fid) if jacobian is None else jacobian
     return jac.T @ wrench.in_base(robot, fid, R_world_base)
 

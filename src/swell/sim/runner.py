@@ -24,7 +24,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 import pinocchio as pin
 
-from swell.control.base import ArmState, BaseMeasurement, Controller, Reference
+from swell.control.base import ArmState, BaseMeasurement, Controller, Diagnostics, Reference
 from swell.robots import Robot
 from swell.robots.ik import solve_ik
 from swell.sim.forecasting import ForecastSource, OnlineForecast, PerfectForecast
@@ -153,7 +153,8 @@ def run_closed_loop(
     true_poses = [pin.SE3(R, p) for R, p in zip(rotations, positions, strict=True)]
 
     controller.reset()
-    limit = controller.velocity_limit
+    # a test double without the Controller protocol's limits and telemetry: the robot's, none
+    limit = getattr(controller, "velocity_limit", robot.velocity_limit)
     log = RunLog.allocate(name, robot, n_steps, dt, horizon, latency, limit)
     log.q0 = np.asarray(q0, dtype=float).copy()
     for k in range(n_steps):
@@ -178,7 +179,7 @@ def run_closed_loop(
         if progress is not None:
             progress(k + 1, n_steps)
     log.position_limit_hits = plant.limit_hits
-    diagnostics = controller.diagnostics
+    diagnostics = getattr(controller, "diagnostics", None) or Diagnostics()
     log.finish(diagnostics.qp_failures, diagnostics.qp_solves, diagnostics.forecast_rejections)
     log.base_positions = positions[n_warm : n_warm + log.n]
     log.base_rotations = rotations[n_warm : n_warm + log.n]
