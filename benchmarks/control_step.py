@@ -30,21 +30,14 @@ import numpy as np
 import pinocchio as pin
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from swell.control import (  # noqa: E402
-    PEEC,
-    ArmState,
-    BaseMeasurement,
-    JointResolver,
-    Reference,
-    horizon_errors,
-    horizon_matrices,
-)
+from swell.control import PEEC, ArmState, BaseMeasurement, JointResolver, Reference  # noqa: E402
+from swell.control.peec import horizon_errors, horizon_matrices  # noqa: E402
 from swell.forecast.pose import PoseForecaster  # noqa: E402
 from swell.motion import PRESETS, generate  # noqa: E402
 from swell.robots import load  # noqa: E402
 from swell.sim import LoopConfig, run_closed_loop, straight_line  # noqa: E402
-from swell.sim.plant import KinematicPlant  # noqa: E402
-from swell.sim.runner import sample_base  # noqa: E402
+from swell.sim.kinematic_plant import KinematicPlant  # noqa: E402
+from swell.sim.loop import sample_ticks  # noqa: E402
 from timing import write_json  # noqa: E402
 
 DT = 0.01
@@ -72,7 +65,8 @@ def replay(constrained: bool, ticks: int, cvx=None) -> dict:
         sea = replace(sea, spectrum=replace(sea.spectrum, hs=0.64))
     base = generate(sea, duration=(ticks + warm + HORIZON + 2) * DT, rate=100, seed=1)
     times = base.t[0] + np.arange(ticks + warm + HORIZON + 1) * DT
-    positions, rotations, _ = sample_base(base, times)
+    ticks_base = sample_ticks(base, times)
+    positions, rotations = ticks_base.position, ticks_base.rotation
     line = straight_line([0.6, -0.2, 0.3], [0.6, 0.2, 0.3], DOWN, 0.5, ticks * DT)
     ref_pos, ref_rot, ref_twist = line.sample(np.arange(ticks + HORIZON + 1) * DT)
     for k in range(warm):
@@ -89,13 +83,13 @@ def replay(constrained: bool, ticks: int, cvx=None) -> dict:
         quat = pin.Quaternion(rotations[i]).coeffs()
         ref = Reference(ref_pos[k : k + HORIZON + 1], ref_rot[k : k + HORIZON + 1], ref_twist[k])
         arm = ArmState(plant.q.copy(), plant.dq.copy())
-        solves_before = peec.qp_solves
+        solves_before = peec.diagnostics.qp_solves
         start = time.perf_counter()
         forecaster.update(positions[i], quat)
         fc = forecaster.forecast(HORIZON)
         cmd = peec.step(arm, BaseMeasurement(meas, None), fc, ref)
         step_times.append(time.perf_counter() - start)
-        if peec.qp_solves > solves_before:
+        if peec.diagnostics.qp_solves > solves_before:
             qp_active += 1
         if cvx is not None:
             cvx_times.append(cvx(robot, resolver, peec, arm, fc, ref))
@@ -106,7 +100,7 @@ def replay(constrained: bool, ticks: int, cvx=None) -> dict:
     out = _percentiles(step_times)
     out["ticks"] = ticks
     out["qp_active_fraction"] = qp_active / ticks
-    out["qp_failures"] = peec.qp_failures
+    out["qp_failures"] = peec.diagnostics.qp_failures
     if cvx is not None:
         out["cvxpy_full_qp"] = _percentiles(cvx_times)
         out["swell_step_same_ticks"] = _percentiles(swell_qp_times)

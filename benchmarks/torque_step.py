@@ -23,15 +23,15 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from swell.control.ejtm import EJTM, ExternalWrench  # noqa: E402
+from swell.control.ejtm import EJTM  # noqa: E402
 from swell.control.pjtm import PJTM  # noqa: E402
 from swell.control.wln import WLN  # noqa: E402
 from swell.motion import generate  # noqa: E402
-from swell.robots import load  # noqa: E402
+from swell.robots import ExternalWrench, load  # noqa: E402
+from swell.sim.loop import LoopConfig, run_closed_loop  # noqa: E402
 from swell.sim.metrics import run_metrics  # noqa: E402
 from swell.sim.reference import straight_line  # noqa: E402
-from swell.sim.torque_plant import TorquePlant  # noqa: E402
-from swell.sim.torque_runner import TorqueLoopConfig, run_torque_loop  # noqa: E402
+from swell.sim.torque_plant import TorquePlant, TorquePlantConfig  # noqa: E402
 from timing import write_json  # noqa: E402
 
 DT = 0.01
@@ -46,7 +46,7 @@ def replay(name: str, make, ticks: int, wrench=None) -> dict:
     duration = ticks * DT
     base = generate("spir", duration=duration + 2.0, rate=100, seed=1)
     line = straight_line([0.6, -0.2, 0.3], [0.6, 0.2, 0.3], DOWN, 1.0, duration - 1.0)
-    config = TorqueLoopConfig(dt=DT, duration=duration)
+    config = LoopConfig(DT, duration, warmup=0.0, plant=TorquePlantConfig(wrench=wrench))
     controller = make(robot)
     plant_times: list[float] = []
     untimed = TorquePlant.step
@@ -60,7 +60,7 @@ def replay(name: str, make, ticks: int, wrench=None) -> dict:
     TorquePlant.step = timed
     try:
         start = time.perf_counter()
-        log = run_torque_loop(robot, controller, base, line, config, name=name, wrench=wrench)
+        log = run_closed_loop(robot, controller, base, line, config, name=name)
         wall = time.perf_counter() - start
     finally:
         TorquePlant.step = untimed

@@ -16,11 +16,13 @@ import numpy as np
 from swell.control import PEEC, PID, JointResolver, PIDFeedforward, PIDGains
 from swell.control.acceleration import PDGains
 from swell.control.base import Controller
-from swell.control.ejtm import EJTM, ExternalWrench, WLNExternal
+from swell.control.ejtm import EJTM
 from swell.control.pjtm import PJTM
 from swell.control.wln import WLN
+from swell.control.wln_external import WLNExternal
 from swell.robots import Robot
-from swell.robots.dynamics import STANDARD_GRAVITY
+from swell.robots.gravity import STANDARD_GRAVITY
+from swell.robots.wrench import ExternalWrench
 from swell.sim.schema import Key
 
 if TYPE_CHECKING:
