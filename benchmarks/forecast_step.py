@@ -87,12 +87,9 @@ def main(argv: list[str] | None = None) -> dict:
     n = 200 + ticks
     pos = np.stack([_signal(n, seed=s) for s in range(3)], axis=1) * 0.1
     ang = np.stack([_signal(n, seed=s) for s in range(3, 6)], axis=1) * 0.05
-    from swell.forecast.pose import euler_to_rotation
+    from swell.spatial import rpy_to_quaternion
 
-    Rs = euler_to_rotation(ang)
-    from scipy.spatial.transform import Rotation
-
-    quats = Rotation.from_matrix(Rs).as_quat()  # x, y, z, w
+    quats = rpy_to_quaternion(ang, continuous=False)  # x, y, z, w
     del rng
     for k in range(200):
         pf.update(pos[k], quats[k])

@@ -7,6 +7,7 @@ import warnings
 import numpy as np
 import pytest
 
+from swell.errors import NotReadyError
 from swell.forecast import ARMA, MultiARMA
 from swell.forecast.arma import min_window
 
@@ -149,7 +150,7 @@ def test_arma11_hannan_rissanen_recovers_coefficients():
 
 def test_warmup_forecast_is_last_value_with_growing_variance():
     m = ARMA(5, 0, window=100)
-    with pytest.raises(RuntimeError, match="before any update"):
+    with pytest.raises(NotReadyError, match="before any update"):
         m.forecast(3)
     for v in (1.0, 1.5, 1.2):
         m.update(v)

@@ -7,8 +7,7 @@ import pytest
 
 from swell.forecast import _ar_kernels
 from swell.forecast.arma import MultiARMA
-
-pytestmark = pytest.mark.skipif(not _ar_kernels.AVAILABLE, reason="numba is not installed")
+from swell.spatial import rpy_to_rotation
 
 
 def _signal(n: int, channels: int, seed: int) -> np.ndarray:
@@ -30,7 +29,7 @@ def test_compiled_tick_equals_numpy_tick(options, monkeypatch):
     for k, sample in enumerate(y):
         compiled.update(sample)
         with monkeypatch.context() as m:
-            m.setattr(_ar_kernels, "AVAILABLE", False)
+            m.setattr(_ar_kernels, "ENABLED", False)
             reference.update(sample)
         if k > 100 and k % 37 == 0:
             np.testing.assert_allclose(compiled.coefficients, reference.coefficients, atol=1e-9)
@@ -40,16 +39,15 @@ def test_compiled_tick_equals_numpy_tick(options, monkeypatch):
             )
             mean_c, var_c = compiled.forecast(10)
             with monkeypatch.context() as m:
-                m.setattr(_ar_kernels, "AVAILABLE", False)
+                m.setattr(_ar_kernels, "ENABLED", False)
                 mean_r, var_r = reference.forecast(10)
             np.testing.assert_allclose(mean_c, mean_r, atol=1e-10)
             np.testing.assert_allclose(var_c, var_r, rtol=1e-8, atol=1e-14)
     assert compiled.n_fallbacks == reference.n_fallbacks == 0
 
 
-def test_compiled_euler_rotations_equal_pinocchio():
-    import pinocchio as pin
-
+def test_compiled_euler_rotations_equal_spatial_rpy_to_rotation():
+    """The pose forecaster's compiled kernel is swell.spatial.rpy_to_rotation, to round-off
+    (test_spatial.py checks that one against pinocchio.rpy)."""
     rpy = np.random.default_rng(3).uniform(-3, 3, size=(20, 3))
-    expected = np.array([pin.rpy.rpyToMatrix(*r) for r in rpy])
-    np.testing.assert_allclose(_ar_kernels.euler_rotations(rpy), expected, atol=1e-14)
+    np.testing.assert_allclose(_ar_kernels.euler_rotations(rpy), rpy_to_rotation(rpy), atol=1e-15)

@@ -16,7 +16,7 @@ from swell.forecast import (
     make_forecaster,
     parse_spec,
 )
-from swell.forecast.pose import euler_to_rotation, quat_to_euler, rotvec_to_rotation
+from swell.spatial import rpy_to_rotation
 
 
 def test_fourier_ekf_tracks_a_slowly_changing_frequency():
@@ -157,23 +157,8 @@ def _pose_stream(n, dt=0.02, yaw0=3.0, yaw_rate=0.3):
         ],
         axis=1,
     )
-    q = Rotation.from_matrix(euler_to_rotation(rpy)).as_quat()
+    q = Rotation.from_matrix(rpy_to_rotation(rpy)).as_quat()
     return t, pos, rpy, q
-
-
-def test_euler_conversions_round_trip():
-    from scipy.spatial.transform import Rotation
-
-    rng = np.random.default_rng(0)
-    rpy = rng.uniform([-3, -1.4, -3], [3, 1.4, 3], size=(50, 3))
-    R = euler_to_rotation(rpy)
-    np.testing.assert_allclose(R, Rotation.from_euler("ZYX", rpy[:, ::-1]).as_matrix(), atol=1e-12)
-    q = Rotation.from_matrix(R).as_quat()
-    np.testing.assert_allclose(quat_to_euler(q), rpy, atol=1e-9)
-    phi = rng.normal(size=(20, 3))
-    np.testing.assert_allclose(
-        rotvec_to_rotation(phi), Rotation.from_rotvec(phi).as_matrix(), atol=1e-12
-    )
 
 
 @pytest.mark.parametrize("orientation", ["euler", "rotvec"])
@@ -188,7 +173,7 @@ def test_pose_forecaster_tracks_a_pose_through_the_yaw_wrap(orientation):
     assert fc.rotations.shape == (10, 3, 3)
     assert fc.variance.shape == (10, 6)
     assert np.all(np.isfinite(fc.variance)) and np.all(fc.variance > 0)
-    Rt = euler_to_rotation(rpy[600:610])
+    Rt = rpy_to_rotation(rpy[600:610])
     # rotation error of the forecast, and orthonormality of the result
     for R, Rtrue in zip(fc.rotations, Rt, strict=True):
         np.testing.assert_allclose(R @ R.T, np.eye(3), atol=1e-9)

@@ -14,26 +14,14 @@ from swell.motion import BaseTrajectory, MotionDataError, generate
 from swell.motion.kinematics import (
     angular_acceleration_from_rpy,
     angular_velocity_from_rpy,
-    quaternion_to_rpy,
     rpy_rates_from_angular_velocity,
-    rpy_to_quaternion,
-    rpy_to_rotation,
 )
+from swell.spatial import rpy_to_quaternion, rpy_to_rotation
 
 
 @pytest.fixture(scope="module")
 def traj() -> BaseTrajectory:
     return generate("antarctic_auv", duration=20.0, rate=50.0, seed=3)
-
-
-def test_rpy_convention_matches_pinocchio() -> None:
-    rpy = np.array([[0.3, -0.2, 2.5]])
-    np.testing.assert_allclose(rpy_to_rotation(rpy)[0], pin.rpy.rpyToMatrix(*rpy[0]), atol=1e-12)
-    q = rpy_to_quaternion(rpy)[0]
-    np.testing.assert_allclose(
-        pin.Quaternion(q[3], q[0], q[1], q[2]).matrix(), pin.rpy.rpyToMatrix(*rpy[0]), atol=1e-12
-    )
-    np.testing.assert_allclose(quaternion_to_rpy(q[None])[0], rpy[0], atol=1e-12)
 
 
 @settings(max_examples=30, deadline=None)

@@ -4,7 +4,8 @@ Same arithmetic as the numpy code in ``swell.forecast.arma``, one call per tick 
 about thirty small numpy calls: the control loop forecasts the base every tick and the numpy
 overhead alone was over half of a PEEC controller step. ``MultiARMA`` uses these only on its
 common path (AR model, finite sample, no rebuild of the normal matrix due this tick); every other
-case, and any machine without numba, runs the numpy code. The tests check the two paths agree.
+case runs the numpy code. The tests check the two paths agree (``tests/test_forecast_compiled.py``
+switches :data:`ENABLED` off to run the numpy code on the same samples).
 
 Kernels work in place on the arrays ``MultiARMA`` keeps:
 ``S`` (C, n, n+1) = [P | x], ``A`` (C, n, n) companion matrix, ``M`` (C, p+1, p+1) augmented
@@ -14,20 +15,11 @@ normal matrix (ridge included), ``buf`` (C, 2 Wr) ring buffer of samples.
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
-try:
-    from numba import njit
-
-    AVAILABLE = True
-except ImportError:  # pragma: no cover - numba is a declared dependency
-    AVAILABLE = False
-
-    def njit(*args, **kwargs):  # type: ignore[no-redef]
-        def wrap(fn):
-            return fn
-
-        return wrap
-
+#: ``MultiARMA`` takes the compiled path where it applies. Always on in use; the tests switch it
+#: off to compare with the numpy code.
+ENABLED = True
 
 R_ZERO, R_FIXED, R_PROPORTIONAL = 0, 1, 2
 
@@ -180,7 +172,8 @@ def ar_forecast(
 @njit(cache=True, nogil=True)
 def euler_rotations(rpy: np.ndarray) -> np.ndarray:
     """R = Rz(yaw) Ry(pitch) Rx(roll) for each row of ``rpy`` (steps, 3): (steps, 3, 3).
-    The forecast orientations of ``PoseForecaster`` in Euler mode."""
+    The forecast orientations of ``PoseForecaster`` in Euler mode: a compiled
+    :func:`swell.spatial.rpy_to_rotation` (equal to it to round-off; the tests check)."""
     n = rpy.shape[0]
     out = np.empty((n, 3, 3))
     for i in range(n):

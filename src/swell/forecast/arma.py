@@ -9,15 +9,8 @@ Writing the innovation as ``e = y - y_hat = -eps`` this is the usual
 coefficient ``theta`` of statsmodels' convention.
 
 Fitting
-    On every tick the coefficients are re-estimated by least squares on the last ``window``
-    samples (Eq. 3.4). For q = 0 the normal equations ``X^T X alpha = X^T y`` are kept up to date
-    by rank-2 updates as the window slides (one row in, one row out) and rebuilt from scratch
-    every ``window`` ticks so round-off cannot accumulate; with ``kalman=False`` the coefficients
-    and point forecasts equal ``statsmodels`` ``AutoReg(window_values, lags=p, trend="n")``.
-    For q > 0 the MA terms come from the two-stage Hannan-Rissanen method: a long AR(m) fit gives
-    residual estimates, then y is regressed on p lags of itself and q lags of those residuals.
-    The innovation variance is ``sigma2 = RSS / n_rows`` (the AutoReg / maximum-likelihood
-    convention).
+    Least squares on the last ``window`` samples on every tick (Eq. 3.4), Hannan-Rissanen for
+    q > 0, conditioning caps: see :mod:`swell.forecast.arma_fit`.
 
 State space and forecasts
     The thesis stacks the forecast trajectory ``[y(t|t) ... y(t+L|t)]`` into the state of
@@ -48,96 +41,16 @@ import math
 import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
 
+from swell.errors import InvalidArgumentError, NotReadyError
 from swell.forecast import _ar_kernels
+from swell.forecast.arma_fit import MovingWindowFit, check_order, long_ar_order, min_window
+from swell.forecast.arma_horizon import CompanionHorizon
 from swell.forecast.base import check_nan_policy, check_steps, logger
 
 __all__ = ["ARMA", "MultiARMA", "min_window"]
 
 
-def _check_order(p: int, q: int) -> tuple[int, int]:
-    for name, v, lo in (("p", p, 1), ("q", q, 0)):
-        if isinstance(v, bool) or int(v) != v or v < lo:
-            raise ValueError(f"ARMA order {name} must be an integer >= {lo}, got {v!r}")
-    return int(p), int(q)
-
-
-def _long_ar_order(p: int, q: int) -> int:
-    return 0 if q == 0 else max(2 * (p + q), 10)
-
-
-def min_window(p: int, q: int = 0) -> int:
-    """Smallest moving window that leaves an over-determined least-squares fit for ARMA(p, q).
-
-    For q = 0: ``2p + 1`` (at least p + 1 regression rows for p unknowns). For q > 0 the
-    Hannan-Rissanen long AR of order ``m = max(2(p+q), 10)`` must also be over-determined:
-    ``max(2m + 1, m + q + p + q + 1)``.
-    """
-    p, q = _check_order(p, q)
-    if q == 0:
-        return 2 * p + 1
-    m = _long_ar_order(p, q)
-    return max(2 * m + 1, m + q + p + q + 1)
-
-
-try:  # the LAPACK gufuncs behind np.linalg.solve, without its per-call Python overhead
-    from numpy.linalg import _umath_linalg as _ul
-
-    _ul.solve1(np.eye(2)[None], np.ones((1, 2)))
-    _ul.solve(np.eye(2)[None], np.ones((1, 2, 2)))
-    _solve_vec = _ul.solve1
-    _solve_mat = _ul.solve
-except Exception:  # pragma: no cover - numpy internals moved
-
-    def _solve_vec(G: np.ndarray, b: np.ndarray) -> np.ndarray:
-        return np.linalg.solve(G, b[..., None])[..., 0]
-
-    def _solve_mat(G: np.ndarray, B: np.ndarray) -> np.ndarray:
-        return np.linalg.solve(G, B)
-
-
-def _solve_spd(G: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Batched solve ``G c = b``; a window whose matrix is singular falls back to a ridge.
-
-    The ridge is ``1e-10 * trace / k`` (plus 1e-300): a constant window then forecasts the
-    constant and an all-zero window forecasts zero.
-    """
-    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
-        c = _solve_vec(G, b)
-        if math.isfinite(c.sum()):
-            return c
-        k = G.shape[-1]
-        ridge = 1e-10 * np.trace(G, axis1=-2, axis2=-1) / k + 1e-300
-        c = _solve_vec(G + ridge[:, None, None] * np.eye(k), b)
-    c[~np.isfinite(c).all(axis=1)] = 0.0
-    return c
-
-
-def _cap_ridge(G: np.ndarray, max_condition: float) -> np.ndarray:
-    """Ridge per matrix that caps the condition number of ``G`` at ``max_condition``."""
-    ev = np.linalg.eigvalsh(G)
-    return np.maximum(ev[:, -1] / max_condition - ev[:, 0], 0.0) + 1e-300
-
-
-def _lstsq(
-    X: np.ndarray, y: np.ndarray, ridge: np.ndarray | None = None
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Batched least squares ``X c ~ y`` via the normal equations (plus an optional ridge per
-    channel). Returns (coef, residuals, normal matrix)."""
-    X = np.ascontiguousarray(X)  # matmul on strided views falls back to a slow loop
-    Xt = X.transpose(0, 2, 1)
-    G = Xt @ X
-    b = (Xt @ y[..., None])[..., 0]
-    Gr = G if ridge is None else G + ridge[:, None, None] * np.eye(G.shape[-1])
-    c = _solve_spd(Gr, b)
-    resid = y - (X @ c[..., None])[..., 0]
-    return c, resid, G
-
-
-_RIDGE = 1e-14  # relative ridge kept on the AR normal matrix (see MultiARMA._rebuild_normal)
-_SMALL_HORIZON = 32  # up to this many leads the horizon rows come from one triangular solve
-
-
-class MultiARMA:
+class MultiARMA(MovingWindowFit, CompanionHorizon):
     """ARMA(p, q) forecaster for ``channels`` independent signals, vectorized across channels.
 
     Every channel has its own coefficients, fitted on its own moving window; all channels are
@@ -174,15 +87,8 @@ class MultiARMA:
     returns the last value with a random-walk variance ``h * d2`` (``d2`` the mean squared
     increment so far): finite, growing with the lead, never NaN.
 
-    Numerics: smooth, noise-free signals sampled fast make a high-order AR fit rank deficient
-    (condition numbers of 1e17 for AR(40) on 250 samples of generated sea motion at 50 Hz); the
-    plain least-squares solution (AutoReg's too) then has roots far outside the unit circle and
-    its forecasts explode within a second. At every rebuild of the normal matrix (every
-    ``window`` ticks, and whenever a forecast is not finite) swell computes its eigenvalues and
-    adds the ridge ``max(lambda_max / max_condition - lambda_min, 0)`` plus ``1e-14 * trace/p``,
-    which caps the condition number at ``max_condition`` and leaves well-posed windows
-    untouched: below that condition number the coefficients agree with AutoReg to round-off.
-    The ridge is kept between rebuilds.
+    Numerics (the ridge that caps the condition number of the fit at ``max_condition``): see
+    :mod:`swell.forecast.arma_fit`.
     """
 
     def __init__(
@@ -197,17 +103,22 @@ class MultiARMA:
         nan_policy: str = "raise",
         max_condition: float = 1e10,
     ) -> None:
-        p, q = _check_order(p, q)
+        p, q = check_order(p, q)
         need = min_window(p, q)
         if isinstance(window, bool) or int(window) != window or window < need:
-            raise ValueError(
+            raise InvalidArgumentError(
                 f"window={window!r} is too short for ARMA({p},{q}): need at least {need} samples "
-                f"(p + q = {p + q} unknowns plus enough rows for an over-determined fit)"
+                f"(p + q = {p + q} unknowns plus enough rows for an over-determined fit)",
+                name="window",
             )
         if int(channels) != channels or channels < 1:
-            raise ValueError(f"channels must be a positive integer, got {channels!r}")
+            raise InvalidArgumentError(
+                f"channels must be a positive integer, got {channels!r}", name="channels"
+            )
         if int(refit_every) != refit_every or refit_every < 1:
-            raise ValueError(f"refit_every must be a positive integer, got {refit_every!r}")
+            raise InvalidArgumentError(
+                f"refit_every must be a positive integer, got {refit_every!r}", name="refit_every"
+            )
         self.p, self.q = p, q
         self.window = int(window)
         self.channels = int(channels)
@@ -215,16 +126,20 @@ class MultiARMA:
         self.refit_every = int(refit_every)
         self.nan_policy = check_nan_policy(nan_policy)
         if not max_condition > 1:
-            raise ValueError(f"max_condition must be > 1, got {max_condition!r}")
+            raise InvalidArgumentError(
+                f"max_condition must be > 1, got {max_condition!r}", name="max_condition"
+            )
         self.max_condition = float(max_condition)
         if sensor_var is not None:
             sv = np.broadcast_to(np.asarray(sensor_var, dtype=float), (self.channels,)).copy()
             if not np.all(np.isfinite(sv)) or np.any(sv < 0):
-                raise ValueError(f"sensor_var must be finite and >= 0, got {sensor_var!r}")
+                raise InvalidArgumentError(
+                    f"sensor_var must be finite and >= 0, got {sensor_var!r}", name="sensor_var"
+                )
             self._sensor_var_fixed: np.ndarray | None = sv
         else:
             self._sensor_var_fixed = None
-        self._m = _long_ar_order(p, q)
+        self._m = long_ar_order(p, q)
         n = p + q
         self._n = n
         C = self.channels
@@ -310,94 +225,6 @@ class MultiARMA:
         """Covariance P of the companion state, ``(channels, p+q, p+q)``."""
         return self._S[:, :, : self._n].copy()
 
-    def _window_start(self) -> int:
-        return self._count % self._Wr + 1
-
-    def window_values(self) -> np.ndarray:
-        """The samples in the current window, oldest first, shape ``(channels, <= window)``."""
-        W = self.window
-        if self._count >= W:
-            s = self._window_start()
-            return self._buf[:, s : s + W].copy()
-        return self._buf[:, : self._count].copy()
-
-    # ------------------------------------------------------------------ fitting
-    def _rebuild_normal(self) -> None:
-        """Rebuild the augmented normal matrix from the window (round-off cannot accumulate)."""
-        W, p = self.window, self.p
-        s = self._window_start()
-        Z = np.ascontiguousarray(self._lagz[:, s : s + W - p, :])  # (C, W-p, p+1)
-        self._M[:] = Z.transpose(0, 2, 1) @ Z
-        yy = self._M[:, p, p]
-        diag = np.einsum("cii->ci", self._G)
-        ev = np.linalg.eigvalsh(self._G)  # ascending, per channel
-        ridge = _RIDGE * diag.sum(axis=1) / p + 1e-300
-        ridge += np.maximum(ev[:, -1] / self.max_condition - ev[:, 0], 0.0)
-        self._ridge = ridge
-        diag += ridge[:, None]
-        self._s2_floor = 1e-14 * yy / (W - p) + 1e-300
-        self._since_rebuild = 0
-
-    def _fit_ar(self) -> None:
-        p = self.p
-        crev = _solve_vec(self._G, self._b)  # coefficients for ascending-time regressors
-        if not math.isfinite(crev.sum()):
-            crev = _solve_spd(np.ascontiguousarray(self._G), np.ascontiguousarray(self._b))
-        rss = self._M[:, p, p] - (self._b[:, None, :] @ crev[:, :, None])[:, 0, 0]
-        self._sigma2 = np.maximum(rss * (1.0 / (self.window - p)), self._s2_floor)
-        self._alpha = crev[:, ::-1]
-        self._A[:, 0, :p] = self._alpha
-
-    def _fit_hannan_rissanen(self) -> None:
-        W, p, q, m = self.window, self.p, self.q, self._m
-        s = self._window_start()
-        w = self._buf[:, s : s + W]
-        # stage 1: long AR(m)
-        lag_m = sliding_window_view(w, m, axis=1)[:, : W - m, :]  # rows t = m..W-1
-        refresh = self._hr_ridge is None or self._since_rebuild >= W
-        _, e1, G1 = _lstsq(
-            lag_m, w[:, m:], None if refresh else self._hr_ridge[0]
-        )  # residual estimates for t = m..W-1
-        # stage 2: rows t = m+q..W-1; regressors y(t-p..t-1) and e(t-q..t-1), ascending time
-        t0 = m + q
-        rows = W - t0
-        Xy = sliding_window_view(w, p, axis=1)[:, t0 - p : t0 - p + rows, :]
-        Xe = sliding_window_view(e1, q, axis=1)[:, :rows, :]
-        X = np.concatenate([Xy, Xe], axis=2)
-        yv = w[:, t0:]
-        if refresh:  # condition caps, recomputed every `window` ticks like the q = 0 ridge
-            r1 = _cap_ridge(G1, self.max_condition)
-            _, e1, _ = _lstsq(lag_m, w[:, m:], r1)
-            Xy = sliding_window_view(w, p, axis=1)[:, t0 - p : t0 - p + rows, :]
-            Xe = sliding_window_view(e1, q, axis=1)[:, :rows, :]
-            X = np.concatenate([Xy, Xe], axis=2)
-            G2 = X.transpose(0, 2, 1) @ X
-            self._hr_ridge = (r1, _cap_ridge(G2, self.max_condition))
-            self._since_rebuild = 0
-        c, r, _ = _lstsq(X, yv, self._hr_ridge[1])
-        yy = np.einsum("cn,cn->c", yv, yv)
-        self._alpha = c[:, :p][:, ::-1].copy()
-        self._beta = c[:, p:][:, ::-1].copy()
-        self._sigma2 = np.maximum(np.einsum("cn,cn->c", r, r) / rows, 1e-14 * yy / rows + 1e-300)
-        self._A[:, 0, :p] = self._alpha
-        self._A[:, 0, p:] = self._beta
-        self._hr_resid = r
-
-    def _refit(self) -> None:
-        if self.q == 0:
-            if self._since_rebuild >= self.window:
-                self._rebuild_normal()
-            self._fit_ar()
-        else:
-            self._fit_hannan_rissanen()
-        self._since_refit = 0
-        if not self.kalman:
-            self._R = np.zeros(self.channels)
-        elif self._sensor_var_fixed is not None:
-            self._R = self._sensor_var_fixed
-        else:
-            self._R = 0.1 * self._sigma2
-
     def _first_fit(self) -> None:
         """Fit on the first full window and set the state from it."""
         self._since_rebuild = self.window  # forces a rebuild of the normal matrix
@@ -432,9 +259,10 @@ class MultiARMA:
         finite = np.isfinite(z)
         bad = np.flatnonzero(~finite).tolist()
         if self.nan_policy == "raise":
-            raise ValueError(
+            raise InvalidArgumentError(
                 f"ARMA.update: non-finite sample at tick {self._count} in channel(s) {bad}; "
-                "pass nan_policy='predict' to treat it as a missing observation"
+                "pass nan_policy='predict' to treat it as a missing observation",
+                name="y",
             )
         logger.warning(
             "ARMA: non-finite sample at tick %d channel(s) %s treated as missing", self._count, bad
@@ -458,7 +286,7 @@ class MultiARMA:
                 self._first_fit()
             return
         if (
-            _ar_kernels.AVAILABLE
+            _ar_kernels.ENABLED
             and self.q == 0
             and finite is None
             and self.refit_every == 1
@@ -546,9 +374,11 @@ class MultiARMA:
         if v.ndim == 1:
             v = v[None, :]
         if v.shape[0] != self.channels:
-            raise ValueError(f"prime expects ({self.channels}, N) values, got {v.shape}")
+            raise InvalidArgumentError(
+                f"prime expects ({self.channels}, N) values, got {v.shape}", name="values"
+            )
         if not np.isfinite(v).all():
-            raise ValueError("prime: history contains non-finite values")
+            raise InvalidArgumentError("prime: history contains non-finite values", name="values")
         self.reset()
         v = v[:, -self.window :]
         N = v.shape[1]
@@ -564,76 +394,13 @@ class MultiARMA:
             self._first_fit()
 
     # ------------------------------------------------------------------ forecast
-    def _horizon_plan(self, steps: int) -> tuple:
-        plan = self._horizon_cache.get(steps)
-        if plan is not None:
-            return plan
-        C, n, p = self.channels, self._n, self.p
-        if self.q == 0 and steps <= _SMALL_HORIZON:
-            # (I - Lambda) Rf = M: r_h = sum_i alpha_i r_{h-i}, r_{-k} = e_k (Eq. 3.10 rows)
-            rr, cc, ia, mr, mc, ma = [], [], [], [], [], []
-            for h in range(1, steps + 1):
-                for i in range(1, p + 1):
-                    if h - i >= 1:
-                        rr.append(h - 1)
-                        cc.append(h - i - 1)
-                        ia.append(i - 1)
-                    else:
-                        mr.append(h - 1)
-                        mc.append(i - h)
-                        ma.append(i - 1)
-            B = np.broadcast_to(np.eye(steps), (C, steps, steps)).copy()
-            Mx = np.zeros((C, steps, n))
-            tri = np.triu(np.ones((steps, steps)))
-            plan = ("solve", B, Mx, *(np.array(a, dtype=np.intp) for a in (rr, cc, ia)))
-            plan = (*plan, *(np.array(a, dtype=np.intp) for a in (mr, mc, ma)), tri)
-        else:
-            plan = ("double", np.zeros((C, steps + 1, n)), np.triu(np.ones((steps, steps))))
-        self._horizon_cache[steps] = plan
-        return plan
-
-    def _horizon_rows(self, steps: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Rows ``r_h = C A^h`` for h = 1..steps ``(channels, steps, p+q)``, the psi weights
-        ``psi_0..psi_{steps-1}`` ``(channels, steps)`` and the cumulative-sum matrix.
-
-        Short AR horizons solve the banded triangular system of the AR recursion in one batched
-        call; long ones double (``[r_{k+1} .. r_{2k}] = [r_1 .. r_k] A^k``), O(log L) products.
-        """
-        plan = self._horizon_plan(steps)
-        if plan[0] == "solve":
-            _, B, Mx, rr, cc, ia, mr, mc, ma, tri = plan
-            a = self._alpha
-            B[:, rr, cc] = -a[:, ia]
-            Mx[:, mr, mc] = a[:, ma]
-            Rf = _solve_mat(B, Mx)
-            psi = np.empty((self.channels, steps))
-            psi[:, 0] = 1.0
-            psi[:, 1:] = Rf[:, :-1, 0]
-            return Rf, psi, tri
-        _, Rm, tri = plan
-        A = self._A
-        Rm[:, 0, :] = 0.0
-        Rm[:, 0, 0] = 1.0
-        Rm[:, 1, :] = A[:, 0, :]
-        k, Ak = 1, A
-        while k < steps:
-            m = min(k, steps - k)
-            np.matmul(Rm[:, 1 : 1 + m, :], Ak, out=Rm[:, 1 + k : 1 + k + m, :])
-            k += m
-            if k < steps:  # here m == k_old, so A^k_new = (A^k_old)^2
-                Ak = Ak @ Ak
-        psi = Rm[:, :steps, 0]
-        if self.q:
-            psi = psi + Rm[:, :steps, self.p]
-        return Rm[:, 1:, :], psi, tri
-
     def forecast(self, steps: int) -> tuple[np.ndarray, np.ndarray]:
         """Mean and variance for leads 1..steps, each ``(channels, steps)`` (Eqs. 3.10-3.11)."""
         if steps.__class__ is not int or steps < 1:
             steps = check_steps(steps)
         if self._count < self.window:
             if self._count == 0:
-                raise RuntimeError("ARMA.forecast called before any update()")
+                raise NotReadyError("ARMA.forecast called before any update()")
             d2 = self._sum_d2 / max(self._count - 1, 1)
             d2 = np.maximum(d2, 1e-12 * np.maximum(1.0, self._last**2))
             mean = np.repeat(self._last[:, None], steps, axis=1)
@@ -642,41 +409,6 @@ class MultiARMA:
         mean, var = self._forecast_model(steps)
         if not math.isfinite(mean[:, -1] @ var[:, -1]):
             mean, var = self._recover(steps)
-        return mean, var
-
-    def _recover(self, steps: int) -> tuple[np.ndarray, np.ndarray]:
-        """A forecast overflowed: rebuild the condition caps and refit; if the fit is still
-        explosive, fall back (logged, counted in ``n_fallbacks``) to the last-value forecast with
-        the random-walk variance of the window's increments for this tick."""
-        self._since_rebuild = self.window
-        self._refit()
-        mean, var = self._forecast_model(steps)
-        if math.isfinite(mean[:, -1] @ var[:, -1]):
-            return mean, var
-        self.n_fallbacks += 1
-        logger.warning(
-            "ARMA(%d,%d): explosive fit at tick %d (forecast overflows); returning the last-value "
-            "forecast for this tick",
-            self.p,
-            self.q,
-            self._count,
-        )
-        w = self.window_values()
-        d2 = np.maximum(np.mean(np.diff(w, axis=1) ** 2, axis=1), 1e-300)
-        mean = np.repeat(w[:, -1:], steps, axis=1)
-        var = d2[:, None] * np.arange(1, steps + 1, dtype=float)
-        return mean, var
-
-    def _forecast_model(self, steps: int) -> tuple[np.ndarray, np.ndarray]:
-        n = self._n
-        # the compiled recursion costs O(steps n^2); long horizons of high orders double instead
-        if _ar_kernels.AVAILABLE and self.q == 0 and steps * n * n <= 5_000:
-            return _ar_kernels.ar_forecast(self._S, self._A, self._sigma2, steps)
-        Rf, psi, tri = self._horizon_rows(steps)
-        Q = Rf @ self._S  # [r_h P | r_h x]
-        mean = Q[:, :, n]
-        var = ((Q[:, :, :n] * Rf) @ self._ones_n) + ((psi * psi) @ tri) * self._sigma2[:, None]
-        np.maximum(var, 0.0, out=var)
         return mean, var
 
 
@@ -723,43 +455,6 @@ class ARMA(MultiARMA):
         """Mean and variance for leads 1..steps, each shape ``(steps,)``."""
         mean, var = super().forecast(steps)
         return mean[0], var[0]
-
-    def _update_compiled(self, z: np.ndarray) -> None:
-        """The same tick as the numpy code of ``update`` for q = 0, in one compiled call
-        (``swell.forecast._ar_kernels``)."""
-        if not self._alpha.flags.c_contiguous:
-            self._alpha = np.ascontiguousarray(self._alpha)
-        if not self.kalman:
-            mode = _ar_kernels.R_ZERO
-            if self._R is self._sensor_var_fixed:
-                self._R = np.zeros(self.channels)
-        elif self._sensor_var_fixed is not None:
-            mode = _ar_kernels.R_FIXED
-        else:
-            mode = _ar_kernels.R_PROPORTIONAL
-            if self._R is self._sigma2:
-                self._R = self._R.copy()
-        ok = _ar_kernels.ar_update(
-            self._S,
-            self._A,
-            self._M,
-            self._buf,
-            z,
-            self._sigma2,
-            self._R,
-            self._alpha,
-            self._s2_floor,
-            self._count,
-            self._Wr,
-            self.window,
-            mode,
-        )
-        self._last = z.copy()
-        self._count += 1
-        self._since_rebuild += 1
-        self._since_refit = 0
-        if not ok:  # the compiled Cholesky refit failed: the numpy refit has the fallbacks
-            self._refit()
 
     def prime(self, values: np.ndarray) -> None:
         super().prime(np.asarray(values, dtype=float).reshape(1, -1))

@@ -36,98 +36,17 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from swell.errors import InvalidArgumentError, NotReadyError
 from swell.forecast import _ar_kernels
 from swell.forecast.arma import MultiARMA
 from swell.forecast.base import ScalarForecaster, check_steps
+from swell.spatial import quaternion_to_rotation, rotvec_to_rotation
 
-__all__ = [
-    "PoseForecast",
-    "PoseForecaster",
-    "euler_to_rotation",
-    "quat_to_euler",
-    "quat_to_rotation",
-    "rotvec_to_rotation",
-]
+__all__ = ["PoseForecast", "PoseForecaster"]
 
 POSITION_DOFS = ("x", "y", "z")
 ORIENTATIONS = {"euler": ("roll", "pitch", "yaw"), "rotvec": ("rx", "ry", "rz")}
 _MULTI_ARMA_MAX_STATE = 96  # 6 * (p + q) above which six scalar ARMAs are cheaper than one batch
-
-
-def quat_to_euler(q: np.ndarray) -> np.ndarray:
-    """Roll, pitch, yaw (Z-Y-X) from unit quaternions ``(..., 4)`` in ``(x, y, z, w)`` order."""
-    q = np.asarray(q, dtype=float)
-    x, y, z, w = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
-    roll = np.arctan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
-    pitch = np.arcsin(np.clip(2 * (w * y - z * x), -1.0, 1.0))
-    yaw = np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
-    return np.stack([roll, pitch, yaw], axis=-1)
-
-
-def quat_to_rotation(q: np.ndarray) -> np.ndarray:
-    """Rotation matrices ``(..., 3, 3)`` from quaternions ``(..., 4)`` in ``(x, y, z, w)``."""
-    q = np.asarray(q, dtype=float)
-    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
-    x, y, z, w = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
-    R = np.empty(q.shape[:-1] + (3, 3))
-    R[..., 0, 0] = 1 - 2 * (y * y + z * z)
-    R[..., 0, 1] = 2 * (x * y - z * w)
-    R[..., 0, 2] = 2 * (x * z + y * w)
-    R[..., 1, 0] = 2 * (x * y + z * w)
-    R[..., 1, 1] = 1 - 2 * (x * x + z * z)
-    R[..., 1, 2] = 2 * (y * z - x * w)
-    R[..., 2, 0] = 2 * (x * z - y * w)
-    R[..., 2, 1] = 2 * (y * z + x * w)
-    R[..., 2, 2] = 1 - 2 * (x * x + y * y)
-    return R
-
-
-def euler_to_rotation(rpy: np.ndarray) -> np.ndarray:
-    """``R = Rz(yaw) Ry(pitch) Rx(roll)`` for angles ``(..., 3)``; returns ``(..., 3, 3)``."""
-    rpy = np.asarray(rpy, dtype=float)
-    c = np.cos(rpy)
-    s = np.sin(rpy)
-    cr, cp, cy = c[..., 0], c[..., 1], c[..., 2]
-    sr, sp, sy = s[..., 0], s[..., 1], s[..., 2]
-    # R = Rz(yaw) @ [Ry(pitch) Rx(roll)], the inner product written out (fewer array ops)
-    inner = np.empty(rpy.shape[:-1] + (3, 3))
-    inner[..., 0, 0] = cp
-    inner[..., 0, 1] = sp * sr
-    inner[..., 0, 2] = sp * cr
-    inner[..., 1, 0] = 0.0
-    inner[..., 1, 1] = cr
-    inner[..., 1, 2] = -sr
-    inner[..., 2, 0] = -sp
-    inner[..., 2, 1] = cp * sr
-    inner[..., 2, 2] = cp * cr
-    R = np.empty_like(inner)
-    R[..., 0, :] = cy[..., None] * inner[..., 0, :] - sy[..., None] * inner[..., 1, :]
-    R[..., 1, :] = sy[..., None] * inner[..., 0, :] + cy[..., None] * inner[..., 1, :]
-    R[..., 2, :] = inner[..., 2, :]
-    return R
-
-
-def rotvec_to_rotation(phi: np.ndarray) -> np.ndarray:
-    """Rodrigues' formula: ``exp([phi]x)`` for rotation vectors ``(..., 3)``."""
-    phi = np.asarray(phi, dtype=float)
-    th2 = np.einsum("...i,...i->...", phi, phi)
-    th = np.sqrt(th2)
-    small = th2 < 1e-12
-    ths = np.where(small, 1.0, th)
-    a = np.where(small, 1.0 - th2 / 6.0, np.sin(ths) / ths)
-    b = np.where(small, 0.5 - th2 / 24.0, (1.0 - np.cos(ths)) / (ths * ths))
-    x, y, z = phi[..., 0], phi[..., 1], phi[..., 2]
-    R = np.empty(phi.shape[:-1] + (3, 3))
-    R[..., 0, 0] = 1 - b * (y * y + z * z)
-    R[..., 1, 1] = 1 - b * (x * x + z * z)
-    R[..., 2, 2] = 1 - b * (x * x + y * y)
-    R[..., 0, 1] = b * x * y - a * z
-    R[..., 1, 0] = b * x * y + a * z
-    R[..., 0, 2] = b * x * z + a * y
-    R[..., 2, 0] = b * x * z - a * y
-    R[..., 1, 2] = b * y * z - a * x
-    R[..., 2, 1] = b * y * z + a * x
-    return R
 
 
 def _quat_mul(a: tuple, b: tuple) -> tuple[float, float, float, float]:
@@ -222,11 +141,14 @@ class PoseForecaster:
         **options,
     ) -> None:
         if orientation not in ORIENTATIONS:
-            raise ValueError(
-                f"orientation must be one of {tuple(ORIENTATIONS)}, got {orientation!r}"
+            raise InvalidArgumentError(
+                f"orientation must be one of {tuple(ORIENTATIONS)}, got {orientation!r}",
+                name="orientation",
             )
         if not (0 < reanchor_angle < math.pi):
-            raise ValueError(f"reanchor_angle must be in (0, pi), got {reanchor_angle!r}")
+            raise InvalidArgumentError(
+                f"reanchor_angle must be in (0, pi), got {reanchor_angle!r}", name="reanchor_angle"
+            )
         self.orientation = orientation
         self.dofs = POSITION_DOFS + ORIENTATIONS[orientation]
         self.reanchor_angle = float(reanchor_angle)
@@ -290,15 +212,11 @@ class PoseForecaster:
     def n_samples(self) -> int:
         return self._n
 
-    @property
-    def reference_quaternion(self) -> np.ndarray | None:
-        """``"rotvec"`` only: the reference attitude ``R_ref`` as (x, y, z, w)."""
-        return None if self._qref is None else np.array(self._qref)
-
     # ---------------------------------------------------------------- update
     def _orientation_dofs(self, q: tuple) -> tuple[float, float, float]:
         x, y, z, w = q
         if self.orientation == "euler":
+            # swell.spatial.quaternion_to_rpy in closed form, on scalars: a tick's one sample
             roll = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
             s = 2 * (w * y - z * x)
             pitch = math.asin(1.0 if s > 1.0 else (-1.0 if s < -1.0 else s))
@@ -323,13 +241,15 @@ class PoseForecaster:
         nq = math.sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
         if not (math.isfinite(nq) and nq > 0.5):
             if not math.isfinite(nq):
-                raise ValueError(
+                raise InvalidArgumentError(
                     f"PoseForecaster.update: non-finite quaternion at tick {self._n}: "
-                    f"{(qx, qy, qz, qw)}"
+                    f"{(qx, qy, qz, qw)}",
+                    name="quaternion_xyzw",
                 )
-            raise ValueError(
+            raise InvalidArgumentError(
                 f"PoseForecaster.update: quaternion at tick {self._n} has norm {nq:.3g}; "
-                "expected a unit quaternion in (x, y, z, w) order"
+                "expected a unit quaternion in (x, y, z, w) order",
+                name="quaternion_xyzw",
             )
         q = (qx / nq, qy / nq, qz / nq, qw / nq)
         o = self._orientation_dofs(q)
@@ -378,7 +298,7 @@ class PoseForecaster:
         if steps.__class__ is not int or steps < 1:
             steps = check_steps(steps)
         if self._n == 0:
-            raise RuntimeError("PoseForecaster.forecast called before any update()")
+            raise NotReadyError("PoseForecaster.forecast called before any update()")
         if self._multi is not None:
             mean, var = self._multi.forecast(steps)
         else:
@@ -386,13 +306,10 @@ class PoseForecaster:
             mean = np.stack([m for m, _ in out])
             var = np.stack([v for _, v in out])
         mt = mean.T
-        if self.orientation == "euler":
-            if _ar_kernels.AVAILABLE:
-                R = _ar_kernels.euler_rotations(np.ascontiguousarray(mt[:, 3:]))
-            else:
-                R = euler_to_rotation(mt[:, 3:])
+        if self.orientation == "euler":  # swell.spatial.rpy_to_rotation, compiled
+            R = _ar_kernels.euler_rotations(np.ascontiguousarray(mt[:, 3:]))
         else:
-            R = quat_to_rotation(np.array(self._qref)) @ rotvec_to_rotation(mt[:, 3:])
+            R = quaternion_to_rotation(np.array(self._qref)) @ rotvec_to_rotation(mt[:, 3:])
         return PoseForecast(
             positions=np.ascontiguousarray(mt[:, :3]),
             rotations=R,

@@ -41,9 +41,9 @@ from scipy.interpolate import CubicSpline
 from scipy.signal import welch
 from scipy.spatial.transform import Rotation
 
-from swell.motion.kinematics import quaternion_continuity, quaternion_to_rpy
 from swell.motion.trajectory import GRAVITY, BaseTrajectory, _json_default
 from swell.motion.validation import require_finite, require_increasing
+from swell.spatial import quaternion_continuity, quaternion_to_rpy
 
 __all__ = [
     "IMU_UNITS",
@@ -515,7 +515,7 @@ def attitude_error_deg(
     qt = truth.quaternion if isinstance(truth, BaseTrajectory) else np.asarray(truth)
     rel = Rotation.from_quat(qt).inv() * Rotation.from_quat(qe)
     ang = np.degrees(np.linalg.norm(rel.as_rotvec(), axis=1))
-    de = quaternion_to_rpy(qe) - quaternion_to_rpy(qt)
+    de = quaternion_to_rpy(qe, unwrap=True) - quaternion_to_rpy(qt, unwrap=True)
     de = np.degrees((de + np.pi) % (2 * np.pi) - np.pi)
     rms = np.sqrt(np.mean(de**2, axis=0))
     return {

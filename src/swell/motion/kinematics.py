@@ -1,8 +1,8 @@
-"""Roll-pitch-yaw kinematics used by the base-motion code.
+"""Roll-pitch-yaw rates and angular velocity: the Euler-rate map of the base-motion code.
 
 Convention (URDF ``rpy``, Pinocchio ``pin.rpy``): ``R_world_base = Rz(yaw) @ Ry(pitch) @ Rx(roll)``,
-i.e. intrinsic Z-Y'-X'' rotations. The thesis builds the base rotation from predicted Euler
-angles in the same way (Eq. 3.1). Quaternions are stored (x, y, z, w), as Pinocchio and SciPy do.
+i.e. intrinsic Z-Y'-X'' rotations, as in the thesis (Eq. 3.1). The conversions between angles,
+quaternions and matrices are in :mod:`swell.spatial`.
 
 The map from Euler-angle rates to the angular velocity is not the identity: for ZYX angles
 
@@ -15,60 +15,14 @@ It is singular at pitch = +/-90 deg (gimbal lock), far outside platform motion.
 from __future__ import annotations
 
 import numpy as np
-from scipy.spatial.transform import Rotation
+
+from swell.errors import InvalidArgumentError
 
 __all__ = [
     "angular_acceleration_from_rpy",
     "angular_velocity_from_rpy",
-    "quaternion_continuity",
-    "quaternion_to_rpy",
     "rpy_rates_from_angular_velocity",
-    "rpy_to_quaternion",
-    "rpy_to_rotation",
 ]
-
-
-def rpy_to_rotation(rpy: np.ndarray) -> np.ndarray:
-    """Rotation matrices ``R_world_base`` (N, 3, 3) from roll, pitch, yaw (N, 3) in radians."""
-    rpy = np.atleast_2d(np.asarray(rpy, dtype=float))
-    return Rotation.from_euler("ZYX", rpy[:, ::-1]).as_matrix()
-
-
-def rpy_to_quaternion(rpy: np.ndarray) -> np.ndarray:
-    """Quaternions (N, 4), order (x, y, z, w), from roll, pitch, yaw (N, 3) in radians.
-
-    Consecutive quaternions are sign-aligned (``q_k . q_{k-1} >= 0``) so they form a continuous
-    path; q and -q are the same rotation.
-    """
-    rpy = np.atleast_2d(np.asarray(rpy, dtype=float))
-    q = Rotation.from_euler("ZYX", rpy[:, ::-1]).as_quat()
-    return quaternion_continuity(q)
-
-
-def quaternion_continuity(q: np.ndarray) -> np.ndarray:
-    """Flip quaternion signs (N, 4) so each has a non-negative dot product with the previous."""
-    q = np.array(q, dtype=float, copy=True)
-    if len(q) < 2:
-        return q
-    dots = np.einsum("ij,ij->i", q[1:], q[:-1])
-    flips = np.cumprod(np.where(dots < 0.0, -1.0, 1.0))
-    q[1:] *= flips[:, None]
-    return q
-
-
-def quaternion_to_rpy(q: np.ndarray, unwrap: bool = True) -> np.ndarray:
-    """Roll, pitch, yaw (N, 3) in radians from quaternions (N, 4), order (x, y, z, w).
-
-    With ``unwrap`` the roll and yaw columns are unwrapped (no jumps of 2 pi between samples);
-    pitch lies in [-pi/2, pi/2] and needs none.
-    """
-    q = np.atleast_2d(np.asarray(q, dtype=float))
-    ypr = Rotation.from_quat(q).as_euler("ZYX")
-    rpy = ypr[:, ::-1].copy()
-    if unwrap and len(rpy) > 1:
-        rpy[:, 0] = np.unwrap(rpy[:, 0])
-        rpy[:, 2] = np.unwrap(rpy[:, 2])
-    return rpy
 
 
 def _columns(rpy: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, tuple]:
@@ -121,16 +75,17 @@ def angular_acceleration_from_rpy(
 def rpy_rates_from_angular_velocity(rpy: np.ndarray, omega_world: np.ndarray) -> np.ndarray:
     """Inverse map: Euler-angle rates (N, 3) from the world-frame angular velocity.
 
-    Raises ValueError within 1 degree of gimbal lock (|pitch| = 90 deg), where the map is
-    singular.
+    Raises :class:`~swell.errors.InvalidArgumentError` within 1 degree of gimbal lock
+    (|pitch| = 90 deg), where the map is singular.
     """
     rpy = np.atleast_2d(np.asarray(rpy, dtype=float))
     omega_world = np.atleast_2d(np.asarray(omega_world, dtype=float))
     bad = np.flatnonzero(np.abs(np.cos(rpy[:, 1])) < np.sin(np.radians(1.0)))
     if bad.size:
-        raise ValueError(
+        raise InvalidArgumentError(
             f"pitch within 1 deg of +/-90 deg at sample {bad[0]}: roll-pitch-yaw rates are "
-            "undefined at gimbal lock"
+            "undefined at gimbal lock",
+            name="rpy",
         )
     e_roll, e_pitch, e_yaw, _ = _columns(rpy)
     e = np.stack([e_roll, e_pitch, e_yaw], axis=2)  # (N, 3, 3), columns

@@ -23,9 +23,9 @@ the same sums and agree to numerical precision):
    heading, the roll/pitch/yaw response amplitudes change over time too: the SPIR's
    nonstationarity (Section 3.6.5).
 
-Orientation is built from the roll, pitch and yaw sums (ZYX, Eq. 3.1) and the angular velocity
-and acceleration from their analytic derivatives through the exact Euler-rate map
-(:mod:`swell.motion.kinematics`).
+Orientation is built from the roll, pitch and yaw sums (ZYX, Eq. 3.1, by
+:func:`swell.spatial.rpy_to_quaternion`) and the angular velocity and acceleration from their
+analytic derivatives through the exact Euler-rate map (:mod:`swell.motion.kinematics`).
 
 Presets are in :data:`PRESETS`; see :func:`antarctic_auv` and :func:`spir` for what their
 numbers are based on.
@@ -41,12 +41,9 @@ from typing import Any, Literal
 
 import numpy as np
 
-from swell.motion.kinematics import (
-    angular_acceleration_from_rpy,
-    angular_velocity_from_rpy,
-    rpy_to_quaternion,
-)
+from swell.motion.kinematics import angular_acceleration_from_rpy, angular_velocity_from_rpy
 from swell.motion.trajectory import DOF_NAMES, GRAVITY, BaseTrajectory
+from swell.spatial import rpy_to_quaternion
 
 __all__ = [
     "PRESETS",

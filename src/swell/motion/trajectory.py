@@ -34,14 +34,9 @@ import pinocchio as pin
 from scipy.interpolate import CubicSpline, make_smoothing_spline
 from scipy.spatial.transform import Rotation, Slerp
 
-from swell.motion.kinematics import (
-    angular_acceleration_from_rpy,
-    angular_velocity_from_rpy,
-    quaternion_continuity,
-    quaternion_to_rpy,
-    rpy_to_quaternion,
-)
+from swell.motion.kinematics import angular_acceleration_from_rpy, angular_velocity_from_rpy
 from swell.motion.validation import MotionDataError, require_finite, require_increasing
+from swell.spatial import quaternion_continuity, quaternion_to_rpy, rpy_to_quaternion
 
 __all__ = ["DOF_NAMES", "GRAVITY", "UNITS", "BaseTrajectory"]
 
