@@ -1,0 +1,149 @@
+"""Parts the readers share: the CSV table parser, time units, the invalid / duplicate / gap
+policies applied in the same order by every reader (each report appended to ``policies``)."""
+
+from __future__ import annotations
+
+import csv
+from collections.abc import Mapping
+from pathlib import Path
+
+import numpy as np
+
+from swell.errors import InvalidArgumentError, MotionDataError
+from swell.motion.validation import handle_gaps, handle_invalid, require_increasing
+
+TIME_UNITS = {"s": 1.0, "ms": 1e-3, "us": 1e-6, "ns": 1e-9}
+LENGTH_UNITS = {"m": 1.0, "cm": 1e-2, "mm": 1e-3}
+
+
+def read_table(
+    path: Path, wanted: Mapping[str, str]
+) -> tuple[dict[str, np.ndarray], np.ndarray, int]:
+    """Parse the CSV columns in ``wanted`` (name -> column) to float arrays.
+
+    Returns the arrays, the 1-based file line of each row and the count of blank lines skipped.
+    Empty cells become NaN (handled by the ``invalid`` policy); non-numeric cells raise.
+    """
+    if not path.exists():
+        raise FileNotFoundError(f"{path}: no such file")
+    with open(path, newline="", encoding="utf-8-sig") as fh:
+        reader = csv.reader(fh)
+        header = None
+        for header in reader:
+            if any(cell.strip() for cell in header):
+                break
+        else:
+            header = None
+        if header is None:
+            raise MotionDataError(f"{path}: file is empty (no header, no data)", source=str(path))
+        header = [h.strip() for h in header]
+        missing = [col for col in wanted.values() if col not in header]
+        if missing:
+            raise MotionDataError(
+                f"{path}: missing column(s) {missing}; the file has {header}. Pass a column "
+                "mapping (columns={...}) naming the file's columns.",
+                source=str(path),
+            )
+        index = {name: header.index(col) for name, col in wanted.items()}
+        values: dict[str, list[float]] = {name: [] for name in wanted}
+        rows: list[int] = []
+        blank = 0
+        for record in reader:
+            line_no = reader.line_num
+            if not any(cell.strip() for cell in record):
+                blank += 1
+                continue
+            for name, j in index.items():
+                cell = record[j].strip() if j < len(record) else ""
+                if cell == "" or cell.lower() in ("nan", "na", "null"):
+                    values[name].append(np.nan)
+                    continue
+                try:
+                    values[name].append(float(cell))
+                except ValueError:
+                    raise MotionDataError(
+                        f"{path}: row {line_no}, column '{wanted[name]}': cannot read "
+                        f"{cell!r} as a number",
+                        source=str(path),
+                        row=line_no,
+                    ) from None
+            rows.append(line_no)
+    if not rows:
+        raise MotionDataError(f"{path}: no data rows after the header", source=str(path))
+    return (
+        {k: np.asarray(v, dtype=float) for k, v in values.items()},
+        np.asarray(rows, dtype=int),
+        blank,
+    )
+
+
+def time_seconds(t_raw: np.ndarray, unit: str, origin: str) -> tuple[np.ndarray, dict]:
+    """Timestamps in ``unit`` -> seconds from the first finite one (``origin="first"``) or as
+    given (``"absolute"``), and the conversion record for metadata."""
+    if unit not in TIME_UNITS:
+        raise InvalidArgumentError(
+            f"time_unit must be one of {sorted(TIME_UNITS)}, got {unit!r}", name="time_unit"
+        )
+    if origin not in ("first", "absolute"):
+        raise InvalidArgumentError(
+            f"time_origin must be 'first' or 'absolute', got {origin!r}", name="time_origin"
+        )
+    finite = t_raw[np.isfinite(t_raw)]
+    t0 = float(finite[0]) if (origin == "first" and finite.size) else 0.0
+    t = (t_raw - t0) * TIME_UNITS[unit]
+    return t, {
+        "time": f"{unit} -> s, origin {'first sample' if origin == 'first' else 'as given'}",
+        "t0_raw": t0,
+    }
+
+
+def check_time_order(
+    t: np.ndarray,
+    rows: np.ndarray,
+    duplicates: str,
+    source: str,
+    policies: list,
+    *arrays: np.ndarray,
+) -> tuple[np.ndarray, ...]:
+    """Apply the ``duplicates`` policy to ``t`` (raises on time going backwards), appending its
+    report to ``policies``; returns ``t``, ``rows`` and each of ``arrays`` with the kept rows."""
+    keep, report = require_increasing(t, rows=rows, duplicates=duplicates, source=source)
+    if report is not None:
+        policies.append(report)
+    return tuple(a[keep] for a in (t, rows, *arrays))
+
+
+def clean_samples(
+    t: np.ndarray,
+    values: np.ndarray,
+    names: list[str],
+    rows: np.ndarray,
+    source: str,
+    policies: list,
+    invalid: str = "error",
+    duplicates: str = "error",
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The ``invalid`` policy (NaN/inf in a column ``names[j]``), then the ``duplicates`` policy
+    on the times; reports go to ``policies``. Returns the kept ``t``, ``values`` and ``rows``."""
+    t, values, rows, report = handle_invalid(t, values, names, invalid, rows, source)
+    if report:
+        policies.append(report)
+    t, rows, values = check_time_order(t, rows, duplicates, source, policies, values)
+    return t, values, rows
+
+
+def fill_gaps(
+    t: np.ndarray,
+    values: np.ndarray,
+    max_gap: float | None,
+    gaps: str,
+    rows: np.ndarray,
+    source: str,
+    policies: list,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The ``gaps`` policy (see :func:`~swell.motion.validation.handle_gaps`), its report
+    appended to ``policies``."""
+    t, values, report = handle_gaps(t, values, max_gap, gaps, rows, source)
+    if report:
+        policies.append(report)
+    return t, values
