@@ -9,9 +9,10 @@ import numpy as np
 import pytest
 
 from shared_data import DATA  # noqa: E402
-from swell.forecast import ARMA, Calibrated, LeadCalibrator
+from swell.forecast import ARMA, Calibrated
 from swell.forecast import metrics as M
 from swell.forecast.analysis import acf, autocorrelation_matrix, pacf, stationarity
+from swell.forecast.calibration import LeadCalibrator
 from swell.forecast.evaluate import rolling_origin
 
 

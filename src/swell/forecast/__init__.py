@@ -3,7 +3,12 @@ Gaussian-process regression, the last-value baseline, 6-DOF pose forecasting, on
 uncertainty calibration, metrics (Eqs. 2.1-2.5) and rolling-origin evaluation.
 
 Every scalar forecaster follows :class:`ScalarForecaster`: ``update(y)`` once per tick,
-``forecast(steps) -> (mean, var)`` for leads 1..steps, ``ready``, ``reset()``.
+``forecast(steps) -> (mean, var)`` for leads 1..steps, ``ready``, ``reset()``; asked to forecast
+before any sample it raises :class:`~swell.errors.NotReadyError`.
+
+Submodules for the rest: :mod:`~swell.forecast.evaluate` (rolling-origin evaluation),
+:mod:`~swell.forecast.metrics`, :mod:`~swell.forecast.analysis` (ACF/PACF, stationarity),
+:mod:`~swell.forecast.calibration` (``LeadCalibrator``, the per-lead factors of ``Calibrated``).
 """
 
 from __future__ import annotations
@@ -12,7 +17,7 @@ from typing import TYPE_CHECKING
 
 from swell.forecast.arma import ARMA, MultiARMA
 from swell.forecast.base import ScalarForecaster
-from swell.forecast.calibration import Calibrated, LeadCalibrator
+from swell.forecast.calibration import Calibrated
 from swell.forecast.fourier import FourierEKF
 from swell.forecast.naive import LastValue
 from swell.forecast.pose import PoseForecast, PoseForecaster
@@ -28,7 +33,6 @@ __all__ = [
     "GaussianProcess",
     "LastValue",
     "Calibrated",
-    "LeadCalibrator",
     "PoseForecaster",
     "PoseForecast",
     "ScalarForecaster",

@@ -4,16 +4,18 @@
 - :func:`generate`, :data:`PRESETS`, :class:`SeaStateConfig` -- synthetic wave-excited motion.
 - :class:`ImuSeries`, :func:`synthesize_imu`, :func:`imu_to_trajectory` -- IMU in and out.
 - :func:`read` -- readers for pose CSV, the tank file, IMU CSV, NMEA, ROS bags, ``.npz``.
+- :class:`~swell.errors.MotionDataError` -- what every reader and check raises on bad data.
+
+Rotation conversions (quaternions, roll-pitch-yaw, matrices) are in :mod:`swell.spatial`.
 """
 
-from swell.motion.imu import (
-    ImuNoise,
-    ImuSeries,
+from swell.errors import MotionDataError
+from swell.motion.imu import ImuNoise, ImuSeries, synthesize_imu
+from swell.motion.imu_trajectory import (
     attitude_error_deg,
     band_limited_integration,
     estimate_attitude,
     imu_to_trajectory,
-    synthesize_imu,
 )
 from swell.motion.io import (
     FORMATS,
@@ -39,7 +41,6 @@ from swell.motion.sea import (
 )
 from swell.motion.summary import dominant_period, summarize
 from swell.motion.trajectory import DOF_NAMES, GRAVITY, BaseTrajectory
-from swell.motion.validation import MotionDataError
 
 __all__ = [
     "DOF_NAMES",

@@ -15,16 +15,16 @@ arm is mounted on. ``position`` is ``p_world_base`` (m), ``quaternion`` is ``R_w
 The thesis builds the base transform from position and Euler angles (Eq. 3.1) and the gravity
 vector in the base frame from it (Eqs. 3.2-3.3, :attr:`BaseTrajectory.gravity_base`).
 
-File format (``save``/``load``): an uncompressed NumPy ``.npz`` with arrays ``t`` (N,) s,
-``position`` (N,3) m, ``quaternion`` (N,4) xyzw, ``twist_world`` (N,6) [m/s, rad/s],
-``acceleration_world`` (N,6) [m/s^2, rad/s^2], a string ``format`` = ``"swell.BaseTrajectory"``,
-an int ``version`` = 1, and JSON strings ``units_json`` and ``metadata_json``. No pickles.
+File format (``save``/``load``, :mod:`swell.motion.npz`): an uncompressed NumPy ``.npz`` with
+arrays ``t`` (N,) s, ``position`` (N,3) m, ``quaternion`` (N,4) xyzw, ``twist_world`` (N,6)
+[m/s, rad/s], ``acceleration_world`` (N,6) [m/s^2, rad/s^2], a string ``format`` =
+``"swell.BaseTrajectory"``, an int ``version`` = 1, and JSON strings ``units_json`` and
+``metadata_json``. No pickles.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import json
 from functools import cached_property
 from pathlib import Path
 from typing import Any, Literal
@@ -34,8 +34,10 @@ import pinocchio as pin
 from scipy.interpolate import CubicSpline, make_smoothing_spline
 from scipy.spatial.transform import Rotation, Slerp
 
+from swell.errors import InvalidArgumentError, MotionDataError
 from swell.motion.kinematics import angular_acceleration_from_rpy, angular_velocity_from_rpy
-from swell.motion.validation import MotionDataError, require_finite, require_increasing
+from swell.motion.npz import read_npz, write_npz
+from swell.motion.validation import require_finite, require_increasing
 from swell.spatial import quaternion_continuity, quaternion_to_rpy, rpy_to_quaternion
 
 __all__ = ["DOF_NAMES", "GRAVITY", "UNITS", "BaseTrajectory"]
@@ -51,16 +53,18 @@ UNITS: dict[str, str] = {
 }
 FILE_FORMAT = "swell.BaseTrajectory"
 FILE_VERSION = 1
+_ARRAYS = ("t", "position", "quaternion", "twist_world", "acceleration_world")
 
 
 def _as_array(name: str, value: Any, shape_tail: tuple[int, ...], n: int | None) -> np.ndarray:
     arr = np.array(value, dtype=np.float64, copy=True)
     if arr.ndim != 1 + len(shape_tail) or arr.shape[1:] != shape_tail:
-        raise ValueError(
-            f"{name} must have shape (N, {', '.join(map(str, shape_tail))}), got {arr.shape}"
+        raise InvalidArgumentError(
+            f"{name} must have shape (N, {', '.join(map(str, shape_tail))}), got {arr.shape}",
+            name=name,
         )
     if n is not None and arr.shape[0] != n:
-        raise ValueError(f"{name} has {arr.shape[0]} samples but t has {n}")
+        raise InvalidArgumentError(f"{name} has {arr.shape[0]} samples but t has {n}", name=name)
     return arr
 
 
@@ -99,9 +103,11 @@ class BaseTrajectory:
     def __post_init__(self) -> None:
         t = np.array(self.t, dtype=np.float64, copy=True)
         if t.ndim != 1:
-            raise ValueError(f"t must be 1-D, got shape {t.shape}")
+            raise InvalidArgumentError(f"t must be 1-D, got shape {t.shape}", name="t")
         if t.size < 2:
-            raise ValueError(f"a BaseTrajectory needs at least 2 samples, got {t.size}")
+            raise MotionDataError(
+                f"a BaseTrajectory needs at least 2 samples, got {t.size}", source="BaseTrajectory"
+            )
         n = t.size
         position = _as_array("position", self.position, (3,), n)
         quaternion = _as_array("quaternion", self.quaternion, (4,), n)
@@ -121,9 +127,12 @@ class BaseTrajectory:
         bad = np.flatnonzero(np.abs(norms - 1.0) > 1e-6)
         if bad.size:
             i = bad[0]
-            raise ValueError(
+            raise MotionDataError(
                 f"quaternion at sample {i} (t = {t[i]:.6g} s) has norm {norms[i]:.6g}, expected "
-                "a unit quaternion (x, y, z, w)"
+                "a unit quaternion (x, y, z, w)",
+                source="BaseTrajectory",
+                row=int(i),
+                time=float(t[i]),
             )
         if np.any(np.abs(norms - 1.0) > 1e-12):  # else already unit: keep the bits as given
             quaternion = quaternion / norms[:, None]
@@ -176,7 +185,9 @@ class BaseTrajectory:
         """
         t = np.array(t, dtype=float, copy=True)
         if t.ndim != 1 or t.size < 4:
-            raise ValueError(f"from_poses needs at least 4 samples, got {t.size}")
+            raise MotionDataError(
+                f"from_poses needs at least 4 samples, got {t.size}", source="from_poses"
+            )
         position = _as_array("position", position, (3,), t.size)
         require_finite(t, ["t"], source="from_poses")
         require_increasing(t, source="from_poses")
@@ -192,15 +203,19 @@ class BaseTrajectory:
             rpy[:, 2] = np.unwrap(rpy[:, 2])
             quat = rpy_to_quaternion(rpy)
         else:
-            raise ValueError(
-                f"orientation_format must be 'quaternion' or 'rpy', got {orientation_format!r}"
+            raise InvalidArgumentError(
+                f"orientation_format must be 'quaternion' or 'rpy', got {orientation_format!r}",
+                name="orientation_format",
             )
         gimbal = np.flatnonzero(np.abs(rpy[:, 1]) > np.radians(85.0))
         if gimbal.size:
             i = gimbal[0]
             raise MotionDataError(
                 f"pitch of {np.degrees(rpy[i, 1]):.1f} deg at t = {t[i]:.6g} s is within 5 deg "
-                "of gimbal lock; roll-pitch-yaw derivatives are ill-conditioned there"
+                "of gimbal lock; roll-pitch-yaw derivatives are ill-conditioned there",
+                source="from_poses",
+                row=int(i),
+                time=float(t[i]),
             )
         y = np.column_stack([position, rpy])
         meta = dict(metadata or {})
@@ -211,7 +226,9 @@ class BaseTrajectory:
             method = "interpolating cubic spline (not-a-knot) through the poses"
         elif derivatives == "smoothing":
             if cutoff_hz is None or not cutoff_hz > 0:
-                raise ValueError("derivatives='smoothing' needs cutoff_hz > 0 (Hz)")
+                raise InvalidArgumentError(
+                    "derivatives='smoothing' needs cutoff_hz > 0 (Hz)", name="cutoff_hz"
+                )
             lam = 1.0 / (float(np.median(np.diff(t))) * (2 * np.pi * cutoff_hz) ** 4)
             y_fit = np.empty_like(y)
             d1 = np.empty_like(y)
@@ -233,7 +250,10 @@ class BaseTrajectory:
             quat = rpy_to_quaternion(y_fit[:, 3:])
             method = "penalised smoothing spline (scipy make_smoothing_spline)"
         else:
-            raise ValueError(f"derivatives must be 'cubic' or 'smoothing', got {derivatives!r}")
+            raise InvalidArgumentError(
+                f"derivatives must be 'cubic' or 'smoothing', got {derivatives!r}",
+                name="derivatives",
+            )
         rpy_fit = y_fit[:, 3:]
         omega = angular_velocity_from_rpy(rpy_fit, d1[:, 3:])
         alpha = angular_acceleration_from_rpy(rpy_fit, d1[:, 3:], d2[:, 3:])
@@ -348,9 +368,10 @@ class BaseTrajectory:
         out = np.flatnonzero((times < self.t[0] - tol) | (times > self.t[-1] + tol))
         if out.size:
             i = out[0]
-            raise ValueError(
+            raise InvalidArgumentError(
                 f"time {times[i]:.6g} s (index {i}) is outside the trajectory "
-                f"[{self.t[0]:.6g}, {self.t[-1]:.6g}] s; BaseTrajectory does not extrapolate"
+                f"[{self.t[0]:.6g}, {self.t[-1]:.6g}] s; BaseTrajectory does not extrapolate",
+                name="times",
             )
         return np.clip(times, self.t[0], self.t[-1])
 
@@ -398,10 +419,14 @@ class BaseTrajectory:
         above the original Nyquist frequency beyond the smooth cubic interpolant.
         """
         if not np.isfinite(rate) or rate <= 0:
-            raise ValueError(f"rate must be a positive number of Hz, got {rate}")
+            raise InvalidArgumentError(
+                f"rate must be a positive number of Hz, got {rate}", name="rate"
+            )
         n = int(np.floor(self.duration * rate + 1e-9)) + 1
         if n < 2:
-            raise ValueError(f"rate {rate} Hz gives fewer than 2 samples over {self.duration} s")
+            raise InvalidArgumentError(
+                f"rate {rate} Hz gives fewer than 2 samples over {self.duration} s", name="rate"
+            )
         times = self.t[0] + np.arange(n) / rate
         out = self.sample(times)
         report = {
@@ -419,9 +444,10 @@ class BaseTrajectory:
         """Samples with ``t0 <= t <= t1`` (no interpolation)."""
         mask = (self.t >= t0) & (self.t <= t1)
         if mask.sum() < 2:
-            raise ValueError(
+            raise InvalidArgumentError(
                 f"slice [{t0}, {t1}] s keeps {int(mask.sum())} sample(s) of a trajectory over "
-                f"[{self.t[0]:.6g}, {self.t[-1]:.6g}] s; need at least 2"
+                f"[{self.t[0]:.6g}, {self.t[-1]:.6g}] s; need at least 2",
+                name="t0",
             )
         return BaseTrajectory(
             self.t[mask],
@@ -432,56 +458,17 @@ class BaseTrajectory:
             dict(self.metadata),
         )
 
-    def with_metadata(self, **updates: Any) -> BaseTrajectory:
-        """A copy with ``metadata`` entries updated."""
-        return dataclasses.replace(self, metadata={**self.metadata, **updates})
-
     # ------------------------------------------------------------------ files
     def save(self, path: str | Path) -> Path:
         """Write the trajectory to ``path`` (``.npz``; format in the module docstring)."""
-        path = Path(path)
-        if path.suffix != ".npz":
-            path = (
-                path.with_suffix(path.suffix + ".npz") if path.suffix else path.with_suffix(".npz")
-            )
-        np.savez(
-            path,
-            format=np.array(FILE_FORMAT),
-            version=np.array(FILE_VERSION),
-            t=self.t,
-            position=self.position,
-            quaternion=self.quaternion,
-            twist_world=self.twist_world,
-            acceleration_world=self.acceleration_world,
-            units_json=np.array(json.dumps(UNITS)),
-            metadata_json=np.array(json.dumps(self.metadata, default=_json_default)),
-        )
-        return path
+        arrays = {name: getattr(self, name) for name in _ARRAYS}
+        return write_npz(path, FILE_FORMAT, FILE_VERSION, UNITS, self.metadata, arrays)
 
     @classmethod
     def load(cls, path: str | Path) -> BaseTrajectory:
         """Read a file written by :meth:`save`; validates format, version and units."""
-        path = Path(path)
-        with np.load(path, allow_pickle=False) as data:
-            fmt = str(data["format"]) if "format" in data else None
-            if fmt != FILE_FORMAT:
-                raise ValueError(f"{path} is not a {FILE_FORMAT} file (format = {fmt!r})")
-            version = int(data["version"])
-            if version > FILE_VERSION:
-                raise ValueError(
-                    f"{path} has format version {version}, newer than supported {FILE_VERSION}"
-                )
-            units = json.loads(str(data["units_json"]))
-            if units != UNITS:
-                raise ValueError(f"{path} records units {units}, expected {UNITS}")
-            return cls(
-                t=data["t"],
-                position=data["position"],
-                quaternion=data["quaternion"],
-                twist_world=data["twist_world"],
-                acceleration_world=data["acceleration_world"],
-                metadata=json.loads(str(data["metadata_json"])),
-            )
+        arrays, metadata = read_npz(path, FILE_FORMAT, FILE_VERSION, UNITS)
+        return cls(**{name: arrays[name] for name in _ARRAYS}, metadata=metadata)
 
     def __repr__(self) -> str:
         src = self.metadata.get("source", "?")
@@ -489,15 +476,3 @@ class BaseTrajectory:
             f"BaseTrajectory(n={len(self)}, t=[{self.t[0]:.3f}, {self.t[-1]:.3f}] s, "
             f"rate~{self.rate:.3g} Hz, source={src!r})"
         )
-
-
-def _json_default(obj: Any) -> Any:
-    if isinstance(obj, np.ndarray):
-        return obj.tolist()
-    if isinstance(obj, np.generic):
-        return obj.item()
-    if dataclasses.is_dataclass(obj):
-        return dataclasses.asdict(obj)
-    if isinstance(obj, Path):
-        return str(obj)
-    raise TypeError(f"cannot store {type(obj).__name__} in trajectory metadata")
