@@ -13,6 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from swell.errors import InvalidArgumentError
+
 __all__ = [
     "autocovariance",
     "autocovariance_matrix",
@@ -28,16 +30,18 @@ __all__ = [
 def _series(y: np.ndarray, nlags: int | None = None) -> np.ndarray:
     y = np.asarray(y, dtype=float)
     if y.ndim != 1:
-        raise ValueError(f"expected a 1-D series, got shape {y.shape}")
+        raise InvalidArgumentError(f"expected a 1-D series, got shape {y.shape}", name="y")
     if not np.isfinite(y).all():
         bad = int(np.flatnonzero(~np.isfinite(y))[0])
-        raise ValueError(f"series contains non-finite values (first at index {bad})")
+        raise InvalidArgumentError(
+            f"series contains non-finite values (first at index {bad})", name="y"
+        )
     if y.size < 3:
-        raise ValueError(f"series too short ({y.size} samples)")
+        raise InvalidArgumentError(f"series too short ({y.size} samples)", name="y")
     if np.ptp(y) == 0:
-        raise ValueError("series is constant: its autocorrelation is undefined")
+        raise InvalidArgumentError("series is constant: its autocorrelation is undefined", name="y")
     if nlags is not None and not 1 <= nlags < y.size:
-        raise ValueError(f"nlags must be in [1, {y.size - 1}], got {nlags}")
+        raise InvalidArgumentError(f"nlags must be in [1, {y.size - 1}], got {nlags}", name="nlags")
     return y
 
 
@@ -75,7 +79,7 @@ def pacf(y: np.ndarray, nlags: int) -> np.ndarray:
 
     y = _series(y, nlags)
     if nlags >= y.size // 2:
-        raise ValueError(f"pacf needs nlags < n/2 = {y.size // 2}")
+        raise InvalidArgumentError(f"pacf needs nlags < n/2 = {y.size // 2}", name="nlags")
     return sm_pacf(y, nlags=nlags, method="yw")[1:]
 
 

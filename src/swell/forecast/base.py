@@ -9,7 +9,7 @@ Missing samples
 ``update(y)`` with a non-finite ``y`` (NaN or inf) is handled according to ``nan_policy``:
 
 ``"raise"`` (default)
-    raise :class:`ValueError` naming the forecaster and the tick index.
+    raise :class:`~swell.errors.InvalidArgumentError` naming the forecaster and the tick index.
 ``"predict"``
     treat the sample as missing: the model runs its prediction step without a correction
     (Kalman-based models let their uncertainty grow), substitutes the one-step prediction where
@@ -24,6 +24,8 @@ import math
 from typing import Protocol, runtime_checkable
 
 import numpy as np
+
+from swell.errors import InvalidArgumentError, NotReadyError
 
 logger = logging.getLogger("swell.forecast")
 
@@ -54,28 +56,31 @@ class ScalarForecaster(Protocol):
 
 def check_nan_policy(nan_policy: str) -> str:
     if nan_policy not in NAN_POLICIES:
-        raise ValueError(f"nan_policy must be one of {NAN_POLICIES}, got {nan_policy!r}")
+        raise InvalidArgumentError(
+            f"nan_policy must be one of {NAN_POLICIES}, got {nan_policy!r}", name="nan_policy"
+        )
     return nan_policy
 
 
 def check_steps(steps: int) -> int:
     """Validate a forecast horizon (number of leads)."""
     if isinstance(steps, bool) or int(steps) != steps or steps < 1:
-        raise ValueError(f"steps must be a positive integer, got {steps!r}")
+        raise InvalidArgumentError(f"steps must be a positive integer, got {steps!r}", name="steps")
     return int(steps)
 
 
 def sample_is_missing(y: float, name: str, tick: int, nan_policy: str) -> bool:
     """Return True when ``y`` is non-finite and the policy says to treat it as missing.
 
-    Raises :class:`ValueError` under ``nan_policy="raise"``.
+    Raises :class:`~swell.errors.InvalidArgumentError` under ``nan_policy="raise"``.
     """
     if math.isfinite(y):
         return False
     if nan_policy == "raise":
-        raise ValueError(
+        raise InvalidArgumentError(
             f"{name}.update: sample at tick {tick} is {y!r}; pass nan_policy='predict' to treat "
-            "non-finite samples as missing observations"
+            "non-finite samples as missing observations",
+            name="y",
         )
     logger.warning("%s: non-finite sample at tick %d treated as missing", name, tick)
     return True
@@ -115,7 +120,7 @@ class RandomWalkWarmup:
 
     def forecast(self, steps: int, name: str = "forecaster") -> tuple[np.ndarray, np.ndarray]:
         if self.n == 0:
-            raise RuntimeError(f"{name}.forecast called before any update()")
+            raise NotReadyError(f"{name}.forecast called before any update()")
         mean = np.full(steps, self.last)
         var = self.increment_var() * np.arange(1, steps + 1, dtype=float)
         return mean, var

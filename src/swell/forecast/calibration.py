@@ -46,6 +46,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from swell.errors import InvalidArgumentError
 from swell.forecast.base import ScalarForecaster, check_steps
 
 __all__ = ["Calibrated", "LeadCalibrator"]
@@ -103,19 +104,33 @@ class LeadCalibrator:
         decorrelation: float = 0.15,
     ) -> None:
         if int(n_leads) != n_leads or n_leads < 1:
-            raise ValueError(f"n_leads must be a positive integer, got {n_leads!r}")
+            raise InvalidArgumentError(
+                f"n_leads must be a positive integer, got {n_leads!r}", name="n_leads"
+            )
         if int(memory) != memory or memory < 1:
-            raise ValueError(f"memory must be a positive integer, got {memory!r}")
+            raise InvalidArgumentError(
+                f"memory must be a positive integer, got {memory!r}", name="memory"
+            )
         if int(min_count) != min_count or not 1 <= min_count <= memory:
-            raise ValueError(f"min_count must be in [1, memory], got {min_count!r}")
+            raise InvalidArgumentError(
+                f"min_count must be in [1, memory], got {min_count!r}", name="min_count"
+            )
         if method not in ("quantile", "nees"):
-            raise ValueError(f"method must be 'quantile' or 'nees', got {method!r}")
+            raise InvalidArgumentError(
+                f"method must be 'quantile' or 'nees', got {method!r}", name="method"
+            )
         if not 0.5 < coverage < 1:
-            raise ValueError(f"coverage must be in (0.5, 1), got {coverage!r}")
+            raise InvalidArgumentError(
+                f"coverage must be in (0.5, 1), got {coverage!r}", name="coverage"
+            )
         if per_lead is not None and not (np.isfinite(per_lead) and per_lead > 0):
-            raise ValueError(f"per_lead must be a positive number or None, got {per_lead!r}")
+            raise InvalidArgumentError(
+                f"per_lead must be a positive number or None, got {per_lead!r}", name="per_lead"
+            )
         if not (np.isfinite(decorrelation) and decorrelation >= 0):
-            raise ValueError(f"decorrelation must be >= 0, got {decorrelation!r}")
+            raise InvalidArgumentError(
+                f"decorrelation must be >= 0, got {decorrelation!r}", name="decorrelation"
+            )
         from scipy.stats import norm
 
         self.n_leads = int(n_leads)
@@ -124,8 +139,9 @@ class LeadCalibrator:
         else:
             lengths = np.asarray(lead_lengths, dtype=float)
             if lengths.shape != (self.n_leads,) or not np.all(np.isfinite(lengths) & (lengths > 0)):
-                raise ValueError(
-                    f"lead_lengths must be {self.n_leads} positive numbers, got {lead_lengths!r}"
+                raise InvalidArgumentError(
+                    f"lead_lengths must be {self.n_leads} positive numbers, got {lead_lengths!r}",
+                    name="lead_lengths",
                 )
         self.lead_lengths = lengths
         self.memory = int(memory)

@@ -30,6 +30,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from swell.errors import InvalidArgumentError
 from swell.forecast import metrics
 from swell.forecast.calibration import LeadCalibrator
 from swell.forecast.specs import DEFAULT_WINDOWS, make_forecaster, parse_spec
@@ -152,15 +153,20 @@ class EvaluationResult:
 def _check_series(name: str, y: np.ndarray) -> np.ndarray:
     y = np.asarray(y, dtype=float)
     if y.ndim != 1:
-        raise ValueError(f"series {name!r} must be 1-D, got shape {y.shape}")
+        raise InvalidArgumentError(
+            f"series {name!r} must be 1-D, got shape {y.shape}", name="series"
+        )
     bad = np.flatnonzero(~np.isfinite(y))
     if bad.size:
-        raise ValueError(
+        raise InvalidArgumentError(
             f"series {name!r} has {bad.size} non-finite samples (first at index {bad[0]}); "
-            "fill or drop them before evaluating"
+            "fill or drop them before evaluating",
+            name="series",
         )
     if np.ptp(y) == 0:
-        raise ValueError(f"series {name!r} is constant ({y[0]!r}); there is nothing to forecast")
+        raise InvalidArgumentError(
+            f"series {name!r} is constant ({y[0]!r}); there is nothing to forecast", name="series"
+        )
     return y
 
 
@@ -300,30 +306,40 @@ def rolling_origin(
         Called with the number of samples processed since its last call.
     """
     if not models:
-        raise ValueError("no models to evaluate")
+        raise InvalidArgumentError("no models to evaluate", name="models")
     if not series:
-        raise ValueError("no series to evaluate")
+        raise InvalidArgumentError("no series to evaluate", name="series")
     if not (dt > 0 and math.isfinite(dt)):
-        raise ValueError(f"dt must be a positive number of seconds, got {dt!r}")
+        raise InvalidArgumentError(
+            f"dt must be a positive number of seconds, got {dt!r}", name="dt"
+        )
     if int(stride) != stride or stride < 1:
-        raise ValueError(f"stride must be a positive integer, got {stride!r}")
+        raise InvalidArgumentError(
+            f"stride must be a positive integer, got {stride!r}", name="stride"
+        )
     specs = [parse_spec(m) for m in models]  # validates every spec up front
     windows = dict(windows or {})
     model_options = dict(model_options or {})
     ys = {d: _check_series(d, y) for d, y in series.items()}
     n = {y.size for y in ys.values()}
     if len(n) != 1:
-        raise ValueError(f"all series must have the same length, got {sorted(n)}")
+        raise InvalidArgumentError(
+            f"all series must have the same length, got {sorted(n)}", name="series"
+        )
     N = n.pop()
     leads = np.asarray(leads, dtype=float)
     if leads.ndim != 1 or leads.size == 0 or np.any(leads <= 0):
-        raise ValueError("leads must be a non-empty list of positive seconds")
+        raise InvalidArgumentError(
+            "leads must be a non-empty list of positive seconds", name="leads"
+        )
     lead_steps = np.maximum(np.rint(leads / dt).astype(int), 1)
     Lmax = int(lead_steps.max())
     warm = max(warmup_samples(m, windows.get(m), gp_fit_window) for m in models)
     start = warm if burn_in is None else int(burn_in)
     if start < warm:
-        raise ValueError(f"burn_in={start} is shorter than the longest model warm-up ({warm})")
+        raise InvalidArgumentError(
+            f"burn_in={start} is shorter than the longest model warm-up ({warm})", name="burn_in"
+        )
     origins = np.arange(start, N - Lmax, stride)
     cal_options = dict(
         memory=cal_memory,
@@ -338,17 +354,19 @@ def rolling_origin(
     need = int(probe.ready_count.max())  # origins whose longest-lead errors must be resolved
     # scored origins: every lead is calibrated
     if origins.size <= need:
-        raise ValueError(
+        raise InvalidArgumentError(
             f"series of {N} samples is too short: {origins.size} origins after a burn-in of "
-            f"{start} and a longest lead of {Lmax} samples; calibration needs more than {need}"
+            f"{start} and a longest lead of {Lmax} samples; calibration needs more than {need}",
+            name="series",
         )
     first_scored = origins[need - 1] + Lmax
     scored = origins >= first_scored
     if scored.sum() < 10:
-        raise ValueError(
+        raise InvalidArgumentError(
             f"series of {N} samples is too short to score: only {int(scored.sum())} held-out "
             f"origins (burn-in {start}, longest lead {Lmax}, calibration warm-up "
-            f"{need} origins)"
+            f"{need} origins)",
+            name="series",
         )
     so = origins[scored]
     fan_origins = set(int(so[i]) for i in np.linspace(0, so.size - 1, n_fans + 2)[1:-1].astype(int))
@@ -446,11 +464,13 @@ def evaluate_trajectory(
         dofs = measured
     unknown = [d for d in dofs if d not in allseries]
     if unknown:
-        raise ValueError(f"unknown DOF(s) {unknown}; available: {list(allseries)}")
+        raise InvalidArgumentError(
+            f"unknown DOF(s) {unknown}; available: {list(allseries)}", name="dofs"
+        )
     unmeasured = [d for d in dofs if d not in measured]
     if unmeasured:
-        raise ValueError(
-            f"DOF(s) {unmeasured} are not measured in this data (measured: {measured})"
+        raise InvalidArgumentError(
+            f"DOF(s) {unmeasured} are not measured in this data (measured: {measured})", name="dofs"
         )
     res = rolling_origin({d: allseries[d] for d in dofs}, dt, models, leads, **kwargs)
     res.meta["source"] = str(tr.metadata.get("source", ""))

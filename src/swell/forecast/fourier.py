@@ -36,6 +36,7 @@ import math
 
 import numpy as np
 
+from swell.errors import InvalidArgumentError, NotReadyError
 from swell.forecast.base import (
     RandomWalkWarmup,
     check_nan_policy,
@@ -133,17 +134,26 @@ class FourierEKF:
         nan_policy: str = "raise",
     ) -> None:
         if int(m) != m or m < 1:
-            raise ValueError(f"number of harmonics m must be an integer >= 1, got {m!r}")
+            raise InvalidArgumentError(
+                f"number of harmonics m must be an integer >= 1, got {m!r}", name="m"
+            )
         if not (dt > 0 and math.isfinite(dt)):
-            raise ValueError(f"dt must be a positive number of seconds, got {dt!r}")
+            raise InvalidArgumentError(
+                f"dt must be a positive number of seconds, got {dt!r}", name="dt"
+            )
         need = 2 * (2 * m + 1) + 1
         if int(window) != window or window < need:
-            raise ValueError(f"window={window!r} too short for m={m} harmonics: need >= {need}")
+            raise InvalidArgumentError(
+                f"window={window!r} too short for m={m} harmonics: need >= {need}", name="window"
+            )
         if omega0 is not None and not (omega0 > 0 and math.isfinite(omega0)):
-            raise ValueError(f"omega0 must be a positive angular frequency, got {omega0!r}")
+            raise InvalidArgumentError(
+                f"omega0 must be a positive angular frequency, got {omega0!r}", name="omega0"
+            )
         if omega0 is not None and omega0 * m * dt >= math.pi:
-            raise ValueError(
-                f"harmonic {m} of omega0={omega0} rad/s is above the Nyquist rate for dt={dt}"
+            raise InvalidArgumentError(
+                f"harmonic {m} of omega0={omega0} rad/s is above the Nyquist rate for dt={dt}",
+                name="omega0",
             )
         self.m = int(m)
         self.window = int(window)
@@ -177,14 +187,14 @@ class FourierEKF:
     def omega(self) -> float:
         """Current estimate of the fundamental angular frequency (rad/s)."""
         if self._x is None:
-            raise RuntimeError("FourierEKF has not been initialised yet (not ready)")
+            raise NotReadyError("FourierEKF has not been initialised yet (not ready)")
         return float(self._x[self.m + 1])
 
     @property
     def state(self) -> np.ndarray:
         """``[c0, r_1..r_m, omega, theta_1..theta_m]`` (Eq. 3.18)."""
         if self._x is None:
-            raise RuntimeError("FourierEKF has not been initialised yet (not ready)")
+            raise NotReadyError("FourierEKF has not been initialised yet (not ready)")
         return self._x.copy()
 
     # ------------------------------------------------------------------ init
@@ -193,9 +203,10 @@ class FourierEKF:
         m, dt = self.m, self.dt
         sy = float(np.std(y))
         if sy == 0.0:
-            raise ValueError(
+            raise InvalidArgumentError(
                 f"FourierEKF: the first {self.window} samples are constant ({y[0]!r}); a Fourier "
-                "series cannot be initialised on a constant signal"
+                "series cannot be initialised on a constant signal",
+                name="y",
             )
         w = self.omega0 if self.omega0 is not None else estimate_fundamental(y, dt, m)
         w = min(w, 0.99 * math.pi / (m * dt))  # keep the top harmonic below Nyquist

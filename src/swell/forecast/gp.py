@@ -41,6 +41,7 @@ import numpy as np
 if TYPE_CHECKING:
     from sklearn.gaussian_process.kernels import Kernel
 
+from swell.errors import InvalidArgumentError, NotReadyError
 from swell.forecast.base import (
     RandomWalkWarmup,
     check_nan_policy,
@@ -97,7 +98,7 @@ def make_kernel(name: str, dt: float, window: int, period: float | None = None) 
             length_scale=span, alpha=1.0, length_scale_bounds=ls_bounds, alpha_bounds=(1e-3, 1e3)
         )
         return amp * per * rq + white
-    raise ValueError(f"unknown GP kernel {name!r}; known: {KERNELS}")
+    raise InvalidArgumentError(f"unknown GP kernel {name!r}; known: {KERNELS}", name="kernel")
 
 
 def _bounded_lbfgs(max_iter: int):
@@ -163,16 +164,27 @@ class GaussianProcess:
         max_iter: int = 60,
     ) -> None:
         if kernel not in KERNELS:
-            raise ValueError(f"unknown GP kernel {kernel!r}; known: {KERNELS}")
+            raise InvalidArgumentError(
+                f"unknown GP kernel {kernel!r}; known: {KERNELS}", name="kernel"
+            )
         if not (dt > 0 and math.isfinite(dt)):
-            raise ValueError(f"dt must be a positive number of seconds, got {dt!r}")
+            raise InvalidArgumentError(
+                f"dt must be a positive number of seconds, got {dt!r}", name="dt"
+            )
         if int(window) != window or window < 3:
-            raise ValueError(f"window must be an integer >= 3, got {window!r}")
+            raise InvalidArgumentError(
+                f"window must be an integer >= 3, got {window!r}", name="window"
+            )
         fit_window = window if fit_window is None else int(fit_window)
         if fit_window < window:
-            raise ValueError(f"fit_window ({fit_window}) must be >= window ({window})")
+            raise InvalidArgumentError(
+                f"fit_window ({fit_window}) must be >= window ({window})", name="fit_window"
+            )
         if refit_every is not None and (int(refit_every) != refit_every or refit_every < 1):
-            raise ValueError(f"refit_every must be a positive integer or None, got {refit_every!r}")
+            raise InvalidArgumentError(
+                f"refit_every must be a positive integer or None, got {refit_every!r}",
+                name="refit_every",
+            )
         self.kernel = kernel
         self.window = int(window)
         self.dt = float(dt)
@@ -213,7 +225,7 @@ class GaussianProcess:
     def kernel_params(self) -> dict:
         """Fitted hyperparameters (``k1__...`` names of scikit-learn), with time in seconds."""
         if self.kernel_ is None:
-            raise RuntimeError("GaussianProcess has not been fitted yet (not ready)")
+            raise NotReadyError("GaussianProcess has not been fitted yet (not ready)")
         return self.kernel_.get_params(deep=True)
 
     @property
@@ -237,9 +249,10 @@ class GaussianProcess:
         y = self._recent(self.fit_window).copy()
         sd = float(np.std(y))
         if not sd > 0:
-            raise ValueError(
+            raise InvalidArgumentError(
                 f"GaussianProcess: the last {y.size} samples are constant; cannot fit kernel "
-                "hyperparameters to a constant signal"
+                "hyperparameters to a constant signal",
+                name="y",
             )
         yn = (y - y.mean()) / sd
         tau = ((np.arange(y.size) - (y.size - 1)) * self.dt)[:, None]

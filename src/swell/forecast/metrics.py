@@ -13,6 +13,8 @@ import math
 
 import numpy as np
 
+from swell.errors import InvalidArgumentError
+
 __all__ = [
     "rmse",
     "aic",
@@ -32,10 +34,10 @@ def _arr(*xs):
     out = [np.asarray(x, dtype=float) for x in xs]
     shape = np.broadcast_shapes(*(x.shape for x in out))
     if shape == () or shape[-1] == 0:
-        raise ValueError("metrics need at least one origin (non-empty last axis)")
+        raise InvalidArgumentError("metrics need at least one origin (non-empty last axis)")
     for x in out:
         if not np.isfinite(x).all():
-            raise ValueError("metrics got non-finite values (NaN or inf) in their input")
+            raise InvalidArgumentError("metrics got non-finite values (NaN or inf) in their input")
     return out
 
 
@@ -52,7 +54,9 @@ def gaussian_log_likelihood(residuals: np.ndarray, sigma2: float | None = None) 
     n = r.size
     s2 = float(np.mean(r * r)) if sigma2 is None else float(sigma2)
     if s2 <= 0:
-        raise ValueError("residual variance must be positive for a log-likelihood")
+        raise InvalidArgumentError(
+            "residual variance must be positive for a log-likelihood", name="residuals"
+        )
     return -0.5 * n * (math.log(2 * math.pi * s2)) - 0.5 * float(r @ r) / s2
 
 
@@ -68,7 +72,7 @@ def bic(log_likelihood: float, k: int, n: int) -> float:
     penalty. swell follows the thesis; divide the penalty by two for the common form.
     """
     if n < 1:
-        raise ValueError(f"n must be >= 1, got {n!r}")
+        raise InvalidArgumentError(f"n must be >= 1, got {n!r}", name="n")
     return -2.0 * float(log_likelihood) + 2.0 * math.log(n) * k
 
 
@@ -91,7 +95,9 @@ def nees(actual: np.ndarray, forecast: np.ndarray, var: np.ndarray) -> np.ndarra
     """Mean normalised estimation error squared over origins (Eq. 2.5, sigma_SE^2)."""
     a, f, v = _arr(actual, forecast, var)
     if np.any(v <= 0):
-        raise ValueError("forecast variances must be positive for the standard error")
+        raise InvalidArgumentError(
+            "forecast variances must be positive for the standard error", name="var"
+        )
     return np.mean((a - f) ** 2 / v, axis=-1)
 
 
@@ -106,5 +112,5 @@ def coverage(
     """Fraction of outcomes inside ``forecast +/- z sigma`` (default the 95% interval)."""
     a, f, v = _arr(actual, forecast, var)
     if np.any(v < 0):
-        raise ValueError("forecast variances must be non-negative")
+        raise InvalidArgumentError("forecast variances must be non-negative", name="var")
     return np.mean(np.abs(a - f) <= z * np.sqrt(v), axis=-1)

@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 
+from swell.errors import InvalidArgumentError, NotReadyError
 from swell.forecast.base import check_nan_policy, check_steps, sample_is_missing
 
 __all__ = ["LastValue"]
@@ -23,7 +24,9 @@ class LastValue:
 
     def __init__(self, window: int = 250, nan_policy: str = "raise") -> None:
         if int(window) != window or window < 2:
-            raise ValueError(f"window must be an integer >= 2, got {window!r}")
+            raise InvalidArgumentError(
+                f"window must be an integer >= 2, got {window!r}", name="window"
+            )
         self.window = int(window)
         self.nan_policy = check_nan_policy(nan_policy)
         self.reset()
@@ -59,7 +62,7 @@ class LastValue:
     def forecast(self, steps: int) -> tuple[np.ndarray, np.ndarray]:
         steps = check_steps(steps)
         if self._n == 0:
-            raise RuntimeError("LastValue.forecast called before any update()")
+            raise NotReadyError("LastValue.forecast called before any update()")
         d2 = max(self._d2, 1e-12 * max(1.0, self._last * self._last))
         mean = np.full(steps, self._last)
         var = d2 * np.arange(1 + self._gap, steps + 1 + self._gap, dtype=float)

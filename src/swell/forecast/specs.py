@@ -17,6 +17,7 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass
 
+from swell.errors import InvalidArgumentError
 from swell.forecast.base import ScalarForecaster
 
 __all__ = ["ModelSpec", "parse_spec", "make_forecaster", "FAMILIES", "DEFAULT_WINDOWS"]
@@ -50,15 +51,17 @@ class ModelSpec:
         return s + (" +cal" if self.calibrated else "")
 
 
-def _bad(spec: str, why: str) -> ValueError:
-    return ValueError(
+def _bad(spec: str, why: str) -> InvalidArgumentError:
+    return InvalidArgumentError(
         f"unknown model spec {spec!r}: {why}. Known: 'arma:P,Q', 'ar:P', 'fourier:M', "
-        f"'gp:{{{','.join(GP_KERNELS)}}}', 'last'; append '+cal' for online calibration"
+        f"'gp:{{{','.join(GP_KERNELS)}}}', 'last'; append '+cal' for online calibration",
+        name="spec",
     )
 
 
 def parse_spec(spec: str) -> ModelSpec:
-    """Parse a spec string; raises ValueError naming what is wrong."""
+    """Parse a spec string; raises :class:`~swell.errors.InvalidArgumentError` naming what is
+    wrong."""
     if not isinstance(spec, str):
         raise TypeError(f"model spec must be a string, got {type(spec).__name__}")
     text = spec.strip()
@@ -136,13 +139,17 @@ def make_forecaster(
         from swell.forecast.fourier import FourierEKF
 
         if dt is None:
-            raise ValueError(f"{ms.text!r} needs the sample period dt (seconds)")
+            raise InvalidArgumentError(
+                f"{ms.text!r} needs the sample period dt (seconds)", name="dt"
+            )
         f = FourierEKF(ms.args[0], window=w, dt=dt, **options)
     elif ms.family == "gp":
         from swell.forecast.gp import GaussianProcess
 
         if dt is None:
-            raise ValueError(f"{ms.text!r} needs the sample period dt (seconds)")
+            raise InvalidArgumentError(
+                f"{ms.text!r} needs the sample period dt (seconds)", name="dt"
+            )
         f = GaussianProcess(ms.args[0], window=w, dt=dt, **options)
     else:
         from swell.forecast.naive import LastValue

@@ -18,6 +18,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
+from swell.errors import InvalidArgumentError
 from swell.motion.trajectory import BaseTrajectory
 
 
@@ -53,7 +54,7 @@ def hand_moved_board(
     for ``rest`` seconds before, between and after the phases. One axis moves at a time, so the
     angular velocity is the Euler-angle rate about that axis."""
     if rate <= 0 or swing_period <= 0 or circle_period <= 0 or repeats < 1:
-        raise ValueError("rate, periods must be > 0 and repeats >= 1")
+        raise InvalidArgumentError("rate, periods must be > 0 and repeats >= 1")
     swing = repeats * swing_period
     circles = repeats * circle_period
     starts = [rest, 2 * rest + swing, 3 * rest + 2 * swing]
@@ -111,7 +112,7 @@ def relative_target(
     """The base motion equivalent to a target moving on a figure of eight in front of a fixed
     base: p_target(t) = [0, a_y sin(w t), a_z sin(2 w t)], so p_base(t) = -p_target(t)."""
     if duration <= 0 or rate <= 0 or period <= 0:
-        raise ValueError("duration, rate and period must be > 0")
+        raise InvalidArgumentError("duration, rate and period must be > 0")
     t = np.arange(0.0, duration + 0.5 / rate, 1.0 / rate)
     w = 2 * np.pi / period
     n = t.size

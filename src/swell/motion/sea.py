@@ -41,6 +41,7 @@ from typing import Any, Literal
 
 import numpy as np
 
+from swell.errors import InvalidArgumentError
 from swell.motion.kinematics import angular_acceleration_from_rpy, angular_velocity_from_rpy
 from swell.motion.trajectory import DOF_NAMES, GRAVITY, BaseTrajectory
 from swell.spatial import rpy_to_quaternion
@@ -84,15 +85,18 @@ class WaveSpectrum:
 
     def __post_init__(self) -> None:
         if self.hs < 0 or self.tp <= 0:
-            raise ValueError(f"need hs >= 0 m and tp > 0 s, got hs={self.hs}, tp={self.tp}")
+            raise InvalidArgumentError(
+                f"need hs >= 0 m and tp > 0 s, got hs={self.hs}, tp={self.tp}", name="hs"
+            )
         if self.kind not in ("jonswap", "pierson-moskowitz"):
-            raise ValueError(
-                f"spectrum kind must be 'jonswap' or 'pierson-moskowitz', got {self.kind!r}"
+            raise InvalidArgumentError(
+                f"spectrum kind must be 'jonswap' or 'pierson-moskowitz', got {self.kind!r}",
+                name="kind",
             )
         if not 0 < self.f_min_ratio < self.f_max_ratio:
-            raise ValueError("need 0 < f_min_ratio < f_max_ratio")
+            raise InvalidArgumentError("need 0 < f_min_ratio < f_max_ratio", name="f_min_ratio")
         if self.n_components < 1:
-            raise ValueError("n_components must be >= 1")
+            raise InvalidArgumentError("n_components must be >= 1", name="n_components")
 
     def density(self, omega: np.ndarray) -> np.ndarray:
         """One-sided spectral density S(omega) in m^2 s / rad."""
@@ -174,7 +178,9 @@ class SeaStateConfig:
     def __post_init__(self) -> None:
         unknown = set(self.response) - set(DOF_NAMES)
         if unknown:
-            raise ValueError(f"unknown DOF(s) in response: {sorted(unknown)}; use {DOF_NAMES}")
+            raise InvalidArgumentError(
+                f"unknown DOF(s) in response: {sorted(unknown)}; use {DOF_NAMES}", name="response"
+            )
 
     @property
     def peak_period(self) -> float:
@@ -203,7 +209,9 @@ class SeaStateConfig:
         allowed = {f.name for f in dataclasses.fields(cls)}
         extra = set(data) - allowed
         if extra:
-            raise ValueError(f"unknown sea-state keys {sorted(extra)}; allowed {sorted(allowed)}")
+            raise InvalidArgumentError(
+                f"unknown sea-state keys {sorted(extra)}; allowed {sorted(allowed)}", name="data"
+            )
         if "spectrum" in data:
             data["spectrum"] = WaveSpectrum(**data["spectrum"])
         if "response" in data:
@@ -411,16 +419,20 @@ def generate(
     """
     if isinstance(preset, str):
         if preset not in PRESETS:
-            raise ValueError(f"unknown sea-state preset {preset!r}; available: {sorted(PRESETS)}")
+            raise InvalidArgumentError(
+                f"unknown sea-state preset {preset!r}; available: {sorted(PRESETS)}", name="preset"
+            )
         config = PRESETS[preset]
     elif isinstance(preset, SeaStateConfig):
         config = preset
     else:
         raise TypeError(f"preset must be a preset name or SeaStateConfig, got {type(preset)}")
     if not (np.isfinite(duration) and duration > 0):
-        raise ValueError(f"duration must be positive seconds, got {duration}")
+        raise InvalidArgumentError(
+            f"duration must be positive seconds, got {duration}", name="duration"
+        )
     if not (np.isfinite(rate) and rate > 0):
-        raise ValueError(f"rate must be positive Hz, got {rate}")
+        raise InvalidArgumentError(f"rate must be positive Hz, got {rate}", name="rate")
     n = int(np.floor(duration * rate + 1e-9)) + 1
     t = t0 + np.arange(n) / rate
     rng = np.random.default_rng(seed)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.signal import welch
 
+from swell.errors import InvalidArgumentError
 from swell.motion.trajectory import DOF_NAMES, BaseTrajectory
 
 __all__ = ["dominant_period", "summarize"]
@@ -25,7 +26,9 @@ def dominant_period(
     """
     x = np.asarray(x, dtype=float)
     if x.size < 8:
-        raise ValueError(f"need at least 8 samples for a spectrum, got {x.size}")
+        raise InvalidArgumentError(
+            f"need at least 8 samples for a spectrum, got {x.size}", name="x"
+        )
     nper = int(min(x.size, max(8, round(segment_seconds * rate))))
     f, p = welch(x, fs=rate, nperseg=nper, detrend="linear")
     allowed = f > 0
@@ -33,7 +36,7 @@ def dominant_period(
         lo, hi = band
         allowed &= (f >= 1.0 / hi) & (f <= 1.0 / lo)
         if not allowed.any():
-            raise ValueError(f"no spectral bins in the period band {band} s")
+            raise InvalidArgumentError(f"no spectral bins in the period band {band} s", name="band")
     k = int(np.flatnonzero(allowed)[np.argmax(p[allowed])])
     if 1 < k < len(p) - 1 and np.all(p[k - 1 : k + 2] > 0):
         la, lb, lc = np.log(p[k - 1 : k + 2])
@@ -72,7 +75,9 @@ def summarize(trajectory: BaseTrajectory) -> dict[str, dict[str, float | bool]]:
         if std > 0 and traj.duration >= 2 * WAVE_BAND[0]:
             try:
                 wave = dominant_period(series, traj.rate, band=WAVE_BAND)
-            except ValueError:  # no spectral bins in the band (record too short or too coarse)
+            except (
+                InvalidArgumentError
+            ):  # no spectral bins in the band (record too short or too coarse)
                 wave = float("nan")
         segment = min(120.0, traj.duration)
         out[name] = {

@@ -1,7 +1,8 @@
 """Checks and explicit policies for motion samples coming from files or users.
 
-Every check either raises :class:`MotionDataError` (a ``ValueError``) naming the problem and
-where it is (row in the file, or sample index, and time), or applies a policy the caller chose
+Every check either raises :class:`~swell.errors.MotionDataError` (a ``ValueError``) naming the
+problem and where it is (row in the file, or sample index, and time; also kept as its ``source``,
+``row`` and ``time`` attributes), or applies a policy the caller chose
 and returns a report of exactly what it did, which readers store in
 ``BaseTrajectory.metadata["policies"]``. Nothing is dropped or altered silently (DESIGN.md,
 "Bad input").
@@ -17,7 +18,7 @@ from typing import Literal
 
 import numpy as np
 
-from swell.errors import MotionDataError
+from swell.errors import InvalidArgumentError, MotionDataError
 
 __all__ = [
     "MotionDataError",
@@ -41,6 +42,15 @@ def _where(i: int, t: np.ndarray | None, rows: Sequence[int] | np.ndarray | None
     return loc
 
 
+def _at(
+    i: int, t: np.ndarray | None, rows: Sequence[int] | np.ndarray | None, source: str = ""
+) -> dict:
+    """The :class:`MotionDataError` attributes of sample ``i``: source, row (file row or sample
+    index) and time."""
+    time = float(t[i]) if t is not None and np.isfinite(t[i]) else None
+    return {"source": source, "row": int(rows[i]) if rows is not None else int(i), "time": time}
+
+
 def require_finite(
     values: np.ndarray,
     names: Sequence[str],
@@ -62,7 +72,8 @@ def require_finite(
     raise MotionDataError(
         f"{prefix}{kind} in column '{names[j]}' at {_where(i, t, rows)}; {n_bad} sample(s) "
         "affected in total. Fix the data or pass invalid='drop' to drop them (the drop is "
-        "reported in metadata)."
+        "reported in metadata).",
+        **_at(i, t, rows, source),
     )
 
 
@@ -81,7 +92,9 @@ def handle_invalid(
         require_finite(all_values, all_names, t=t, rows=rows, source=source)
         return t, values, rows, None
     if policy != "drop":
-        raise ValueError(f"invalid must be 'error' or 'drop', got {policy!r}")
+        raise InvalidArgumentError(
+            f"invalid must be 'error' or 'drop', got {policy!r}", name="policy"
+        )
     bad = ~np.isfinite(all_values).all(axis=1)
     if not bad.any():
         return t, values, rows, None
@@ -109,14 +122,15 @@ def require_increasing(
     t = np.asarray(t, dtype=float)
     prefix = f"{source}: " if source else ""
     if t.ndim != 1:
-        raise MotionDataError(f"{prefix}timestamps must be 1-D, got shape {t.shape}")
+        raise MotionDataError(f"{prefix}timestamps must be 1-D, got shape {t.shape}", source=source)
     dt = np.diff(t)
     back = np.flatnonzero(dt < 0)
     if back.size:
         i = back[0] + 1
         raise MotionDataError(
             f"{prefix}timestamps go backwards at {_where(i, t, rows)}: previous sample "
-            f"{_where(i - 1, t, rows)}; {back.size} backward step(s) in total"
+            f"{_where(i - 1, t, rows)}; {back.size} backward step(s) in total",
+            **_at(i, t, rows, source),
         )
     dup = np.flatnonzero(dt == 0)
     keep = np.ones(t.shape, dtype=bool)
@@ -127,10 +141,13 @@ def require_increasing(
         raise MotionDataError(
             f"{prefix}duplicate timestamp at {_where(i, t, rows)} (same as the previous "
             f"sample); {dup.size} duplicate(s) in total. Pass duplicates='drop' to keep the "
-            "first of each (reported in metadata)."
+            "first of each (reported in metadata).",
+            **_at(i, t, rows, source),
         )
     if duplicates != "drop":
-        raise ValueError(f"duplicates must be 'error' or 'drop', got {duplicates!r}")
+        raise InvalidArgumentError(
+            f"duplicates must be 'error' or 'drop', got {duplicates!r}", name="duplicates"
+        )
     keep[dup + 1] = False
     where = rows if rows is not None else np.arange(t.size)
     report = {
@@ -178,7 +195,8 @@ def handle_gaps(
         raise MotionDataError(
             f"{prefix}gap of {dt[i]:.4g} s between {_where(i, t, rows)} and "
             f"{_where(i + 1, t, rows)} exceeds max_gap = {limit:.4g} s; {idx.size} gap(s) in "
-            "total. Pass gaps='interpolate' or gaps='keep' to accept them (reported in metadata)."
+            "total. Pass gaps='interpolate' or gaps='keep' to accept them (reported in metadata).",
+            **_at(i, t, rows, source),
         )
     report: dict = {
         "policy": f"gaps={policy}",
@@ -190,7 +208,9 @@ def handle_gaps(
     if policy == "keep":
         return t, values, report
     if policy != "interpolate":
-        raise ValueError(f"gaps must be 'error', 'interpolate' or 'keep', got {policy!r}")
+        raise InvalidArgumentError(
+            f"gaps must be 'error', 'interpolate' or 'keep', got {policy!r}", name="policy"
+        )
     pieces_t, pieces_v = [], []
     start = 0
     inserted = 0
@@ -242,7 +262,8 @@ def check_angle_units(
             raise MotionDataError(
                 f"column '{name}' declared in radians but holds {v[i]:.6g} at "
                 f"{_where(i, None, rows)} (|angle| > 2 pi); {big.size} such value(s). These look "
-                "like degrees: declare the angle unit as 'deg'."
+                "like degrees: declare the angle unit as 'deg'.",
+                **_at(i, None, rows),
             )
     elif unit == "deg":
         if wraps and np.nanmax(np.abs(finite)) <= np.pi + 1e-6 and finite.size > 1:
@@ -252,10 +273,11 @@ def check_angle_units(
                 raise MotionDataError(
                     f"column '{name}' declared in degrees but stays within +/-pi and jumps by "
                     f"~2 pi at {_where(i, None, rows)}: it looks like radians wrapping at +/-pi. "
-                    "Declare the angle unit as 'rad'."
+                    "Declare the angle unit as 'rad'.",
+                    **_at(i, None, rows),
                 )
     else:
-        raise ValueError(f"angle unit must be 'rad' or 'deg', got {unit!r}")
+        raise InvalidArgumentError(f"angle unit must be 'rad' or 'deg', got {unit!r}", name="unit")
 
 
 def check_rate_units(
@@ -271,7 +293,9 @@ def check_rate_units(
     column is in deg/s.
     """
     if unit not in ("rad/s", "deg/s"):
-        raise ValueError(f"rate unit must be 'rad/s' or 'deg/s', got {unit!r}")
+        raise InvalidArgumentError(
+            f"rate unit must be 'rad/s' or 'deg/s', got {unit!r}", name="unit"
+        )
     if unit != "rad/s":
         return
     v = np.asarray(values, dtype=float)
@@ -281,5 +305,6 @@ def check_rate_units(
         raise MotionDataError(
             f"column '{name}' declared in rad/s but holds {v[i]:.6g} at {_where(i, None, rows)} "
             f"(> {max_rad_s} rad/s, beyond any gyro range): it looks like deg/s. Declare the "
-            "gyro unit as 'deg/s'."
+            "gyro unit as 'deg/s'.",
+            **_at(i, None, rows),
         )
