@@ -45,7 +45,7 @@ from swell.errors import InvalidArgumentError, NotReadyError
 from swell.forecast import _ar_kernels
 from swell.forecast.arma_fit import MovingWindowFit, check_order, long_ar_order, min_window
 from swell.forecast.arma_horizon import CompanionHorizon
-from swell.forecast.base import check_nan_policy, check_steps, logger
+from swell.forecast.base import check_nan_policy, check_positive_int, check_steps, logger
 
 __all__ = ["ARMA", "MultiARMA", "min_window"]
 
@@ -111,14 +111,8 @@ class MultiARMA(MovingWindowFit, CompanionHorizon):
                 f"(p + q = {p + q} unknowns plus enough rows for an over-determined fit)",
                 name="window",
             )
-        if int(channels) != channels or channels < 1:
-            raise InvalidArgumentError(
-                f"channels must be a positive integer, got {channels!r}", name="channels"
-            )
-        if int(refit_every) != refit_every or refit_every < 1:
-            raise InvalidArgumentError(
-                f"refit_every must be a positive integer, got {refit_every!r}", name="refit_every"
-            )
+        check_positive_int(channels, "channels")
+        check_positive_int(refit_every, "refit_every")
         self.p, self.q = p, q
         self.window = int(window)
         self.channels = int(channels)

@@ -62,6 +62,22 @@ def check_nan_policy(nan_policy: str) -> str:
     return nan_policy
 
 
+def check_positive_int(value: int, name: str) -> int:
+    """``value`` as an ``int`` if it is a positive integer; else raise naming ``name``."""
+    if int(value) != value or value < 1:
+        raise InvalidArgumentError(f"{name} must be a positive integer, got {value!r}", name=name)
+    return int(value)
+
+
+def check_dt(dt: float) -> float:
+    """A sample period ``dt`` in seconds: positive and finite, else raise."""
+    if not (dt > 0 and math.isfinite(dt)):
+        raise InvalidArgumentError(
+            f"dt must be a positive number of seconds, got {dt!r}", name="dt"
+        )
+    return float(dt)
+
+
 def check_steps(steps: int) -> int:
     """Validate a forecast horizon (number of leads)."""
     if isinstance(steps, bool) or int(steps) != steps or steps < 1:

@@ -47,7 +47,7 @@ from __future__ import annotations
 import numpy as np
 
 from swell.errors import InvalidArgumentError
-from swell.forecast.base import ScalarForecaster, check_steps
+from swell.forecast.base import ScalarForecaster, check_positive_int, check_steps
 
 __all__ = ["Calibrated", "LeadCalibrator"]
 
@@ -103,14 +103,8 @@ class LeadCalibrator:
         per_lead: float | None = 50.0,
         decorrelation: float = 0.15,
     ) -> None:
-        if int(n_leads) != n_leads or n_leads < 1:
-            raise InvalidArgumentError(
-                f"n_leads must be a positive integer, got {n_leads!r}", name="n_leads"
-            )
-        if int(memory) != memory or memory < 1:
-            raise InvalidArgumentError(
-                f"memory must be a positive integer, got {memory!r}", name="memory"
-            )
+        check_positive_int(n_leads, "n_leads")
+        check_positive_int(memory, "memory")
         if int(min_count) != min_count or not 1 <= min_count <= memory:
             raise InvalidArgumentError(
                 f"min_count must be in [1, memory], got {min_count!r}", name="min_count"

@@ -23,7 +23,6 @@ refits the GP forecast is a fixed linear map of the window (see :mod:`swell.fore
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
@@ -32,6 +31,7 @@ import numpy as np
 
 from swell.errors import InvalidArgumentError
 from swell.forecast import metrics
+from swell.forecast.base import check_dt, check_positive_int
 from swell.forecast.calibration import LeadCalibrator
 from swell.forecast.specs import DEFAULT_WINDOWS, make_forecaster, parse_spec
 
@@ -309,14 +309,8 @@ def rolling_origin(
         raise InvalidArgumentError("no models to evaluate", name="models")
     if not series:
         raise InvalidArgumentError("no series to evaluate", name="series")
-    if not (dt > 0 and math.isfinite(dt)):
-        raise InvalidArgumentError(
-            f"dt must be a positive number of seconds, got {dt!r}", name="dt"
-        )
-    if int(stride) != stride or stride < 1:
-        raise InvalidArgumentError(
-            f"stride must be a positive integer, got {stride!r}", name="stride"
-        )
+    check_dt(dt)
+    check_positive_int(stride, "stride")
     specs = [parse_spec(m) for m in models]  # validates every spec up front
     windows = dict(windows or {})
     model_options = dict(model_options or {})

@@ -39,6 +39,7 @@ import numpy as np
 from swell.errors import InvalidArgumentError, NotReadyError
 from swell.forecast.base import (
     RandomWalkWarmup,
+    check_dt,
     check_nan_policy,
     check_steps,
     sample_is_missing,
@@ -137,10 +138,7 @@ class FourierEKF:
             raise InvalidArgumentError(
                 f"number of harmonics m must be an integer >= 1, got {m!r}", name="m"
             )
-        if not (dt > 0 and math.isfinite(dt)):
-            raise InvalidArgumentError(
-                f"dt must be a positive number of seconds, got {dt!r}", name="dt"
-            )
+        check_dt(dt)
         need = 2 * (2 * m + 1) + 1
         if int(window) != window or window < need:
             raise InvalidArgumentError(

@@ -44,7 +44,9 @@ if TYPE_CHECKING:
 from swell.errors import InvalidArgumentError, NotReadyError
 from swell.forecast.base import (
     RandomWalkWarmup,
+    check_dt,
     check_nan_policy,
+    check_positive_int,
     check_steps,
     logger,
     sample_is_missing,
@@ -167,10 +169,7 @@ class GaussianProcess:
             raise InvalidArgumentError(
                 f"unknown GP kernel {kernel!r}; known: {KERNELS}", name="kernel"
             )
-        if not (dt > 0 and math.isfinite(dt)):
-            raise InvalidArgumentError(
-                f"dt must be a positive number of seconds, got {dt!r}", name="dt"
-            )
+        check_dt(dt)
         if int(window) != window or window < 3:
             raise InvalidArgumentError(
                 f"window must be an integer >= 3, got {window!r}", name="window"
@@ -180,11 +179,8 @@ class GaussianProcess:
             raise InvalidArgumentError(
                 f"fit_window ({fit_window}) must be >= window ({window})", name="fit_window"
             )
-        if refit_every is not None and (int(refit_every) != refit_every or refit_every < 1):
-            raise InvalidArgumentError(
-                f"refit_every must be a positive integer or None, got {refit_every!r}",
-                name="refit_every",
-            )
+        if refit_every is not None:
+            check_positive_int(refit_every, "refit_every")
         self.kernel = kernel
         self.window = int(window)
         self.dt = float(dt)

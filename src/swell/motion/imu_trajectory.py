@@ -33,6 +33,7 @@ from scipy.spatial.transform import Rotation
 from swell.errors import InvalidArgumentError, MotionDataError
 from swell.motion.imu import ImuSeries
 from swell.motion.trajectory import GRAVITY, BaseTrajectory
+from swell.motion.validation import location
 from swell.spatial import quaternion_continuity, quaternion_to_rpy
 
 __all__ = [
@@ -246,9 +247,7 @@ def imu_to_trajectory(
         raise MotionDataError(
             f"IMU samples are not uniform: interval {dt[i]:.4g} s at t = {imu.t[i]:.6g} s vs "
             f"median {np.median(dt):.4g} s; band-limited integration needs a uniform rate",
-            source=str(imu.metadata.get("source", "")),
-            row=i,
-            time=float(imu.t[i]),
+            **location(i, imu.t, None, str(imu.metadata.get("source", ""))),
         )
     fs = imu.rate
     if use_sensor_orientation:

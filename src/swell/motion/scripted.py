@@ -22,6 +22,22 @@ from swell.errors import InvalidArgumentError
 from swell.motion.trajectory import BaseTrajectory
 
 
+def _scripted(
+    name: str,
+    t: np.ndarray,
+    position: np.ndarray,
+    quaternion: np.ndarray,
+    twist_world: np.ndarray,
+    acceleration_world: np.ndarray,
+    script: dict,
+    measured_dofs: list[str],
+) -> BaseTrajectory:
+    """The trajectory of script function ``name``, its parameters and measured DOFs recorded."""
+    metadata = {"source": f"swell.motion.scripted.{name}", "script": script}
+    metadata["measured_dofs"] = measured_dofs
+    return BaseTrajectory(t, position, quaternion, twist_world, acceleration_world, metadata)
+
+
 def _enveloped(t: np.ndarray, amplitude: float, period: float, length: float, carrier: str):
     """amplitude * f(w t) * sin^2(pi t / P) on [0, P] (0 elsewhere), with two time derivatives;
     f is sin (``carrier="sine"``) or 1 - cos (``"one_minus_cosine"``)."""
@@ -81,25 +97,16 @@ def hand_moved_board(
             for r, p in zip(roll, pitch, strict=True)
         ]
     )
-    return BaseTrajectory(
-        t,
-        position,
-        quats,
-        twist,
-        accel,
-        metadata={
-            "source": "swell.motion.scripted.hand_moved_board",
-            "script": {
-                "roll_amplitude_rad": roll_amplitude,
-                "pitch_amplitude_rad": pitch_amplitude,
-                "swing_period_s": swing_period,
-                "circle_radius_m": circle_radius,
-                "circle_period_s": circle_period,
-                "repeats": repeats,
-            },
-            "measured_dofs": ["x", "y", "roll", "pitch"],
-        },
-    )
+    script = {
+        "roll_amplitude_rad": roll_amplitude,
+        "pitch_amplitude_rad": pitch_amplitude,
+        "swing_period_s": swing_period,
+        "circle_radius_m": circle_radius,
+        "circle_period_s": circle_period,
+        "repeats": repeats,
+    }
+    motion = (position, quats, twist, accel)
+    return _scripted("hand_moved_board", t, *motion, script, ["x", "y", "roll", "pitch"])
 
 
 def relative_target(
@@ -126,19 +133,6 @@ def relative_target(
     accel[:, 1] = amplitude_y * w * w * np.sin(w * t)
     accel[:, 2] = amplitude_z * 4 * w * w * np.sin(2 * w * t)
     quats = np.tile([0.0, 0.0, 0.0, 1.0], (n, 1))
-    return BaseTrajectory(
-        t,
-        position,
-        quats,
-        twist,
-        accel,
-        metadata={
-            "source": "swell.motion.scripted.relative_target",
-            "script": {
-                "amplitude_y_m": amplitude_y,
-                "amplitude_z_m": amplitude_z,
-                "period_s": period,
-            },
-            "measured_dofs": ["y", "z"],
-        },
-    )
+    script = {"amplitude_y_m": amplitude_y, "amplitude_z_m": amplitude_z, "period_s": period}
+    motion = (position, quats, twist, accel)
+    return _scripted("relative_target", t, *motion, script, ["y", "z"])

@@ -234,6 +234,40 @@ def load_sea_state(path: str | Path) -> SeaStateConfig:
 
 
 # ---------------------------------------------------------------------------- presets
+def _tank_vehicle(
+    name: str,
+    description: str,
+    spectrum: dict[str, float],
+    gains: dict[str, float],
+    resonance: tuple[float, float],
+    yaw: DofResponse,
+    drift: SlowDrift | None,
+) -> SeaStateConfig:
+    """A vehicle in the UTS test tank (both presets): the tank's waves (``hs 0.32 m``, ``tp
+    1.2 s``, JONSWAP with ``spectrum`` options, 200 components) and wall reflections; surge and
+    sway follow the wave elevation a quarter period ahead with a flat gain, heave, roll and pitch
+    resonate at ``resonance = (natural period s, damping ratio)``, roll and pitch a quarter period
+    behind the wave slope; ``gains`` per DOF."""
+    period, damping = resonance
+    flat = {"natural_period": None, "phase": np.pi / 2}
+    resonant = {"natural_period": period, "damping": damping}
+    return SeaStateConfig(
+        name=name,
+        spectrum=WaveSpectrum(hs=0.32, tp=1.2, kind="jonswap", n_components=200, **spectrum),
+        response={
+            "x": DofResponse(gain=gains["x"], **flat),
+            "y": DofResponse(gain=gains["y"], **flat),
+            "z": DofResponse(gain=gains["z"], **resonant),
+            "roll": DofResponse(gain=gains["roll"], **resonant, phase=-np.pi / 2),
+            "pitch": DofResponse(gain=gains["pitch"], **resonant, phase=-np.pi / 2),
+            "yaw": yaw,
+        },
+        reflection=TankReflection(coefficient=0.25, distance=2.0),
+        drift=drift,
+        description=description,
+    )
+
+
 def antarctic_auv() -> SeaStateConfig:
     """The 17 kg cylindrical "Antarctic AUV" floating in the UTS test tank.
 
@@ -248,28 +282,14 @@ def antarctic_auv() -> SeaStateConfig:
     roll/pitch ~2 deg, yaw ~0.1 deg, heave acceleration ~1 m/s^2 -- the scale of the wave-excited
     IMU samples of Figs. 3.2 and 4.5, whose axis values are not given in the text.
     """
-    return SeaStateConfig(
+    return _tank_vehicle(
         name="antarctic_auv",
-        spectrum=WaveSpectrum(
-            hs=0.32,
-            tp=1.2,
-            kind="jonswap",
-            gamma=6.0,
-            direction=0.5,
-            spreading_s=15.0,
-            n_components=200,
-        ),
-        response={
-            "x": DofResponse(gain=0.2, natural_period=None, phase=np.pi / 2),
-            "y": DofResponse(gain=0.2, natural_period=None, phase=np.pi / 2),
-            "z": DofResponse(gain=0.35, natural_period=1.2, damping=0.4),
-            "roll": DofResponse(gain=0.15, natural_period=1.2, damping=0.4, phase=-np.pi / 2),
-            "pitch": DofResponse(gain=0.15, natural_period=1.2, damping=0.4, phase=-np.pi / 2),
-            "yaw": DofResponse(gain=0.01, natural_period=None),
-        },
-        reflection=TankReflection(coefficient=0.25, distance=2.0),
-        drift=None,
         description="Antarctic AUV (17 kg, cylindrical) in a wave tank: stationary, tp 1.2 s",
+        spectrum={"gamma": 6.0, "direction": 0.5, "spreading_s": 15.0},
+        gains={"x": 0.2, "y": 0.2, "z": 0.35, "roll": 0.15, "pitch": 0.15},
+        resonance=(1.2, 0.4),
+        yaw=DofResponse(gain=0.01, natural_period=None),
+        drift=None,
     )
 
 
@@ -287,26 +307,13 @@ def spir() -> SeaStateConfig:
     by tens of degrees per minute with ~1 deg of wave yaw (Figs. 3.5, 5.3 show the scale only
     qualitatively).
     """
-    return SeaStateConfig(
+    return _tank_vehicle(
         name="spir",
-        spectrum=WaveSpectrum(
-            hs=0.32,
-            tp=1.2,
-            kind="jonswap",
-            gamma=3.3,
-            direction=0.0,
-            spreading_s=8.0,
-            n_components=200,
-        ),
-        response={
-            "x": DofResponse(gain=0.25, natural_period=None, phase=np.pi / 2),
-            "y": DofResponse(gain=0.25, natural_period=None, phase=np.pi / 2),
-            "z": DofResponse(gain=0.3, natural_period=1.3, damping=0.5),
-            "roll": DofResponse(gain=0.12, natural_period=1.3, damping=0.5, phase=-np.pi / 2),
-            "pitch": DofResponse(gain=0.2, natural_period=1.3, damping=0.5, phase=-np.pi / 2),
-            "yaw": DofResponse(gain=0.06, natural_period=1.3, damping=0.5),
-        },
-        reflection=TankReflection(coefficient=0.25, distance=2.0),
+        description="SPIR (45 kg, boxy) in a wave tank: nonstationary drift and yaw, tp 1.2 s",
+        spectrum={"gamma": 3.3, "direction": 0.0, "spreading_s": 8.0},
+        gains={"x": 0.25, "y": 0.25, "z": 0.3, "roll": 0.12, "pitch": 0.2},
+        resonance=(1.3, 0.5),
+        yaw=DofResponse(gain=0.06, natural_period=1.3, damping=0.5),
         drift=SlowDrift(
             velocity=(0.004, 0.002),
             yaw_rate=np.radians(0.2),
@@ -314,7 +321,6 @@ def spir() -> SeaStateConfig:
             wander_periods=(15.0, 90.0),
             n_wander=6,
         ),
-        description="SPIR (45 kg, boxy) in a wave tank: nonstationary drift and yaw, tp 1.2 s",
     )
 
 

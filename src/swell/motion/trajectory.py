@@ -37,7 +37,7 @@ from scipy.spatial.transform import Rotation, Slerp
 from swell.errors import InvalidArgumentError, MotionDataError
 from swell.motion.kinematics import angular_acceleration_from_rpy, angular_velocity_from_rpy
 from swell.motion.npz import read_npz, write_npz
-from swell.motion.validation import require_finite, require_increasing
+from swell.motion.validation import location, require_finite, require_increasing
 from swell.spatial import quaternion_continuity, quaternion_to_rpy, rpy_to_quaternion
 
 __all__ = ["DOF_NAMES", "GRAVITY", "UNITS", "BaseTrajectory"]
@@ -130,9 +130,7 @@ class BaseTrajectory:
             raise MotionDataError(
                 f"quaternion at sample {i} (t = {t[i]:.6g} s) has norm {norms[i]:.6g}, expected "
                 "a unit quaternion (x, y, z, w)",
-                source="BaseTrajectory",
-                row=int(i),
-                time=float(t[i]),
+                **location(i, t, None, "BaseTrajectory"),
             )
         if np.any(np.abs(norms - 1.0) > 1e-12):  # else already unit: keep the bits as given
             quaternion = quaternion / norms[:, None]
@@ -213,9 +211,7 @@ class BaseTrajectory:
             raise MotionDataError(
                 f"pitch of {np.degrees(rpy[i, 1]):.1f} deg at t = {t[i]:.6g} s is within 5 deg "
                 "of gimbal lock; roll-pitch-yaw derivatives are ill-conditioned there",
-                source="from_poses",
-                row=int(i),
-                time=float(t[i]),
+                **location(i, t, None, "from_poses"),
             )
         y = np.column_stack([position, rpy])
         meta = dict(metadata or {})

@@ -26,6 +26,7 @@ __all__ = [
     "check_rate_units",
     "handle_gaps",
     "handle_invalid",
+    "location",
     "require_finite",
     "require_increasing",
 ]
@@ -42,7 +43,7 @@ def _where(i: int, t: np.ndarray | None, rows: Sequence[int] | np.ndarray | None
     return loc
 
 
-def _at(
+def location(
     i: int, t: np.ndarray | None, rows: Sequence[int] | np.ndarray | None, source: str = ""
 ) -> dict:
     """The :class:`MotionDataError` attributes of sample ``i``: source, row (file row or sample
@@ -73,7 +74,7 @@ def require_finite(
         f"{prefix}{kind} in column '{names[j]}' at {_where(i, t, rows)}; {n_bad} sample(s) "
         "affected in total. Fix the data or pass invalid='drop' to drop them (the drop is "
         "reported in metadata).",
-        **_at(i, t, rows, source),
+        **location(i, t, rows, source),
     )
 
 
@@ -130,7 +131,7 @@ def require_increasing(
         raise MotionDataError(
             f"{prefix}timestamps go backwards at {_where(i, t, rows)}: previous sample "
             f"{_where(i - 1, t, rows)}; {back.size} backward step(s) in total",
-            **_at(i, t, rows, source),
+            **location(i, t, rows, source),
         )
     dup = np.flatnonzero(dt == 0)
     keep = np.ones(t.shape, dtype=bool)
@@ -142,7 +143,7 @@ def require_increasing(
             f"{prefix}duplicate timestamp at {_where(i, t, rows)} (same as the previous "
             f"sample); {dup.size} duplicate(s) in total. Pass duplicates='drop' to keep the "
             "first of each (reported in metadata).",
-            **_at(i, t, rows, source),
+            **location(i, t, rows, source),
         )
     if duplicates != "drop":
         raise InvalidArgumentError(
@@ -196,7 +197,7 @@ def handle_gaps(
             f"{prefix}gap of {dt[i]:.4g} s between {_where(i, t, rows)} and "
             f"{_where(i + 1, t, rows)} exceeds max_gap = {limit:.4g} s; {idx.size} gap(s) in "
             "total. Pass gaps='interpolate' or gaps='keep' to accept them (reported in metadata).",
-            **_at(i, t, rows, source),
+            **location(i, t, rows, source),
         )
     report: dict = {
         "policy": f"gaps={policy}",
@@ -263,7 +264,7 @@ def check_angle_units(
                 f"column '{name}' declared in radians but holds {v[i]:.6g} at "
                 f"{_where(i, None, rows)} (|angle| > 2 pi); {big.size} such value(s). These look "
                 "like degrees: declare the angle unit as 'deg'.",
-                **_at(i, None, rows),
+                **location(i, None, rows),
             )
     elif unit == "deg":
         if wraps and np.nanmax(np.abs(finite)) <= np.pi + 1e-6 and finite.size > 1:
@@ -274,7 +275,7 @@ def check_angle_units(
                     f"column '{name}' declared in degrees but stays within +/-pi and jumps by "
                     f"~2 pi at {_where(i, None, rows)}: it looks like radians wrapping at +/-pi. "
                     "Declare the angle unit as 'rad'.",
-                    **_at(i, None, rows),
+                    **location(i, None, rows),
                 )
     else:
         raise InvalidArgumentError(f"angle unit must be 'rad' or 'deg', got {unit!r}", name="unit")
@@ -306,5 +307,5 @@ def check_rate_units(
             f"column '{name}' declared in rad/s but holds {v[i]:.6g} at {_where(i, None, rows)} "
             f"(> {max_rad_s} rad/s, beyond any gyro range): it looks like deg/s. Declare the "
             "gyro unit as 'deg/s'.",
-            **_at(i, None, rows),
+            **location(i, None, rows),
         )

@@ -6,12 +6,15 @@ from __future__ import annotations
 import csv
 from collections.abc import Mapping
 from pathlib import Path
+from typing import Literal
 
 import numpy as np
 
 from swell.errors import InvalidArgumentError, MotionDataError
 from swell.motion.validation import handle_gaps, handle_invalid, require_increasing
 
+TimeUnit = Literal["s", "ms", "us", "ns"]
+TimeOrigin = Literal["first", "absolute"]
 TIME_UNITS = {"s": 1.0, "ms": 1e-3, "us": 1e-6, "ns": 1e-9}
 LENGTH_UNITS = {"m": 1.0, "cm": 1e-2, "mm": 1e-3}
 

@@ -10,9 +10,16 @@ import numpy as np
 
 from swell.errors import InvalidArgumentError, MotionDataError
 from swell.motion.imu import ImuSeries
-from swell.motion.io._common import clean_samples, fill_gaps, read_table, time_seconds
+from swell.motion.io._common import (
+    TimeOrigin,
+    TimeUnit,
+    clean_samples,
+    fill_gaps,
+    read_table,
+    time_seconds,
+)
 from swell.motion.trajectory import GRAVITY
-from swell.motion.validation import check_rate_units
+from swell.motion.validation import DuplicatePolicy, GapPolicy, InvalidPolicy, check_rate_units
 
 __all__ = ["DEFAULT_IMU_COLUMNS", "read_imu_csv", "write_imu_csv"]
 
@@ -32,13 +39,13 @@ def read_imu_csv(
     path: str | Path,
     columns: Mapping[str, str] | None = None,
     *,
-    time_unit: Literal["s", "ms", "us", "ns"] = "s",
+    time_unit: TimeUnit = "s",
     gyro_unit: Literal["rad/s", "deg/s"] = "rad/s",
     accel_unit: Literal["m/s^2", "g"] = "m/s^2",
-    time_origin: Literal["first", "absolute"] = "first",
-    invalid: Literal["error", "drop"] = "error",
-    duplicates: Literal["error", "drop"] = "error",
-    gaps: Literal["error", "interpolate", "keep"] = "error",
+    time_origin: TimeOrigin = "first",
+    invalid: InvalidPolicy = "error",
+    duplicates: DuplicatePolicy = "error",
+    gaps: GapPolicy = "error",
     max_gap: float | None = None,
 ) -> ImuSeries:
     """Read gyro and accelerometer samples (sensor frame) from CSV into an :class:`ImuSeries`.

@@ -12,6 +12,7 @@ import numpy as np
 from swell.errors import InvalidArgumentError, MotionDataError
 from swell.motion.io._common import check_time_order, fill_gaps
 from swell.motion.trajectory import BaseTrajectory
+from swell.motion.validation import DuplicatePolicy, GapPolicy
 
 __all__ = ["EARTH_RADIUS", "read_nmea"]
 
@@ -24,9 +25,9 @@ def read_nmea(
     min_quality: int = 1,
     heave_reference: Literal["mean", "none"] = "mean",
     horizontal: bool = True,
-    gaps: Literal["error", "interpolate", "keep"] = "error",
+    gaps: GapPolicy = "error",
     max_gap: float | None = None,
-    duplicates: Literal["error", "drop"] = "drop",
+    duplicates: DuplicatePolicy = "drop",
     rate: float | None = None,
 ) -> BaseTrajectory:
     """Read an NMEA 0183 GPS log: GGA altitude -> heave ``z``, lat/lon -> local ``x`` (east),

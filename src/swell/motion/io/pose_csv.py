@@ -11,13 +11,15 @@ import numpy as np
 from swell.errors import InvalidArgumentError, MotionDataError
 from swell.motion.io._common import (
     LENGTH_UNITS,
+    TimeOrigin,
+    TimeUnit,
     clean_samples,
     fill_gaps,
     read_table,
     time_seconds,
 )
 from swell.motion.trajectory import DOF_NAMES, BaseTrajectory
-from swell.motion.validation import check_angle_units
+from swell.motion.validation import DuplicatePolicy, GapPolicy, InvalidPolicy, check_angle_units
 
 __all__ = ["DEFAULT_POSE_COLUMNS", "TANK_POSE_CSV", "read_pose_csv", "write_pose_csv"]
 
@@ -59,13 +61,13 @@ def read_pose_csv(
     path: str | Path,
     columns: Mapping[str, str | None] | None = None,
     *,
-    time_unit: Literal["s", "ms", "us", "ns"] = "s",
+    time_unit: TimeUnit = "s",
     length_unit: Literal["m", "cm", "mm"] = "m",
     angle_unit: Literal["rad", "deg"] = "rad",
-    time_origin: Literal["first", "absolute"] = "first",
-    invalid: Literal["error", "drop"] = "error",
-    duplicates: Literal["error", "drop"] = "error",
-    gaps: Literal["error", "interpolate", "keep"] = "error",
+    time_origin: TimeOrigin = "first",
+    invalid: InvalidPolicy = "error",
+    duplicates: DuplicatePolicy = "error",
+    gaps: GapPolicy = "error",
     max_gap: float | None = None,
     rate: float | None = None,
     derivatives: Literal["cubic", "smoothing"] = "cubic",

@@ -12,7 +12,7 @@ from swell.errors import InvalidArgumentError, MotionDataError
 from swell.motion.imu import ImuSeries
 from swell.motion.io._common import clean_samples, fill_gaps
 from swell.motion.trajectory import BaseTrajectory
-from swell.motion.validation import check_rate_units
+from swell.motion.validation import DuplicatePolicy, GapPolicy, check_rate_units
 
 __all__ = ["IMU_MSG", "POSE_MSG", "read_rosbag"]
 
@@ -25,8 +25,8 @@ def read_rosbag(
     topic: str | None = None,
     *,
     stamp: Literal["header", "bag"] = "header",
-    duplicates: Literal["error", "drop"] = "error",
-    gaps: Literal["error", "interpolate", "keep"] = "error",
+    duplicates: DuplicatePolicy = "error",
+    gaps: GapPolicy = "error",
     max_gap: float | None = None,
     rate: float | None = None,
 ) -> ImuSeries | BaseTrajectory:
