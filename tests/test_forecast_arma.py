@@ -7,7 +7,7 @@ import warnings
 import numpy as np
 import pytest
 
-from swell.errors import NotReadyError
+from swell.errors import InvalidArgumentError, NotReadyError
 from swell.forecast import ARMA, MultiARMA
 from swell.forecast.arma import min_window
 
@@ -184,13 +184,14 @@ def test_nan_samples_raise_by_default_and_are_predicted_on_request():
 
 
 def test_window_too_short_and_bad_orders():
-    with pytest.raises(ValueError, match="too short for ARMA"):
+    with pytest.raises(InvalidArgumentError, match="too short for ARMA"):
         ARMA(40, 0, window=60)
     with pytest.raises(ValueError, match="too short"):
         ARMA(3, 2, window=5)  # shorter than p + q
     assert min_window(40, 0) == 81
-    with pytest.raises(ValueError, match="order p"):
+    with pytest.raises(InvalidArgumentError, match="order p") as err:
         ARMA(0, 0, window=50)
+    assert err.value.name == "p"
 
 
 def test_constant_and_noise_free_signals_give_finite_forecasts():

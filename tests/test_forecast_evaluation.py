@@ -8,7 +8,7 @@ import json
 import numpy as np
 import pytest
 
-from shared_data import DATA  # noqa: E402
+from conftest import needs_data
 from swell.forecast import ARMA, Calibrated
 from swell.forecast import metrics as M
 from swell.forecast.analysis import acf, autocorrelation_matrix, pacf, stationarity
@@ -300,12 +300,12 @@ def test_cli_evaluate_on_generated_motion(tmp_path):
     assert bad.exit_code != 0 and "unknown model spec" in bad.output
 
 
-@pytest.mark.skipif(not (DATA / "tank_platform_pose.csv").exists(), reason="shared data absent")
-def test_real_tank_roll_forecasts_beat_last_value():
+@needs_data
+def test_real_tank_roll_forecasts_beat_last_value(shared_data):
     from swell.forecast.evaluate import evaluate_trajectory
     from swell.motion import read
 
-    tr = read(DATA / "tank_platform_pose.csv", "tank-pose-csv")
+    tr = read(shared_data / "tank_platform_pose.csv", "tank-pose-csv")
     tr = tr.slice(tr.t[0] + 100, tr.t[0] + 250)
     res = evaluate_trajectory(tr, ["arma:10,0", "last"], [0.2, 1.0], dofs=["roll", "pitch"])
     assert np.all(res.theil[0, :, 0] < 0.9)

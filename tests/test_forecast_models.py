@@ -8,6 +8,7 @@ import warnings
 import numpy as np
 import pytest
 
+from swell.errors import InvalidArgumentError
 from swell.forecast import (
     FourierEKF,
     GaussianProcess,
@@ -110,7 +111,7 @@ def test_gp_matern_forecast_is_a_linear_map_and_never_nan():
         gp.update(float("nan"))
     mean, var = gp.forecast(10)
     assert np.all(np.isfinite(mean)) and np.all(var > 0)
-    with pytest.raises(ValueError, match="unknown GP kernel"):
+    with pytest.raises(InvalidArgumentError, match="unknown GP kernel"):
         GaussianProcess("rbf")
 
 
@@ -194,7 +195,7 @@ def test_pose_forecaster_with_scalar_factory_and_bad_input():
         pf.update(pos[k], q[k])
     fc = pf.forecast(5)
     np.testing.assert_allclose(fc.positions, np.repeat(pos[299][None], 5, axis=0))
-    with pytest.raises(ValueError, match="non-finite quaternion"):
+    with pytest.raises(InvalidArgumentError, match="non-finite quaternion"):
         pf.update(pos[0], [np.nan, 0, 0, 1])
     with pytest.raises(ValueError, match="norm"):
         pf.update(pos[0], [0, 0, 0, 0])

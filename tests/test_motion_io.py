@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from shared_data import DATA  # noqa: E402
+from conftest import needs_data
+from swell.errors import InvalidArgumentError
 from swell.motion import (
     BaseTrajectory,
     ImuSeries,
@@ -19,14 +20,6 @@ from swell.motion import (
     synthesize_imu,
     write_pose_csv,
 )
-
-# the real logs live outside the repository (see tests/shared_data.py)
-needs_data = pytest.mark.skipif(not DATA.is_dir(), reason=f"shared data {DATA} is not present")
-
-
-@pytest.fixture(scope="module")
-def shared_data() -> Path:
-    return DATA
 
 
 @pytest.fixture(scope="module")
@@ -221,8 +214,9 @@ def test_nan_reports_row_and_column_or_drops_on_request(tmp_path: Path) -> None:
     rows = _good_rows()
     rows[5] = "0.500,nan,0,0,0,0,0"
     path = _pose_csv(tmp_path, rows)
-    with pytest.raises(MotionDataError, match=r"NaN in column 'x' at row 7 \(t = 0.5 s\)"):
+    with pytest.raises(MotionDataError, match=r"NaN in column 'x' at row 7 \(t = 0.5 s\)") as err:
         read(path, "pose-csv")
+    assert (err.value.source, err.value.row, err.value.time) == (str(path), 7, 0.5)
     tr = read(path, "pose-csv", invalid="drop")
     report = tr.metadata["policies"][0]
     assert report["dropped_samples"] == 1 and report["dropped_rows"] == [7]
@@ -319,7 +313,7 @@ def test_missing_columns_empty_file_header_only_and_garbage(tmp_path: Path) -> N
     empty_nmea.write_text("")
     with pytest.raises(MotionDataError, match="empty"):
         read(empty_nmea, "nmea")
-    with pytest.raises(ValueError, match="unknown format"):
+    with pytest.raises(InvalidArgumentError, match="unknown format"):
         read(path, "xlsx")
 
 

@@ -10,6 +10,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from swell.errors import InvalidArgumentError
 from swell.motion import BaseTrajectory, MotionDataError, generate
 from swell.motion.kinematics import (
     angular_acceleration_from_rpy,
@@ -96,7 +97,7 @@ def test_interpolation_accuracy_against_analytic(traj: BaseTrajectory) -> None:
 
 
 def test_sample_refuses_extrapolation(traj: BaseTrajectory) -> None:
-    with pytest.raises(ValueError, match="outside the trajectory"):
+    with pytest.raises(InvalidArgumentError, match="outside the trajectory"):
         traj.sample([traj.t[-1] + 0.5])
 
 
@@ -124,7 +125,7 @@ def test_save_load_round_trip(traj: BaseTrajectory, tmp_path) -> None:
 
 def test_load_rejects_foreign_npz(tmp_path) -> None:
     np.savez(tmp_path / "other.npz", a=np.zeros(3))
-    with pytest.raises(ValueError, match="not a swell.BaseTrajectory"):
+    with pytest.raises(MotionDataError, match="not a swell.BaseTrajectory"):
         BaseTrajectory.load(tmp_path / "other.npz")
 
 
