@@ -201,3 +201,16 @@ def test_pose_forecaster_with_scalar_factory_and_bad_input():
         pf.update(pos[0], [0, 0, 0, 0])
     with pytest.raises(ValueError, match="orientation"):
         PoseForecaster("arma:5,0", orientation="quat")
+
+
+def test_pose_forecaster_euler_angles_are_spatial_quaternion_to_rpy():
+    """The per-tick scalar quaternion -> roll, pitch, yaw of PoseForecaster is the closed form of
+    swell.spatial.quaternion_to_rpy (before unwrapping)."""
+    from scipy.spatial.transform import Rotation
+
+    from swell.spatial import quaternion_to_rpy
+
+    q = Rotation.random(50, random_state=2).as_quat()
+    pf = PoseForecaster("last", orientation="euler")
+    angles = np.array([pf._orientation_dofs(tuple(qi)) for qi in q])  # pf._n == 0: no unwrap
+    np.testing.assert_allclose(angles, quaternion_to_rpy(q), atol=1e-9)

@@ -186,7 +186,7 @@ def quaternion_to_rpy(q: np.ndarray, unwrap: bool = False) -> np.ndarray:
 
 
 def quaternion_continuity(q: np.ndarray) -> np.ndarray:
-    """A copy of quaternions ``(N, ...,  4)`` with signs flipped along axis 0 so that each has a
+    """A copy of quaternions ``(N, ..., 4)`` with signs flipped along axis 0 so that each has a
     non-negative dot product with the previous one (q and -q are the same rotation)."""
     q = np.array(q, dtype=float, copy=True)
     if q.ndim < 2 or len(q) < 2:
