@@ -29,14 +29,14 @@ from swell.motion.io import (
     write_imu_csv,
     write_pose_csv,
 )
-from swell.motion.sea import (
+from swell.motion.sea import generate
+from swell.motion.sea_state import (
     PRESETS,
     DofResponse,
     SeaStateConfig,
     SlowDrift,
     TankReflection,
     WaveSpectrum,
-    generate,
     load_sea_state,
 )
 from swell.motion.summary import dominant_period, summarize

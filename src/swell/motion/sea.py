@@ -27,44 +27,28 @@ Orientation is built from the roll, pitch and yaw sums (ZYX, Eq. 3.1, by
 :func:`swell.spatial.rpy_to_quaternion`) and the angular velocity and acceleration from their
 analytic derivatives through the exact Euler-rate map (:mod:`swell.motion.kinematics`).
 
-The configuration (:class:`SeaStateConfig` and its parts) and the presets (:data:`PRESETS`:
-:func:`antarctic_auv`, :func:`spir`) are in :mod:`swell.motion.sea_state`, re-exported here.
+The configuration (:class:`~swell.motion.sea_state.SeaStateConfig` and its parts) and the
+presets (:data:`~swell.motion.sea_state.PRESETS`: ``antarctic_auv``, ``spir``) are in
+:mod:`swell.motion.sea_state`.
 """
 
 from __future__ import annotations
 
 import dataclasses
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from swell.errors import InvalidArgumentError
 from swell.motion.kinematics import angular_acceleration_from_rpy, angular_velocity_from_rpy
-from swell.motion.sea_state import (
-    PRESETS,
-    DofResponse,
-    SeaStateConfig,
-    SlowDrift,
-    TankReflection,
-    WaveSpectrum,
-    antarctic_auv,
-    load_sea_state,
-    spir,
-)
+from swell.motion.sea_state import PRESETS, DofResponse, SeaStateConfig
 from swell.motion.trajectory import DOF_NAMES, GRAVITY, BaseTrajectory
 from swell.spatial import rpy_to_quaternion
 
-__all__ = [
-    "PRESETS",
-    "DofResponse",
-    "SeaStateConfig",
-    "SlowDrift",
-    "TankReflection",
-    "WaveSpectrum",
-    "antarctic_auv",
-    "generate",
-    "load_sea_state",
-    "spir",
-]
+if TYPE_CHECKING:
+    from swell.motion.sea_state import SlowDrift, TankReflection, WaveSpectrum
+
+__all__ = ["generate"]
 
 
 # ---------------------------------------------------------------------------- generator
