@@ -8,6 +8,7 @@ import warnings
 import numpy as np
 import pytest
 
+from swell.errors import InvalidArgumentError
 from swell.forecast import (
     FourierEKF,
     GaussianProcess,
@@ -16,7 +17,7 @@ from swell.forecast import (
     make_forecaster,
     parse_spec,
 )
-from swell.forecast.pose import euler_to_rotation, quat_to_euler, rotvec_to_rotation
+from swell.spatial import rpy_to_rotation
 
 
 def test_fourier_ekf_tracks_a_slowly_changing_frequency():
@@ -110,7 +111,7 @@ def test_gp_matern_forecast_is_a_linear_map_and_never_nan():
         gp.update(float("nan"))
     mean, var = gp.forecast(10)
     assert np.all(np.isfinite(mean)) and np.all(var > 0)
-    with pytest.raises(ValueError, match="unknown GP kernel"):
+    with pytest.raises(InvalidArgumentError, match="unknown GP kernel"):
         GaussianProcess("rbf")
 
 
@@ -157,23 +158,8 @@ def _pose_stream(n, dt=0.02, yaw0=3.0, yaw_rate=0.3):
         ],
         axis=1,
     )
-    q = Rotation.from_matrix(euler_to_rotation(rpy)).as_quat()
+    q = Rotation.from_matrix(rpy_to_rotation(rpy)).as_quat()
     return t, pos, rpy, q
-
-
-def test_euler_conversions_round_trip():
-    from scipy.spatial.transform import Rotation
-
-    rng = np.random.default_rng(0)
-    rpy = rng.uniform([-3, -1.4, -3], [3, 1.4, 3], size=(50, 3))
-    R = euler_to_rotation(rpy)
-    np.testing.assert_allclose(R, Rotation.from_euler("ZYX", rpy[:, ::-1]).as_matrix(), atol=1e-12)
-    q = Rotation.from_matrix(R).as_quat()
-    np.testing.assert_allclose(quat_to_euler(q), rpy, atol=1e-9)
-    phi = rng.normal(size=(20, 3))
-    np.testing.assert_allclose(
-        rotvec_to_rotation(phi), Rotation.from_rotvec(phi).as_matrix(), atol=1e-12
-    )
 
 
 @pytest.mark.parametrize("orientation", ["euler", "rotvec"])
@@ -188,7 +174,7 @@ def test_pose_forecaster_tracks_a_pose_through_the_yaw_wrap(orientation):
     assert fc.rotations.shape == (10, 3, 3)
     assert fc.variance.shape == (10, 6)
     assert np.all(np.isfinite(fc.variance)) and np.all(fc.variance > 0)
-    Rt = euler_to_rotation(rpy[600:610])
+    Rt = rpy_to_rotation(rpy[600:610])
     # rotation error of the forecast, and orthonormality of the result
     for R, Rtrue in zip(fc.rotations, Rt, strict=True):
         np.testing.assert_allclose(R @ R.T, np.eye(3), atol=1e-9)
@@ -209,9 +195,22 @@ def test_pose_forecaster_with_scalar_factory_and_bad_input():
         pf.update(pos[k], q[k])
     fc = pf.forecast(5)
     np.testing.assert_allclose(fc.positions, np.repeat(pos[299][None], 5, axis=0))
-    with pytest.raises(ValueError, match="non-finite quaternion"):
+    with pytest.raises(InvalidArgumentError, match="non-finite quaternion"):
         pf.update(pos[0], [np.nan, 0, 0, 1])
     with pytest.raises(ValueError, match="norm"):
         pf.update(pos[0], [0, 0, 0, 0])
     with pytest.raises(ValueError, match="orientation"):
         PoseForecaster("arma:5,0", orientation="quat")
+
+
+def test_pose_forecaster_euler_angles_are_spatial_quaternion_to_rpy():
+    """The per-tick scalar quaternion -> roll, pitch, yaw of PoseForecaster is the closed form of
+    swell.spatial.quaternion_to_rpy (before unwrapping)."""
+    from scipy.spatial.transform import Rotation
+
+    from swell.spatial import quaternion_to_rpy
+
+    q = Rotation.random(50, random_state=2).as_quat()
+    pf = PoseForecaster("last", orientation="euler")
+    angles = np.array([pf._orientation_dofs(tuple(qi)) for qi in q])  # pf._n == 0: no unwrap
+    np.testing.assert_allclose(angles, quaternion_to_rpy(q), atol=1e-9)

@@ -18,7 +18,24 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
+from swell.errors import InvalidArgumentError
 from swell.motion.trajectory import BaseTrajectory
+
+
+def _scripted(
+    name: str,
+    t: np.ndarray,
+    position: np.ndarray,
+    quaternion: np.ndarray,
+    twist_world: np.ndarray,
+    acceleration_world: np.ndarray,
+    script: dict,
+    measured_dofs: list[str],
+) -> BaseTrajectory:
+    """The trajectory of script function ``name``, its parameters and measured DOFs recorded."""
+    metadata = {"source": f"swell.motion.scripted.{name}", "script": script}
+    metadata["measured_dofs"] = measured_dofs
+    return BaseTrajectory(t, position, quaternion, twist_world, acceleration_world, metadata)
 
 
 def _enveloped(t: np.ndarray, amplitude: float, period: float, length: float, carrier: str):
@@ -53,7 +70,7 @@ def hand_moved_board(
     for ``rest`` seconds before, between and after the phases. One axis moves at a time, so the
     angular velocity is the Euler-angle rate about that axis."""
     if rate <= 0 or swing_period <= 0 or circle_period <= 0 or repeats < 1:
-        raise ValueError("rate, periods must be > 0 and repeats >= 1")
+        raise InvalidArgumentError("rate, periods must be > 0 and repeats >= 1")
     swing = repeats * swing_period
     circles = repeats * circle_period
     starts = [rest, 2 * rest + swing, 3 * rest + 2 * swing]
@@ -80,25 +97,16 @@ def hand_moved_board(
             for r, p in zip(roll, pitch, strict=True)
         ]
     )
-    return BaseTrajectory(
-        t,
-        position,
-        quats,
-        twist,
-        accel,
-        metadata={
-            "source": "swell.motion.scripted.hand_moved_board",
-            "script": {
-                "roll_amplitude_rad": roll_amplitude,
-                "pitch_amplitude_rad": pitch_amplitude,
-                "swing_period_s": swing_period,
-                "circle_radius_m": circle_radius,
-                "circle_period_s": circle_period,
-                "repeats": repeats,
-            },
-            "measured_dofs": ["x", "y", "roll", "pitch"],
-        },
-    )
+    script = {
+        "roll_amplitude_rad": roll_amplitude,
+        "pitch_amplitude_rad": pitch_amplitude,
+        "swing_period_s": swing_period,
+        "circle_radius_m": circle_radius,
+        "circle_period_s": circle_period,
+        "repeats": repeats,
+    }
+    motion = (position, quats, twist, accel)
+    return _scripted("hand_moved_board", t, *motion, script, ["x", "y", "roll", "pitch"])
 
 
 def relative_target(
@@ -111,7 +119,7 @@ def relative_target(
     """The base motion equivalent to a target moving on a figure of eight in front of a fixed
     base: p_target(t) = [0, a_y sin(w t), a_z sin(2 w t)], so p_base(t) = -p_target(t)."""
     if duration <= 0 or rate <= 0 or period <= 0:
-        raise ValueError("duration, rate and period must be > 0")
+        raise InvalidArgumentError("duration, rate and period must be > 0")
     t = np.arange(0.0, duration + 0.5 / rate, 1.0 / rate)
     w = 2 * np.pi / period
     n = t.size
@@ -125,19 +133,6 @@ def relative_target(
     accel[:, 1] = amplitude_y * w * w * np.sin(w * t)
     accel[:, 2] = amplitude_z * 4 * w * w * np.sin(2 * w * t)
     quats = np.tile([0.0, 0.0, 0.0, 1.0], (n, 1))
-    return BaseTrajectory(
-        t,
-        position,
-        quats,
-        twist,
-        accel,
-        metadata={
-            "source": "swell.motion.scripted.relative_target",
-            "script": {
-                "amplitude_y_m": amplitude_y,
-                "amplitude_z_m": amplitude_z,
-                "period_s": period,
-            },
-            "measured_dofs": ["y", "z"],
-        },
-    )
+    script = {"amplitude_y_m": amplitude_y, "amplitude_z_m": amplitude_z, "period_s": period}
+    motion = (position, quats, twist, accel)
+    return _scripted("relative_target", t, *motion, script, ["y", "z"])
