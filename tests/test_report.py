@@ -14,7 +14,7 @@ from rich.console import Console
 from swell.control import PEEC, PID, Command, JointResolver
 from swell.motion import generate
 from swell.report import console_table, markdown_tables, write_report, write_run
-from swell.report.figures import arm_points, error_over_time, joint_speeds, rpy_series
+from swell.report.figures import arm_points, error_over_time, joint_speeds
 from swell.report.markdown import report_markdown
 from swell.report.torque import TORQUE_HEADER, torque_console_table, torque_markdown, torque_rows
 from swell.sim import LoopConfig, run_closed_loop, run_metrics, straight_line
@@ -226,17 +226,6 @@ def test_sweep_only_results_skip_the_time_series_figures(result, tmp_path):
     assert "peec_L5@20ms" in text and "![" not in text
     improvement = swept.improvement("peec_L5@20ms")
     assert f"{100 * improvement:.0f}%" in text
-
-
-def test_rpy_series_matches_pinocchio():
-    rng = np.random.default_rng(0)
-    rotations = np.array(
-        [pin.Quaternion(*rng.normal(size=4)).normalized().matrix() for _ in range(50)]
-    )
-    expected = np.array([pin.rpy.matrixToRpy(R) for R in rotations])
-    got = rpy_series(rotations)
-    wrapped = (got - expected + np.pi) % (2 * np.pi) - np.pi  # equal up to the unwrap
-    assert np.max(np.abs(wrapped)) < 1e-9
 
 
 def test_arm_points_are_in_the_world_frame(sawyer):

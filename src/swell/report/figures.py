@@ -41,6 +41,7 @@ from swell.report.tables import axis_label, display_name, is_diverged
 from swell.report.torque_figures import joint_torques_and_positions, torque_over_time
 from swell.robots import Robot
 from swell.sim.result import MethodResult, ScenarioResult, Sweep
+from swell.spatial import rotation_to_rpy
 
 
 # ---------------------------------------------------------------- helpers
@@ -49,18 +50,6 @@ def joint_unit(robot: Robot, j: int) -> str:
     short = robot.model.joints[j + 1].shortname()
     prismatic = "Prismatic" in short or short.startswith("JointModelP")
     return "m/s" if prismatic else "rad/s"
-
-
-def rpy_series(rotations: np.ndarray) -> np.ndarray:
-    """Roll, pitch, yaw (rad, unwrapped) of rotation matrices (n, 3, 3).
-
-    Convention R = Rz(yaw) Ry(pitch) Rx(roll), as ``pinocchio.rpy.matrixToRpy``; vectorised.
-    """
-    R = np.asarray(rotations, dtype=float)
-    roll = np.arctan2(R[:, 2, 1], R[:, 2, 2])
-    pitch = np.arctan2(-R[:, 2, 0], np.hypot(R[:, 2, 1], R[:, 2, 2]))
-    yaw = np.arctan2(R[:, 1, 0], R[:, 0, 0])
-    return np.unwrap(np.stack([roll, pitch, yaw], axis=1), axis=0)
 
 
 # ---------------------------------------------------------------- error over time
@@ -200,7 +189,7 @@ def base_motion(result: ScenarioResult, path: Path) -> Path | None:
     for i, axis in enumerate("xyz"):
         ax_p.plot(t, pos[:, i] * 1000.0, lw=1.0, label=axis)
     if m.log.base_rotations is not None:
-        rpy = np.degrees(rpy_series(m.log.base_rotations[:n]))
+        rpy = np.degrees(rotation_to_rpy(m.log.base_rotations[:n], unwrap=True))
         for i, angle in enumerate(("roll", "pitch", "yaw")):
             ax_r.plot(t, rpy[:, i], lw=1.0, label=angle)
     ax_p.set_ylabel("base position (mm)")

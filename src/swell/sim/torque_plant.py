@@ -51,6 +51,7 @@ from swell.robots.validation import check_vector
 from swell.robots.wrench import ExternalWrench, wrench_joint_torque
 from swell.sim.actuator import ActuatorConfig, TorqueActuator
 from swell.sim.plant import TickReport, TickSamples
+from swell.spatial import quaternion_to_rotation
 
 if TYPE_CHECKING:
     from swell.motion import BaseTrajectory
@@ -103,25 +104,6 @@ def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     out[:, 1] = a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2]
     out[:, 2] = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
     return out
-
-
-def _rotations_of(quaternions: np.ndarray) -> np.ndarray:
-    """Rotation matrices (K, 3, 3) of unit quaternions (K, 4) (x, y, z, w)."""
-    x, y, z, w = quaternions.T
-    return np.stack(
-        (
-            1 - 2 * (y * y + z * z),
-            2 * (x * y - z * w),
-            2 * (x * z + y * w),
-            2 * (x * y + z * w),
-            1 - 2 * (x * x + z * z),
-            2 * (y * z - x * w),
-            2 * (x * z - y * w),
-            2 * (y * z + x * w),
-            1 - 2 * (x * x + y * y),
-        ),
-        axis=-1,
-    ).reshape(-1, 3, 3)
 
 
 @dataclass(frozen=True)
@@ -405,7 +387,9 @@ class TorquePlant:
         applied, clipped = self.clip(tau)
         quats, v_b, a_b = base.free_flyer()
         if self.wrench is not None and self.wrench.expressed_in == "world":
-            rots = _rotations_of(quats)  # the orientations the free-flyer states use
+            rots = quaternion_to_rotation(
+                quats, normalize=False
+            )  # the orientations the free-flyer states use
         else:
             rots = [None] * k
         self.robot.free_flyer()[0].gravity.linear = self.gravity_world
