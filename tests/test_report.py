@@ -11,7 +11,7 @@ import pinocchio as pin
 import pytest
 from rich.console import Console
 
-from swell.control import PEEC, PID, Command, JointResolver
+from swell.control import PEEC, PID, Command, Diagnostics, JointResolver
 from swell.motion import generate
 from swell.report import console_table, markdown_tables, write_report, write_run
 from swell.report.figures import arm_points, error_over_time, joint_speeds
@@ -31,6 +31,11 @@ class Runaway:
 
     horizon = 0
     dt = DT
+
+    def __init__(self, robot) -> None:
+        self.velocity_limit = robot.velocity_limit
+        self.effort_limit = robot.effort_limit
+        self.diagnostics = Diagnostics()
 
     def reset(self) -> None:
         pass
@@ -54,7 +59,7 @@ def result(sawyer) -> ScenarioResult:
             config,
         ),
         "runaway": (
-            Runaway(),
+            Runaway(sawyer),
             None,
             LoopConfig(dt=DT, duration=1.0, warmup=0.5, divergence_threshold=0.05),
         ),

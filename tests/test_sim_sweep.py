@@ -194,7 +194,7 @@ def test_rejected_and_failing_variants_are_reported_and_the_others_run(mini, tmp
     status = [(v.params["methods[peec_L5].horizon"], v.status) for v in result.variants]
     assert status == [(0, "invalid"), (0, "invalid"), (3, "ok"), (3, "failed")]
     rejected = result.variants[0]
-    assert "'methods[1].horizon' must be >= 1 step, got 0" in rejected.error
+    assert "'methods[1].horizon' must be >= 1, got 0" in rejected.error
     assert rejected.params == {"methods[peec_L5].horizon": 0, "reference.end": [0.6, 0.2, 0.3]}
     assert "reference.end" in result.variants[3].error  # the IK error names the key
     ok = result.variants[2]
@@ -212,7 +212,7 @@ def test_rejected_and_failing_variants_are_reported_and_the_others_run(mini, tmp
     failed = [r for r in rows if r["status"] == "failed"]
     assert failed and failed[0]["reference.end"] == "[3.0, 0.0, 0.3]" and failed[0]["error"]
     md = files["markdown"].read_text()
-    assert "## Failed variants" in md and "must be >= 1 step, got 0" in md
+    assert "## Failed variants" in md and "must be >= 1, got 0" in md
     doc = json.loads(files["json"].read_text())
     assert doc["failures"] == 3 and doc["variants"][2]["methods"]["pid"]["metrics"]
     assert files["plot"].stat().st_size > 5000
