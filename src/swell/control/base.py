@@ -51,6 +51,10 @@ class BaseForecast(Protocol):
     rotations: np.ndarray
 
 
+ForecastInput = BaseForecast | None
+"""What a controller's ``step`` gets as its forecast: the base forecast, or None (no forecast)."""
+
+
 @dataclass
 class StaticForecast:
     """A forecast that holds given poses (e.g. a perfect forecast from the true trajectory)."""
@@ -175,11 +179,7 @@ class Controller(Protocol):
     diagnostics: Diagnostics
 
     def step(
-        self,
-        arm: ArmState,
-        base: BaseMeasurement,
-        forecast: BaseForecast | None,
-        reference: Reference,
+        self, arm: ArmState, base: BaseMeasurement, forecast: ForecastInput, reference: Reference
     ) -> Command: ...
 
     def reset(self) -> None: ...

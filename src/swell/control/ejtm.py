@@ -62,7 +62,13 @@ import numpy as np
 import pinocchio as pin
 
 from swell.control.acceleration import PDGains, TorqueTerms, desired_acceleration
-from swell.control.base import ArmState, BaseForecast, BaseMeasurement, Command, Reference
+from swell.control.base import (
+    ArmState,
+    BaseMeasurement,
+    Command,
+    ForecastInput,
+    Reference,
+)
 from swell.control.joint_limits import limit_penalty, weight_inverse, weight_inverse_rate
 from swell.control.pjtm import PJTM, mass_matrix_derivative
 from swell.control.redundancy import Damping, resolve_acceleration
@@ -251,11 +257,7 @@ class EJTM(PJTM):
         return a, a_dot
 
     def step(
-        self,
-        arm: ArmState,
-        base: BaseMeasurement,
-        forecast: BaseForecast | None,
-        reference: Reference,
+        self, arm: ArmState, base: BaseMeasurement, forecast: ForecastInput, reference: Reference
     ) -> Command:
         """One tick: PD (Eq. 5.20), W (6.17-6.18 / 6.24), grad c (6.9-6.10), qd_r (6.11),
         qdd_r (6.15-6.16 / 6.25), qdd (6.4), tau (6.1)."""

@@ -33,10 +33,10 @@ import pinocchio as pin
 
 from swell.control.base import (
     ArmState,
-    BaseForecast,
     BaseMeasurement,
     Command,
     Diagnostics,
+    ForecastInput,
     Reference,
 )
 from swell.control.resolve import JointResolver, VelocityLimits
@@ -91,11 +91,7 @@ class PID(VelocityLimits):
         return np.concatenate((rot_t @ twist[:3], rot_t @ twist[3:]))
 
     def step(
-        self,
-        arm: ArmState,
-        base: BaseMeasurement,
-        forecast: BaseForecast | None,
-        reference: Reference,
+        self, arm: ArmState, base: BaseMeasurement, forecast: ForecastInput, reference: Reference
     ) -> Command:
         """One control tick; ``forecast`` is ignored (feedback only)."""
         q = self.robot.check_q(arm.q)

@@ -54,6 +54,7 @@ from swell.control.base import (
     BaseMeasurement,
     Command,
     Diagnostics,
+    ForecastInput,
     Reference,
     StaticForecast,
 )
@@ -339,11 +340,7 @@ class PEEC(VelocityLimits):
 
     # ---------------------------------------------------------------- the step
     def step(
-        self,
-        arm: ArmState,
-        base: BaseMeasurement,
-        forecast: BaseForecast | None,
-        reference: Reference,
+        self, arm: ArmState, base: BaseMeasurement, forecast: ForecastInput, reference: Reference
     ) -> Command:
         """One control tick: errors over the horizon, first action, joint velocities."""
         self._check_inputs(forecast, reference)

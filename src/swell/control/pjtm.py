@@ -69,7 +69,14 @@ import numpy as np
 import pinocchio as pin
 
 from swell.control.acceleration import PDGains, TorqueTerms, desired_acceleration
-from swell.control.base import ArmState, BaseForecast, BaseMeasurement, Command, Reference
+from swell.control.base import (
+    ArmState,
+    BaseForecast,
+    BaseMeasurement,
+    Command,
+    ForecastInput,
+    Reference,
+)
 from swell.control.redundancy import Damping, resolve_acceleration
 from swell.control.wln import TorqueController
 from swell.errors import InvalidArgumentError
@@ -241,11 +248,7 @@ class PJTM(TorqueController):
         return tau * self.gravity_sign
 
     def step(
-        self,
-        arm: ArmState,
-        base: BaseMeasurement,
-        forecast: BaseForecast | None,
-        reference: Reference,
+        self, arm: ArmState, base: BaseMeasurement, forecast: ForecastInput, reference: Reference
     ) -> Command:
         """One tick: PD task acceleration (5.20), predicted gravity (5.17), redundant task
         (5.15), acceleration resolution (5.14), discrete task velocity (5.16), computed torque."""

@@ -48,10 +48,10 @@ from swell.control.acceleration import (
 from swell.control.acceleration import base_state_of as _base_state_of
 from swell.control.base import (
     ArmState,
-    BaseForecast,
     BaseMeasurement,
     Command,
     Diagnostics,
+    ForecastInput,
     Reference,
 )
 from swell.control.redundancy import Damping, WeightedPseudoinverse
@@ -243,11 +243,7 @@ class WLN(TorqueController):
     """Weighted least norm torque minimization with null-space damping (Eq. 5.12)."""
 
     def step(
-        self,
-        arm: ArmState,
-        base: BaseMeasurement,
-        forecast: BaseForecast | None,
-        reference: Reference,
+        self, arm: ArmState, base: BaseMeasurement, forecast: ForecastInput, reference: Reference
     ) -> Command:
         """One tick: PD task acceleration (Eq. 5.20), Eq. 5.12, computed torque; ``forecast`` is
         ignored (WLN is not predictive)."""

@@ -20,7 +20,13 @@ from __future__ import annotations
 import numpy as np
 
 from swell.control.acceleration import PDGains, desired_acceleration
-from swell.control.base import ArmState, BaseForecast, BaseMeasurement, Command, Reference
+from swell.control.base import (
+    ArmState,
+    BaseMeasurement,
+    Command,
+    ForecastInput,
+    Reference,
+)
 from swell.control.redundancy import Damping
 from swell.control.wln import WLN, wln_acceleration
 from swell.robots.gravity import STANDARD_GRAVITY
@@ -51,11 +57,7 @@ class WLNExternal(WLN):
         self.wrench = check_wrench(robot, wrench)
 
     def step(
-        self,
-        arm: ArmState,
-        base: BaseMeasurement,
-        forecast: BaseForecast | None,
-        reference: Reference,
+        self, arm: ArmState, base: BaseMeasurement, forecast: ForecastInput, reference: Reference
     ) -> Command:
         """One tick: PD (Eq. 5.20), Eq. 6.6, tau of Eq. 6.1; ``forecast`` is ignored."""
         terms, notes = self._terms(arm, base)

@@ -17,10 +17,10 @@ import numpy as np
 from swell.control.base import Command
 from swell.errors import InvalidArgumentError
 from swell.robots import Robot
-from swell.sim.plant import TickReport, TickSamples
+from swell.sim.plant import PlantSetup, TickReport, TickSamples
 
 if TYPE_CHECKING:
-    from swell.motion import BaseTrajectory
+    pass
 
 
 @dataclass(frozen=True)
@@ -36,16 +36,8 @@ class KinematicPlantConfig:
     delay_steps: int = 0
     torque_level = False
 
-    def build(
-        self,
-        robot: Robot,
-        dt: float,
-        q0: np.ndarray,
-        base: BaseTrajectory,
-        t_start: float,
-        steps: int,
-    ) -> KinematicPlant:
-        return KinematicPlant(robot, dt, q0, self.lag, self.delay_steps)
+    def build(self, setup: PlantSetup) -> KinematicPlant:
+        return KinematicPlant(setup.robot, setup.dt, setup.q0, self.lag, self.delay_steps)
 
 
 class KinematicPlant:

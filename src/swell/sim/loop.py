@@ -43,7 +43,7 @@ from swell.robots.ik import solve_ik
 from swell.sim.forecasting import ForecastSource, OnlineForecast, PerfectForecast
 from swell.sim.kinematic_plant import KinematicPlantConfig
 from swell.sim.log import RunLog
-from swell.sim.plant import PlantConfig, TickSamples
+from swell.sim.plant import PlantConfig, PlantSetup, TickSamples
 from swell.sim.reference import ReferenceTrajectory
 from swell.sim.sensor import BaseSensor, SensorConfig
 
@@ -177,7 +177,7 @@ def run_closed_loop(
     if q0 is None:
         T_world_base0 = pin.SE3(ticks.rotation[n_warm], ticks.position[n_warm])
         q0 = initial_configuration(robot, T_world_base0, ref_pos[0], ref_rot[0])
-    plant = config.plant.build(robot, dt, q0, base, t_start, n_steps)
+    plant = config.plant.build(PlantSetup(robot, dt, q0, base, t_start, n_steps))
     truth = plant.base_truth(ticks, n_warm)
     sensor = BaseSensor(
         truth.position, truth.rotation, truth.twist_world, dt, config.sensor,

@@ -81,19 +81,33 @@ class Plant(Protocol):
         ...
 
 
+@dataclass(frozen=True)
+class PlantSetup:
+    """What a plant is built from, once the loop knows it.
+
+    Attributes:
+        robot: the arm (the controller's model; a plant may carry its own, see
+            ``TorquePlantConfig``).
+        dt: control period (s).
+        q0: initial joint positions (the arm starts at rest).
+        base: the base motion (``BaseTrajectory``) the plant is driven by.
+        t_start: the absolute base time of the first controlled tick (s).
+        steps: how many ticks the run has.
+    """
+
+    robot: Robot
+    dt: float
+    q0: np.ndarray
+    base: BaseTrajectory
+    t_start: float
+    steps: int
+
+
 class PlantConfig(Protocol):
     """How to build a plant once the loop knows the start and the base motion."""
 
     torque_level: bool
 
-    def build(
-        self,
-        robot: Robot,
-        dt: float,
-        q0: np.ndarray,
-        base: BaseTrajectory,
-        t_start: float,
-        steps: int,
-    ) -> Plant:
-        """The plant for a run of ``steps`` ticks of ``dt`` from absolute base time ``t_start``."""
+    def build(self, setup: PlantSetup) -> Plant:
+        """The plant for a run of ``setup.steps`` ticks."""
         ...

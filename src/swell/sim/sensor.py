@@ -17,7 +17,7 @@ import pinocchio as pin
 from scipy.spatial.transform import Rotation
 
 from swell.control.acceleration import BaseMotionMeasurement
-from swell.errors import InvalidArgumentError
+from swell.robots.validation import check_nonnegative_fields
 
 
 @dataclass(frozen=True)
@@ -32,16 +32,7 @@ class SensorConfig:
     seed: int = 0
 
     def __post_init__(self) -> None:
-        for name in (
-            "latency",
-            "position_noise",
-            "angle_noise",
-            "linear_velocity_noise",
-            "angular_velocity_noise",
-        ):
-            value = getattr(self, name)
-            if not (np.isfinite(value) and value >= 0):
-                raise InvalidArgumentError(f"sensor {name} must be finite and >= 0, got {value}")
+        check_nonnegative_fields(self, "sensor")
 
     @property
     def noisy(self) -> bool:

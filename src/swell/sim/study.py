@@ -321,16 +321,7 @@ def run_scenario(scenario: Scenario, progress: Progress | None = None) -> Scenar
             )
         if result.metrics["diverged"]:
             notes.append(f"{method.name} DIVERGED: {result.metrics['divergence']}")
-    return ScenarioResult(
-        scenario=scenario.name,
-        description=scenario.description,
-        robot=runner.robot,
-        dt=scenario.dt,
-        methods=methods,
-        baseline=scenario.baseline,
-        notes=notes,
-        settings={"source": scenario.source},
-    )
+    return _result(runner, methods, scenario.baseline, notes, {"source": scenario.source})
 
 
 def _latency_variants(scenario: Scenario, noise: dict[str, float]) -> list[Scenario]:
@@ -389,6 +380,16 @@ def _run_sweep(runner: ScenarioRunner) -> ScenarioResult:
                         f"{key}: tuned gains kp={gains.kp:g}, ki={gains.ki:g}, ko={gains.ko:g}"
                     )
     baseline = sweep.methods[0]  # compared at the same latency and noise (baseline_for)
+    settings = {"source": scenario.source, "noise": sweep.noise}
+    result = _result(runner, methods, baseline, notes, settings)
+    result.sweep = Sweep("latency_ms", list(sweep.latency_ms), series, diverged)
+    return result
+
+
+def _result(
+    runner: ScenarioRunner, methods: dict, baseline: str, notes: list[str], settings: dict
+) -> ScenarioResult:
+    scenario = runner.scenario
     return ScenarioResult(
         scenario=scenario.name,
         description=scenario.description,
@@ -397,6 +398,5 @@ def _run_sweep(runner: ScenarioRunner) -> ScenarioResult:
         methods=methods,
         baseline=baseline,
         notes=notes,
-        sweep=Sweep("latency_ms", list(sweep.latency_ms), series, diverged),
-        settings={"source": scenario.source, "noise": sweep.noise},
+        settings=settings,
     )

@@ -50,11 +50,11 @@ from swell.robots.gravity import STANDARD_GRAVITY
 from swell.robots.validation import check_vector
 from swell.robots.wrench import ExternalWrench, wrench_joint_torque
 from swell.sim.actuator import ActuatorConfig, TorqueActuator
-from swell.sim.plant import TickReport, TickSamples
+from swell.sim.plant import PlantSetup, TickReport, TickSamples
 from swell.spatial import quaternion_to_rotation
 
 if TYPE_CHECKING:
-    from swell.motion import BaseTrajectory
+    pass
 
 logger = logging.getLogger(__name__)
 
@@ -134,16 +134,10 @@ class TorquePlantConfig:
                 f"substeps must be an integer >= 1, got {substeps!r}", "substeps"
             )
 
-    def build(
-        self,
-        robot: Robot,
-        dt: float,
-        q0: np.ndarray,
-        base: BaseTrajectory,
-        t_start: float,
-        steps: int,
-    ) -> TorquePlant:
-        """The plant, with the base sampled every half substep over the ``steps`` ticks."""
+    def build(self, setup: PlantSetup) -> TorquePlant:
+        """The plant, with the base sampled every half substep over the run's ticks."""
+        robot, dt, q0, base = setup.robot, setup.dt, setup.q0, setup.base
+        t_start, steps = setup.t_start, setup.steps
         sub = int(self.substeps)
         fine_times = t_start + np.arange(steps * 2 * sub + 1) * (dt / (2 * sub))
         fine = base.sample(np.clip(fine_times, base.t[0], base.t[-1]))
