@@ -290,16 +290,7 @@ class TorquePlant:
             rot = pin.Quaternion(np.asarray(quaternion)).toRotationMatrix()
         return self._qdd(q, dq, tau, quaternion, v_base, a_base, rot)
 
-    def _qdd(
-        self,
-        q: np.ndarray,
-        dq: np.ndarray,
-        tau: np.ndarray,
-        quaternion: np.ndarray,
-        v_base: np.ndarray,
-        a_base: np.ndarray,
-        R_world_base: np.ndarray | None,
-    ) -> np.ndarray:
+    def _qdd(self, q, dq, tau, quaternion, v_base, a_base, R_world_base) -> np.ndarray:
         """``acceleration`` with the free-flyer gravity already set (the RK4 loop sets it once a
         tick) and, for a world-frame wrench, the base orientation as a matrix: one free-flyer
         RNEA for h, one CRBA for M and Pinocchio's Cholesky solve (a sub-block solve on the real
