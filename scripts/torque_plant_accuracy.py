@@ -1,0 +1,405 @@
+"""How accurate is the torque plant's RK4, and how many substeps does it need? Prints JSON.
+
+The torque plant (``swell.sim.torque_plant.TorquePlant``) integrates the arm with its base motion
+prescribed by classical RK4, ``substeps`` steps per control tick, the torque held over the tick.
+This script measures its error against an *independent* reference and the wall time per tick,
+for a choice of substeps, on the shipped sea-state presets, and proposes the cheapest setting
+that keeps the error under a stated bound.
+
+The reference (``ReferenceDynamics``) shares no code with the plant: it builds its own Pinocchio
+free-flyer model of the arm, converts the base's world-frame twist and acceleration to
+Pinocchio's free-flyer state itself (derivation in ``free_flyer_state``), computes
+
+    qdd = M(q)^-1 (tau - h),  h = RNEA_free-flyer(q, dq, base velocity, base acceleration, qdd=0)
+
+with M from CRBA on the fixed-base model, and integrates tick by tick (the torque is held over a
+tick, so the right-hand side is smooth only inside one) with ``scipy.integrate.solve_ivp``
+(DOP853, rtol 1e-11, atol 1e-12 by default). Its own accuracy is reported too: the same run at
+tolerances 100x tighter (``reference_self_error``).
+
+Both integrations see the same base: the plant the samples ``TorquePlantConfig.build`` takes at
+half-substep spacing from the ``BaseTrajectory`` (100 Hz sea-state data, Hermite/SLERP
+interpolation), the reference ``BaseTrajectory.sample(t)`` at whatever t the integrator asks.
+
+The torque is realistic and closed-loop: each tick, the computed torque of the moving-base
+inverse dynamics (``swell.robots.dynamics.torque_split``, Eq. 5.8) for the PD acceleration
+
+    qdd* = qdd_r + Kv (dq_r - dq) + Kp (q_r - q),   q_r(t) = q_home + A sin(2 pi f t + phase),
+
+evaluated on each integrator's *own* state (so a difference in the arm's state is what the
+integrator caused, not an open-loop drift of an unstable pendulum). ``--torque replay`` instead
+replays the applied torques of a short WLN run of the Chapter 5 scenario open-loop.
+
+Usage (from the repository root):
+
+    PYTHONPATH=src python scripts/torque_plant_accuracy.py                # 10 s, both presets
+    PYTHONPATH=src python scripts/torque_plant_accuracy.py --duration 2 --substeps 1 2 5
+
+The tests in ``tests/test_torque_plant_reference.py`` import ``ReferenceDynamics`` from here and
+check it against a second, Euler-angle-chain reference on an analytic base motion.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+from scipy.integrate import solve_ivp
+from scipy.spatial.transform import Rotation
+
+GRAVITY_WORLD = np.array([0.0, 0.0, -9.80665])
+
+
+@dataclass(frozen=True)
+class WorldBase:
+    """The base's motion at one instant, world frame, classical (not spatial) quantities.
+
+    position: p_world_base (m); rotation: R_world_base; velocity: dp/dt; omega: angular
+    velocity; acceleration: d^2p/dt^2; alpha: d omega/dt (all expressed in world).
+    """
+
+    position: np.ndarray
+    rotation: np.ndarray
+    velocity: np.ndarray
+    omega: np.ndarray
+    acceleration: np.ndarray
+    alpha: np.ndarray
+
+
+BaseMotion = Callable[[float], WorldBase]
+
+
+def free_flyer_state(base: WorldBase) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Pinocchio free-flyer configuration (7,), velocity (6,) and acceleration (6,).
+
+    Pinocchio's free-flyer velocity is the base's body twist: nu = (R^T dp/dt, R^T omega), and its
+    acceleration is the plain time derivative of that vector (the joint's motion subspace is the
+    identity, so the joint acceleration *is* d nu/dt). With dR/dt = [omega]x R, so that
+    d(R^T)/dt = -R^T [omega]x = -[w_B]x R^T (w_B = R^T omega):
+
+        d/dt (R^T dp/dt)  = R^T d^2p/dt^2 - w_B x (R^T dp/dt),
+        d/dt (R^T omega)  = R^T d omega/dt - w_B x w_B = R^T d omega/dt.
+
+    The quaternion (x, y, z, w) comes from scipy's ``Rotation`` (not Pinocchio's).
+    """
+    R = base.rotation
+    v_b, w_b = R.T @ base.velocity, R.T @ base.omega
+    dv_b = R.T @ base.acceleration - np.cross(w_b, v_b)
+    dw_b = R.T @ base.alpha
+    q = np.concatenate((base.position, Rotation.from_matrix(R).as_quat()))
+    return q, np.concatenate((v_b, w_b)), np.concatenate((dv_b, dw_b))
+
+
+def sample_one(trajectory, t: float) -> tuple[np.ndarray, ...]:
+    """Position, quaternion, world twist and world acceleration of ``trajectory`` at one t
+    (clipped to the data), by the interpolation ``BaseTrajectory.sample`` uses (``sample``
+    itself wants at least two instants, and wraps the same arrays in a validated trajectory)."""
+    t = min(max(float(t), float(trajectory.t[0])), float(trajectory.t[-1]))
+    pos, quat, tw, acc = trajectory._interpolate(np.array([t]))
+    return pos[0], quat[0], tw[0], acc[0]
+
+
+def trajectory_motion(trajectory) -> BaseMotion:
+    """``BaseTrajectory`` interpolated at one instant as a ``WorldBase``."""
+
+    def motion(t: float) -> WorldBase:
+        pos, quat, tw, ac = sample_one(trajectory, t)
+        R = Rotation.from_quat(quat).as_matrix()
+        return WorldBase(pos, R, tw[:3], tw[3:], ac[:3], ac[3:])
+
+    return motion
+
+
+class ReferenceDynamics:
+    """Forward dynamics of the arm on a prescribed moving base, built without the plant's code.
+
+    Args:
+        robot: the arm (``swell.robots.Robot``); only its fixed-base Pinocchio model is used.
+        motion: the base motion, t -> ``WorldBase``.
+        gravity_world: gravity in the world frame (m/s^2).
+    """
+
+    def __init__(self, robot, motion: BaseMotion, gravity_world=GRAVITY_WORLD) -> None:
+        self.model = robot.model
+        self.data = robot.model.createData()
+        root = pin.Model()
+        joint = root.addJoint(0, pin.JointModelFreeFlyer(), pin.SE3.Identity(), "reference_base")
+        root.addFrame(
+            pin.Frame("reference_base", joint, 0, pin.SE3.Identity(), pin.FrameType.OP_FRAME)
+        )
+        self.ff_model = pin.appendModel(
+            root, robot.model, root.getFrameId("reference_base"), pin.SE3.Identity()
+        )
+        self.ff_model.gravity.linear = np.asarray(gravity_world, dtype=float)
+        self.ff_data = self.ff_model.createData()
+        self.motion = motion
+        self.nv = robot.nv
+        self.evaluations = 0
+
+    def _ff(self, t: float, q: np.ndarray, dq: np.ndarray):
+        qb, vb, ab = free_flyer_state(self.motion(t))
+        return np.concatenate((qb, q)), np.concatenate((vb, dq)), ab
+
+    def qdd(self, t: float, q: np.ndarray, dq: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        """M(q)^-1 (tau - h(q, dq, base(t)))."""
+        self.evaluations += 1
+        qff, vff, ab = self._ff(t, q, dq)
+        aff = np.concatenate((ab, np.zeros(self.nv)))
+        h = pin.rnea(self.ff_model, self.ff_data, qff, vff, aff)[6:]
+        mass = pin.crba(self.model, self.data, q)
+        mass = np.triu(mass) + np.triu(mass, 1).T  # CRBA's upper triangle is what it guarantees
+        return np.linalg.solve(mass, tau - h)
+
+    def base_power(self, t: float, q: np.ndarray, dq: np.ndarray, qdd: np.ndarray) -> float:
+        """Power the base delivers to the arm through the root joint, f_b . nu_b (W).
+
+        f_b (the first six entries of the free-flyer RNEA at the actual qdd) is the wrench the
+        base exerts on the arm, expressed in the base frame at the base origin, and nu_b the
+        base's twist in the same frame: their product is the power (frame-invariant pairing).
+        """
+        qff, vff, ab = self._ff(t, q, dq)
+        f_b = pin.rnea(self.ff_model, self.ff_data, qff, vff, np.concatenate((ab, qdd)))[:6]
+        return float(f_b @ vff[:6])
+
+    def energy(self, t: float, q: np.ndarray, dq: np.ndarray) -> float:
+        """Kinetic + potential energy (J) of the arm (its base link included) in the world."""
+        qff, vff, _ = self._ff(t, q, dq)
+        kinetic = pin.computeKineticEnergy(self.ff_model, self.ff_data, qff, vff)
+        potential = pin.computePotentialEnergy(self.ff_model, self.ff_data, qff)
+        return float(kinetic + potential)
+
+    def integrate(
+        self,
+        t0: float,
+        t1: float,
+        q: np.ndarray,
+        dq: np.ndarray,
+        tau: np.ndarray,
+        method: str = "DOP853",
+        rtol: float = 1e-11,
+        atol: float = 1e-12,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """(q, dq) at t1 from (q, dq) at t0 under the constant torque ``tau``."""
+        n = self.nv
+
+        def rhs(t, x):
+            return np.concatenate((x[n:], self.qdd(t, x[:n], x[n:], tau)))
+
+        sol = solve_ivp(rhs, (t0, t1), np.concatenate((q, dq)), method=method, rtol=rtol, atol=atol)
+        if not sol.success:
+            raise RuntimeError(f"solve_ivp failed on [{t0}, {t1}]: {sol.message}")
+        x = sol.y[:, -1]
+        return x[:n].copy(), x[n:].copy()
+
+
+# ---------------------------------------------------------------------------- the torque laws
+@dataclass(frozen=True)
+class PDTracking:
+    """Computed torque on the moving base for a PD-tracked joint sinusoid (see module doc)."""
+
+    q_home: np.ndarray
+    amplitude: np.ndarray
+    frequency: float = 0.25
+    kp: float = 25.0
+    kv: float = 10.0
+
+    def reference(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        w = 2 * np.pi * self.frequency
+        phase = np.arange(self.q_home.size)
+        s, c = np.sin(w * t + phase), np.cos(w * t + phase)
+        a = self.amplitude
+        return self.q_home + a * s, a * w * c, -a * w * w * s
+
+    def __call__(self, robot, t: float, q: np.ndarray, dq: np.ndarray, base) -> np.ndarray:
+        from swell.robots.dynamics import torque_split
+
+        q_r, dq_r, ddq_r = self.reference(t)
+        ddq = ddq_r + self.kv * (dq_r - dq) + self.kp * (q_r - q)
+        return torque_split(robot, q, dq, ddq, base).total
+
+
+def _wln_replay(duration: float) -> tuple[np.ndarray, np.ndarray, float]:
+    """Applied torques, initial state and start time of a WLN run of the Chapter 5 scenario."""
+    from swell.sim.scenario import load_scenario
+    from swell.sim.study import run_scenario
+
+    scenario = load_scenario("ch5_pjtm").shortened(duration, tuning_duration=1.0)
+    scenario.methods = [m for m in scenario.methods if m.name == "wln"]
+    log = run_scenario(scenario).methods["wln"].log
+    n = log.n
+    return log.tau_applied[:n].copy(), log.q[0].copy(), float(log.t[0])
+
+
+# ---------------------------------------------------------------------------- the comparison
+def _base_state(trajectory, t: float):
+    from swell.robots.dynamics import BaseState
+
+    _, quat, tw, acc = sample_one(trajectory, t)
+    return BaseState(Rotation.from_quat(quat).as_matrix(), tw, acc)
+
+
+def run_plant(robot, trajectory, q0, substeps, dt, steps, t_start, torque):
+    """The plant's run: states (steps + 1, 2 nv) and wall seconds per ``apply`` (steps,).
+
+    ``torque`` is either an array (steps, nv) replayed open-loop or a law
+    ``(robot, t, q, dq, BaseState) -> tau`` evaluated on the plant's own state."""
+    from swell.control.base import Command
+    from swell.sim.torque_plant import TorquePlantConfig
+
+    config = TorquePlantConfig(substeps=substeps, gravity_world=tuple(GRAVITY_WORLD))
+    plant = config.build(robot, dt, q0, trajectory, t_start, steps)
+    states = [np.concatenate((plant.q, plant.dq))]
+    wall = np.empty(steps)
+    for k in range(steps):
+        t = t_start + k * dt
+        if callable(torque):
+            tau = torque(robot, t, plant.q, plant.dq, _base_state(trajectory, t))
+        else:
+            tau = torque[k]
+        command = Command(np.zeros(robot.nv), joint_torque=tau)
+        start = time.perf_counter()
+        plant.apply(command, k)
+        wall[k] = time.perf_counter() - start
+        states.append(np.concatenate((plant.q, plant.dq)))
+    return np.array(states), wall, {"torque_clips": plant.torque_clips, "limits": plant.limit_hits}
+
+
+def run_reference(robot, trajectory, q0, dt, steps, t_start, torque, rtol=1e-11, atol=1e-12):
+    """The reference run: states (steps + 1, 2 nv)."""
+    ref = ReferenceDynamics(robot, trajectory_motion(trajectory))
+    q, dq = np.asarray(q0, dtype=float).copy(), np.zeros(robot.nv)
+    states = [np.concatenate((q, dq))]
+    for k in range(steps):
+        t = t_start + k * dt
+        if callable(torque):
+            tau = torque(robot, t, q, dq, _base_state(trajectory, t))
+        else:
+            tau = torque[k]
+        q, dq = ref.integrate(t, t + dt, q, dq, np.asarray(tau), rtol=rtol, atol=atol)
+        states.append(np.concatenate((q, dq)))
+    return np.array(states), ref.evaluations
+
+
+def _errors(states: np.ndarray, reference: np.ndarray, nv: int) -> dict:
+    d = np.abs(states - reference)
+    return {
+        "q_max_rad": float(d[:, :nv].max()),
+        "dq_max_rad_s": float(d[:, nv:].max()),
+        "q_final_rad": float(d[-1, :nv].max()),
+        "dq_final_rad_s": float(d[-1, nv:].max()),
+    }
+
+
+def measure(preset, duration, substeps_list, torque_kind="pd", seed=1, dt=0.01):
+    """Errors of each substeps setting against the reference on one preset; JSON-able dict."""
+    from swell.motion import generate
+    from swell.robots import load
+
+    robot = load("sawyer")
+    steps = int(round(duration / dt))
+    t_start = 1.0
+    trajectory = generate(preset, duration=duration + t_start + 1.0, rate=1 / dt, seed=seed)
+    if torque_kind == "pd":
+        q0 = robot.home.copy()
+        amplitude = np.array([0.4, 0.3, 0.4, 0.3, 0.5, 0.5, 0.5])
+        torque = PDTracking(q0, amplitude)
+        q0 = torque.reference(t_start)[0]
+    elif torque_kind == "replay":
+        torque, q0, t0 = _wln_replay(duration + 1.0)
+        torque, steps = torque[:steps], min(steps, torque.shape[0])
+        t_start = t0
+        trajectory = generate(preset, duration=duration + t_start + 1.0, rate=1 / dt, seed=seed)
+    else:
+        raise ValueError(f"unknown torque {torque_kind!r}")
+
+    start = time.perf_counter()
+    reference, evaluations = run_reference(robot, trajectory, q0, dt, steps, t_start, torque)
+    ref_seconds = time.perf_counter() - start
+    tight, _ = run_reference(
+        robot, trajectory, q0, dt, steps, t_start, torque, rtol=1e-13, atol=1e-14
+    )
+    out = {
+        "preset": preset,
+        "torque": torque_kind,
+        "duration_s": steps * dt,
+        "dt_s": dt,
+        "reference": {
+            "method": "DOP853 per tick, rtol 1e-11, atol 1e-12",
+            "rhs_evaluations": evaluations,
+            "wall_s": ref_seconds,
+            "self_error": _errors(reference, tight, robot.nv),
+        },
+        "joint_range_rad": float(np.ptp(reference[:, : robot.nv], axis=0).max()),
+        "joint_speed_max_rad_s": float(np.abs(reference[:, robot.nv :]).max()),
+        "substeps": {},
+    }
+    for sub in substeps_list:
+        states, wall, counts = run_plant(robot, trajectory, q0, sub, dt, steps, t_start, torque)
+        out["substeps"][str(sub)] = {
+            **_errors(states, reference, robot.nv),
+            "tick_wall_median_us": float(np.median(wall) * 1e6),
+            **counts,
+        }
+    return out
+
+
+def recommend(results: list[dict], bound_q: float, bound_dq: float) -> dict:
+    """The fewest substeps whose q and dq errors are under the bounds on every run."""
+    settings = sorted({int(s) for r in results for s in r["substeps"]})
+    ok = [
+        s
+        for s in settings
+        if all(
+            r["substeps"][str(s)]["q_max_rad"] < bound_q
+            and r["substeps"][str(s)]["dq_max_rad_s"] < bound_dq
+            for r in results
+        )
+    ]
+    choice = min(ok) if ok else None
+    cost = {}
+    if choice is not None:
+        for s in settings:
+            cost[str(s)] = float(
+                np.mean(
+                    [
+                        r["substeps"][str(s)]["tick_wall_median_us"]
+                        / r["substeps"][str(choice)]["tick_wall_median_us"]
+                        for r in results
+                    ]
+                )
+            )
+    return {
+        "bound": {"q_max_rad": bound_q, "dq_max_rad_s": bound_dq},
+        "substeps_meeting_bound": ok,
+        "recommended_substeps": choice,
+        "tick_cost_relative_to_recommended": cost,
+    }
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--presets", nargs="+", default=["spir", "antarctic_auv"])
+    parser.add_argument("--duration", type=float, default=10.0, help="seconds of control")
+    parser.add_argument("--substeps", nargs="+", type=int, default=[1, 2, 3, 5, 10])
+    parser.add_argument("--torque", choices=["pd", "replay"], default="pd")
+    parser.add_argument("--bound-q", type=float, default=1e-6, help="rad, max over the run")
+    parser.add_argument("--bound-dq", type=float, default=1e-5, help="rad/s, max over the run")
+    parser.add_argument("--seed", type=int, default=1)
+    args = parser.parse_args(argv)
+    results = [
+        measure(p, args.duration, args.substeps, args.torque, args.seed) for p in args.presets
+    ]
+    report = {"runs": results, "recommendation": recommend(results, args.bound_q, args.bound_dq)}
+    json.dump(report, sys.stdout, indent=2)
+    print()
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
