@@ -26,14 +26,35 @@ inverse dynamics (``swell.robots.dynamics.torque_split``, Eq. 5.8) for the PD ac
 
     qdd* = qdd_r + Kv (dq_r - dq) + Kp (q_r - q),   q_r(t) = q_home + A sin(2 pi f t + phase),
 
-evaluated on each integrator's *own* state (so a difference in the arm's state is what the
-integrator caused, not an open-loop drift of an unstable pendulum). ``--torque replay`` instead
-replays the applied torques of a short WLN run of the Chapter 5 scenario open-loop.
+evaluated on each integrator's *own* state, as a controller would. Replaying a logged torque
+history open-loop (e.g. the ``tau_applied`` of a WLN run) is not a usable measure: the arm under
+an open-loop torque is an unstable chain of pendulums, so any difference (the log's own state,
+a restart) grows until the arm tumbles into its limits, whatever the integrator; tried on
+``ch5_pjtm`` for 5 s, every setting and the reference ended hundreds of radians apart.
 
 Usage (from the repository root):
 
     PYTHONPATH=src python scripts/torque_plant_accuracy.py                # 10 s, both presets
     PYTHONPATH=src python scripts/torque_plant_accuracy.py --duration 2 --substeps 1 2 5
+    PYTHONPATH=src python scripts/torque_plant_accuracy.py --scenario  # + ch5_pjtm closed loop
+
+Findings (Sawyer, dt 0.01 s, 10 s runs, seed 1; max over the run of |q|, |dq| differences):
+
+    substeps                      1        2        3        5        10
+    PD law, spir       q rad   5.2e-7   3.1e-8   6.0e-9   7.7e-10  4.8e-11
+    PD law, antarctic  q rad   5.0e-7   3.0e-8   5.8e-9   7.4e-10  4.6e-11
+    PD kp 400, spir    q rad   1.5e-7   9.5e-9   1.9e-9   2.4e-10  1.5e-11
+    ch5 WLN / PJTM L10 q rad   5.3e-6   3.3e-7   6.6e-8   8.6e-9   5.0e-10  (vs 20 substeps)
+    ch5 worst          dq rad/s 1.3e-5  8.1e-7   1.6e-7   2.1e-8   1.3e-9
+    ch5 worst     tau_applied Nm 3.3e-5 2.1e-6   4.1e-7   5.3e-8   3.1e-9
+    cost per tick (uncontended)  90 us   137 us   174 us   244 us   431 us
+
+The reference's own error (rtol 1e-11 against 1e-13) is below 1e-14 rad. Bound: joint position
+error < 1e-6 rad (1 um at Sawyer's 1 m reach, three orders below the tracking errors the
+scenarios report) and velocity < 1e-5 rad/s over 10 s, with a factor 10 to spare for longer runs,
+other arms and livelier controllers. The cheapest setting that meets it everywhere is 3 substeps
+(the closed-loop Chapter 5 controllers are the demanding case: 2 substeps give 3.3e-7 rad there),
+2.5x cheaper per tick than the default 10 and 1.4x cheaper than 5.
 
 The tests in ``tests/test_torque_plant_reference.py`` import ``ReferenceDynamics`` from here and
 check it against a second, Euler-angle-chain reference on an analytic base motion.
@@ -224,18 +245,6 @@ class PDTracking:
         return torque_split(robot, q, dq, ddq, base).total
 
 
-def _wln_replay(duration: float) -> tuple[np.ndarray, np.ndarray, float]:
-    """Applied torques, initial state and start time of a WLN run of the Chapter 5 scenario."""
-    from swell.sim.scenario import load_scenario
-    from swell.sim.study import run_scenario
-
-    scenario = load_scenario("ch5_pjtm").shortened(duration, tuning_duration=1.0)
-    scenario.methods = [m for m in scenario.methods if m.name == "wln"]
-    log = run_scenario(scenario).methods["wln"].log
-    n = log.n
-    return log.tau_applied[:n].copy(), log.q[0].copy(), float(log.t[0])
-
-
 # ---------------------------------------------------------------------------- the comparison
 def _base_state(trajectory, t: float):
     from swell.robots.dynamics import BaseState
@@ -296,7 +305,7 @@ def _errors(states: np.ndarray, reference: np.ndarray, nv: int) -> dict:
     }
 
 
-def measure(preset, duration, substeps_list, torque_kind="pd", seed=1, dt=0.01):
+def measure(preset, duration, substeps_list, seed=1, dt=0.01, kp=25.0, kv=10.0):
     """Errors of each substeps setting against the reference on one preset; JSON-able dict."""
     from swell.motion import generate
     from swell.robots import load
@@ -305,18 +314,9 @@ def measure(preset, duration, substeps_list, torque_kind="pd", seed=1, dt=0.01):
     steps = int(round(duration / dt))
     t_start = 1.0
     trajectory = generate(preset, duration=duration + t_start + 1.0, rate=1 / dt, seed=seed)
-    if torque_kind == "pd":
-        q0 = robot.home.copy()
-        amplitude = np.array([0.4, 0.3, 0.4, 0.3, 0.5, 0.5, 0.5])
-        torque = PDTracking(q0, amplitude)
-        q0 = torque.reference(t_start)[0]
-    elif torque_kind == "replay":
-        torque, q0, t0 = _wln_replay(duration + 1.0)
-        torque, steps = torque[:steps], min(steps, torque.shape[0])
-        t_start = t0
-        trajectory = generate(preset, duration=duration + t_start + 1.0, rate=1 / dt, seed=seed)
-    else:
-        raise ValueError(f"unknown torque {torque_kind!r}")
+    amplitude = np.array([0.4, 0.3, 0.4, 0.3, 0.5, 0.5, 0.5])
+    torque = PDTracking(robot.home.copy(), amplitude, kp=kp, kv=kv)
+    q0 = torque.reference(t_start)[0]
 
     start = time.perf_counter()
     reference, evaluations = run_reference(robot, trajectory, q0, dt, steps, t_start, torque)
@@ -326,7 +326,7 @@ def measure(preset, duration, substeps_list, torque_kind="pd", seed=1, dt=0.01):
     )
     out = {
         "preset": preset,
-        "torque": torque_kind,
+        "torque": f"computed-torque PD tracking of a joint sinusoid (kp {kp:g}, kv {kv:g})",
         "duration_s": steps * dt,
         "dt_s": dt,
         "reference": {
@@ -349,37 +349,102 @@ def measure(preset, duration, substeps_list, torque_kind="pd", seed=1, dt=0.01):
     return out
 
 
-def recommend(results: list[dict], bound_q: float, bound_dq: float) -> dict:
-    """The fewest substeps whose q and dq errors are under the bounds on every run."""
+def tick_cost(substeps_list, duration: float = 1.0, repeats: int = 5, dt: float = 0.01) -> dict:
+    """Wall time per ``TorquePlant.apply`` (us) for each substeps setting, on SPIR motion under
+    the PD law (only ``apply`` is timed): the settings are timed in turn, ``repeats`` rounds of
+    ``duration`` seconds each, and the fastest round's mean is kept (the machines here are
+    shared: the minimum is the cost, the rest is other people's load)."""
+    from swell.motion import generate
+    from swell.robots import load
+
+    robot = load("sawyer")
+    steps = int(round(duration / dt))
+    trajectory = generate("spir", duration=duration + 2.0, rate=1 / dt, seed=1)
+    law = PDTracking(robot.home.copy(), np.full(robot.nv, 0.3))
+    q0 = law.reference(0.0)[0]
+    best = {s: np.inf for s in substeps_list}
+    for _ in range(repeats):
+        for sub in substeps_list:
+            _, wall, counts = run_plant(robot, trajectory, q0, sub, dt, steps, 0.0, law)
+            if counts["limits"] or counts["torque_clips"]:
+                raise RuntimeError("the timing run reached a limit: its cost is not the plain one")
+            best[sub] = min(best[sub], float(wall.mean()))
+    return {str(s): best[s] * 1e6 for s in substeps_list}
+
+
+def recommend(
+    results: list[dict], cost_us: dict, bound_q: float, bound_dq: float, margin: float
+) -> dict:
+    """The fewest substeps whose q and dq errors are under bound / margin on every run (the
+    margin covers longer runs, other robots and livelier controllers than measured here).
+    A run is a dict with ``substeps`` -> {setting: {"q_max_rad", "dq_max_rad_s"}}."""
     settings = sorted({int(s) for r in results for s in r["substeps"]})
+
+    def worst(s: int, key: str) -> float:
+        return max(r["substeps"][str(s)][key] for r in results)
+
     ok = [
         s
         for s in settings
-        if all(
-            r["substeps"][str(s)]["q_max_rad"] < bound_q
-            and r["substeps"][str(s)]["dq_max_rad_s"] < bound_dq
-            for r in results
-        )
+        if worst(s, "q_max_rad") < bound_q / margin and worst(s, "dq_max_rad_s") < bound_dq / margin
     ]
     choice = min(ok) if ok else None
-    cost = {}
-    if choice is not None:
-        for s in settings:
-            cost[str(s)] = float(
-                np.mean(
-                    [
-                        r["substeps"][str(s)]["tick_wall_median_us"]
-                        / r["substeps"][str(choice)]["tick_wall_median_us"]
-                        for r in results
-                    ]
-                )
-            )
     return {
-        "bound": {"q_max_rad": bound_q, "dq_max_rad_s": bound_dq},
-        "substeps_meeting_bound": ok,
+        "bound": {"q_max_rad": bound_q, "dq_max_rad_s": bound_dq, "margin": margin},
+        "worst_error": {
+            str(s): {"q_max_rad": worst(s, "q_max_rad"), "dq_max_rad_s": worst(s, "dq_max_rad_s")}
+            for s in settings
+        },
+        "substeps_meeting_bound_with_margin": ok,
         "recommended_substeps": choice,
-        "tick_cost_relative_to_recommended": cost,
+        "tick_cost_us": cost_us,
+        "tick_cost_relative_to_recommended": (
+            {s: c / cost_us[str(choice)] for s, c in cost_us.items()} if choice else {}
+        ),
     }
+
+
+def scenario_check(substeps_list, duration: float = 10.0, finest: int = 20) -> dict:
+    """The Chapter 5 scenario (``ch5_pjtm``, WLN and PJTM L = 10, closed loop) run with each
+    substeps setting against the same run at ``finest`` substeps (RK4 converges at fourth order,
+    so that run is ~(10/finest)^4 closer to the exact one than the default): the largest joint
+    position and applied-torque differences over the run and the change of the Table 5.2
+    metrics. The controllers here are the real ones, stiffer than the PD law above."""
+    from dataclasses import replace
+
+    from swell.sim.scenario import load_scenario
+    from swell.sim.study import run_scenario
+
+    base = load_scenario("ch5_pjtm").shortened(duration, tuning_duration=1.0)
+    base.methods = [m for m in base.methods if m.name in ("wln", "pjtm_L10")]
+    runs = {}
+    for sub in sorted({*substeps_list, finest}):
+        result = run_scenario(replace(base, plant_substeps=sub))
+        runs[sub] = {
+            name: (
+                m.log.q[: m.log.n].copy(),
+                m.log.dq[: m.log.n].copy(),
+                m.log.tau_applied[: m.log.n].copy(),
+                m.metrics["position_error_mm"]["mean"],
+                m.metrics["sum_abs_torque_Nm"]["mean"],
+                m.metrics["plant_torque_clips"],
+            )
+            for name, m in result.methods.items()
+        }
+    out = {"scenario": "ch5_pjtm", "duration_s": duration, "against_substeps": finest}
+    for sub in substeps_list:
+        out[str(sub)] = {}
+        for name, (q, dq, tau, pos, torque, clips) in runs[sub].items():
+            q_f, dq_f, tau_f, pos_f, torque_f, _ = runs[finest][name]
+            out[str(sub)][name] = {
+                "q_max_rad": float(np.abs(q - q_f).max()),
+                "dq_max_rad_s": float(np.abs(dq - dq_f).max()),
+                "tau_max_Nm": float(np.abs(tau - tau_f).max()),
+                "position_error_mm_mean_change": float(pos - pos_f),
+                "sum_abs_torque_Nm_mean_change": float(torque - torque_f),
+                "torque_clips": int(clips),
+            }
+    return out
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -387,15 +452,30 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--presets", nargs="+", default=["spir", "antarctic_auv"])
     parser.add_argument("--duration", type=float, default=10.0, help="seconds of control")
     parser.add_argument("--substeps", nargs="+", type=int, default=[1, 2, 3, 5, 10])
-    parser.add_argument("--torque", choices=["pd", "replay"], default="pd")
     parser.add_argument("--bound-q", type=float, default=1e-6, help="rad, max over the run")
     parser.add_argument("--bound-dq", type=float, default=1e-5, help="rad/s, max over the run")
+    parser.add_argument("--margin", type=float, default=10.0, help="error < bound / margin")
     parser.add_argument("--seed", type=int, default=1)
+    parser.add_argument("--kp", type=float, default=25.0, help="PD law, 1/s^2")
+    parser.add_argument("--kv", type=float, default=10.0, help="PD law, 1/s")
+    parser.add_argument(
+        "--scenario",
+        action="store_true",
+        help="also run ch5_pjtm (WLN, PJTM L=10) at each setting against 20 substeps",
+    )
     args = parser.parse_args(argv)
     results = [
-        measure(p, args.duration, args.substeps, args.torque, args.seed) for p in args.presets
+        measure(p, args.duration, args.substeps, args.seed, kp=args.kp, kv=args.kv)
+        for p in args.presets
     ]
-    report = {"runs": results, "recommendation": recommend(results, args.bound_q, args.bound_dq)}
+    report = {"runs": results}
+    judged = list(results)
+    if args.scenario:
+        report["scenario"] = scenario = scenario_check(args.substeps, args.duration)
+        for name in scenario[str(args.substeps[0])]:
+            judged.append({"substeps": {str(s): scenario[str(s)][name] for s in args.substeps}})
+    cost = tick_cost(args.substeps)
+    report["recommendation"] = recommend(judged, cost, args.bound_q, args.bound_dq, args.margin)
     json.dump(report, sys.stdout, indent=2)
     print()
     return 0

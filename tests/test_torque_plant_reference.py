@@ -379,5 +379,7 @@ def test_script_measures_sea_state_runs():
     one, five = out["substeps"]["1"], out["substeps"]["5"]
     assert five["q_max_rad"] < one["q_max_rad"] / 100
     assert one["q_max_rad"] < 1e-6 and one["torque_clips"] == 0 and one["limits"] == 0
-    rec = accuracy.recommend([out], 1e-6, 1e-5)
+    rec = accuracy.recommend([out], {"1": 1.0, "5": 2.0}, 1e-6, 1e-5, margin=1.0)
     assert rec["recommended_substeps"] == 1
+    rec = accuracy.recommend([out], {"1": 1.0, "5": 2.0}, 1e-10, 1e-9, margin=1.0)
+    assert rec["recommended_substeps"] in (5, None)
