@@ -17,9 +17,9 @@ tick, so the right-hand side is smooth only inside one) with ``scipy.integrate.s
 (DOP853, rtol 1e-11, atol 1e-12 by default). Its own accuracy is reported too: the same run at
 tolerances 100x tighter (``reference_self_error``).
 
-Both integrations see the same base: the plant the samples ``TorquePlantConfig.build`` takes at
-half-substep spacing from the ``BaseTrajectory`` (100 Hz sea-state data, Hermite/SLERP
-interpolation), the reference ``BaseTrajectory.sample(t)`` at whatever t the integrator asks.
+Both integrations see the same base: the plant gets the samples ``TorquePlantConfig.build``
+takes, at half-substep spacing, from the ``BaseTrajectory`` (100 Hz sea-state data, Hermite/SLERP
+interpolation), and the reference the same interpolation at whatever t its integrator asks.
 
 The torque is realistic and closed-loop: each tick, the computed torque of the moving-base
 inverse dynamics (``swell.robots.dynamics.torque_split``, Eq. 5.8) for the PD acceleration
@@ -30,7 +30,7 @@ evaluated on each integrator's *own* state, as a controller would. Replaying a l
 history open-loop (e.g. the ``tau_applied`` of a WLN run) is not a usable measure: the arm under
 an open-loop torque is an unstable chain of pendulums, so any difference (the log's own state,
 a restart) grows until the arm tumbles into its limits, whatever the integrator; tried on
-``ch5_pjtm`` for 5 s, every setting and the reference ended hundreds of radians apart.
+``ch5_pjtm`` for 5 s, every setting left the logged path and ran into the end stops.
 
 Usage (from the repository root):
 
@@ -47,14 +47,15 @@ Findings (Sawyer, dt 0.01 s, 10 s runs, seed 1; max over the run of |q|, |dq| di
     ch5 WLN / PJTM L10 q rad   5.3e-6   3.3e-7   6.6e-8   8.6e-9   5.0e-10  (vs 20 substeps)
     ch5 worst          dq rad/s 1.3e-5  8.1e-7   1.6e-7   2.1e-8   1.3e-9
     ch5 worst     tau_applied Nm 3.3e-5 2.1e-6   4.1e-7   5.3e-8   3.1e-9
-    cost per tick (uncontended)  90 us   137 us   174 us   244 us   431 us
+    cost per step (uncontended)  96 us   134 us   163 us   238 us   413 us
 
 The reference's own error (rtol 1e-11 against 1e-13) is below 1e-14 rad. Bound: joint position
 error < 1e-6 rad (1 um at Sawyer's 1 m reach, three orders below the tracking errors the
 scenarios report) and velocity < 1e-5 rad/s over 10 s, with a factor 10 to spare for longer runs,
 other arms and livelier controllers. The cheapest setting that meets it everywhere is 3 substeps
-(the closed-loop Chapter 5 controllers are the demanding case: 2 substeps give 3.3e-7 rad there),
-2.5x cheaper per tick than the default 10 and 1.4x cheaper than 5.
+(the closed-loop Chapter 5 controllers, ``--scenario``, are the demanding case: 2 substeps give
+3.3e-7 rad there; on the PD runs alone the script picks 2), 2.5x cheaper per tick than the
+default 10 and 1.5x cheaper than 5.
 
 The tests in ``tests/test_torque_plant_reference.py`` import ``ReferenceDynamics`` from here and
 check it against a second, Euler-angle-chain reference on an analytic base motion.
@@ -254,15 +255,19 @@ def _base_state(trajectory, t: float):
 
 
 def run_plant(robot, trajectory, q0, substeps, dt, steps, t_start, torque):
-    """The plant's run: states (steps + 1, 2 nv) and wall seconds per ``apply`` (steps,).
+    """The plant's run: states (steps + 1, 2 nv) and wall seconds per ``step`` (steps,).
 
-    ``torque`` is either an array (steps, nv) replayed open-loop or a law
+    The base is sampled as ``TorquePlantConfig.build`` samples it (every half substep over the
+    run, by ``BaseTrajectory.sample``) and handed to ``TorquePlant.step`` tick by tick: the
+    integrator itself, without the actuator model or the end-stop options a configured plant
+    may add in ``apply``. ``torque`` is either an array (steps, nv) replayed open-loop or a law
     ``(robot, t, q, dq, BaseState) -> tau`` evaluated on the plant's own state."""
-    from swell.control.base import Command
-    from swell.sim.torque_plant import TorquePlantConfig
+    from swell.sim.torque_plant import BaseSamples, TorquePlant
 
-    config = TorquePlantConfig(substeps=substeps, gravity_world=tuple(GRAVITY_WORLD))
-    plant = config.build(robot, dt, q0, trajectory, t_start, steps)
+    span = 2 * substeps
+    fine_times = t_start + np.arange(steps * span + 1) * (dt / span)
+    fine = trajectory.sample(np.clip(fine_times, trajectory.t[0], trajectory.t[-1]))
+    plant = TorquePlant(robot, dt, q0, substeps=substeps, gravity_world=GRAVITY_WORLD)
     states = [np.concatenate((plant.q, plant.dq))]
     wall = np.empty(steps)
     for k in range(steps):
@@ -271,9 +276,15 @@ def run_plant(robot, trajectory, q0, substeps, dt, steps, t_start, torque):
             tau = torque(robot, t, plant.q, plant.dq, _base_state(trajectory, t))
         else:
             tau = torque[k]
-        command = Command(np.zeros(robot.nv), joint_torque=tau)
+        tick = slice(k * span, k * span + span + 1)
+        samples = BaseSamples(
+            fine.rotation[tick],
+            fine.twist_world[tick],
+            fine.acceleration_world[tick],
+            fine.quaternion[tick],
+        )
         start = time.perf_counter()
-        plant.apply(command, k)
+        plant.step(tau, samples)
         wall[k] = time.perf_counter() - start
         states.append(np.concatenate((plant.q, plant.dq)))
     return np.array(states), wall, {"torque_clips": plant.torque_clips, "limits": plant.limit_hits}
@@ -350,8 +361,8 @@ def measure(preset, duration, substeps_list, seed=1, dt=0.01, kp=25.0, kv=10.0):
 
 
 def tick_cost(substeps_list, duration: float = 1.0, repeats: int = 5, dt: float = 0.01) -> dict:
-    """Wall time per ``TorquePlant.apply`` (us) for each substeps setting, on SPIR motion under
-    the PD law (only ``apply`` is timed): the settings are timed in turn, ``repeats`` rounds of
+    """Wall time per ``TorquePlant.step`` (us) for each substeps setting, on SPIR motion under
+    the PD law (only ``step`` is timed): the settings are timed in turn, ``repeats`` rounds of
     ``duration`` seconds each, and the fastest round's mean is kept (the machines here are
     shared: the minimum is the cost, the rest is other people's load)."""
     from swell.motion import generate
