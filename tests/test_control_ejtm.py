@@ -293,6 +293,7 @@ def test_scenario_checks_wrench_and_methods():
         )
 
 
+@pytest.mark.slow
 def test_ejtm_reconfigures_to_hold_a_payload_with_less_torque(sawyer):
     """Section 6.4.1 (and the real-Sawyer test of Figs. 6.6-6.7): holding a fixed end-effector
     pose under a 5 kg payload, EJTM reconfigures the arm and needs less joint torque, where WLN

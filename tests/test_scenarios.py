@@ -32,6 +32,7 @@ def test_the_thesis_scenarios_are_shipped():
     assert set(SHIPPED) <= set(shipped_scenarios())
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["ch4_unconstrained", "ch4_relative_motion", "ch4_moving_base"])
 def test_peec_below_pid_on_a_short_run(name):
     scenario = load_scenario(name).shortened(4.0, tuning_duration=1.0)
@@ -44,6 +45,7 @@ def test_peec_below_pid_on_a_short_run(name):
     jsonschema.validate(result.metrics_document(), METRICS_SCHEMA)
 
 
+@pytest.mark.slow
 def test_constrained_peec_within_limits_and_ahead_of_unconstrained():
     scenario = load_scenario("ch4_constrained").shortened(8.0, tuning_duration=1.0)
     result = run_scenario(scenario)
@@ -57,6 +59,7 @@ def test_constrained_peec_within_limits_and_ahead_of_unconstrained():
         assert metrics["joint_speed_violations"] == 0
 
 
+@pytest.mark.slow
 def test_latency_sweep_keys_and_stability():
     scenario = load_scenario("ch4_latency").shortened(2.5, tuning_duration=0.5)
     scenario.sweep.latency_ms = [0.0, 30.0]
@@ -77,6 +80,7 @@ def test_latency_sweep_keys_and_stability():
     jsonschema.validate(result.metrics_document(), METRICS_SCHEMA)
 
 
+@pytest.mark.slow
 def test_swell_run_writes_metrics_report_and_plots(tmp_path):
     """A user's own scenario file (the shipped one with a small tuning grid) through the CLI."""
     text = resources.files("swell.sim.scenarios").joinpath("ch4_moving_base.toml").read_text()
@@ -132,6 +136,7 @@ def test_bad_scenario_files_name_the_key(edit, message):
         parse_scenario(data)
 
 
+@pytest.mark.slow
 def test_a_line_that_leaves_the_workspace_names_the_key():
     data = _shipped("ch4_unconstrained")
     data["reference"]["end"] = [2.5, 0.2, 0.3]

@@ -39,6 +39,7 @@ def _run(robot, controller, base, forecaster, duration=5.0, **cfg):
     return log, run_metrics(log, skip=0.5)
 
 
+@pytest.mark.slow
 def test_perfect_forecast_without_limits_tracks_to_nearly_zero(sawyer, sea):
     no_limits = JointResolver(sawyer, DT, velocity_limit=np.full(7, 100.0))
     peec = PEEC(sawyer, no_limits, 10, 1.0, 1e-3, constrained=False)
@@ -47,6 +48,7 @@ def test_perfect_forecast_without_limits_tracks_to_nearly_zero(sawyer, sea):
     assert metrics["angle_error_deg"]["mean"] < 0.05
 
 
+@pytest.mark.slow
 def test_peec_with_arma_forecast_beats_pid_on_a_moving_base(sawyer, sea):
     _, pid = _run(sawyer, PID(sawyer, JointResolver(sawyer, DT)), sea, None)
     _, ff = _run(
@@ -69,6 +71,7 @@ def test_peec_with_arma_forecast_beats_pid_on_a_moving_base(sawyer, sea):
     assert pred["position_error_mm"]["mean"] < ff["position_error_mm"]["mean"]
 
 
+@pytest.mark.slow
 def test_constrained_peec_holds_a_10_rpm_cap(sawyer, sea):
     cap = np.full(7, 10 * 2 * np.pi / 60)
     peec = PEEC(sawyer, JointResolver(sawyer, DT, velocity_limit=cap), 10, 1.0, 0.1)

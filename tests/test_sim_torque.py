@@ -128,6 +128,7 @@ def _short(methods: list[str], duration: float):
     return scenario
 
 
+@pytest.mark.slow
 def test_ch5_scenario_short_run_within_limits(tmp_path):
     """A few seconds of the Table 5.2 scenario: every method tracks the line, keeps the torque
     and joint limits, and reports the Table 5.2 metric. The thesis has PJTM L = 10 saving 20%
