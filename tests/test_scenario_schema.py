@@ -12,7 +12,12 @@ import pytest
 
 from swell.errors import ScenarioError, SweepError
 from swell.sim.controllers import REGISTRY
-from swell.sim.scenario import load_scenario_data, parse_scenario, shipped_scenarios
+from swell.sim.scenario import (
+    load_scenario_data,
+    parse_scenario,
+    shipped_scenarios,
+    unused_reason,
+)
 from swell.sim.scenario_keys import BY_PATH, METHOD, TABLES, TOP
 from swell.sim.schema import Key, TableSchema, read_table
 from swell.sim.sweep import check_key, set_key
@@ -53,15 +58,31 @@ def _declared_paths(data: dict) -> list[str]:
 
 @pytest.mark.parametrize("name", ["ch4_unconstrained", "ch6_heavy_lifting", "ch4_latency"])
 def test_the_sweep_key_check_accepts_exactly_what_the_loader_reads(name):
-    """Every declared key passes the sweep's check, and the loader really reads it: a value of
-    the wrong type there is refused. Undeclared keys are refused by both."""
+    """Every declared key the scenario's loops use passes the sweep's check, and the loader
+    really reads it: a value of the wrong type there is refused. A declared key they do not use
+    (``plant.lag`` in a torque-level scenario) is refused by both, as are undeclared keys."""
     data, source = load_scenario_data(name)
+    scenario = parse_scenario(data, source)
+    used = unused = 0
     for path in _declared_paths(data):
-        check_key(data, path, source)
+        table, _, key = path.rpartition(".")
+        table = "methods[]" if table.startswith("methods[") else table
+        why = unused_reason(table, key, scenario.methods, scenario.forecast_model)
         probe = copy.deepcopy(data)
+        if why:
+            unused += 1
+            with pytest.raises(SweepError, match="not used by this scenario"):
+                check_key(data, path, source)
+            set_key(probe, path, 1)
+            with pytest.raises(ScenarioError, match="not used by this scenario|must be"):
+                parse_scenario(probe, source)
+            continue
+        used += 1
+        check_key(data, path, source)
         set_key(probe, path, {"not": "a value of any declared kind"})
         with pytest.raises(ScenarioError):
             parse_scenario(probe, source)
+    assert used > 10 and unused > 0
     for path in ("base.hss", "sensor.latencyy", "methods[0].horizonn", "plant.lag.x"):
         with pytest.raises(SweepError, match="unknown parameter key|is the value"):
             check_key(data, path, source)
@@ -72,6 +93,28 @@ def test_the_sweep_key_check_accepts_exactly_what_the_loader_reads(name):
             continue
         with pytest.raises(ScenarioError):
             parse_scenario(probe, source)
+
+
+def test_keys_a_loop_does_not_read_are_refused_naming_the_key():
+    data, source = load_scenario_data("ch6_moving_base")
+    for key, value in [("plant", {"lag": 0.05}), ("pid", {"kp": 3.0}), ("limits", {})]:
+        probe = copy.deepcopy(data)
+        probe[key] = value
+        if not value:
+            probe[key] = {"joint_speed_rpm": 10.0}
+        with pytest.raises(ScenarioError, match="not used by this scenario") as info:
+            parse_scenario(probe, source)
+        assert info.value.key.startswith(key)
+    probe = copy.deepcopy(data)
+    probe["warmup"] = 2.0  # the forecast is the true motion: no warm-up
+    with pytest.raises(ScenarioError, match="'warmup' is not used"):
+        parse_scenario(probe, source)
+    kinematic, source = load_scenario_data("ch4_unconstrained")
+    kinematic["pd"] = {"kp": 10.0}
+    with pytest.raises(ScenarioError, match="'pd.kp' is not used"):
+        parse_scenario(kinematic, source)
+    with pytest.raises(SweepError, match="not used by this scenario"):
+        check_key(data, "plant.lag", source)
 
 
 def test_read_table_names_the_key_and_applies_defaults():

@@ -129,6 +129,8 @@ class Scenario:
     plant_substeps: int = 10  # RK4 substeps per control tick of the torque plant
     wrench: WrenchSpec | None = None  # external wrench on the arm (Chapter 6)
     data: dict = field(default_factory=dict, repr=False)  # the TOML data it was parsed from
+    plant: dict = field(default_factory=dict)  # the [plant] table's values (torque plant options)
+    initial: dict = field(default_factory=dict)  # the [initial] table's values (q or seed)
 
     @property
     def dt(self) -> float:
@@ -295,42 +297,48 @@ def _check_methods(methods: list[MethodSpec], wrench: WrenchSpec | None) -> None
 _LEVEL_NAMES = {"kinematic": "velocity-level", "torque": "torque-level"}
 
 
-def _refuse(where: str, why: str) -> None:
-    raise ScenarioError(f"'{where}' is not used by this scenario: {why}; remove it", where)
+def unused_reason(path: str, name: str, methods: list[MethodSpec], forecast_model: str) -> str:
+    """Why key ``name`` of table ``path`` ("" for the top level) would not be read by this
+    scenario's loops ("" if it would): a key of one control level (``plant.lag``, ``[pd]``...)
+    without methods of that level, forecaster keys where no method forecasts (or the forecast is
+    the true motion), the warm-up where no run has one."""
+    levels = {"torque" if m.torque_level else "kinematic" for m in methods}
+    table = keys.BY_PATH.get(path)
+    if table is not None:
+        declared = {k.name: k for k in table.all_keys()}
+        level = table.level_of(declared[name]) if name in declared else table.level
+        if level and level not in levels:
+            return f"only {_LEVEL_NAMES[level]} methods read it, and it has none"
+    if path == "forecast":
+        if not any(m.horizon > 0 for m in methods):
+            return "no method forecasts the base (horizon 0)"
+        if forecast_model == "perfect" and name in ("window", "kalman"):
+            return "the forecast is the true motion ('perfect')"
+    if path == "" and name == "warmup" and levels == {"torque"}:
+        if not _online_forecast(methods, forecast_model):
+            return "torque-level runs without an online forecaster start at once"
+    return ""
 
 
 def _refuse_unused(data: dict, methods: list[MethodSpec], forecast_model: str) -> None:
-    """A key the scenario's loops would not read is an error, never silently ignored: a key of
-    one control level (``plant.lag``, ``[pd]``...) in a scenario without methods of that level,
-    forecaster keys where no method forecasts (or the forecast is the true motion), and the
-    warm-up where no run has one."""
-    levels = {"torque" if m.torque_level else "kinematic" for m in methods}
+    """Every key the file gives must be read: ``ScenarioError`` naming the first that is not
+    (``unused_reason``)."""
     for table in keys.TABLES:
-        if table.path in ("", keys.METHOD.path):
+        if table.path == keys.METHOD.path:
             continue
         head, _, sub = table.path.partition(".")
-        node = data.get(head)
+        node = data if not head else data.get(head)
         node = node.get(sub) if sub and isinstance(node, dict) else node
         if not isinstance(node, dict):
             continue
-        for key in table.keys_for(node):
-            level = table.level_of(key)
-            if key.name in node and level and level not in levels:
-                _refuse(
-                    f"{table.path}.{key.name}",
-                    f"only {_LEVEL_NAMES[level]} methods read it, and it has none",
+        names = [k.name for k in table.keys_for(node) if k.name in node]
+        for name in names:
+            why = unused_reason(table.path, name, methods, forecast_model)
+            if why:
+                where = f"{table.path}.{name}" if table.path else name
+                raise ScenarioError(
+                    f"'{where}' is not used by this scenario: {why}; remove it", where
                 )
-    forecast = data.get("forecast", {})
-    if isinstance(forecast, dict):
-        if not any(m.horizon > 0 for m in methods):
-            for name in forecast:
-                _refuse(f"forecast.{name}", "no method forecasts the base (horizon 0)")
-        if forecast_model == "perfect":
-            for name in ("window", "kalman"):
-                if name in forecast:
-                    _refuse(f"forecast.{name}", "the forecast is the true motion ('perfect')")
-    if "warmup" in data and levels == {"torque"} and not _online_forecast(methods, forecast_model):
-        _refuse("warmup", "torque-level runs without an online forecaster start at once")
 
 
 def _online_forecast(methods: list[MethodSpec], forecast_model: str) -> bool:
@@ -349,8 +357,15 @@ def parse_scenario(data: dict, source: str = "") -> Scenario:
     top = read_table(data, keys.TOP)
     tables = {
         t.path: read_table(data.get(t.path, {}), t)
-        for t in (keys.FORECAST, keys.SENSOR, keys.PLANT, keys.PD, keys.LIMITS, keys.PID)
-    }
+        for t in (
+            keys.FORECAST, keys.SENSOR, keys.PLANT, keys.INITIAL, keys.PD, keys.LIMITS, keys.PID
+        )
+    }  # fmt: skip
+    initial = tables["initial"]
+    if initial["q"] is not None and initial["seed"] is not None:
+        raise ScenarioError("give either 'initial.q' or 'initial.seed', not both", "initial.q")
+    if initial["q"] is not None:
+        initial["q"] = _numbers(initial["q"], "initial.q")
     if not isinstance(top["methods"], list) or not top["methods"]:
         raise ScenarioError("'methods' must list at least one method", "methods")
     methods = [_method(m, i) for i, m in enumerate(top["methods"])]
@@ -398,6 +413,8 @@ def parse_scenario(data: dict, source: str = "") -> Scenario:
         plant_substeps=plant["substeps"],
         wrench=wrench,
         data=copy.deepcopy(data),
+        plant=plant,
+        initial=initial,
     )
 
 

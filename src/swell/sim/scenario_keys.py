@@ -20,12 +20,16 @@ SENSOR_NOISES = (
     "angle_noise",
     "linear_velocity_noise",
     "angular_velocity_noise",
+    "linear_acceleration_noise",
+    "angular_acceleration_noise",
 )
 _NOISE_DOCS = {
     "position_noise": "m RMS per axis",
     "angle_noise": "rad RMS per axis",
     "linear_velocity_noise": "m/s RMS per axis",
     "angular_velocity_noise": "rad/s RMS per axis",
+    "linear_acceleration_noise": "m/s^2 RMS per axis (what torque-level methods use)",
+    "angular_acceleration_noise": "rad/s^2 RMS per axis",
 }
 
 
@@ -66,7 +70,7 @@ TOP = TableSchema(
         Key("methods", "list", doc="the methods to compare: an array of [[methods]] tables"),
     ),
     tables=("base", "reference", "forecast", "sensor", "plant", "pd", "limits", "pid",
-            "tuning", "sweep", "wrench"),
+            "tuning", "sweep", "wrench", "initial"),
 )  # fmt: skip
 
 BASE = TableSchema(
@@ -149,9 +153,7 @@ SENSOR = TableSchema(
         *(_nonneg(name, 0.0, _NOISE_DOCS[name]) for name in SENSOR_NOISES),
         Key("seed", "int", 0, "seed of the measurement noise"),
     ),
-    "How the base pose and twist are measured (velocity-level methods; torque-level ones get "
-    "the exact base state).",
-    level="kinematic",
+    "How the base is measured: pose, twist and acceleration, late and noisy (both levels).",
 )
 
 PLANT = TableSchema(
@@ -163,9 +165,41 @@ PLANT = TableSchema(
             minimum=0, level="kinematic"),
         Key("substeps", "int", 10, "torque plant: RK4 substeps per control tick", minimum=1,
             level="torque"),
+        Key("torque_delay_steps", "int", 0, "torque plant: ticks between a torque command and "
+            "the actuators", minimum=0, level="torque"),
+        Key("torque_lag", "float", 0.0, "torque plant: time constant of the first-order torque "
+            "loop (s)", minimum=0.0, level="torque"),
+        Key("torque_noise", "float", 0.0, "torque plant: RMS torque noise per joint (N m)",
+            minimum=0.0, level="torque"),
+        Key("seed", "int", 0, "torque plant: seed of the torque noise", level="torque"),
+        Key("end_stops", "bool", True, "torque plant: stop joints at their position limits "
+            "(false: let them pass, as the thesis's simulations did, and count the ticks "
+            "beyond; such a run is marked invalid)", level="torque"),
     ),
     "The simulated arm.",
 )  # fmt: skip
+
+INITIAL = TableSchema(
+    "initial",
+    (
+        Key(
+            "q",
+            "list",
+            None,
+            "the initial joint positions (rad), one per joint; the arm starts at rest there",
+        ),
+        Key(
+            "seed",
+            "int",
+            None,
+            "a random start with the end-effector on the reference at "
+            "t = 0: inverse kinematics from a seeded random configuration (another point of the "
+            "null space)",
+        ),
+    ),
+    "Where the arm starts (default: inverse kinematics from the robot's home configuration). "
+    "Give `q` or `seed`, not both.",
+)
 
 PD = TableSchema(
     "pd",
@@ -231,7 +265,7 @@ SWEEP = TableSchema(
 
 SWEEP_NOISE = TableSchema(
     "sweep.noise",
-    tuple(_nonneg(name, 0.0, _NOISE_DOCS[name]) for name in SENSOR_NOISES),
+    tuple(_nonneg(name, 0.0, _NOISE_DOCS[name]) for name in SENSOR_NOISES[:4]),
     "The sensor noise of the noisy condition.",
 )
 
@@ -264,7 +298,7 @@ METHOD = TableSchema(
 )
 
 TABLES: tuple[TableSchema, ...] = (
-    TOP, BASE, REFERENCE, FORECAST, SENSOR, PLANT, PD, LIMITS, PID, TUNING, SWEEP, SWEEP_NOISE,
-    WRENCH, METHOD,
+    TOP, BASE, REFERENCE, FORECAST, SENSOR, PLANT, INITIAL, PD, LIMITS, PID, TUNING, SWEEP,
+    SWEEP_NOISE, WRENCH, METHOD,
 )  # fmt: skip
 BY_PATH = {t.path: t for t in TABLES}

@@ -1,11 +1,17 @@
 """The base as the controller sees it: the true base motion, late and noisy.
 
 The base sensor samples at the control rate and gives a ``BaseMotionMeasurement``: the base
-pose, its twist and its acceleration (world frame). Latency is a whole number of control steps (the
-requested latency is rounded to the nearest step; ``latency_steps`` says what was used). Noise is
-white and Gaussian, from a seeded generator: position (m RMS per axis), orientation (rad RMS per
-axis, applied as a small rotation in the base frame), and the base twist (m/s and rad/s RMS per
-axis), which a velocity sensor (an IMU with a DVL, say) would give.
+pose, its twist and its acceleration (world frame). Velocity-level and torque-level loops use the
+same sensor; the acceleration (what an IMU gives, and what torque-level controllers need for the
+base-induced torques, Eq. 5.8) gets its own white noise.
+
+Latency is a whole number of control steps (the requested latency is rounded to the nearest
+step; ``latency_steps`` says what was used). Noise is white and Gaussian, from a seeded
+generator: position (m RMS per axis), orientation (rad RMS per axis, applied as a small rotation
+in the base frame), the base twist (m/s and rad/s RMS per axis), which a velocity sensor (an IMU
+with a DVL, say) would give, and the base acceleration (m/s^2 and rad/s^2 RMS per axis). The
+acceleration noise is drawn after the others, so adding it leaves the pose and twist noise of a
+given seed as they were.
 """
 
 from __future__ import annotations
@@ -22,7 +28,8 @@ from swell.robots.validation import check_nonnegative_fields
 
 @dataclass(frozen=True)
 class SensorConfig:
-    """Latency (s) and white-noise levels of the base pose and twist measurement."""
+    """Latency (s) and white-noise levels (RMS per axis) of the base measurement: pose (m, rad),
+    twist (m/s, rad/s) and acceleration (m/s^2, rad/s^2)."""
 
     latency: float = 0.0
     position_noise: float = 0.0
@@ -30,6 +37,8 @@ class SensorConfig:
     linear_velocity_noise: float = 0.0
     angular_velocity_noise: float = 0.0
     seed: int = 0
+    linear_acceleration_noise: float = 0.0
+    angular_acceleration_noise: float = 0.0
 
     def __post_init__(self) -> None:
         check_nonnegative_fields(self, "sensor")
@@ -42,6 +51,8 @@ class SensorConfig:
                 self.angle_noise,
                 self.linear_velocity_noise,
                 self.angular_velocity_noise,
+                self.linear_acceleration_noise,
+                self.angular_acceleration_noise,
             )
         )
 
@@ -82,6 +93,16 @@ class BaseSensor:
             axis=1,
         )
         self.twists = twists + noise
+        if accelerations is not None and (
+            config.linear_acceleration_noise or config.angular_acceleration_noise
+        ):
+            accelerations = accelerations + np.concatenate(
+                (
+                    config.linear_acceleration_noise * rng.standard_normal((n, 3)),
+                    config.angular_acceleration_noise * rng.standard_normal((n, 3)),
+                ),
+                axis=1,
+            )
         self.accelerations = accelerations
         # built once: the loop asks for one per tick
         self._poses = [pin.SE3(R, p) for R, p in zip(self.rotations, self.positions, strict=True)]

@@ -24,6 +24,7 @@ from swell.control import PIDGains
 from swell.errors import DivergedError, ScenarioError, UnreachableError
 from swell.robots import Robot, load
 from swell.robots.ik import solve_ik
+from swell.sim.actuator import ActuatorConfig
 from swell.sim.controllers import build_wrench, make_controller, method_settings
 from swell.sim.kinematic_plant import KinematicPlantConfig
 from swell.sim.loop import LoopConfig, run_closed_loop
@@ -172,9 +173,9 @@ class ScenarioRunner:
         check_reachable(scenario, self.robot, self.base)
 
     def loop_config(self, method: MethodSpec, duration: float) -> LoopConfig:
-        """The loop of one run of ``method``: kinematic plant with the scenario's sensor, or the
-        torque plant (with the scenario's wrench) with the base state measured exactly. Only
-        an online forecaster needs the warm-up, so torque-level runs of a scenario without one
+        """The loop of one run of ``method``: the scenario's sensor (both levels), and the
+        kinematic plant or the torque plant (with the scenario's wrench and actuators). Only an
+        online forecaster needs the warm-up, so torque-level runs of a scenario without one
         start at once (velocity-level runs always spend it: the shipped Chapter 4 scenarios are
         defined on that timing)."""
         scenario = self.scenario
@@ -182,9 +183,56 @@ class ScenarioRunner:
             plant = KinematicPlantConfig(scenario.plant_lag, scenario.plant_delay_steps)
             return LoopConfig(scenario.dt, duration, scenario.warmup, sensor=self.sensor,
                               plant=plant)  # fmt: skip
-        plant = TorquePlantConfig(substeps=scenario.plant_substeps, wrench=build_wrench(scenario))
+        options = scenario.plant
+        actuator = ActuatorConfig(
+            options.get("torque_delay_steps", 0),
+            options.get("torque_lag", 0.0),
+            options.get("torque_noise", 0.0),
+            options.get("seed", 0),
+        )
+        plant = TorquePlantConfig(
+            substeps=scenario.plant_substeps,
+            wrench=build_wrench(scenario),
+            actuator=actuator,
+            end_stops=options.get("end_stops", True),
+        )
         warmup = scenario.warmup if scenario.online_forecast else 0.0
-        return LoopConfig(scenario.dt, duration, warmup, sensor=SensorConfig(), plant=plant)
+        return LoopConfig(scenario.dt, duration, warmup, sensor=self.sensor, plant=plant)
+
+    def initial_configuration(self, config: LoopConfig) -> np.ndarray | None:
+        """The scenario's ``[initial]`` start: its ``q``, or for a ``seed`` the inverse
+        kinematics of the reference's first pose from a seeded random configuration (the same
+        end-effector pose, another point of the null space); None: the loop's default (inverse
+        kinematics from the robot's home configuration)."""
+        initial, robot = self.scenario.initial, self.robot
+        if initial.get("q") is not None:
+            q = np.asarray(initial["q"], dtype=float)
+            if q.shape != (robot.nv,):
+                raise ScenarioError(
+                    f"'initial.q' must give {robot.nv} joint positions for {robot.name!r}, "
+                    f"got {q.size}",
+                    "initial.q",
+                )
+            outside = np.flatnonzero((q < robot.lower) | (q > robot.upper))
+            if outside.size:
+                raise ScenarioError(
+                    f"'initial.q': joints {(outside + 1).tolist()} (1-based) are outside their "
+                    "position limits",
+                    "initial.q",
+                )
+            return q
+        if initial.get("seed") is None:
+            return None
+        rng = np.random.default_rng(initial["seed"])
+        T_world_base = self.base.pose(self.base.t[0] + config.warmup)
+        p, R, _ = self.reference.sample(np.zeros(1))
+        target = T_world_base.actInv(pin.SE3(R[0], p[0]))
+        start = robot.random_configuration(rng, margin=0.1)
+        seed = int(rng.integers(2**31))  # the restarts, if the start does not converge
+        try:
+            return solve_ik(robot, target, q_init=start, seed=seed, what="reference pose at t = 0")
+        except UnreachableError as exc:
+            raise ScenarioError(f"'initial.seed' {initial['seed']}: {exc}", "initial.seed") from exc
 
     def run(
         self,
@@ -214,6 +262,7 @@ class ScenarioRunner:
             self.reference,
             config,
             forecaster=forecaster,
+            q0=self.initial_configuration(config),
             name=name,
             progress=progress,
         )

@@ -160,6 +160,18 @@ def set_key(data: dict, key: str, value: Any) -> None:
         node = node[position]
 
 
+def _check_used(data: dict, path: str, name: str, key: str) -> None:
+    """``SweepError`` if the scenario's loops would not read the key (its level, say)."""
+    from swell.sim.scenario import parse_scenario, unused_reason
+
+    scenario = parse_scenario(copy.deepcopy(data))
+    if path == "methods[]":
+        return
+    why = unused_reason(path, name, scenario.methods, scenario.forecast_model)
+    if why:
+        raise SweepError(f"parameter key {key!r} is not used by this scenario: {why}", key)
+
+
 def check_key(data: dict, key: str, source: str = "") -> None:
     """``SweepError`` unless the scenario loader reads ``key`` in this scenario (so a value set
     there is used, not ignored), decided from the declared schema (``swell.sim.scenario_keys``):
@@ -186,6 +198,7 @@ def check_key(data: dict, key: str, source: str = "") -> None:
     elif not rest:
         if head not in {k.name for k in keys.TOP.keys}:
             raise unknown
+        _check_used(data, "", head, key)
         return
     elif head in keys.TOP.tables:
         table, node = keys.BY_PATH[head], data.get(head, {})
@@ -197,6 +210,7 @@ def check_key(data: dict, key: str, source: str = "") -> None:
         if isinstance(leaf, str) and leaf in declared:
             if rest and declared[leaf].kind != "table":
                 raise unknown
+            _check_used(data, table.path, leaf, key)
             return
         sub = f"{table.path}.{leaf}"
         if isinstance(leaf, str) and leaf in table.tables and sub in keys.BY_PATH and rest:
