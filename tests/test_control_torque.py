@@ -212,7 +212,7 @@ def test_pjtm_is_the_time_derivative_of_the_velocity_law(sawyer):
 
 def test_mean_gravity_change_by_hand():
     """Eq. 5.17 for base rolls of 0.1 and 0.3 rad about x from level, and Eqs. 5.18-5.19."""
-    g = 9.81
+    g = 9.80665
     rolls = [0.1, 0.3]
     R_fc = np.array([pin.rpy.rpyToMatrix(a, 0.0, 0.0) for a in rolls])
     # R_x(a)^T [0, 0, -g] = [0, -g sin a, -g cos a]

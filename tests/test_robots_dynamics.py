@@ -23,7 +23,7 @@ from swell.robots import (
 from swell.robots.validation import check_vector
 from swell.sim.torque_plant import TorquePlant
 
-G = np.array([0.0, 0.0, -9.81])
+G = np.array([0.0, 0.0, -9.80665])
 
 
 @pytest.fixture(scope="module", params=["sawyer", "ur3", "robolink"])
@@ -88,7 +88,7 @@ def test_base_accelerating_up_equals_stronger_gravity(robot):
     a = 3.0
     up = BaseState(np.eye(3), np.zeros(6), np.array([0, 0, a, 0, 0, 0]))
     moving = torque_split(robot, q, dq, ddq, up, G)
-    still = torque_split(robot, q, dq, ddq, BaseState(), np.array([0, 0, -(9.81 + a)]))
+    still = torque_split(robot, q, dq, ddq, BaseState(), np.array([0, 0, -(9.80665 + a)]))
     np.testing.assert_allclose(moving.total, still.total, atol=1e-9)
     np.testing.assert_allclose(moving.base, still.gravity - moving.gravity, atol=1e-9)
 
@@ -181,7 +181,7 @@ def test_bad_dynamics_input_is_a_clear_error(bad, sawyer):
 def test_gravity_constant_is_read_only_and_never_shared(sawyer):
     """STANDARD_GRAVITY is one read-only value; whoever keeps a gravity keeps a copy."""
     assert not STANDARD_GRAVITY.flags.writeable
-    np.testing.assert_array_equal(STANDARD_GRAVITY, [0.0, 0.0, -9.81])
+    np.testing.assert_array_equal(STANDARD_GRAVITY, [0.0, 0.0, -9.80665])
     with pytest.raises(ValueError, match="read-only"):
         STANDARD_GRAVITY[2] = -1.0
     wln = WLN(sawyer, 0.01)
@@ -190,7 +190,7 @@ def test_gravity_constant_is_read_only_and_never_shared(sawyer):
         assert kept is not STANDARD_GRAVITY and not np.shares_memory(kept, STANDARD_GRAVITY)
         np.testing.assert_array_equal(kept, STANDARD_GRAVITY)
     wln.gravity_world[2] = -1.0  # one controller's gravity is its own
-    assert STANDARD_GRAVITY[2] == -9.81 and WLN(sawyer, 0.01).gravity_world[2] == -9.81
+    assert STANDARD_GRAVITY[2] == -9.80665 and WLN(sawyer, 0.01).gravity_world[2] == -9.80665
     given = np.array([0.0, 0.0, -3.7])
     checked = check_vector(given, 3, "g")
     assert checked is not given and not np.shares_memory(checked, given)

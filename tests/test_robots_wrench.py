@@ -86,7 +86,7 @@ def test_world_is_the_default_frame_and_payload_is_weight_held_up():
     assert ExternalWrench(W).expressed_in == "world"
     w = ExternalWrench.payload(5.0)
     assert w.expressed_in == "world"
-    np.testing.assert_allclose(w.wrench, [0, 0, 5.0 * 9.81, 0, 0, 0])
+    np.testing.assert_allclose(w.wrench, [0, 0, 5.0 * 9.80665, 0, 0, 0])
     np.testing.assert_allclose(ExternalWrench.payload(2.0, np.array([0, 0, -1.0])).wrench[2], 2.0)
 
 
@@ -116,4 +116,4 @@ def test_bad_wrench_names_the_argument(sawyer, blasting):
         check_wrench(blasting, ExternalWrench(np.ones(6), "virtual_ee", "local"))
     with pytest.raises(InvalidArgumentError, match="an ExternalWrench"):
         check_wrench(sawyer, W)
-    assert STANDARD_GRAVITY[2] == -9.81
+    assert STANDARD_GRAVITY[2] == -9.80665

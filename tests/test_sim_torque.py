@@ -131,9 +131,14 @@ def _short(methods: list[str], duration: float):
 @pytest.mark.slow
 def test_ch5_scenario_short_run_within_limits(tmp_path):
     """A few seconds of the Table 5.2 scenario: every method tracks the line, keeps the torque
-    and joint limits, and reports the Table 5.2 metric. The thesis has PJTM L = 10 saving 20%
-    against WLN; on our models the methods stay within a few per cent of one another (RESULTS.md),
-    which is what this checks. The torque figures are drawn from the logs."""
+    and joint limits, and reports the Table 5.2 metric. The torque figures are drawn from the
+    logs.
+
+    Expected deviation from the thesis, pinned on purpose: Table 5.2 has PJTM L = 10 spending 20%
+    less torque than WLN (a ratio of 0.80). On our models the gravity prediction saves nothing
+    (RESULTS.md, Chapter 5 verdict): the ratio stays within 5% of 1. A change that makes PJTM
+    save torque, or cost more, fails here on purpose, so that RESULTS.md is brought up to date.
+    """
     result = run_scenario(_short(["wln", "pjtm_L0", "pjtm_L10"], 3.0))
     means = {}
     for name, method in result.methods.items():
@@ -146,7 +151,8 @@ def test_ch5_scenario_short_run_within_limits(tmp_path):
         assert np.all(np.abs(method.log.tau_applied[: method.log.n]) <= limit), name
         means[name] = m["sum_abs_torque_Nm"]["mean"]
         assert 10.0 < means[name] < 100.0, name
-    assert abs(means["pjtm_L10"] / means["wln"] - 1) < 0.05
+    thesis_ratio, measured = 0.80, means["pjtm_L10"] / means["wln"]
+    assert abs(measured - 1) < 0.05 and abs(measured - thesis_ratio) > 0.1  # see docstring
     assert result.improvement("pjtm_L10", "sum_abs_torque_Nm") is not None
     assert run_metrics(result.methods["wln"].log)["sum_abs_torque_Nm"]["mean"] > 0
     from swell.report.figures import write_figures

@@ -47,8 +47,8 @@ import pinocchio as pin
 
 from swell.control.base import BaseMeasurement, Reference
 from swell.errors import RobotModelError
+from swell.gravity import STANDARD_GRAVITY
 from swell.robots.dynamics import BaseState
-from swell.robots.gravity import STANDARD_GRAVITY
 from swell.robots.model import Robot
 from swell.robots.validation import check_nonnegative_fields, check_vector
 

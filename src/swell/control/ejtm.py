@@ -73,7 +73,7 @@ from swell.control.joint_limits import limit_penalty, weight_inverse, weight_inv
 from swell.control.pjtm import PJTM, mass_matrix_derivative
 from swell.control.redundancy import Damping, resolve_acceleration
 from swell.errors import InvalidArgumentError
-from swell.robots.gravity import STANDARD_GRAVITY
+from swell.gravity import STANDARD_GRAVITY
 from swell.robots.model import Robot
 from swell.robots.validation import check_nonnegative
 from swell.robots.wrench import ExternalWrench, check_wrench, frame_jacobian, wrench_joint_torque

@@ -80,7 +80,7 @@ from swell.control.base import (
 from swell.control.redundancy import Damping, resolve_acceleration
 from swell.control.wln import TorqueController
 from swell.errors import InvalidArgumentError
-from swell.robots.gravity import STANDARD_GRAVITY
+from swell.gravity import STANDARD_GRAVITY
 from swell.robots.model import Robot
 from swell.robots.validation import check_matrix, check_vector
 

@@ -56,7 +56,7 @@ from swell.control.base import (
 )
 from swell.control.redundancy import Damping, WeightedPseudoinverse
 from swell.errors import InvalidArgumentError
-from swell.robots.gravity import STANDARD_GRAVITY
+from swell.gravity import STANDARD_GRAVITY
 from swell.robots.model import Robot
 from swell.robots.validation import check_nonnegative, check_period, check_vector
 

@@ -29,7 +29,7 @@ from swell.control.base import (
 )
 from swell.control.redundancy import Damping
 from swell.control.wln import WLN, wln_acceleration
-from swell.robots.gravity import STANDARD_GRAVITY
+from swell.gravity import STANDARD_GRAVITY
 from swell.robots.model import Robot
 from swell.robots.wrench import ExternalWrench, check_wrench, wrench_joint_torque
 

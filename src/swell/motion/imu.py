@@ -4,7 +4,7 @@ Sensor model (strapdown IMU rigidly fixed at the base origin, axes along the bas
 
 - gyro: ``omega_B = R^T omega_world`` (rad/s),
 - accelerometer: specific force ``f_B = R^T (p_ddot - g_world)`` (m/s^2) with
-  ``g_world = (0, 0, -9.80665)``, so a level platform at rest reads ``(0, 0, +9.81)``.
+  ``g_world = (0, 0, -9.80665)``, so a level platform at rest reads ``(0, 0, +9.80665)``.
 
 The thesis's vehicles logged IMU data at 50 Hz, linear motion in m/s^2 and angular motion in
 rad/s (Section 3.1.1); :func:`synthesize_imu` produces that, with optional white noise and bias.
@@ -31,7 +31,7 @@ __all__ = ["IMU_UNITS", "ImuNoise", "ImuSeries", "synthesize_imu"]
 IMU_UNITS: dict[str, str] = {
     "t": "s",
     "angular_velocity": "rad/s, base frame",
-    "specific_force": "m/s^2, base frame, gravity included (reads +9.81 on z when level)",
+    "specific_force": "m/s^2, base frame, gravity included (reads +9.80665 on z when level)",
     "orientation": "unitless (x, y, z, w), R_world_base",
 }
 FILE_FORMAT = "swell.ImuSeries"

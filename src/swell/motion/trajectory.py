@@ -35,6 +35,7 @@ from scipy.interpolate import CubicSpline, make_smoothing_spline
 from scipy.spatial.transform import Rotation, Slerp
 
 from swell.errors import InvalidArgumentError, MotionDataError
+from swell.gravity import GRAVITY_ACCELERATION
 from swell.motion.kinematics import angular_acceleration_from_rpy, angular_velocity_from_rpy
 from swell.motion.npz import read_npz, write_npz
 from swell.motion.validation import location, require_finite, require_increasing
@@ -43,7 +44,7 @@ from swell.spatial import quaternion_continuity, quaternion_to_rpy, rpy_to_quate
 __all__ = ["DOF_NAMES", "GRAVITY", "UNITS", "BaseTrajectory"]
 
 DOF_NAMES: tuple[str, ...] = ("x", "y", "z", "roll", "pitch", "yaw")
-GRAVITY: float = 9.80665  # m/s^2, standard gravity; world z is up, g_world = (0, 0, -GRAVITY)
+GRAVITY: float = GRAVITY_ACCELERATION  # m/s^2 (swell.gravity); world z is up, g = (0, 0, -GRAVITY)
 UNITS: dict[str, str] = {
     "t": "s",
     "position": "m",

@@ -51,6 +51,9 @@ KNOWN_METRICS = (
     "saturated_ticks",
     "position_limit_hits",
     "diverged",
+    "valid",
+    "invalid_reason",
+    "torque_roughness_Nm",
     "first_joint_limit_s",
     "first_joint_limit_joint",
     "sum_abs_torque_Nm",
@@ -148,14 +151,16 @@ def sweep_rows(result: SweepResult) -> list[dict[str, Any]]:
         if v.status != "ok":
             row = {**base, "method": "", "status": v.status}
             row.update({path: None for path in metrics})
-            out.append({**row, "diverged": None, "error": v.error})
+            out.append({**row, "diverged": None, "valid": None, "error": v.error})
             continue
         for name, m in v.methods.items():
             row = {**base, "method": name, "status": "ok"}
             row.update({path: metric_value(m["metrics"], path) for path in metrics})
             diverged = bool(m["metrics"].get("diverged", False))
             reason = m["metrics"].get("divergence", "") if diverged else ""
-            out.append({**row, "diverged": diverged, "error": reason or ""})
+            valid = bool(m["metrics"].get("valid", not diverged))
+            reason = reason or ("" if valid else m["metrics"].get("invalid_reason", ""))
+            out.append({**row, "diverged": diverged, "valid": valid, "error": reason or ""})
     return out
 
 
@@ -164,14 +169,14 @@ def sweep_markdown(result: SweepResult, plot: Path | None = None) -> str:
     """``sweep.md``: settings, one table row per variant x method, the failures."""
     keys = [p.key for p in result.parameters]
     columns = sweep_columns(result)
-    header = [*keys, "method", *[h for _, h in columns], "diverged"]
+    header = [*keys, "method", *[h for _, h in columns], "run"]
     rows = []
     for row in sweep_rows(result):
         if row["status"] != "ok":
             continue
         cells = [str(row[k]) for k in keys] + [row["method"]]
         cells += [format_cell(row[path]) for path, _ in columns]
-        cells.append("DIVERGED" if row["diverged"] else "no")
+        cells.append("DIVERGED" if row["diverged"] else "ok" if row["valid"] else "INVALID")
         rows.append(cells)
     params = "; ".join(f"`{p.key}` = {', '.join(map(repr, p.values))}" for p in result.parameters)
     runner = result.runner
@@ -286,7 +291,10 @@ def sweep_console_table(result: SweepResult, metric: str) -> Table:
                 cells.append("-")
             else:
                 value = format_cell(metric_value(entry["metrics"], metric))
-                cells.append(value + (" DIVERGED" if entry["metrics"].get("diverged") else ""))
+                metrics = entry["metrics"]
+                tag = " DIVERGED" if metrics.get("diverged") else ""
+                tag = tag or ("" if metrics.get("valid", True) else " INVALID")
+                cells.append(value + tag)
         table.add_row(*(escape(c) for c in cells))
     return table
 

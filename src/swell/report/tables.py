@@ -77,6 +77,19 @@ def is_diverged(method: MethodResult) -> bool:
     return bool(method.metrics.get("diverged", False) or method.log.diverged)
 
 
+def is_invalid(method: MethodResult) -> bool:
+    """True if the run is not a fair comparison: it diverged, or a joint reached or passed a
+    position limit (``metrics["valid"]``)."""
+    return not method.metrics.get("valid", True) or is_diverged(method)
+
+
+def status_tag(method: MethodResult) -> str:
+    """``DIVERGED``, ``INVALID`` (a joint at or past a limit) or "" for a valid run."""
+    if is_diverged(method):
+        return "DIVERGED"
+    return "INVALID" if is_invalid(method) else ""
+
+
 def divergence_reason(method: MethodResult) -> str:
     """Why the method's run was stopped (empty if it did not diverge)."""
     if not is_diverged(method):
@@ -85,10 +98,15 @@ def divergence_reason(method: MethodResult) -> str:
 
 
 def display_name(method: MethodResult) -> str:
-    """``name`` plus the human-readable label when there is one: ``peec_L10 — PEEC (L = 10)``."""
+    """``name`` plus the human-readable label when there is one: ``peec_L10 — PEEC (L = 10)``;
+    ``INVALID`` after it when a joint reached or passed a limit (diverged runs are marked
+    where they are shown)."""
+    name = method.name
     if method.label and method.label != method.name:
-        return f"{method.name} — {method.label}"
-    return method.name
+        name = f"{method.name} — {method.label}"
+    if is_invalid(method) and not is_diverged(method):
+        name += " INVALID"
+    return name
 
 
 def improvement_text(result: ScenarioResult, name: str, metric: str) -> str:
@@ -140,7 +158,8 @@ def _rich_table(title: str) -> Table:
 
 
 def _method_cell(method: MethodResult) -> str:
-    return method.name + (" [bold]DIVERGED[/bold]" if is_diverged(method) else "")
+    tag = status_tag(method)
+    return method.name + (f" [bold]{tag}[/bold]" if tag else "")
 
 
 def console_table(result: ScenarioResult) -> Table:

@@ -14,6 +14,7 @@ import numpy as np
 from rich.markup import escape
 from rich.table import Table
 
+from swell.report.tables import status_tag
 from swell.sim.result import ScenarioResult
 
 TORQUE_TITLE = "Joint torques (Table 5.2)"
@@ -49,7 +50,8 @@ def torque_rows(result: ScenarioResult) -> list[list[str]]:
         vs_tuned = None
         if tuned_mean and name != TUNED:
             vs_tuned = 1.0 - mean / tuned_mean
-        status = " DIVERGED" if m.get("diverged") else ""
+        tag = status_tag(method)
+        status = f" {tag}" if tag else ""
         rows.append(
             [
                 name + status,

@@ -1,6 +1,7 @@
-"""Robot models on Pinocchio: kinematics (``Robot``), moving-base dynamics (``dynamics``), the
-external wrench the arm applies (``wrench``) and the gravity constant (``gravity``)."""
+"""Robot models on Pinocchio: kinematics (``Robot``), moving-base dynamics (``dynamics``) and the
+external wrench the arm applies (``wrench``); ``STANDARD_GRAVITY`` comes from ``swell.gravity``."""
 
+from swell.gravity import STANDARD_GRAVITY
 from swell.robots.dynamics import (
     BaseState,
     TorqueSplit,
@@ -11,7 +12,6 @@ from swell.robots.dynamics import (
     mass_matrix,
     torque_split,
 )
-from swell.robots.gravity import STANDARD_GRAVITY
 from swell.robots.ik import solve_ik
 from swell.robots.loaders import BUILTIN, from_file, from_mjcf, from_urdf, load
 from swell.robots.model import Robot, manipulability

@@ -14,8 +14,8 @@ Conventions.
 - Base motion (``BaseState``) is given in the world frame: R_world_base, the twist of the base
   [linear velocity of the base origin; angular velocity] and its time derivative [linear
   acceleration of the base origin; angular acceleration], all expressed in the world frame.
-- Gravity is a vector in the world frame (default ``STANDARD_GRAVITY``, [0, 0, -9.81] m/s^2,
-  ``swell.robots.gravity``).
+- Gravity is a vector in the world frame (default ``STANDARD_GRAVITY``, [0, 0, -9.80665] m/s^2,
+  ``swell.gravity``).
 - The external wrench is an ``ExternalWrench`` (``swell.robots.wrench``): the wrench the arm
   *applies to the environment* at a frame (e.g. the 25 N blasting reaction of Eq. 6.21, or the
   weight m_o g of a held object, Eq. 6.20), [force; moment about the frame origin], expressed in
@@ -35,7 +35,7 @@ import numpy as np
 import pinocchio as pin
 
 from swell.errors import InvalidArgumentError
-from swell.robots.gravity import STANDARD_GRAVITY
+from swell.gravity import STANDARD_GRAVITY
 from swell.robots.model import Robot
 from swell.robots.validation import check_matrix, check_vector
 from swell.robots.wrench import ExternalWrench, wrench_as_fext, wrench_joint_torque

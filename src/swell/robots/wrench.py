@@ -34,7 +34,7 @@ import numpy as np
 import pinocchio as pin
 
 from swell.errors import InvalidArgumentError, RobotModelError
-from swell.robots.gravity import STANDARD_GRAVITY
+from swell.gravity import STANDARD_GRAVITY
 from swell.robots.model import Robot
 from swell.robots.validation import check_vector
 

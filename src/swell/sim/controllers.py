@@ -20,8 +20,8 @@ from swell.control.ejtm import EJTM
 from swell.control.pjtm import PJTM
 from swell.control.wln import WLN
 from swell.control.wln_external import WLNExternal
+from swell.gravity import STANDARD_GRAVITY
 from swell.robots import Robot
-from swell.robots.gravity import STANDARD_GRAVITY
 from swell.robots.wrench import ExternalWrench
 from swell.sim.schema import Key
 

@@ -29,7 +29,10 @@ def run_metrics(log: RunLog, skip: float = 0.0) -> dict:
     - ``qp_failures`` (and ``qp_solves``): QP failures that fell back to the scaled solution;
     - ``forecast_rejections``: broken base forecasts PEEC replaced by the measured pose;
     - ``step_time_us``: controller step wall time, p50 and p99 (us);
-    - ``saturated_ticks``, ``position_limit_hits``, ``diverged`` (+ reason).
+    - ``saturated_ticks``, ``position_limit_hits``, ``diverged`` (+ reason);
+    - ``valid`` (+ ``invalid_reason``): False if the run diverged or a joint reached or passed a
+      position limit (an end stop, or beyond it on a plant without end stops): such a run is
+      not a fair comparison, and every table marks it INVALID.
     """
     n = log.n
     start = min(int(round(skip / log.dt)), max(n - 1, 0))
@@ -56,6 +59,16 @@ def run_metrics(log: RunLog, skip: float = 0.0) -> dict:
     }
     if log.diverged:
         out["divergence"] = log.divergence
+    reasons = []
+    if log.diverged:
+        reasons.append("diverged")
+    if log.position_limit_hits:
+        reasons.append(
+            f"a joint reached or passed its position limit ({log.position_limit_hits} ticks)"
+        )
+    out["valid"] = not reasons
+    if reasons:
+        out["invalid_reason"] = "; ".join(reasons)
     if log.tau_applied is not None:
         out.update(torque_metrics(log, skip))
     return out

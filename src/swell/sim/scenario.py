@@ -126,7 +126,7 @@ class Scenario:
     baseline: str
     source: str = ""
     pd: dict = field(default_factory=lambda: {"kp": 30.0, "kv": 12.0, "ko": 30.0, "kw": 12.0})
-    plant_substeps: int = 10  # RK4 substeps per control tick of the torque plant
+    plant_substeps: int = 3  # RK4 substeps per control tick of the torque plant
     wrench: WrenchSpec | None = None  # external wrench on the arm (Chapter 6)
     data: dict = field(default_factory=dict, repr=False)  # the TOML data it was parsed from
     plant: dict = field(default_factory=dict)  # the [plant] table's values (torque plant options)

@@ -163,8 +163,9 @@ PLANT = TableSchema(
             "velocity loop (s)", minimum=0.0, level="kinematic"),
         Key("delay_steps", "int", 0, "kinematic plant: command delay (control steps)",
             minimum=0, level="kinematic"),
-        Key("substeps", "int", 10, "torque plant: RK4 substeps per control tick", minimum=1,
-            level="torque"),
+        Key("substeps", "int", 3, "torque plant: RK4 substeps per control tick (3 keep the "
+            "integration error under 1e-7 rad over 10 s: scripts/torque_plant_accuracy.py)",
+            minimum=1, level="torque"),
         Key("torque_delay_steps", "int", 0, "torque plant: ticks between a torque command and "
             "the actuators", minimum=0, level="torque"),
         Key("torque_lag", "float", 0.0, "torque plant: time constant of the first-order torque "

@@ -45,8 +45,8 @@ import pinocchio as pin
 
 from swell.control.base import Command
 from swell.errors import InvalidArgumentError
+from swell.gravity import STANDARD_GRAVITY
 from swell.robots import Robot
-from swell.robots.gravity import STANDARD_GRAVITY
 from swell.robots.validation import check_vector
 from swell.robots.wrench import ExternalWrench, wrench_joint_torque
 from swell.sim.actuator import ActuatorConfig, TorqueActuator
