@@ -1,5 +1,6 @@
 """Robot models on Pinocchio: kinematics (``Robot``), moving-base dynamics (``dynamics``), the
-external wrench the arm applies (``wrench``) and the gravity constant (``gravity``)."""
+external wrench the arm applies (``wrench``), modified copies of a robot (``variants``: scaled
+link inertias, an attached payload) and the gravity constant (``gravity``)."""
 
 from swell.robots.dynamics import (
     BaseState,
@@ -15,6 +16,7 @@ from swell.robots.gravity import STANDARD_GRAVITY
 from swell.robots.ik import solve_ik
 from swell.robots.loaders import BUILTIN, from_file, from_mjcf, from_urdf, load
 from swell.robots.model import Robot, manipulability
+from swell.robots.variants import add_payload, scale_link_inertias
 from swell.robots.wrench import ExternalWrench, wrench_joint_torque
 
 __all__ = [
@@ -24,6 +26,7 @@ __all__ = [
     "ExternalWrench",
     "Robot",
     "TorqueSplit",
+    "add_payload",
     "coriolis_matrix",
     "coriolis_torque",
     "forward_dynamics",
@@ -34,6 +37,7 @@ __all__ = [
     "load",
     "manipulability",
     "mass_matrix",
+    "scale_link_inertias",
     "solve_ik",
     "torque_split",
     "wrench_joint_torque",

@@ -27,6 +27,12 @@ Massless virtual joints (Section 6.4.2, Eq. 6.23) have no dynamics: they are mov
 with the acceleration the controller commanded (``virtual_acceleration``, held over the tick), and
 the real joints follow qdd_R = M_R^-1 (tau_R - h_R) with h evaluated at that virtual acceleration.
 
+The true arm (``model``, a ``swell.sim.plant_model.PlantModel``). By default the plant shares
+the controller's ``Robot`` and applies the told wrench: the plant is the controller's model. A
+``PlantModel`` that is not exact gives the plant its own robot (scaled link inertias, the true
+payload as a rigid body) and joint friction tau_f (viscous and smoothed Coulomb), added to the
+right-hand side at every RK4 stage: qdd = M^-1 (tau + tau_f - h - J^T R w).
+
 Limits, never silent:
 - torques beyond ``robot.effort_limit`` are clipped per joint before they are applied; every
   clipped tick is counted in ``torque_clips`` and the first one is logged;
@@ -51,6 +57,7 @@ from swell.robots.validation import check_vector
 from swell.robots.wrench import ExternalWrench, wrench_joint_torque
 from swell.sim.actuator import ActuatorConfig, TorqueActuator
 from swell.sim.plant import PlantSetup, TickReport, TickSamples
+from swell.sim.plant_model import JointFriction, PlantModel
 from swell.spatial import quaternion_to_rotation
 
 if TYPE_CHECKING:
@@ -118,6 +125,8 @@ class TorquePlantConfig:
         end_stops: True: a joint that reaches a position limit is stopped there (an inelastic
             end stop). False: joints pass their limits freely, as in the thesis's simulations,
             and every tick with a joint beyond a limit is counted (``limit_hits``).
+        model: how the true arm differs from the controller's (``PlantModel``; the default is
+            exact: the plant shares the controller's robot, bit-identical results).
     """
 
     substeps: int = 10
@@ -125,6 +134,7 @@ class TorquePlantConfig:
     wrench: ExternalWrench | None = None
     actuator: ActuatorConfig = ActuatorConfig()
     end_stops: bool = True
+    model: PlantModel = PlantModel()
     torque_level = True
 
     def __post_init__(self) -> None:
@@ -135,7 +145,8 @@ class TorquePlantConfig:
             )
 
     def build(self, setup: PlantSetup) -> TorquePlant:
-        """The plant, with the base sampled every half substep over the run's ticks."""
+        """The plant, with the base sampled every half substep over the run's ticks; its own
+        robot, payload and friction when ``model`` is not exact (``PlantModel``)."""
         robot, dt, q0, base = setup.robot, setup.dt, setup.q0, setup.base
         t_start, steps = setup.t_start, setup.steps
         sub = int(self.substeps)
@@ -145,14 +156,19 @@ class TorquePlantConfig:
             fine.rotation, fine.twist_world, fine.acceleration_world, fine.quaternion
         )
         gravity = np.asarray(self.gravity_world, dtype=float)
+        wrench, friction = self.wrench, None
+        if not self.model.exact:
+            robot, wrench = self.model.plant_robot(robot, wrench, gravity)
+            friction = self.model.friction(robot, dt / sub, q0)
         plant = TorquePlant(
             robot,
             dt,
             q0,
             substeps=sub,
             gravity_world=gravity,
-            wrench=self.wrench,
+            wrench=wrench,
             end_stops=self.end_stops,
+            friction=friction,
         )
         plant.base_motion = motion
         plant.actuator = TorqueActuator(robot.nv, dt, self.actuator)
@@ -171,6 +187,7 @@ class TorquePlant:
         wrench: an ``ExternalWrench`` the arm applies (None: no contact or payload).
         end_stops: stop joints at their position limits (True) or let them pass, counting the
             ticks beyond (False); see ``TorquePlantConfig``.
+        friction: joint friction (``JointFriction``) added at every RK4 stage, or None.
     """
 
     def __init__(
@@ -183,6 +200,7 @@ class TorquePlant:
         gravity_world: np.ndarray = STANDARD_GRAVITY,
         wrench: ExternalWrench | None = None,
         end_stops: bool = True,
+        friction: JointFriction | None = None,
     ) -> None:
         if not (np.isfinite(dt) and dt > 0):
             raise InvalidArgumentError(f"plant dt must be > 0 s, got {dt}")
@@ -215,6 +233,11 @@ class TorquePlant:
         self.base_motion: BaseSamples | None = None  # the run's base, for ``apply``
         self.actuator: TorqueActuator | None = None  # between command and joints, in ``apply``
         self.end_stops = bool(end_stops)
+        if friction is not None and friction.viscous.shape != (robot.nv,):
+            raise InvalidArgumentError(
+                f"friction must have {robot.nv} joints, got {friction.viscous.shape}", "friction"
+            )
+        self.friction = friction
 
     torque_level = True
 
@@ -308,6 +331,8 @@ class TorquePlant:
         rhs = tau - pin.rnea(ff_model, ff_data, qff, vff, aff)[6:]
         if self.wrench is not None:
             rhs -= self._wrench_torque(q, R_world_base)
+        if self.friction is not None:
+            rhs += self.friction.torque(dq)
         model, data = robot.model, robot.data
         mass = pin.crba(model, data, q)
         if not self._virtual_acc.size:
