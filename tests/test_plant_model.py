@@ -4,6 +4,7 @@ scaled links, a mismatched payload carried as a rigid body, joint friction in th
 from __future__ import annotations
 
 import numpy as np
+import pinocchio as pin
 import pytest
 
 from swell.errors import InvalidArgumentError, RobotModelError
@@ -177,6 +178,33 @@ def test_payload_com_offset_adds_its_moment_on_the_wrist(sawyer):
     assert np.abs(extra[4:]).max() > 0.3  # the wrist joints feel it
 
 
+def test_payload_body_feels_the_base_acceleration_the_static_wrench_does_not(sawyer):
+    """The told payload as a body (``payload_inertia``), base accelerating up at 2 m/s^2 with the
+    arm at rest: the body's torque is the controller's h plus J^T [-m (g - a); 0], the static
+    wrench's only J^T [-m g; 0]. Its mass matrix is M + m J_v^T J_v (a point mass at the ee)."""
+    q = sawyer.home
+    body, rest = PlantModel(payload_inertia=True).plant_robot(
+        sawyer, ExternalWrench.payload(PAYLOAD), G
+    )
+    assert rest is None
+    jac = sawyer.jacobian(q)
+    np.testing.assert_allclose(
+        mass_matrix(body, q), mass_matrix(sawyer, q) + PAYLOAD * jac[:3].T @ jac[:3], atol=1e-12
+    )
+    up = np.array([0.0, 0.0, 2.0])
+    qff = np.concatenate((np.zeros(3), [0, 0, 0, 1.0], q))
+    aff = np.concatenate((up, np.zeros(3), np.zeros(7)))
+    torques = []
+    for robot in (body, sawyer):
+        ff_model, ff_data = robot.free_flyer()
+        ff_model.gravity.linear = G
+        torques.append(pin.rnea(ff_model, ff_data, qff, np.zeros(13), aff)[6:].copy())
+    force = -PAYLOAD * (G - up)
+    np.testing.assert_allclose(torques[0] - torques[1], jac[:3].T @ force, atol=1e-10)
+    static = wrench_joint_torque(sawyer, q, ExternalWrench.payload(PAYLOAD))
+    assert np.abs(torques[0] - torques[1] - static).max() > 0.1  # what the wrench misses
+
+
 def test_a_payload_model_needs_a_told_payload(sawyer):
     model = PlantModel(payload_mass_scale=1.1)
     with pytest.raises(InvalidArgumentError, match="carries none"):
@@ -283,3 +311,32 @@ def test_plant_model_rejects_bad_values(sawyer):
         PlantModel(viscous_friction=5.0).friction(sawyer, 1e-3, sawyer.home)
     assert PlantModel(viscous_friction=0.05).friction(sawyer, 1e-3, sawyer.home) is not None
     assert not PlantModel(coulomb_friction=(0, 0, 0, 0, 0, 0, 0.1)).exact
+
+
+@pytest.mark.slow
+def test_heavy_lifting_holds_worse_with_a_heavier_payload_than_told():
+    """ch6_heavy_lifting's first second (holding the start pose), WLN gamma 0.5: on the exact
+    plant it holds within 1 mm; carrying 10% more than told, it sags by centimetres (the
+    thesis's PD gains are accelerations, so the arm's stiffness against a model error is only
+    Lambda kp)."""
+    from dataclasses import replace
+
+    from swell.sim.controllers import make_controller
+    from swell.sim.loop import run_closed_loop
+    from swell.sim.metrics import run_metrics
+    from swell.sim.scenario import load_scenario
+    from swell.sim.study import ScenarioRunner
+
+    scenario = load_scenario("ch6_heavy_lifting")
+    runner = ScenarioRunner(scenario)
+    method = next(m for m in scenario.methods if m.name == "wln_g05")
+    errors = []
+    for model in (PlantModel(), PlantModel(payload_mass_scale=1.1)):
+        config = runner.loop_config(method, 1.0)
+        config = replace(config, plant=replace(config.plant, model=model))
+        controller = make_controller(runner.robot, scenario, method, None)
+        log = run_closed_loop(
+            runner.robot, controller, runner.base, runner.reference, config, forecaster="perfect"
+        )
+        errors.append(run_metrics(log, skip=0.5)["position_error_mm"]["mean"])
+    assert errors[0] < 1.0 and errors[1] > 10.0
