@@ -294,6 +294,27 @@ def test_coulomb_smoothing_is_widened_where_rk4_needs_it(sawyer):
             assert min(speeds[10:]) > 0.05  # chattering, never at rest
 
 
+@pytest.mark.parametrize("arm", ["sawyer", "ur3", "blasting"])
+def test_widened_coulomb_bands_keep_rk4_stable_over_the_workspace(arm, request):
+    """The stability argument: near rest the friction is the damper d = D_v + tau_c / v_eps;
+    with the widened bands h lambda_max(M^-1 diag(d)) stays inside RK4's real-axis limit 2.785
+    over 200 configurations other than the ones the bands were sized on."""
+    robot = request.getfixturevalue(arm)
+    h = DT / 10
+    friction = PlantModel(viscous_friction=0.05, coulomb_friction=0.3).friction(
+        robot, h, robot.home
+    )
+    real = ~robot.virtual
+    damping = (friction.viscous + friction.coulomb / friction.velocity)[real]
+    rng = np.random.default_rng(11)
+    worst = 0.0
+    for _ in range(200):
+        mass = mass_matrix(robot, robot.random_configuration(rng, margin=0.0))[np.ix_(real, real)]
+        rates = np.linalg.eigvals(np.linalg.solve(mass, np.diag(damping))).real
+        worst = max(worst, h * rates.max())
+    assert 0.5 < worst < 2.785
+
+
 def test_plant_model_rejects_bad_values(sawyer):
     for kwargs in (
         {"payload_mass_scale": -1.0},

@@ -36,12 +36,14 @@ differs from its datasheet model:
   kg m^2 ((M^-1)_77 up to 2.8e3), so 0.3 N m of Coulomb friction smoothed over 0.02 rad/s
   gives h lambda = 37 at the 1 ms substep: unstable. The plant therefore widens the smoothing
   per joint to v_eps,i = max(v_eps, tau_c,i / (kappa / (h w_i) - D_v,i)), w_i the largest
-  (M^-1)_ii over q0 and 64 seeded configurations within the limits, kappa = 1 (a factor 2.8
-  inside RK4's limit, for the configuration dependence and the joints' coupling: with it the
-  largest h lambda of the whole M^-1 diag(d) over 500 random configurations is 1.5-1.8 on the
-  built-in arms). The widths used are ``TorquePlant.friction.velocity``; a widened one is
-  logged. A viscous coefficient alone too stiff for the substep (h w_i D_v,i > kappa) is an
-  ``InvalidArgumentError``: use more ``substeps``. More substeps also narrow the widened band.
+  (M^-1)_ii over q0 and 256 seeded configurations spanning the joint ranges, kappa = 1 (a
+  factor 2.8 inside RK4's limit, for the configuration dependence and the joints' coupling:
+  with 0.3 N m and 0.05 N m s/rad on every joint, the largest h lambda of the whole
+  M^-1 diag(d) over 3000 other random configurations is 1.5 (Sawyer), 1.8 (UR3) and 2.2
+  (Robolink); ``tests/test_plant_model.py`` checks it). The widths used are
+  ``TorquePlant.friction.velocity``; a widened one is logged. A viscous coefficient alone too
+  stiff for the substep (h w_i D_v,i > kappa) is an ``InvalidArgumentError``: use more
+  ``substeps``. More substeps also narrow the widened band.
 
 "Exact" (``PlantModel()``, every field at its default, or any model with ``exact`` True): no
 copy is made, the plant shares the controller's robot, no body is attached, the told wrench is
@@ -65,7 +67,7 @@ from swell.robots.wrench import ExternalWrench
 logger = logging.getLogger(__name__)
 
 RK4_MARGIN = 1.0  # kappa: h * (friction damping rate) per joint, RK4's real-axis limit is 2.785
-STABILITY_SAMPLES = 64  # seeded configurations (besides q0) over which (M^-1)_ii is maximised
+STABILITY_SAMPLES = 256  # seeded configurations (besides q0) over which (M^-1)_ii is maximised
 
 
 def _per_joint(value: object, name: str) -> float | tuple[float, ...]:
@@ -270,14 +272,14 @@ def _joint_values(robot: Robot, value: float | tuple[float, ...], name: str) -> 
 
 def largest_inverse_mass_diagonal(robot: Robot, q0: np.ndarray) -> np.ndarray:
     """Per joint, the largest (M^-1)_ii (of the real joints' block) over ``q0`` and
-    ``STABILITY_SAMPLES`` configurations drawn with seed 0 within the limits; inf on virtual
-    joints (they carry no friction)."""
+    ``STABILITY_SAMPLES`` configurations drawn with seed 0 over the whole joint ranges; inf on
+    virtual joints (they carry no friction)."""
     rng = np.random.default_rng(0)
     real = ~robot.virtual
     block = np.ix_(real, real)
     worst = np.zeros(int(real.sum()))
     for k in range(STABILITY_SAMPLES + 1):
-        q = q0 if k == 0 else robot.random_configuration(rng)
+        q = q0 if k == 0 else robot.random_configuration(rng, margin=0.0)
         mass = pin.crba(robot.model, robot.data, q)
         mass = np.triu(mass) + np.triu(mass, 1).T
         worst = np.maximum(worst, np.diag(np.linalg.inv(mass[block])))
