@@ -8,6 +8,7 @@ import pinocchio as pin
 import pytest
 
 from swell.errors import InvalidArgumentError, RobotModelError
+from swell.gravity import GRAVITY_ACCELERATION
 from swell.motion import PRESETS, generate
 from swell.robots import STANDARD_GRAVITY, ExternalWrench, add_payload, scale_link_inertias
 from swell.robots.dynamics import gravity_torque, mass_matrix
@@ -171,8 +172,9 @@ def test_payload_com_offset_adds_its_moment_on_the_wrist(sawyer):
         sawyer, q, ExternalWrench.payload(PAYLOAD)
     )
     moment = _true_payload_wrench(sawyer, q, PAYLOAD, (0.02, 0, 0))[3:]
-    assert np.linalg.norm(moment) == pytest.approx(0.02 * PAYLOAD * 9.81 * np.linalg.norm(
-        sawyer.fk(q).rotation[:2, 0]), rel=1e-12)  # fmt: skip
+    arm = np.linalg.norm(sawyer.fk(q).rotation[:2, 0])  # horizontal part of the 2 cm offset
+    expected = 0.02 * PAYLOAD * GRAVITY_ACCELERATION * arm
+    assert np.linalg.norm(moment) == pytest.approx(expected, rel=1e-12)
     jac = sawyer.jacobian(q)
     np.testing.assert_allclose(extra, jac[3:].T @ moment, atol=1e-10)
     assert np.abs(extra[4:]).max() > 0.3  # the wrist joints feel it
@@ -214,7 +216,7 @@ def test_a_payload_model_needs_a_told_payload(sawyer):
         model.plant_robot(sawyer, local, G)
     told = ExternalWrench(np.array([0, 0, 49.0, 0.5, 0, 0]))  # a payload plus a moment
     mass, rest = split_payload(told, G)
-    assert mass == pytest.approx(49.0 / 9.81, rel=1e-15)
+    assert mass == pytest.approx(49.0 / GRAVITY_ACCELERATION, rel=1e-15)
     np.testing.assert_allclose(rest.wrench, [0, 0, 0, 0.5, 0, 0], atol=1e-12)
     assert model.plant_robot(sawyer, told, G)[1].wrench[3] == 0.5
 

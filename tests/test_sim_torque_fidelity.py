@@ -130,3 +130,26 @@ def test_a_torque_command_must_carry_its_torque(sawyer):
     plant = TorquePlant(sawyer, 0.01, sawyer.home)
     with pytest.raises(InvalidArgumentError, match="joint_torque"):
         plant.apply(Command(joint_velocity=np.zeros(7)), 0)
+
+
+def test_plant_model_and_mismatch_runs_are_scenario_keys():
+    exact = _run()
+    same = _run(plant={"model": {"link_mass_scale": 1.0}})  # the default: exact
+    exact.pop("step_time_us"), same.pop("step_time_us")
+    assert same == exact
+    exact = _run()
+    rubbing = _run(plant={"model": {"viscous_friction": 0.1, "coulomb_friction": 0.3}})
+    assert _torque(rubbing) != _torque(exact)
+    data = copy.deepcopy(MINI)
+    data["mismatch"] = {"methods": ["wln"], "link_mass_scale": 1.05, "viscous_friction": 0.05}
+    result = run_scenario(parse_scenario(data))
+    assert set(result.methods) == {"wln", "wln@mismatch"}
+    assert result.methods["wln@mismatch"].settings["plant_model"]["link_mass_scale"] == 1.05
+    assert result.baseline_for("wln@mismatch") == "wln@mismatch"  # compared like with like
+    assert any("@mismatch" in note for note in result.notes)
+    data["mismatch"]["methods"] = ["pid"]
+    with pytest.raises(ScenarioError, match="'mismatch.methods'"):
+        parse_scenario(data)
+    data["mismatch"] = {"methods": ["wln"], "link_mass_scale": [1.0, "x"]}
+    with pytest.raises(ScenarioError, match="'mismatch.link_mass_scale' must be a number"):
+        parse_scenario(data)

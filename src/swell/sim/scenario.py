@@ -131,6 +131,8 @@ class Scenario:
     data: dict = field(default_factory=dict, repr=False)  # the TOML data it was parsed from
     plant: dict = field(default_factory=dict)  # the [plant] table's values (torque plant options)
     initial: dict = field(default_factory=dict)  # the [initial] table's values (q or seed)
+    plant_model: dict = field(default_factory=dict)  # [plant.model]: the true arm vs the model
+    mismatch: dict | None = None  # [mismatch]: methods run again on a mismatched plant
 
     @property
     def dt(self) -> float:
@@ -277,6 +279,22 @@ def _sweep(data: object, names: list[str]) -> SweepSpec:
     return SweepSpec(_numbers(v["latency_ms"], "sweep.latency_ms"), noise, methods)
 
 
+def _mismatch(data: object, methods: list[MethodSpec]) -> dict:
+    values = read_table(data, keys.MISMATCH)
+    by_name = {m.name: m for m in methods}
+    names = [str(n) for n in values["methods"]]
+    for name in names:
+        if name not in by_name or not by_name[name].torque_level:
+            torque = [m.name for m in methods if m.torque_level]
+            raise ScenarioError(
+                f"'mismatch.methods': {name!r} is not a torque-level method of the scenario "
+                f"({torque})",
+                "mismatch.methods",
+            )
+    values["methods"] = names
+    return values
+
+
 def _check_methods(methods: list[MethodSpec], wrench: WrenchSpec | None) -> None:
     names = [m.name for m in methods]
     if len(set(names)) != len(names):
@@ -383,6 +401,8 @@ def parse_scenario(data: dict, source: str = "") -> Scenario:
             f"'baseline' {baseline!r} is not one of the methods {names}", "baseline"
         )
     forecast, plant = tables["forecast"], tables["plant"]
+    plant_model = read_table(plant.pop("model", {}), keys.PLANT_MODEL)
+    mismatch = _mismatch(data["mismatch"], methods) if "mismatch" in data else None
     _refuse_unused(data, methods, forecast["model"])
     sensor = tables["sensor"]
     rpm = tables["limits"]["joint_speed_rpm"]
@@ -415,6 +435,8 @@ def parse_scenario(data: dict, source: str = "") -> Scenario:
         data=copy.deepcopy(data),
         plant=plant,
         initial=initial,
+        plant_model=plant_model,
+        mismatch=mismatch,
     )
 
 

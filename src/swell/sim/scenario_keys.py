@@ -70,7 +70,7 @@ TOP = TableSchema(
         Key("methods", "list", doc="the methods to compare: an array of [[methods]] tables"),
     ),
     tables=("base", "reference", "forecast", "sensor", "plant", "pd", "limits", "pid",
-            "tuning", "sweep", "wrench", "initial"),
+            "tuning", "sweep", "wrench", "initial", "mismatch"),
 )  # fmt: skip
 
 BASE = TableSchema(
@@ -178,7 +178,84 @@ PLANT = TableSchema(
             "beyond; such a run is marked invalid)", level="torque"),
     ),
     "The simulated arm.",
+    tables=("model",),
 )  # fmt: skip
+
+_PLANT_MODEL_KEYS = (
+    _nonneg(
+        "payload_mass_scale",
+        1.0,
+        "the carried payload's mass over the one the controller is told ([wrench] payload_mass)",
+    ),
+    Key(
+        "payload_com_offset",
+        "vector",
+        [0.0, 0.0, 0.0],
+        "the payload's centre of mass from the "
+        "end-effector origin, in its axes (m); the controller assumes 0",
+        length=3,
+    ),
+    _nonneg("payload_radius", 0.0, "radius of the payload sphere (m; 0: a point mass)"),
+    Key(
+        "payload_inertia",
+        "bool",
+        False,
+        "carry the told payload as a rigid body even when it "
+        "matches (its inertia, Eq. 6.19, which the controllers neglect)",
+    ),
+    Key(
+        "link_mass_scale",
+        "numbers",
+        1.0,
+        "true link masses and inertias over the model's: one factor or one per joint",
+        minimum=0.0,
+    ),
+    Key(
+        "viscous_friction",
+        "numbers",
+        0.0,
+        "joint viscous friction (N m s/rad): one value or one per joint",
+        minimum=0.0,
+    ),
+    Key(
+        "coulomb_friction",
+        "numbers",
+        0.0,
+        "joint Coulomb friction (N m): one value or one per joint",
+        minimum=0.0,
+    ),
+    Key(
+        "coulomb_velocity",
+        "float",
+        0.02,
+        "speed over which the Coulomb sign is smoothed "
+        "(rad/s; widened per joint for stability, see swell.sim.plant_model)",
+        minimum=0.0,
+        strict=True,
+    ),
+)
+
+PLANT_MODEL = TableSchema(
+    "plant.model",
+    _PLANT_MODEL_KEYS,
+    "How the true arm differs from the controllers' model, for every run (default: exact).",
+    level="torque",
+)
+
+MISMATCH = TableSchema(
+    "mismatch",
+    (
+        Key(
+            "methods",
+            "list",
+            doc="names of the methods to run again on the mismatched plant "
+            "(reported as NAME@mismatch)",
+        ),
+        *_PLANT_MODEL_KEYS,
+    ),
+    "A second run of some methods on a plant that is not the model (keys as [plant.model]).",
+    level="torque",
+)
 
 INITIAL = TableSchema(
     "initial",
@@ -299,7 +376,7 @@ METHOD = TableSchema(
 )
 
 TABLES: tuple[TableSchema, ...] = (
-    TOP, BASE, REFERENCE, FORECAST, SENSOR, PLANT, INITIAL, PD, LIMITS, PID, TUNING, SWEEP,
-    SWEEP_NOISE, WRENCH, METHOD,
+    TOP, BASE, REFERENCE, FORECAST, SENSOR, PLANT, PLANT_MODEL, INITIAL, PD, LIMITS, PID, TUNING,
+    SWEEP, SWEEP_NOISE, WRENCH, MISMATCH, METHOD,
 )  # fmt: skip
 BY_PATH = {t.path: t for t in TABLES}

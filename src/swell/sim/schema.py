@@ -41,6 +41,7 @@ KINDS = {
     "bool": (bool,),
     "vector": (list,),  # ``length`` finite numbers
     "list": (list,),  # a list of numbers, or of number lists (waypoints)
+    "numbers": (float, list),  # one number, or one per joint
     "table": (dict,),  # free-form (passed on to a function that checks it)
 }
 
@@ -130,7 +131,7 @@ def check_value(key: Key, value: Any, path: str) -> Any:
     if value is None and key.default is None:
         return None
     kinds = KINDS[key.kind]
-    if key.kind == "float" and isinstance(value, int) and not isinstance(value, bool):
+    if key.kind in ("float", "numbers") and isinstance(value, int) and not isinstance(value, bool):
         value = float(value)
     if not isinstance(value, kinds) or (isinstance(value, bool) and key.kind != "bool"):
         raise ScenarioError(f"{where!r} must be {key.kind}, got {value!r}", where)
@@ -140,6 +141,18 @@ def check_value(key: Key, value: Any, path: str) -> Any:
         if arr is None or arr.shape != (key.length,) or not np.all(np.isfinite(arr)):
             raise ScenarioError(f"{where!r} must be {key.length} numbers, got {value!r}", where)
         return arr
+    if key.kind == "numbers":
+        values = value if isinstance(value, list) else [value]
+        if not values or not all(
+            isinstance(v, int | float) and not isinstance(v, bool) and np.isfinite(v)
+            for v in values
+        ):
+            raise ScenarioError(
+                f"{where!r} must be a number or a list of numbers, got {value!r}", where
+            )
+        if key.minimum is not None and min(values) < key.minimum:
+            raise ScenarioError(f"{where!r} must be >= {key.minimum}, got {value!r}", where)
+        return tuple(float(v) for v in values) if isinstance(value, list) else float(value)
     if key.kind == "float":
         if not np.isfinite(value):
             raise ScenarioError(f"{where!r} must be finite, got {value}", where)

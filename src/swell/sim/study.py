@@ -24,11 +24,13 @@ from swell.control import PIDGains
 from swell.errors import DivergedError, ScenarioError, UnreachableError
 from swell.robots import Robot, load
 from swell.robots.ik import solve_ik
+from swell.sim import scenario_keys
 from swell.sim.actuator import ActuatorConfig
 from swell.sim.controllers import build_wrench, make_controller, method_settings
 from swell.sim.kinematic_plant import KinematicPlantConfig
 from swell.sim.loop import LoopConfig, run_closed_loop
 from swell.sim.metrics import run_metrics
+from swell.sim.plant_model import PlantModel
 from swell.sim.reference import Waypoints
 from swell.sim.result import MethodResult, ScenarioResult, Sweep
 from swell.sim.scenario import MethodSpec, Scenario, parse_scenario
@@ -172,7 +174,9 @@ class ScenarioRunner:
         self.reference = build_reference(scenario)
         check_reachable(scenario, self.robot, self.base)
 
-    def loop_config(self, method: MethodSpec, duration: float) -> LoopConfig:
+    def loop_config(
+        self, method: MethodSpec, duration: float, model: dict | None = None
+    ) -> LoopConfig:
         """The loop of one run of ``method``: the scenario's sensor (both levels), and the
         kinematic plant or the torque plant (with the scenario's wrench and actuators). Only an
         online forecaster needs the warm-up, so torque-level runs of a scenario without one
@@ -190,11 +194,13 @@ class ScenarioRunner:
             options.get("torque_noise", 0.0),
             options.get("seed", 0),
         )
+        model = scenario.plant_model if model is None else model
         plant = TorquePlantConfig(
             substeps=scenario.plant_substeps,
             wrench=build_wrench(scenario),
             actuator=actuator,
             end_stops=options.get("end_stops", True),
+            model=PlantModel(**model),
         )
         warmup = scenario.warmup if scenario.online_forecast else 0.0
         return LoopConfig(scenario.dt, duration, warmup, sensor=self.sensor, plant=plant)
@@ -241,11 +247,13 @@ class ScenarioRunner:
         duration: float | None = None,
         label: str | None = None,
         quiet: bool = False,
+        model: dict | None = None,
     ) -> MethodResult:
-        """One closed-loop run of ``method`` (optionally with other PID gains or length)."""
+        """One closed-loop run of ``method`` (optionally with other PID gains or length, or on a
+        plant ``model`` other than the scenario's: the ``[plant.model]`` keys)."""
         scenario = self.scenario
         controller = make_controller(self.robot, scenario, method, gains)
-        config = self.loop_config(method, duration or scenario.duration)
+        config = self.loop_config(method, duration or scenario.duration, model)
         name = label or method.name
         progress = None
         if self.progress is not None and not quiet:
@@ -268,6 +276,8 @@ class ScenarioRunner:
         )
         metrics = run_metrics(log, skip=scenario.skip)
         settings = method_settings(scenario, method, controller, self.sensor)
+        if model is not None:
+            settings["plant_model"] = dict(model)
         return MethodResult(name, log, metrics, settings, method.label)
 
     def tune_gamma(self, method: MethodSpec) -> tuple[float, list[tuple[float, float]]]:
@@ -347,6 +357,7 @@ def run_scenario(scenario: Scenario, progress: Progress | None = None) -> Scenar
         return _run_sweep(runner)
     methods: dict[str, MethodResult] = {}
     notes: list[str] = []
+    ran: dict[str, tuple[MethodSpec, PIDGains | None]] = {}
     for method in scenario.methods:
         if method.tuned and method.torque_level:
             gamma, scores = runner.tune_gamma(method)
@@ -370,7 +381,28 @@ def run_scenario(scenario: Scenario, progress: Progress | None = None) -> Scenar
             )
         if result.metrics["diverged"]:
             notes.append(f"{method.name} DIVERGED: {result.metrics['divergence']}")
+        ran[method.name] = (method, gains)
+    if scenario.mismatch is not None:
+        model = {k: v for k, v in scenario.mismatch.items() if k != "methods"}
+        described = ", ".join(
+            f"{k} {np.asarray(v).tolist()}"
+            for k, v in model.items()
+            if not np.array_equal(np.asarray(v), np.asarray(_MODEL_DEFAULTS[k]))
+        )
+        notes.append(f"@mismatch: the plant differs from the controllers' model: {described}")
+        for name in scenario.mismatch["methods"]:
+            method, gains = ran[name]
+            key = f"{name}@mismatch"
+            methods[key] = result = runner.run(method, gains, label=key, model=model)
+            if result.metrics["diverged"]:
+                notes.append(f"{key} DIVERGED: {result.metrics['divergence']}")
     return _result(runner, methods, scenario.baseline, notes, {"source": scenario.source})
+
+
+_MODEL_DEFAULTS = {
+    k.name: (tuple(k.default) if isinstance(k.default, list) else k.default)
+    for k in scenario_keys.PLANT_MODEL.keys
+}
 
 
 def _latency_variants(scenario: Scenario, noise: dict[str, float]) -> list[Scenario]:
