@@ -125,6 +125,7 @@ def test_plant_bad_input(sawyer):
 def _short(methods: list[str], duration: float):
     scenario = load_scenario("ch5_pjtm").shortened(duration, tuning_duration=1.0)
     scenario.methods = [m for m in scenario.methods if m.name in methods]
+    scenario.mismatch = None
     return scenario
 
 

@@ -391,6 +391,9 @@ def run_scenario(scenario: Scenario, progress: Progress | None = None) -> Scenar
         )
         notes.append(f"@mismatch: the plant differs from the controllers' model: {described}")
         for name in scenario.mismatch["methods"]:
+            if name not in ran:  # the scenario's methods were narrowed after loading
+                notes.append(f"{name}@mismatch not run: {name} is not among the methods run")
+                continue
             method, gains = ran[name]
             key = f"{name}@mismatch"
             methods[key] = result = runner.run(method, gains, label=key, model=model)
