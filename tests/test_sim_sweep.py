@@ -385,3 +385,116 @@ def test_default_metric_of_a_scenario(mini):
     assert scenario_metric(mini) == "position_error_mm.mean"
     data, _ = scenario_data("ch6_heavy_lifting")
     assert scenario_metric(data) == "sum_abs_torque_Nm.mean"
+
+
+# ---------------------------------------------------------------- --methods
+def test_select_methods_keeps_the_named_methods_in_order(mini):
+    from swell.sim.sweep import select_methods
+
+    data, source = scenario_data("ch6_heavy_lifting")
+    sel = select_methods(data, ["ejtm", "wln_g05"], source)
+    assert [m["name"] for m in sel.data["methods"]] == ["ejtm", "wln_g05"]
+    assert sel.baseline == "wln_g05" and sel.data["baseline"] == "wln_g05"  # kept: unchanged
+    assert "tuning" not in sel.data and "tuning" in sel.dropped  # no tuned method kept
+    assert len(data["methods"]) == 5 and "tuning" in data  # the scenario's data is not edited
+    tuned = select_methods(data, ["wln_tuned", "ejtm"], source)
+    assert tuned.data["tuning"] == data["tuning"] and tuned.dropped == []
+    # the baseline dropped: the first kept method, with a note
+    sel = select_methods(mini, ["peec_L5"])
+    assert sel.baseline == "peec_L5" and sel.data["baseline"] == "peec_L5"
+    assert any("baseline 'pid' is not among --methods: 'peec_L5'" in n for n in sel.notes)
+
+
+def test_select_methods_drops_keys_the_kept_methods_do_not_read():
+    from swell.sim.scenario import parse_scenario
+    from swell.sim.sweep import select_methods
+
+    data, source = scenario_data("ch6_moving_base")
+    sel = select_methods(data, ["wln", "ejtm"], source)  # neither forecasts (horizon 0)
+    assert "forecast" not in sel.data and "forecast.model" in sel.dropped
+    assert any("'forecast.model' dropped" in n for n in sel.notes)
+    parse_scenario(sel.data, source)  # the loader accepts it
+    keep = select_methods(data, ["wln", "ejtm_pjtm"], source)
+    assert keep.data["forecast"] == {"model": "perfect"}
+    # a latency study keeps the kept methods of its [sweep] table
+    data, source = scenario_data("ch4_latency")
+    sel = select_methods(data, ["peec_L10"], source)
+    assert sel.data["sweep"]["methods"] == ["peec_L10"]
+
+
+@pytest.mark.parametrize(
+    "names, words",
+    [
+        (["nope"], r"\['nope'\] not in the scenario 'ch6_heavy_lifting'; its methods: \['wln_g02'"),
+        ([], "at least one method"),
+        (["ejtm", ""], "at least one method"),
+        (["ejtm", "ejtm"], "more than once"),
+    ],
+)
+def test_select_methods_errors(names, words):
+    from swell.sim.sweep import select_methods
+
+    data, source = scenario_data("ch6_heavy_lifting")
+    with pytest.raises(SweepError, match=words):
+        select_methods(data, names, source)
+
+
+def test_build_variants_with_methods_resolves_keys_against_the_scenario():
+    data, source = scenario_data("ch6_heavy_lifting")
+    params = [parse_set("initial.seed=0,1"), parse_set("methods[4].alpha=0.5")]  # [4]: ejtm
+    variants = build_variants(data, params, "grid", source, methods=["ejtm", "wln_g05"])
+    assert [v.error for v in variants] == ["", ""]
+    assert [m["name"] for m in variants[1].data["methods"]] == ["ejtm", "wln_g05"]
+    assert variants[1].data["methods"][0]["alpha"] == 0.5
+    assert variants[1].data["initial"] == {"seed": 1}
+    assert variants[1].params == {"initial.seed": 1, "methods[4].alpha": 0.5}  # as given
+    for key, words in [
+        ("methods[0].gamma=1", "sets method 'wln_g02', which --methods leaves out"),
+        ("methods[wln_tuned].label=x", "sets method 'wln_tuned'"),
+        ("tuning.duration=3", "drops 'tuning'"),
+    ]:
+        with pytest.raises(SweepError, match=words):
+            build_variants(data, [parse_set(key)], methods=["ejtm", "wln_g05"])
+
+
+@pytest.mark.slow
+def test_run_sweep_and_cli_with_methods(mini, tmp_path):
+    from typer.testing import CliRunner
+
+    from swell.cli import app
+
+    result = run_sweep(
+        mini, [parse_set("base.hs=1.0")], workers=1, duration=0.3, methods=["peec_L5"]
+    )
+    (variant,) = result.variants
+    assert variant.status == "ok" and set(variant.methods) == {"peec_L5"}
+    assert variant.baseline == "peec_L5" and result.methods == ["peec_L5"]
+    assert "is the baseline instead" in result.method_notes[0]
+
+    scenario = tmp_path / "mini.toml"
+    scenario.write_text(MINI_TOML)
+    out = tmp_path / "out"
+    args = ["sweep", str(scenario), "--set", "base.hs=0.5,1.0", "--methods", "peec_L5"]
+    r = CliRunner().invoke(app, [*args, "--workers", "1", "--duration", "0.3", "--out", str(out)])
+    assert r.exit_code == 0, r.output
+    text = " ".join(r.output.split())
+    assert "methods: peec_L5 (baseline peec_L5)" in text and "is the baseline instead" in text
+    rows = list(csv.DictReader((out / "sweep.csv").open()))
+    assert [r["method"] for r in rows] == ["peec_L5", "peec_L5"]
+    doc = json.loads((out / "sweep.json").read_text())
+    assert doc["methods"] == ["peec_L5"] and doc["method_notes"]
+    assert "- methods (--methods): peec_L5" in (out / "sweep.md").read_text()
+
+
+def test_cli_unknown_method_is_a_usage_error(tmp_path):
+    from typer.testing import CliRunner
+
+    from swell.cli import app
+
+    out = tmp_path / "out"
+    args = ["sweep", "ch6_heavy_lifting", "--set", "initial.seed=0,1", "--methods", "ejtm,wln"]
+    r = CliRunner().invoke(app, [*args, "--out", str(out)])
+    assert r.exit_code == 2
+    text = " ".join(r.output.split())
+    assert "['wln'] not in the scenario" in text and "'wln_g05'" in text
+    assert not out.exists()

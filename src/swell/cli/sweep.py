@@ -3,7 +3,8 @@
 Writes ``sweep.csv``, ``sweep.md``, ``sweep.json`` and ``sweep_METRIC.png`` (see
 ``swell.report.sweep``). Exit status: 0 when every variant ran, 1 when some failed or were rejected
 by the scenario loader (they are listed, with their parameters and the error, and the files hold
-the others), 2 for a usage error (bad ``--set``, unknown key or metric, unknown scenario).
+the others), 2 for a usage error (bad ``--set``, unknown key or metric, unknown scenario, a
+``--methods`` name the scenario does not have).
 """
 
 from __future__ import annotations
@@ -24,6 +25,10 @@ SET_HELP = (
 SCHEDULER_HELP = (
     "address of an existing Dask scheduler (tcp://host:8786), or 'sync' to run in this process"
 )
+METHODS_HELP = (
+    "NAME,NAME,...: run only these methods of the scenario (in this order; the first is the "
+    "baseline if the scenario's baseline is left out); e.g. wln_g05,ejtm"
+)
 METRIC_HELP = (
     "metric to plot: position_error_mm.mean (default), sum_abs_torque_Nm.mean (default for "
     "torque-level scenarios), max_joint_speed_ratio, ..."
@@ -39,11 +44,18 @@ def sweep_and_report(
     scheduler: str | None = None,
     duration: float | None = None,
     metric: str | None = None,
+    methods: str | None = None,
 ) -> int:
     """Build the variants, run them with a progress bar, write the files; the exit status."""
     from swell.errors import SweepError
     from swell.report.sweep import check_metric, scenario_metric, sweep_console_table, write_sweep
-    from swell.sim.sweep import build_variants, parse_set, run_sweep, scenario_data
+    from swell.sim.sweep import (
+        build_variants,
+        parse_set,
+        run_sweep,
+        scenario_data,
+        select_methods,
+    )
 
     out_console = console()
     if not sets:
@@ -54,10 +66,12 @@ def sweep_and_report(
         raise SweepError(f"--workers must be >= 1, got {workers}")
     parameters = [parse_set(text) for text in sets]
     data, source = scenario_data(scenario)
-    metric = metric or scenario_metric(data)
+    names = None if methods is None else [m.strip() for m in methods.split(",")]
+    selection = None if names is None else select_methods(data, names, source)
+    metric = metric or scenario_metric(data if selection is None else selection.data)
     check_metric(metric)
     mode = "zip" if zip_mode else "grid"
-    variants = build_variants(data, parameters, mode, source)
+    variants = build_variants(data, parameters, mode, source, names)
     rejected = [v for v in variants if v.error]
     where = scheduler or ("in-process" if workers == 1 else f"{workers or 'auto'} local workers")
     keys = ", ".join(p.key for p in parameters)
@@ -65,6 +79,13 @@ def sweep_and_report(
         f"[bold]{escape(str(data.get('name', source)))}[/]: {len(variants)} variant(s) "
         f"({mode} of {escape(keys)}) on {escape(str(where))}"
     )
+    if selection is not None:
+        out_console.print(
+            f"methods: {escape(', '.join(selection.methods))} (baseline "
+            f"{escape(selection.baseline)})"
+        )
+        for note in selection.notes:
+            out_console.print(f"  [yellow]--methods:[/] {escape(note)}")
     for v in rejected:
         out_console.print(
             f"[red]rejected by the scenario loader:[/] {escape(v.describe())}: {escape(v.error)}"
@@ -89,6 +110,7 @@ def sweep_and_report(
             progress=report,
             variants=variants,
             source=source,
+            methods=names,
         )
     files = write_sweep(result, out, metric)
     elapsed = time.perf_counter() - start
@@ -124,9 +146,12 @@ def register(app: typer.Typer) -> None:
             None, "--duration", help="shorten every variant's controlled time (s)"
         ),
         metric: str | None = typer.Option(None, "--metric", help=METRIC_HELP),
+        methods: str | None = typer.Option(None, "--methods", help=METHODS_HELP),
         out: Path = typer.Option(..., "--out", help="output folder"),
     ) -> None:
         """Sweep scenario parameters over local processes or a Dask cluster: table and plot."""
-        code = sweep_and_report(scenario, sets, out, zip_mode, workers, scheduler, duration, metric)
+        code = sweep_and_report(
+            scenario, sets, out, zip_mode, workers, scheduler, duration, metric, methods
+        )
         if code:
             raise typer.Exit(code)

@@ -5,7 +5,8 @@
 - ``sweep.csv`` and ``sweep.md``: one row per variant x method, and one per failed variant, with
   the parameter values, the main metrics (``COLUMNS``, and ``TORQUE_COLUMNS`` when a torque-level
   method ran), whether the run diverged and the error;
-- ``sweep.json``: the sweep's settings and every metric of every variant
+- ``sweep.json``: the sweep's settings (with the ``--methods`` kept, ``methods``, null for all,
+  and what that changed, ``method_notes``) and every metric of every variant
   (``sweep_document``), with the chosen metric;
 - ``sweep_METRIC.png``: the chosen metric against the first parameter, one line per method.
 
@@ -187,6 +188,9 @@ def sweep_markdown(result: SweepResult, plot: Path | None = None) -> str:
         f"- parameters ({result.mode}): {params}",
         f"- variants: {len(result.variants)}, failed: {len(result.failures)}",
     ]
+    if result.methods is not None:
+        lines.append(f"- methods (--methods): {', '.join(result.methods)}")
+        lines += [f"  - {note}" for note in result.method_notes]
     if result.duration is not None:
         lines.append(f"- duration: shortened to {result.duration:g} s")
     if runner:
@@ -234,6 +238,8 @@ def sweep_document(result: SweepResult, metric: str) -> dict:
         "parameters": [{"key": p.key, "values": list(p.values)} for p in result.parameters],
         "runner": dict(result.runner),
         "failures": len(result.failures),
+        "methods": None if result.methods is None else list(result.methods),
+        "method_notes": list(result.method_notes),
         "variants": [variant_document(v) for v in result.variants],
         "metric": metric,
     }

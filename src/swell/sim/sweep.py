@@ -20,6 +20,14 @@ settings and labels of each method, as JSON types), never robot models or logs. 
 seeded, so a variant's metrics do not depend on where it ran; only the wall-clock timings
 (``TIMING_METRICS``) do.
 
+``methods=[NAME, ...]`` (``--methods``) runs only those methods of the scenario
+(``select_methods``): each variant's data keeps only those ``[[methods]]`` (in the order given),
+the ``[tuning]`` table only if a kept method is tuned, and drops any other key the kept methods
+do not read (``[forecast]`` when none of them forecasts, say); if the scenario's baseline is
+dropped, the first kept method becomes the baseline (a note says so). A parameter key is
+resolved against the scenario file (``methods[2]`` is its third method) and must address a kept
+method and a key the kept methods read.
+
 ``run_sweep`` returns a ``SweepResult``; its files (``sweep.csv``, ``sweep.md``, ``sweep.json``
 and ``sweep_METRIC.png``) are written by ``swell.report.sweep.write_sweep``.
 """
@@ -29,6 +37,7 @@ from __future__ import annotations
 import copy
 import itertools
 import os
+import re
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -40,6 +49,7 @@ from swell.sim.scenario import load_scenario_data, parse_scenario
 from swell.sim.sweep_params import SweepParameter, check_key, parse_key, parse_set, set_key
 
 __all__ = [
+    "MethodSelection",
     "SweepParameter",
     "SweepResult",
     "SweepVariant",
@@ -50,6 +60,7 @@ __all__ = [
     "parse_set",
     "run_sweep",
     "run_variant",
+    "select_methods",
     "set_key",
 ]
 
@@ -80,14 +91,142 @@ def scenario_data(scenario: str | Path | dict) -> tuple[dict, str]:
     return load_scenario_data(scenario)
 
 
+# ---------------------------------------------------------------------------- --methods
+@dataclass
+class MethodSelection:
+    """The scenario data cut down to some of its methods (``select_methods``)."""
+
+    data: dict  # the edited TOML data
+    methods: list[str]  # the kept methods, in the order given
+    baseline: str  # the baseline of the kept methods
+    notes: list[str]  # what changed besides the methods (baseline, dropped tables or keys)
+    dropped: list[str]  # dotted paths of the tables and keys removed
+
+
+def _method_names(data: dict) -> list[str]:
+    methods = data.get("methods", [])
+    return [m.get("name") if isinstance(m, dict) else None for m in methods]
+
+
+def select_methods(data: dict, methods: Sequence[str], source: str = "") -> MethodSelection:
+    """``data`` (a valid scenario's TOML data, not edited) with only ``methods`` kept.
+
+    ``SweepError`` for an empty list, a repeated name or a name the scenario does not have (the
+    message lists its methods). The kept ``[[methods]]`` tables come in the order given; the
+    scenario's baseline stays if kept, else the first kept method is the baseline; ``[tuning]``
+    stays only if a kept method is tuned; ``sweep.methods`` (a latency study) keeps the kept
+    ones (the ``[sweep]`` table goes if none is left); any other key the kept methods do not
+    read (``unused_reason``: ``[forecast]`` without a forecasting method, a kinematic-level key
+    without kinematic methods...) is removed, so the loader accepts the result.
+    """
+    from swell.sim import scenario_keys as keys
+    from swell.sim.scenario import unused_reason
+
+    names = [str(m).strip() for m in methods]
+    if not names or not all(names):
+        raise SweepError("--methods needs at least one method name (NAME,NAME,...)")
+    repeated = sorted({n for n in names if names.count(n) > 1})
+    if repeated:
+        raise SweepError(f"--methods: {repeated} given more than once")
+    scenario = parse_scenario(copy.deepcopy(data), source)
+    available = [m.name for m in scenario.methods]
+    unknown = [n for n in names if n not in available]
+    if unknown:
+        raise SweepError(
+            f"--methods: {unknown} not in the scenario {scenario.name!r}; its methods: {available}"
+        )
+    edited = copy.deepcopy(data)
+    by_name = dict(zip(_method_names(edited), edited["methods"], strict=True))
+    edited["methods"] = [by_name[n] for n in names]
+    notes: list[str] = []
+    dropped: list[str] = []
+    baseline = scenario.baseline
+    if baseline not in names:
+        notes.append(
+            f"the scenario's baseline {baseline!r} is not among --methods: {names[0]!r} is the "
+            "baseline instead"
+        )
+        baseline = names[0]
+    edited["baseline"] = baseline  # explicit: the first method may have changed
+    specs = [m for m in scenario.methods if m.name in names]
+    if "tuning" in edited and not any(m.tuned for m in specs):
+        del edited["tuning"]
+        dropped.append("tuning")
+        notes.append("no kept method is tuned: [tuning] dropped")
+    sweep = edited.get("sweep")
+    if isinstance(sweep, dict) and isinstance(sweep.get("methods"), list):
+        kept = [m for m in sweep["methods"] if m in names]
+        if kept:
+            sweep["methods"] = kept
+        else:
+            del edited["sweep"]
+            dropped.append("sweep")
+            notes.append("no method of the [sweep] latency study is kept: [sweep] dropped")
+    for table in keys.TABLES:
+        if table.path == keys.METHOD.path:
+            continue
+        head, _, sub = table.path.partition(".")
+        parent = edited if not head else edited.get(head)
+        node = parent.get(sub) if sub and isinstance(parent, dict) else parent
+        if not isinstance(node, dict):
+            continue
+        for key in [k.name for k in table.keys_for(node) if k.name in node]:
+            why = unused_reason(table.path, key, specs, scenario.forecast_model)
+            if why:
+                del node[key]
+                where = f"{table.path}.{key}" if table.path else key
+                dropped.append(where)
+                notes.append(f"'{where}' dropped: {why}")
+        if table.path and not node:  # an emptied table goes too
+            del (edited[head] if sub else edited)[sub or head]
+    parse_scenario(copy.deepcopy(edited), source)  # the loader accepts the result
+    return MethodSelection(edited, names, baseline, notes, dropped)
+
+
+_BY_INDEX = re.compile(r"^\s*methods\[\s*(\d+)\s*\]")
+
+
+def _selected_key(data: dict, selection: MethodSelection, key: str, source: str) -> str:
+    """``key`` of the full scenario ``data`` as a key of ``selection.data``: a method index
+    becomes the method's name; ``SweepError`` if it addresses a method or key ``--methods``
+    dropped (its value would be ignored)."""
+    check_key(data, key, source)  # exists in the scenario itself
+    path = parse_key(key)
+    if path[0] == "methods" and len(path) > 1:
+        index = path[1]
+        name = _method_names(data)[index] if isinstance(index, int) else index[1:]
+        if name not in selection.methods:
+            raise SweepError(
+                f"parameter key {key!r} sets method {name!r}, which --methods leaves out "
+                f"(kept: {selection.methods})",
+                key,
+            )
+        key = _BY_INDEX.sub(f"methods[{name}]", key)
+    for gone in selection.dropped:
+        if key == gone or key.startswith(gone + "."):
+            raise SweepError(
+                f"parameter key {key!r}: --methods {','.join(selection.methods)} drops "
+                f"{gone!r} (the kept methods do not read it)",
+                key,
+            )
+    check_key(selection.data, key, source)
+    return key
+
+
 def build_variants(
-    data: dict, parameters: Sequence[SweepParameter], mode: str = "grid", source: str = ""
+    data: dict,
+    parameters: Sequence[SweepParameter],
+    mode: str = "grid",
+    source: str = "",
+    methods: Sequence[str] | None = None,
 ) -> list[SweepVariant]:
     """The variants of a sweep, each parsed by the scenario loader.
 
     ``SweepError`` (before anything runs) for no parameters, a repeated key, an unknown key
     path, an unknown mode or zip lists of different lengths; ``ScenarioError`` if the scenario
-    itself is invalid. A value the loader rejects makes that variant's ``error``.
+    itself is invalid. A value the loader rejects makes that variant's ``error``. ``methods``:
+    run only these (``select_methods``; each variant's data holds only them, and a key is
+    resolved against the full scenario, ``methods[2]`` being its third method).
     """
     if mode not in MODES:
         raise SweepError(f"unknown sweep mode {mode!r}; modes: {MODES}")
@@ -98,8 +237,14 @@ def build_variants(
     if repeated:
         raise SweepError(f"parameter(s) {repeated} given more than once")
     parse_scenario(copy.deepcopy(data), source)  # the scenario itself must be valid
-    for p in parameters:
-        check_key(data, p.key, source)
+    if methods is not None:
+        selection = select_methods(data, methods, source)
+        set_keys = [_selected_key(data, selection, p.key, source) for p in parameters]
+        data = selection.data
+    else:
+        for p in parameters:
+            check_key(data, p.key, source)
+        set_keys = keys
     if mode == "zip":
         lengths = {p.key: len(p.values) for p in parameters}
         if len(set(lengths.values())) > 1:
@@ -111,7 +256,7 @@ def build_variants(
     for i, combo in enumerate(combos):
         params = dict(zip(keys, combo, strict=True))
         edited = copy.deepcopy(data)
-        for key, value in params.items():
+        for key, value in zip(set_keys, combo, strict=True):
             set_key(edited, key, value)
         variant = SweepVariant(i, params, edited)
         try:
@@ -197,6 +342,8 @@ class SweepResult:
     duration: float | None
     variants: list[VariantResult]
     runner: dict = field(default_factory=dict)  # where it ran, workers, wall time
+    methods: list[str] | None = None  # --methods: the methods kept (None: all)
+    method_notes: list[str] = field(default_factory=list)  # what --methods changed
 
     @property
     def failures(self) -> list[VariantResult]:
@@ -221,6 +368,7 @@ def run_sweep(
     progress: VariantProgress | None = None,
     variants: list[SweepVariant] | None = None,
     source: str | None = None,
+    methods: Sequence[str] | None = None,
 ) -> SweepResult:
     """Run every variant of a sweep and gather their results (see the module docstring).
 
@@ -230,7 +378,9 @@ def run_sweep(
     shortens every variant (``Scenario.shortened``). ``progress(done, total, result)`` is called
     as each variant completes, in completion order. ``variants``: already built by
     ``build_variants`` (to report rejected ones before running). ``source``: the name the
-    scenario is reported under when ``scenario`` is a data dict.
+    scenario is reported under when ``scenario`` is a data dict. ``methods``: run only these
+    methods of the scenario (``select_methods``; give the same list to ``build_variants`` when
+    passing ``variants``).
     """
     if duration is not None and not duration > 0:
         raise SweepError(f"duration must be > 0 s, got {duration}")
@@ -238,8 +388,9 @@ def run_sweep(
         raise SweepError(f"workers must be >= 1, got {workers}")
     data, found = scenario_data(scenario)
     source = source or found
+    selection = None if methods is None else select_methods(data, methods, source)
     if variants is None:
-        variants = build_variants(data, parameters, mode, source)
+        variants = build_variants(data, parameters, mode, source, methods)
     name = str(data.get("name", source))
     results: dict[int, VariantResult] = {}
     total = len(variants)
@@ -280,6 +431,8 @@ def run_sweep(
         duration=duration,
         variants=[results[v.index] for v in variants],
         runner=runner,
+        methods=None if selection is None else list(selection.methods),
+        method_notes=[] if selection is None else list(selection.notes),
     )
 
 
