@@ -17,11 +17,12 @@ A claim is ``[LABEL:] BODY``, BODY one of
   fraction of variants where it does, with a Wilson 95% interval.
 
 ``in SCENARIO`` restricts the claim to the sweeps of that scenario; otherwise a claim uses every
-sweep holding one of its methods. Only variants that ran (status ok) with both methods and a
-finite metric (and B != 0) are paired; the others are counted by reason. For every claim, the
-fraction of runs of each method that are invalid, diverged, or exceeded a torque limit is
-listed, and the results are broken down by ``--by KEY`` (default: ``base.seed`` when a sweep
-varies it).
+sweep holding one of its methods. Only variants that ran (status ok) with both methods, neither
+run diverged (a diverged run stops early: its mean covers another time span; ``--keep-diverged``
+pairs them anyway), a finite metric and B != 0 are paired; the others are counted by reason.
+For every claim, the fraction of runs of each method that are invalid, diverged, exceeded a
+torque limit or were at a joint limit from t = 0 (the start itself) is listed, and the results
+are broken down by ``--by KEY`` (default: ``base.seed`` when a sweep varies it).
 
 Verdicts (stated in the output): a comparison "holds" if the ordering holds on >= 90% of the
 paired variants and the bootstrap CI of the mean of d excludes 0 on the thesis's side, "holds from
@@ -310,6 +311,7 @@ def evaluate(
     valid_only: bool = False,
     resamples: int = RESAMPLES,
     seed: int = SEED,
+    keep_diverged: bool = False,
 ) -> Evaluation:
     chosen = _sweeps_for(claim, sweeps)
     ev = Evaluation(claim, [s.path for s in chosen])
@@ -331,6 +333,8 @@ def evaluate(
                     runs[m]["runs"] += 1
                     for p in counted:
                         runs[m][p] += props[p]
+                    found = metric_value(v["methods"][m]["metrics"], claim.metric or "-")
+                    any_metric = any_metric or found is not None
             missing = [m for m in claim.methods if m not in v.get("methods", {})]
             if missing:
                 _drop(ev, f"{', '.join(missing)} not run in this variant")
@@ -339,8 +343,11 @@ def evaluate(
             if claim.kind == "fraction":
                 ev.rows.append({**where, "holds": run_properties(metrics[0])[claim.prop]})
                 continue
+            stopped = [m for m, x in zip(claim.methods, metrics, strict=True) if x.get("diverged")]
+            if stopped and not keep_diverged:
+                _drop(ev, f"{', '.join(stopped)} diverged (the run stopped early)")
+                continue
             raw = [metric_value(x, claim.metric) for x in metrics]
-            any_metric = any_metric or any(r is not None for r in raw)
             a, b = (_number(r) for r in raw)
             if a is None or b is None:
                 side = claim.methods[0] if a is None else claim.methods[1]
@@ -361,7 +368,7 @@ def evaluate(
                     "valid_b": valid[1],
                 }
             )
-    if claim.kind == "compare" and not any_metric and ev.considered:
+    if claim.kind == "compare" and not any_metric and any(n["runs"] for n in runs.values()):
         raise StudyError(f"claim {claim.text!r}: no run has the metric {claim.metric!r}")
 
     def summary(rows: list[dict]) -> dict:
@@ -493,6 +500,9 @@ def claim_markdown(ev: Evaluation) -> list[str]:
         rows.append([m, str(k)] + [f"{n[p]} ({_pct(n[p] / k if k else math.nan)})" for p in shown])
     lines += _table(header, rows)
     for key, groups in r["by"].items():
+        if not groups:
+            lines += ["", f"By `{key}`: no variants."]
+            continue
         lines += ["", f"By `{key}`{' (both runs valid)' if r.get('valid_only') else ''}:", ""]
         if c.kind == "compare":
             header[:] = [key, "n", f"mean {c.methods[0]}", f"mean {c.methods[1]}", "mean d",
@@ -574,6 +584,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--json", type=Path, help="JSON file (default: --out with .json)")
     parser.add_argument("--by", action="append", help="break down by this parameter key")
     parser.add_argument("--valid-only", action="store_true", help="pair only valid runs")
+    parser.add_argument(
+        "--keep-diverged", action="store_true", help="pair diverged (stopped early) runs too"
+    )
     parser.add_argument("--resamples", type=int, default=RESAMPLES)
     parser.add_argument("--seed", type=int, default=SEED, help="bootstrap seed")
     args = parser.parse_args(argv)
@@ -586,12 +599,20 @@ def main(argv: list[str] | None = None) -> int:
         claims = [parse_claim(t) for t in texts]
         sweeps = [load_sweep(p) for p in args.sweep]
         evaluations = [
-            evaluate(c, sweeps, args.by, args.valid_only, args.resamples, args.seed) for c in claims
+            evaluate(
+                c, sweeps, args.by, args.valid_only, args.resamples, args.seed, args.keep_diverged
+            )
+            for c in claims
         ]
     except (StudyError, OSError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    settings = {"resamples": args.resamples, "seed": args.seed, "valid_only": args.valid_only}
+    settings = {
+        "resamples": args.resamples,
+        "seed": args.seed,
+        "valid_only": args.valid_only,
+        "keep_diverged": args.keep_diverged,
+    }
     md = study_markdown(evaluations, sweeps)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(md, encoding="utf-8")

@@ -314,3 +314,20 @@ def test_main_usage_errors_exit_2(study, tmp_path, claim, capsys):
     code = study.main(["--sweep", str(path), "--claim", claim, "--out", str(tmp_path / "c.md")])
     assert code == 2 and "error:" in capsys.readouterr().err
     assert not (tmp_path / "c.md").exists()
+
+
+def test_diverged_runs_are_not_paired_unless_asked(study):
+    vs = [
+        variant(0, {"initial.seed": 0}, {"a": run(90.0), "b": run(100.0)}),
+        variant(
+            1, {"initial.seed": 1}, {"a": run(0.0, valid=False, diverged=True), "b": run(100.0)}
+        ),
+    ]
+    s = study.Sweep("s.json", sweep_doc(vs))
+    claim = study.parse_claim(f"a < b on {METRIC}")
+    ev = study.evaluate(claim, [s])
+    assert ev.result["paired"] == 1
+    assert ev.result["dropped"] == {"a diverged (the run stopped early)": 1}
+    assert ev.result["runs"]["a"]["diverged"] == 1  # still counted among a's runs
+    ev = study.evaluate(claim, [s], keep_diverged=True)
+    assert ev.result["paired"] == 2 and ev.result["all"]["fraction_holds"] == 1.0
