@@ -529,8 +529,11 @@ def study_markdown(evaluations: list[Evaluation], sweeps: list[Sweep]) -> str:
             f"{params}), {'full length' if dur is None else f'{dur:g} s'}, methods "
             f"{', '.join(s.methods)}, {d.get('failures', 0)} failed"
         )
-    lines += ["", RULES, "", "| claim | verdict |", "|---|---|"]
-    lines += [f"| {ev.claim.label} | {ev.result['verdict']} |" for ev in evaluations]
+    lines += ["", RULES + f" Fewer than {SMALL_N} variants: indicative only.", ""]
+    lines += ["| claim | variants used | verdict |", "|---|---|---|"]
+    for ev in evaluations:
+        n = ev.result.get("paired", ev.result.get("counted", 0))
+        lines.append(f"| {ev.claim.label} | {n} of {ev.considered} | {ev.result['verdict']} |")
     lines.append("")
     for ev in evaluations:
         lines += claim_markdown(ev)
@@ -579,7 +582,9 @@ def main(argv: list[str] | None = None) -> int:
         "--sweep", action="append", required=True, help="sweep.json (or its folder)"
     )
     parser.add_argument("--claim", action="append", default=[], help="a claim (see the docstring)")
-    parser.add_argument("--claims", type=Path, help="a file of claims, one a line (# comments)")
+    parser.add_argument(
+        "--claims", type=Path, action="append", default=[], help="file of claims, one a line"
+    )
     parser.add_argument("--out", type=Path, required=True, help="Markdown file to write")
     parser.add_argument("--json", type=Path, help="JSON file (default: --out with .json)")
     parser.add_argument("--by", action="append", help="break down by this parameter key")
@@ -591,7 +596,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seed", type=int, default=SEED, help="bootstrap seed")
     args = parser.parse_args(argv)
     try:
-        texts = list(args.claim) + (read_claims_file(args.claims) if args.claims else [])
+        texts = list(args.claim) + [t for f in args.claims for t in read_claims_file(f)]
         if not texts:
             raise StudyError("give at least one --claim (or --claims FILE)")
         if args.resamples < 100:

@@ -288,9 +288,12 @@ def test_main_writes_markdown_and_json(study, tmp_path):
     )
     assert code == 0
     md = out.read_text()
-    assert "## PJTM below WLN" in md and "| PJTM below WLN | holds from some starts (83.3%) |" in md
+    assert (
+        "## PJTM below WLN" in md
+        and "| PJTM below WLN | 12 of 12 | holds from some starts (83.3%) |" in md
+    )
     assert "Verdict rules:" in md and ">= 90%" in md and "10-90%" in md
-    assert "| wln crosses | does not hold |" in md  # 1 of 12
+    assert "| wln crosses | 12 of 12 | does not hold |" in md  # 1 of 12
     doc = json.loads(out.with_suffix(".json").read_text())
     first = doc["claims"][0]
     assert first["paired"] == 12 and len(first["rows"]) == 12 and first["all"]["holds"] == 10
