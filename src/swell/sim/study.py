@@ -207,9 +207,11 @@ class ScenarioRunner:
 
     def initial_configuration(self, config: LoopConfig) -> np.ndarray | None:
         """The scenario's ``[initial]`` start: its ``q``, or for a ``seed`` the inverse
-        kinematics of the reference's first pose from a seeded random configuration (the same
-        end-effector pose, another point of the null space); None: the loop's default (inverse
-        kinematics from the robot's home configuration)."""
+        kinematics of the reference's first pose from seeded random configurations (the same
+        end-effector pose, another joint configuration), the first whose joints are all at least
+        ``START_MARGIN`` of their range clear of their limits (a start on a limit would measure
+        the start, not the method); None: the loop's default (inverse kinematics from the
+        robot's home configuration)."""
         initial, robot = self.scenario.initial, self.robot
         if initial.get("q") is not None:
             q = np.asarray(initial["q"], dtype=float)
@@ -233,12 +235,26 @@ class ScenarioRunner:
         T_world_base = self.base.pose(self.base.t[0] + config.warmup)
         p, R, _ = self.reference.sample(np.zeros(1))
         target = T_world_base.actInv(pin.SE3(R[0], p[0]))
-        start = robot.random_configuration(rng, margin=0.1)
-        seed = int(rng.integers(2**31))  # the restarts, if the start does not converge
-        try:
-            return solve_ik(robot, target, q_init=start, seed=seed, what="reference pose at t = 0")
-        except UnreachableError as exc:
-            raise ScenarioError(f"'initial.seed' {initial['seed']}: {exc}", "initial.seed") from exc
+        room = START_MARGIN * (robot.upper - robot.lower)
+        room = np.where(np.isfinite(room), room, 0.0)
+        last: Exception | None = None
+        for _ in range(START_ATTEMPTS):  # the first start clear of every limit
+            start = robot.random_configuration(rng, margin=0.1)
+            seed = int(rng.integers(2**31))  # the restarts, if the start does not converge
+            try:
+                q = solve_ik(robot, target, q_init=start, seed=seed, what="reference pose at t = 0")
+            except UnreachableError as exc:
+                last = exc
+                continue
+            if np.all(q >= robot.lower + room) and np.all(q <= robot.upper - room):
+                return q
+        why = f" (last: {last})" if last is not None else ""
+        raise ScenarioError(
+            f"'initial.seed' {initial['seed']}: no start with the end-effector on the reference "
+            f"and every joint {START_MARGIN:.0%} of its range clear of its limits in "
+            f"{START_ATTEMPTS} tries{why}",
+            "initial.seed",
+        )
 
     def run(
         self,
@@ -401,6 +417,9 @@ def run_scenario(scenario: Scenario, progress: Progress | None = None) -> Scenar
                 notes.append(f"{key} DIVERGED: {result.metrics['divergence']}")
     return _result(runner, methods, scenario.baseline, notes, {"source": scenario.source})
 
+
+START_MARGIN = 0.1  # of each joint's range: how far a random start must be from the limits
+START_ATTEMPTS = 50
 
 _MODEL_DEFAULTS = {
     k.name: (tuple(k.default) if isinstance(k.default, list) else k.default)
