@@ -297,7 +297,14 @@ def test_scenario_checks_wrench_and_methods():
 def test_ejtm_reconfigures_to_hold_a_payload_with_less_torque(sawyer):
     """Section 6.4.1 (and the real-Sawyer test of Figs. 6.6-6.7): holding a fixed end-effector
     pose under a 5 kg payload, EJTM reconfigures the arm and needs less joint torque, where WLN
-    (gamma 0.5) stays put; the pose is held and no limit is reached."""
+    (gamma 0.5) stays put; the pose is held and no limit is reached.
+
+    alpha is 10^4, not the thesis's 0.8: at home the projected gradient step -alpha N_W W^-1
+    grad c is about 1e-5 rad/s per unit alpha (G = diag(tau_max^-2) and a unit wrench make c
+    small), so alpha 0.8 moves the arm by 1e-4 rad in 4 s (86.411 -> 86.402 N m from a bent
+    pose). This test used to pass at alpha 0.8 only because the joint-limit switch chattered
+    (swell.control.ejtm): the flips kicked the arm along its self-motion, with the same
+    end torque (52.02 N m) for alpha 0.8 and 100."""
     from swell.sim.loop import LoopConfig, run_closed_loop
     from swell.sim.reference import FixedPose
     from swell.sim.study import _pad_still
@@ -311,7 +318,7 @@ def test_ejtm_reconfigures_to_hold_a_payload_with_less_torque(sawyer):
     out = {}
     for name, ctrl in (
         ("wln", WLNExternal(sawyer, 0.01, wrench, gamma=0.5)),
-        ("ejtm", EJTM(sawyer, 0.01, wrench, alpha=0.8, beta=0.1, gamma=0.0)),
+        ("ejtm", EJTM(sawyer, 0.01, wrench, alpha=1e4, beta=0.1, gamma=0.0)),
     ):
         log = run_closed_loop(sawyer, ctrl, base, reference, config, q0=sawyer.home)
         total = np.abs(log.tau_applied[: log.n]).sum(axis=1)

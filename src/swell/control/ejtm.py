@@ -44,7 +44,71 @@ tick (they shape the torque, as WLN's term does) rather than accumulating into a
 ``null_space_anchor="printed"`` keeps the previous tick's qd_r (first tick: N_W qd): the local
 terms then integrate into a null-space velocity that nothing brakes; on ch6_heavy_lifting that
 anchor ran away (RESULTS.md, Chapter 6 moving base: "the printed anchor having run away on heavy
-lifting"), which is why it is not the default.
+lifting"), which is why it is not the default. Beyond the thesis, ``null_space_anchor="blend"``
+uses (1 - b) N_W qd + b qd_r(t - dt) with b = ``anchor_blend`` in [0, 1]: b = 0 is the observed
+anchor and b = 1 the printed one, exactly (the tests check both); in between, the null-space
+velocity is pulled back onto qd_r by a fraction (1 - b) of its error per tick instead of all of
+it, and the local terms accumulate with a geometric forgetting factor b per tick.
+
+Joint-limit weighting and the torque chatter it caused (``limit_direction``, ``limit_ramp``).
+Eq. 6.18 switches |dH/dq_i| into W_ii when joint i moves toward its limit, and reading "moves
+toward" from the measured qd made EJTM's torque chatter on ch6_heavy_lifting: from t = 2.05 s
+joint 1 alternated sign tick to tick (about +-0.35 N m, a second difference of 2 N m RMS against
+WLN's 2e-4). The mechanism: with the observed anchor the arm's velocity after one tick is the
+velocity-level resolution of Eq. 6.3 with this tick's W, qd(t + dt) ~ J_W^+ J qd + N_W qd_r,
+so W (through the active set) decides the next qd and the next qd decides the next active set.
+A joint whose resolved velocity is positive with W = M and negative with W = M + D (joint 4 at
+q_4 = 1.32 rad, |dH/dq_4| = 0.43, far from its limit: Chan & Dubey's gradient is non-zero
+everywhere but mid-range) flips the set every tick, a period-2 cycle; each flip moves the
+null-space velocity by up to 3e-3 rad/s, i.e. M dqd/dt ~ 0.7 N m. It is not the damping, dA/dt
+(zeroing it: 2.01 N m), the backward difference as such (the printed anchor still chatters, 0.32
+N m) or the hysteresis one could add (a 0.01 rad/s dead band: 1.5 N m); joint limits off or
+beta = 0 remove it (the latter only by moving the state off the switching joint). This swell
+reads Eq. 6.18 in two ways that keep its intent (penalise motion toward a limit, free motion away
+from it) without the loop:
+
+- ``limit_direction="planned"`` (default): "toward" is read from the velocity Eq. 6.3 plans
+  without the weighting, J_0^+ (J qd) + N_0 qd_r,0 with W_0 = M (Eq. 6.24's W~ with no penalty
+  for virtual joints) and qd_r,0 = -alpha W_0^-1 grad c. It depends on q, the task velocity J qd
+  (which the weighting does not change: J N_W = 0) and the gradient, not on the null-space
+  velocity the weighting itself produced, so the feedback is gone. ``"measured"``: the measured
+  qd, as printed.
+- ``limit_ramp`` = v_r > 0 (default 0.5 rad/s): the weight rises continuously with the speed
+  toward the limit, D_ii = s(v_i / v_r) f(|dH/dq_i|), s the smoothstep 3x^2 - 2x^3 clipped to
+  [0, 1] and v_i = sign(dH/dq_i) times the direction velocity of joint i; f(u) = u beyond
+  u = 0.05 /rad and u y^2 (3 - 2y), y = u / 0.05, below (so that D and its rate are continuous
+  where a joint crosses mid-range, where |dH/dq_i| has a kink). A switch changes W by a step,
+  and a step of W steps the null-space velocity within one tick (the observed anchor), i.e. a
+  torque impulse; the torque's second difference scales as |dH/dq_i| (dv_i/dt)^2 dt^2 / v_r^2,
+  so v_r must be wide against how fast the planned speed changes. dD/dt for Eq. 6.4 holds the
+  activation s over the tick (the active set held fixed, as before).
+
+Torque roughness (``torque_roughness_Nm``, RMS of |tau_k - 2 tau_(k-1) + tau_(k-2)|, N m):
+
+    ch6_heavy_lifting, first 8 s (WLN 2.1e-4): measured, switch 2.01 | planned, switch 0.78 |
+      measured, v_r 0.05: 2.46 | planned, v_r 0.05: 1.9e-4 | measured / planned, v_r 0.5:
+      2.0e-4 / 1.9e-4; whole 30 s (WLN 2.3e-4): measured, switch 1.98 | planned, switch 0.42 |
+      planned, v_r 0.5: 2.5e-4
+    ch6_moving_base, first 6 s (WLN gamma 0.2: 0.029): measured, switch 13.0 | planned, v_r
+      0.05 / 0.2 / 0.5 / 1.0: 1.01 / 0.21 / 0.049 / 0.019 | measured, v_r 0.5: 0.041
+
+(the moving base drives the planned joint speeds through zero at some 4 rad/s^2, so a narrow
+ramp is crossed in a tick or two). So 0.5 rad/s; the planned direction is kept as the default
+because it has no feedback loop (it stays smooth with a narrow ramp, where the measured one
+chatters) and spent slightly less torque on the moving base (71.98 against 72.50 N m, first 6 s).
+No joint reached a limit in any of these runs. ``limit_ramp=0`` with
+``limit_direction="measured"`` is the previous behaviour, bit for bit (the tests check the
+ramped weight against its numpy form, and that a switch does not follow the ramp).
+
+Bound on the printed switch (``limit_ramp=0``): a flip of joint i changes A by
+A' - A = -A' (|dH/dq_i| e_i e_i^T) A, hence the next velocity by
+d = (J_W'^+ - J_W^+) J qd + (N_W' qd_r' - N_W qd_r) (both O(|dH/dq_i| |A'| |A|)) and the torque
+by about M d / dt, every tick while the set keeps flipping. On the whole ch6_heavy_lifting run
+the switch gave velocity steps up to 0.15 rad/s per tick (joint 3) and torque jumps up to 6.36
+N m per tick (joint 1, at 7.92 s); the default's largest per-tick jump is 0.06 N m (a velocity
+step of 2.4e-3 rad/s, the task's own acceleration), with 96.94 N m mean sum |tau| against the
+switch's 97.13 and no joint-limit hit. The tests check the default keeps the torque's roughness
+within twice WLN's on that scenario.
 
 Acceleration resolution (Eq. 6.4, re-derived as for PJTM's Eq. 5.14 with a general W):
 
@@ -79,6 +143,9 @@ from swell.robots.validation import check_nonnegative
 from swell.robots.wrench import ExternalWrench, check_wrench, frame_jacobian, wrench_joint_torque
 
 _WORLD = pin.ReferenceFrame.WORLD
+LIMIT_DIRECTIONS = ("planned", "measured")
+NULL_SPACE_ANCHORS = ("observed", "printed", "blend")
+DEFAULT_LIMIT_RAMP = 0.5  # rad/s: speed toward a limit at which the full weight applies
 
 
 def torque_weighting(effort_limit: np.ndarray) -> np.ndarray:
@@ -194,9 +261,17 @@ class EJTM(PJTM):
         gamma: null-space damping (Eq. 6.25), >= 0.
         horizon: L for PJTM's predicted change of gravity (Eq. 5.17); 0: plain EJTM.
         joint_limits: use the Chan & Dubey weighting of Eqs. 6.17-6.18 (Section 6.3.3).
-        null_space_anchor: ``"observed"`` (default) or ``"printed"``: which qd_r(t - dt) the
-            backward difference of Eq. 6.15 uses (module docstring).
+        null_space_anchor: ``"observed"`` (default), ``"printed"`` or ``"blend"``: which
+            qd_r(t - dt) the backward difference of Eq. 6.15 uses (module docstring).
         gravity_sign: sign of PJTM's Delta tau_g (``swell.control.pjtm``), +1 or -1.
+        limit_direction: ``"planned"`` (default) or ``"measured"``: the velocity whose direction
+            decides which joints move toward a limit (Eq. 6.18; module docstring).
+        limit_ramp: speed toward a limit (rad/s) over which a joint's weight rises continuously
+            from 0 to the full |dH/dq_i| (module docstring), >= 0; 0: the on/off switch of Eq.
+            6.18 as printed.
+        anchor_blend: b in [0, 1] of ``null_space_anchor="blend"`` (beyond the thesis).
+        damping_energy: T_ref (J) of the energy-modulated damping (``swell.control.wln``;
+            beyond the thesis, Section 5.5.2), >= 0; 0: plain gamma.
     """
 
     def __init__(
@@ -215,46 +290,106 @@ class EJTM(PJTM):
         joint_limits: bool = True,
         null_space_anchor: str = "observed",
         gravity_sign: float = 1.0,
+        limit_direction: str = "planned",
+        limit_ramp: float = DEFAULT_LIMIT_RAMP,
+        anchor_blend: float = 0.5,
+        damping_energy: float = 0.0,
     ) -> None:
         super().__init__(
-            robot, dt, horizon, gamma, gains, damping, effort_limit, gravity_world, gravity_sign
+            robot,
+            dt,
+            horizon,
+            gamma,
+            gains,
+            damping,
+            effort_limit,
+            gravity_world,
+            gravity_sign,
+            damping_energy,
         )
         self.wrench = check_wrench(robot, wrench)
         self.alpha = check_nonnegative(alpha, "EJTM alpha")
         self.beta = check_nonnegative(beta, "EJTM beta")
         self.joint_limits = bool(joint_limits)
-        if null_space_anchor not in ("observed", "printed"):
+        if null_space_anchor not in NULL_SPACE_ANCHORS:
             raise InvalidArgumentError(
-                f"null_space_anchor must be 'observed' or 'printed', got {null_space_anchor!r}",
+                f"null_space_anchor must be one of {NULL_SPACE_ANCHORS}, got {null_space_anchor!r}",
                 name="null_space_anchor",
             )
-        self.anchor_observed = null_space_anchor == "observed"
+        blend = check_nonnegative(anchor_blend, "anchor_blend")
+        if blend > 1.0:
+            raise InvalidArgumentError(
+                f"anchor_blend must be in [0, 1], got {anchor_blend!r}", name="anchor_blend"
+            )
+        self.null_space_anchor = null_space_anchor
+        # b of the anchor (1 - b) N_W qd + b qd_r(t - dt): observed b = 0, printed b = 1
+        self.anchor_weight = {"observed": 0.0, "printed": 1.0, "blend": blend}[null_space_anchor]
+        if limit_direction not in LIMIT_DIRECTIONS:
+            raise InvalidArgumentError(
+                f"limit_direction must be one of {LIMIT_DIRECTIONS}, got {limit_direction!r}",
+                name="limit_direction",
+            )
+        self.limit_direction = limit_direction
+        self.limit_ramp = check_nonnegative(limit_ramp, "EJTM limit_ramp")
         self.torque_weight = torque_weighting(self.effort_limit)
         self._dq_r_previous: np.ndarray | None = None
+        self.last_limit_penalty = np.zeros(robot.nv)  # D_ii of the last tick (Eqs. 6.17-6.18)
 
     def reset(self) -> None:
         super().reset()
         self._dq_r_previous = None
 
-    def limit_penalty(self, q: np.ndarray, dq: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def limit_penalty(
+        self, q: np.ndarray, dq: np.ndarray, direction: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
         """(|dH/dq_i| on the joints moving toward a limit, else 0; its time derivative), Eqs.
-        6.17-6.18 (``swell.control.joint_limits.limit_penalty``); zeros with ``joint_limits``
-        off."""
+        6.17-6.18 (``swell.control.joint_limits.limit_penalty``); "toward" is read from
+        ``direction`` (default ``dq``); zeros with ``joint_limits`` off."""
         robot = self.robot
         if not self.joint_limits:
             return np.zeros(robot.nv), np.zeros(robot.nv)
-        return limit_penalty(q, dq, robot.lower, robot.upper)
+        return limit_penalty(q, dq, robot.lower, robot.upper, direction, self.limit_ramp)
 
-    def weights(self, terms: TorqueTerms, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """A = W^-1 (Eqs. 6.17-6.18, 6.24) and dA/dt (``swell.control.joint_limits``)."""
+    def weights(
+        self, terms: TorqueTerms, q: np.ndarray, penalty: np.ndarray, penalty_rate: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """A = W^-1 (Eqs. 6.17-6.18, 6.24) and dA/dt (``swell.control.joint_limits``) for the
+        joint-limit ``penalty`` of this tick and its rate."""
         robot = self.robot
-        penalty, penalty_rate = self.limit_penalty(q, terms.dq)
         mass_dot = mass_matrix_derivative(robot, q, terms.dq)
         a = weight_inverse(terms.mass, terms.mass_inv, penalty, robot.virtual)
         a_dot = weight_inverse_rate(
             a, terms.mass_inv, mass_dot, penalty, penalty_rate, robot.virtual
         )
         return a, a_dot
+
+    def _weighted_resolution(self, terms: TorqueTerms, q: np.ndarray, grad: np.ndarray):
+        """(A, dA/dt, J_W^+ and N_W, lambda^2) of this tick: the joint-limit active set (Eq.
+        6.18) read from the direction chosen by ``limit_direction`` (module docstring)."""
+        robot = self.robot
+        dq = terms.dq
+        zero = np.zeros(robot.nv)
+        a0 = weight_inverse(terms.mass, terms.mass_inv, zero, robot.virtual)
+        res0, lam2 = self._resolution(terms.jacobian, a0)
+        direction = None
+        if self.joint_limits and self.limit_direction == "planned":
+            # Eq. 6.3 without the joint-limit term: J_0^+ (J qd) + N_0 qd_r,0
+            direction = res0.pinv(terms.jacobian @ dq) - self.alpha * res0.null(a0 @ grad)
+        penalty, penalty_rate = self.limit_penalty(q, dq, direction)
+        self.last_limit_penalty = penalty
+        a, a_dot = self.weights(terms, q, penalty, penalty_rate)
+        res = res0 if not np.any(penalty) else self._resolution(terms.jacobian, a)[0]
+        return a, a_dot, res, lam2
+
+    def _anchor(self, res, dq: np.ndarray) -> np.ndarray:
+        """The qd_r(t - dt) of Eq. 6.15: (1 - b) N_W qd + b qd_r(t - dt) with b = 0 (observed),
+        1 (printed) or ``anchor_blend`` (module docstring); N_W qd at the first tick."""
+        b, previous = self.anchor_weight, self._dq_r_previous
+        if b == 0.0 or previous is None:
+            return res.null(dq)
+        if b == 1.0:
+            return previous
+        return (1.0 - b) * res.null(dq) + b * previous
 
     def step(
         self, arm: ArmState, base: BaseMeasurement, forecast: ForecastInput, reference: Reference
@@ -269,14 +404,13 @@ class EJTM(PJTM):
         )
         task = terms.task_error(desired_acceleration(terms, reference, self.gains))
 
-        a, a_dot = self.weights(terms, q)
-        res, lam2 = self._resolution(terms.jacobian, a)
+        a, a_dot, res, lam2 = self._weighted_resolution(terms, q, grad)
 
         dq_r = -self.alpha * (a @ grad)  # Eq. 6.11 (alpha >= 0, sign explicit)
         local = terms.mass_inv @ (self._gravity_torque(q, delta_g) - terms.bias - ext)
-        anchor_observed = self.anchor_observed or self._dq_r_previous is None
-        previous = res.null(dq) if anchor_observed else self._dq_r_previous
-        ddq_r = (dq_r - previous) / self.dt + self.beta * local - self.gamma * dq  # 6.16 / 6.25
+        previous = self._anchor(res, dq)
+        gamma = self.effective_gamma(terms)
+        ddq_r = (dq_r - previous) / self.dt + self.beta * local - gamma * dq  # 6.16 / 6.25
         self._dq_r_previous = dq_r
         ddq = resolve_acceleration(  # Eq. 6.4
             res, task, terms.jacobian_dot, a, dq, dq_r, ddq_r, weight_inv_dot=a_dot

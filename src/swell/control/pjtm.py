@@ -147,7 +147,8 @@ class PJTM(TorqueController):
     """Predictive joint torque minimization (Eqs. 5.13-5.19).
 
     Args:
-        robot, dt, gamma, gains, damping, effort_limit, gravity_world: as ``TorqueController``.
+        robot, dt, gamma, gains, damping, effort_limit, gravity_world, damping_energy: as
+            ``TorqueController`` (``damping_energy``: energy-modulated gamma, beyond the thesis).
         horizon: L, forecast steps used for the mean change of gravity (0: no prediction).
         gravity_sign: +1 or -1, the sign of Delta tau_g in Eq. 5.15 relative to the holding
             torque ``gravity_torque`` (see the module docstring).
@@ -164,8 +165,11 @@ class PJTM(TorqueController):
         effort_limit: np.ndarray | None = None,
         gravity_world: np.ndarray = STANDARD_GRAVITY,
         gravity_sign: float = 1.0,
+        damping_energy: float = 0.0,
     ) -> None:
-        super().__init__(robot, dt, gamma, gains, damping, effort_limit, gravity_world)
+        super().__init__(
+            robot, dt, gamma, gains, damping, effort_limit, gravity_world, damping_energy
+        )
         if gravity_sign not in (1, -1):
             raise InvalidArgumentError(
                 f"gravity_sign must be +1 or -1, got {gravity_sign!r}", name="gravity_sign"
@@ -258,7 +262,8 @@ class PJTM(TorqueController):
         task = terms.task_error(desired_acceleration(terms, reference, self.gains))
         res, lam2 = self._resolution(terms.jacobian, terms.mass_inv)
         delta_tau_g = self._gravity_torque(q, delta_g)
-        ddq_r = terms.mass_inv @ (delta_tau_g - terms.bias) - self.gamma * dq  # Eq. 5.15
+        gamma = self.effective_gamma(terms)
+        ddq_r = terms.mass_inv @ (delta_tau_g - terms.bias) - gamma * dq  # Eq. 5.15
         null_dq = res.null(dq)
         dq_r = null_dq if self._dq_r is None else self._dq_r
         mass_dot = mass_matrix_derivative(self.robot, q, dq)

@@ -19,6 +19,23 @@ excluded from the minimisation, as in the thesis.
 
 xdd comes from the PD law with base compensation (Eq. 5.20, ``swell.control.acceleration``).
 
+Energy-modulated null-space damping (beyond the thesis; Section 5.5.2's suggestion, off by
+default). Section 5.5.2 found the damping gamma "a necessity for stability" on a moving base and
+suggests modulating it with the arm's kinetic energy, so that the arm is free to minimise torque
+at low energy but brakes itself when energy builds up. With ``damping_energy`` = T_ref > 0 (J)
+every torque controller here (WLN, PJTM, EJTM) damps with
+
+    gamma_eff = min(gamma (1 + T / T_ref), max(gamma, GAMMA_EFF_MAX_STEP / dt)),
+    T = 1/2 qd^T M qd,
+
+T the arm's kinetic energy relative to its base (joint velocities qd, this tick's M). Why this
+form: the plain gamma stays the floor (the thesis needed it for stability, Section 6.6.1), and
+above T_ref the damping grows in proportion to the energy, braking exactly when energy
+accumulates (a damping force gamma T / T_ref qd, cubic in the joint speed); gamma T/(T + T_ref)
+would only ever remove damping. The cap keeps the within-tick braking gamma_eff dt <= 0.5, so
+the discrete damping never reverses a velocity (it never lowers a gamma given above it).
+T_ref = 0 (the default) is the plain gamma, bit for bit; ``effective_gamma`` gives gamma_eff.
+
 Limits and telemetry. Torques beyond ``effort_limit`` (default ``robot.effort_limit``) are clipped
 per joint; the command then says ``saturated`` with status ``"torque_clipped"`` and the controller
 counts it in ``diagnostics.torque_clips``. Near a singular configuration (manipulability below
@@ -62,6 +79,7 @@ from swell.robots.validation import check_nonnegative, check_period, check_vecto
 
 logger = logging.getLogger(__name__)
 _I3 = np.eye(3)
+GAMMA_EFF_MAX_STEP = 0.5  # energy-modulated damping: gamma_eff dt at most this (module docstring)
 
 
 def _is_rotation(R: np.ndarray) -> bool:
@@ -113,6 +131,8 @@ class TorqueController:
         damping: damped least squares near singularities (default: the library's Damping()).
         effort_limit: joint torque limits (N m), default ``robot.effort_limit``.
         gravity_world: gravity in the world frame (m/s^2); the controller keeps a copy.
+        damping_energy: T_ref (J) of the energy-modulated damping (module docstring), >= 0;
+            0: plain gamma.
     """
 
     horizon: int = 0
@@ -126,10 +146,12 @@ class TorqueController:
         damping: Damping | None = None,
         effort_limit: np.ndarray | None = None,
         gravity_world: np.ndarray = STANDARD_GRAVITY,
+        damping_energy: float = 0.0,
     ) -> None:
         self.robot = robot
         self.dt = check_period(dt)
         self.gamma = check_nonnegative(gamma, "null-space damping gamma")
+        self.damping_energy = check_nonnegative(damping_energy, "damping_energy")
         self.gains = gains or PDGains()
         self.damping = Damping() if damping is None else damping
         limit = robot.effort_limit if effort_limit is None else effort_limit
@@ -153,6 +175,17 @@ class TorqueController:
     def reset(self) -> None:
         self.diagnostics.reset()
         self.last_terms = None
+
+    def effective_gamma(self, terms: TorqueTerms) -> float:
+        """The null-space damping of this tick: gamma, or with ``damping_energy`` = T_ref > 0
+        min(gamma (1 + T / T_ref), max(gamma, 0.5 / dt)), T = 1/2 qd^T M qd (module
+        docstring; beyond the thesis, Section 5.5.2)."""
+        if not self.damping_energy or not self.gamma:
+            return self.gamma
+        dq = terms.dq
+        energy = 0.5 * float(dq @ (terms.mass @ dq))
+        cap = max(self.gamma, GAMMA_EFF_MAX_STEP / self.dt)
+        return min(self.gamma * (1.0 + energy / self.damping_energy), cap)
 
     # ------------------------------------------------------------------ shared pieces
     def _terms(self, arm: ArmState, base: BaseMeasurement) -> tuple[TorqueTerms, list[str]]:
@@ -250,5 +283,6 @@ class WLN(TorqueController):
         terms, notes = self._terms(arm, base)
         task = terms.task_error(desired_acceleration(terms, reference, self.gains))
         res, lam2 = self._resolution(terms.jacobian, terms.mass_inv)
-        ddq = wln_acceleration(res, task, terms.mass_inv, terms.bias, terms.dq, self.gamma)
+        gamma = self.effective_gamma(terms)
+        ddq = wln_acceleration(res, task, terms.mass_inv, terms.bias, terms.dq, gamma)
         return self._command(terms, ddq, notes, lam2)

@@ -38,7 +38,8 @@ class WLNExternal(WLN):
     """WLN with the external wrench (Eq. 6.6, sign corrected: see the module docstring).
 
     Args:
-        robot, dt, gamma, gains, damping, effort_limit, gravity_world: as ``WLN``.
+        robot, dt, gamma, gains, damping, effort_limit, gravity_world, damping_energy: as
+            ``WLN`` (``swell.control.wln.TorqueController``).
         wrench: the wrench the arm applies (``ExternalWrench``).
     """
 
@@ -52,8 +53,11 @@ class WLNExternal(WLN):
         damping: Damping | None = None,
         effort_limit: np.ndarray | None = None,
         gravity_world: np.ndarray = STANDARD_GRAVITY,
+        damping_energy: float = 0.0,
     ) -> None:
-        super().__init__(robot, dt, gamma, gains, damping, effort_limit, gravity_world)
+        super().__init__(
+            robot, dt, gamma, gains, damping, effort_limit, gravity_world, damping_energy
+        )
         self.wrench = check_wrench(robot, wrench)
 
     def step(
@@ -64,5 +68,6 @@ class WLNExternal(WLN):
         ext = wrench_joint_torque(self.robot, arm.q, self.wrench, terms.R_world_base)
         task = terms.task_error(desired_acceleration(terms, reference, self.gains))
         res, lam2 = self._resolution(terms.jacobian, terms.mass_inv)
-        ddq = wln_acceleration(res, task, terms.mass_inv, terms.bias + ext, terms.dq, self.gamma)
+        gamma = self.effective_gamma(terms)
+        ddq = wln_acceleration(res, task, terms.mass_inv, terms.bias + ext, terms.dq, gamma)
         return self._command(terms, ddq, notes, lam2, ext)

@@ -16,10 +16,11 @@ import numpy as np
 from swell.control import PEEC, PID, JointResolver, PIDFeedforward, PIDGains
 from swell.control.acceleration import PDGains
 from swell.control.base import Controller
-from swell.control.ejtm import EJTM
+from swell.control.ejtm import DEFAULT_LIMIT_RAMP, EJTM, LIMIT_DIRECTIONS, NULL_SPACE_ANCHORS
 from swell.control.pjtm import PJTM
 from swell.control.wln import WLN
 from swell.control.wln_external import WLNExternal
+from swell.errors import ScenarioError
 from swell.robots import Robot
 from swell.robots.gravity import STANDARD_GRAVITY
 from swell.robots.wrench import ExternalWrench
@@ -115,9 +116,10 @@ def _peec_settings(scenario, method, controller, sensor) -> dict:
 # ---------------------------------------------------------------------------- torque level
 def _build_wln(robot, scenario, method, gains) -> WLN:
     wrench = build_wrench(scenario)
+    pd, energy = PDGains(**scenario.pd), method.damping_energy
     if wrench is not None:
-        return WLNExternal(robot, scenario.dt, wrench, method.gamma, PDGains(**scenario.pd))
-    return WLN(robot, scenario.dt, method.gamma, PDGains(**scenario.pd))
+        return WLNExternal(robot, scenario.dt, wrench, method.gamma, pd, damping_energy=energy)
+    return WLN(robot, scenario.dt, method.gamma, pd, damping_energy=energy)
 
 
 def _build_pjtm(robot, scenario, method, gains) -> PJTM:
@@ -128,6 +130,7 @@ def _build_pjtm(robot, scenario, method, gains) -> PJTM:
         method.gamma,
         PDGains(**scenario.pd),
         gravity_sign=method.gravity_sign,
+        damping_energy=method.damping_energy,
     )
 
 
@@ -142,7 +145,12 @@ def _build_ejtm(robot, scenario, method, gains) -> EJTM:
         horizon=method.horizon,
         gains=PDGains(**scenario.pd),
         joint_limits=method.joint_limits,
+        null_space_anchor=method.null_space_anchor,
         gravity_sign=method.gravity_sign,
+        limit_direction=method.limit_direction,
+        limit_ramp=method.limit_ramp,
+        anchor_blend=method.anchor_blend,
+        damping_energy=method.damping_energy,
     )
 
 
@@ -164,8 +172,13 @@ def _forecast_settings(scenario, method) -> dict:
     return {"horizon": method.horizon, "forecaster": forecast if method.horizon else "none (L = 0)"}
 
 
+def _energy_settings(method) -> dict:
+    return {"damping_energy": method.damping_energy} if method.damping_energy else {}
+
+
 def _wln_settings(scenario, method, controller, sensor) -> dict:
-    return {**_torque_settings(scenario, method, controller, sensor), "tuned": method.tuned}
+    out = {**_torque_settings(scenario, method, controller, sensor), "tuned": method.tuned}
+    return {**out, **_energy_settings(method)}
 
 
 def _pjtm_settings(scenario, method, controller, sensor) -> dict:
@@ -173,13 +186,29 @@ def _pjtm_settings(scenario, method, controller, sensor) -> dict:
     out["horizon"] = method.horizon
     out["gravity_sign"] = method.gravity_sign
     out["forecaster"] = _forecast_settings(scenario, method)["forecaster"]
-    return out
+    return {**out, **_energy_settings(method)}
 
 
 def _ejtm_settings(scenario, method, controller, sensor) -> dict:
     out = _torque_settings(scenario, method, controller, sensor)
     out.update(alpha=method.alpha, beta=method.beta, joint_limits=method.joint_limits)
     out.update(_forecast_settings(scenario, method))
+    out.update(_ejtm_variant_settings(method))
+    return {**out, **_energy_settings(method)}
+
+
+def _ejtm_variant_settings(method) -> dict:
+    """EJTM's anchor and joint-limit reading, reported only where they leave the defaults
+    (so the settings of existing results are unchanged)."""
+    out = {}
+    if method.null_space_anchor != "observed":
+        out["null_space_anchor"] = method.null_space_anchor
+        if method.null_space_anchor == "blend":
+            out["anchor_blend"] = method.anchor_blend
+    if method.limit_direction != "planned":
+        out["limit_direction"] = method.limit_direction
+    if method.limit_ramp != DEFAULT_LIMIT_RAMP:
+        out["limit_ramp"] = method.limit_ramp
     return out
 
 
@@ -195,6 +224,56 @@ _GRAVITY_SIGN = Key(
 )
 _LOOKAHEAD = Key(
     "horizon", "int", 0, "forecast steps of the gravity prediction (Eq. 5.17); 0: none", minimum=0
+)
+_DAMPING_ENERGY = Key(
+    "damping_energy",
+    "float",
+    0.0,
+    "T_ref (J) of energy-modulated damping, gamma (1 + T / T_ref) with T = 1/2 qd^T M qd "
+    "(beyond the thesis, Section 5.5.2; swell.control.wln); 0: plain gamma",
+    minimum=0.0,
+)
+
+
+def _unit_interval(value: float, where: str) -> None:
+    if value > 1.0:
+        raise ScenarioError(f"{where!r}: must be in [0, 1], got {value!r}", where)
+
+
+_EJTM_KEYS = (
+    Key(
+        "null_space_anchor",
+        "str",
+        "observed",
+        "qd_r(t - dt) of Eq. 6.15: N_W qd (observed), the last qd_r (printed) or a blend "
+        "(swell.control.ejtm)",
+        choices=NULL_SPACE_ANCHORS,
+    ),
+    Key(
+        "anchor_blend",
+        "float",
+        0.5,
+        "b of the blend anchor (1 - b) N_W qd + b qd_r(t - dt), in [0, 1] (beyond the thesis)",
+        minimum=0.0,
+        check=_unit_interval,
+    ),
+    Key(
+        "limit_direction",
+        "str",
+        "planned",
+        "velocity read for 'moving toward a limit' (Eq. 6.18): Eq. 6.3 without the weighting "
+        "(planned) or the measured qd",
+        choices=LIMIT_DIRECTIONS,
+    ),
+    Key(
+        "limit_ramp",
+        "float",
+        DEFAULT_LIMIT_RAMP,
+        "rad/s of speed toward a limit over which the joint-limit weight rises to |dH/dq|; "
+        "0: the on/off switch of Eq. 6.18",
+        minimum=0.0,
+    ),
+    _DAMPING_ENERGY,
 )
 
 REGISTRY: dict[str, ControllerKind] = {
@@ -237,7 +316,7 @@ REGISTRY: dict[str, ControllerKind] = {
         ControllerKind(
             "wln",
             "weighted least norm torque minimization (Eq. 5.12; Eq. 6.6 with a [wrench])",
-            (_GAMMA, _TUNED),
+            (_GAMMA, _TUNED, _DAMPING_ENERGY),
             True,
             _build_wln,
             _wln_settings,
@@ -245,7 +324,7 @@ REGISTRY: dict[str, ControllerKind] = {
         ControllerKind(
             "pjtm",
             "predictive joint torque minimization (Eqs. 5.13-5.19)",
-            (_GAMMA, _GRAVITY_SIGN, _LOOKAHEAD),
+            (_GAMMA, _GRAVITY_SIGN, _LOOKAHEAD, _DAMPING_ENERGY),
             True,
             _build_pjtm,
             _pjtm_settings,
@@ -260,6 +339,7 @@ REGISTRY: dict[str, ControllerKind] = {
                 Key("joint_limits", "bool", True, "joint-limit weighting (Eqs. 6.17-6.18)"),
                 _GRAVITY_SIGN,
                 _LOOKAHEAD,
+                *_EJTM_KEYS,
             ),
             True,
             _build_ejtm,

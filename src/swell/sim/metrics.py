@@ -78,7 +78,13 @@ def torque_metrics(log: RunLog, skip: float = 0.0) -> dict:
     - ``joint_limit_ticks_per_joint``: per joint, logged ticks at a position limit (list);
     - ``first_joint_limit_s``: time of the first logged tick with a joint at a position limit,
       and ``first_joint_limit_joint`` its joint (1-based, as in the thesis's figures); None if
-      no joint reached a limit.
+      no joint reached a limit;
+    - ``torque_roughness_Nm``: how much the applied torque chatters, ``torque_roughness``: the
+      RMS over ticks k of the Euclidean norm over joints of the second difference
+      tau_k - 2 tau_(k-1) + tau_(k-2) of the applied torque (N m), over the ticks k >= skip
+      whose three samples all lie at or after ``skip`` (NaN with fewer than 3 such ticks). A
+      smooth torque scores about |d2 tau / dt2| dt^2; a sign flip every tick of amplitude a
+      scores 4 a.
     """
     n = log.n
     start = min(int(round(skip / log.dt)), max(n - 1, 0))
@@ -109,4 +115,15 @@ def torque_metrics(log: RunLog, skip: float = 0.0) -> dict:
         "joint_limit_violations": int(log.position_limit_hits),
         "max_joint_speed_ratio_actual": float(speed.max()) if n else float("nan"),
         "joint_speed_violations_actual": int(np.sum(np.any(speed > 1.0 + 1e-9, axis=1))),
+        "torque_roughness_Nm": torque_roughness(log.tau_applied[start:n]),
     }
+
+
+def torque_roughness(tau: np.ndarray) -> float:
+    """RMS over ticks of |tau_k - 2 tau_(k-1) + tau_(k-2)| (Euclidean norm over joints), N m,
+    for torques ``tau`` (ticks x joints); NaN with fewer than 3 ticks (``torque_metrics``)."""
+    tau = np.asarray(tau, dtype=float)
+    if tau.shape[0] < 3:
+        return float("nan")
+    second = tau[2:] - 2.0 * tau[1:-1] + tau[:-2]
+    return float(np.sqrt(np.mean(np.sum(second**2, axis=1))))

@@ -64,6 +64,11 @@ class MethodSpec:
     beta: float = 0.1  # EJTM weight of the local dynamic torques (Eqs. 6.16, 6.25)
     joint_limits: bool = True  # EJTM joint-limit weighting (Eqs. 6.17-6.18)
     gravity_sign: float = 1.0  # sign of Delta tau_g in Eq. 5.15 (see swell.control.pjtm)
+    damping_energy: float = 0.0  # T_ref (J) of energy-modulated damping (wln, pjtm, ejtm); 0: off
+    null_space_anchor: str = "observed"  # EJTM's qd_r(t - dt) in Eq. 6.15 (swell.control.ejtm)
+    anchor_blend: float = 0.5  # EJTM: b of null_space_anchor = "blend"
+    limit_direction: str = "planned"  # EJTM: velocity read for "toward a limit" (Eq. 6.18)
+    limit_ramp: float = 0.5  # EJTM: rad/s over which the joint-limit weight rises; 0: switch
 
     @property
     def torque_level(self) -> bool:
