@@ -48,7 +48,10 @@ lifting"), which is why it is not the default. Beyond the thesis, ``null_space_a
 uses (1 - b) N_W qd + b qd_r(t - dt) with b = ``anchor_blend`` in [0, 1]: b = 0 is the observed
 anchor and b = 1 the printed one, exactly (the tests check both); in between, the null-space
 velocity is pulled back onto qd_r by a fraction (1 - b) of its error per tick instead of all of
-it, and the local terms accumulate with a geometric forgetting factor b per tick.
+it, and the local terms accumulate with a geometric forgetting factor b per tick. Measured (full
+runs): on ch6_moving_base b = 0.25 / 0.5 / 0.75 / 0.9 gave 68.36 / 68.20 / 67.88 / 67.15 N m mean
+sum |tau| against 68.47 observed (printed: joint-limit hits, diverged), best-tuned WLN 61.41; on
+ch6_heavy_lifting 96.86 / 96.71 / 96.31 against 96.94 (WLN tuned 100.61); none hit a limit.
 
 Joint-limit weighting and the torque chatter it caused (``limit_direction``, ``limit_ramp``).
 Eq. 6.18 switches |dH/dq_i| into W_ii when joint i moves toward its limit, and reading "moves

@@ -35,6 +35,11 @@ accumulates (a damping force gamma T / T_ref qd, cubic in the joint speed); gamm
 would only ever remove damping. The cap keeps the within-tick braking gamma_eff dt <= 0.5, so
 the discrete damping never reverses a velocity (it never lowers a gamma given above it).
 T_ref = 0 (the default) is the plain gamma, bit for bit; ``effective_gamma`` gives gamma_eff.
+Measured on EJTM (full 30 s runs, gamma 0.2, T_ref 0.01 / 0.1 / 1 J; the arm's T averages 0.19 J
+on ch6_moving_base, 0.013 J on ch6_heavy_lifting): mean sum |tau| moved by less than 0.01%, as
+EJTM's observed anchor re-sets the null-space velocity every tick, so -gamma qd acts within one
+tick only; with the blend anchor (b = 0.75, 0.9) it changed by < 0.6%, and it did not save the
+printed anchor on the moving base (joint-limit hits either way).
 
 Limits and telemetry. Torques beyond ``effort_limit`` (default ``robot.effort_limit``) are clipped
 per joint; the command then says ``saturated`` with status ``"torque_clipped"`` and the controller
