@@ -162,6 +162,15 @@ def select_methods(data: dict, methods: Sequence[str], source: str = "") -> Meth
             del edited["sweep"]
             dropped.append("sweep")
             notes.append("no method of the [sweep] latency study is kept: [sweep] dropped")
+    mismatch = edited.get("mismatch")
+    if isinstance(mismatch, dict) and isinstance(mismatch.get("methods"), list):
+        kept = [m for m in mismatch["methods"] if m in names]
+        if kept:
+            mismatch["methods"] = kept
+        else:
+            del edited["mismatch"]
+            dropped.append("mismatch")
+            notes.append("no method of the [mismatch] runs is kept: [mismatch] dropped")
     for table in keys.TABLES:
         if table.path == keys.METHOD.path:
             continue
