@@ -29,9 +29,9 @@ def _torque_table(doc: dict) -> str:
     lines = [
         f"### {doc['scenario']}",
         "",
-        "| method | mean sum abs tau (N m) | vs first | vs tuned | max tau/limit | torque-limit "
-        "ticks | joint-limit ticks | pos. mean (mm) | diverged | step p50/p99 (us) |",
-        "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | --- | ---: |",
+        "| method | mean sum abs tau (N m) | vs first | vs tuned | roughness (N m) | max tau/limit "
+        "| torque-limit ticks | joint-limit ticks | pos. mean (mm) | run | step p50/p99 (us) |",
+        "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | --- | ---: |",
     ]
 
     def gain(name: str, ref: str | None) -> str:
@@ -43,9 +43,10 @@ def _torque_table(doc: dict) -> str:
     for name, m in methods.items():
         lines.append(
             f"| {name} | {m['sum_abs_torque_Nm']['mean']:.2f} | {gain(name, first)} | "
-            f"{gain(name, tuned)} | {m['max_torque_ratio']:.2f} | {m['torque_limit_violations']} | "
+            f"{gain(name, tuned)} | {_fmt(m.get('torque_roughness_Nm'), 2)} | "
+            f"{m['max_torque_ratio']:.2f} | {m['torque_limit_violations']} | "
             f"{m['joint_limit_violations']} | {_fmt(m['position_error_mm']['mean'])} | "
-            f"{'yes' if m.get('diverged') else ''} | "
+            f"{'DIVERGED' if m.get('diverged') else 'ok' if m.get('valid', True) else 'INVALID'} | "
             f"{m['step_time_us']['p50']:.0f}/{m['step_time_us']['p99']:.0f} |"
         )
     for note in doc.get("notes", []):

@@ -153,3 +153,35 @@ def test_plant_model_and_mismatch_runs_are_scenario_keys():
     data["mismatch"] = {"methods": ["wln"], "link_mass_scale": [1.0, "x"]}
     with pytest.raises(ScenarioError, match="'mismatch.link_mass_scale' must be a number"):
         parse_scenario(data)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    "name", ["ch5_pjtm", "ch6_heavy_lifting", "ch6_blasting", "ch6_moving_base"]
+)
+def test_every_torque_scenario_runs_short_with_its_mismatch_run(name):
+    """One second of each shipped torque scenario (the blasting one on the 9-DOF arm with its
+    virtual joints), its ``@mismatch`` runs included: finite metrics, the new keys reported."""
+    from swell.sim.scenario import load_scenario
+
+    scenario = load_scenario(name).shortened(1.0, tuning_duration=0.5)
+    result = run_scenario(scenario)
+    assert any(key.endswith("@mismatch") for key in result.methods)
+    for key, method in result.methods.items():
+        m = method.metrics
+        assert np.isfinite(m["sum_abs_torque_Nm"]["mean"]), key
+        assert np.isfinite(m["torque_roughness_Nm"]) and "valid" in m, key
+
+
+def test_a_torque_level_method_with_an_online_forecaster():
+    """PJTM fed an online ARMA forecast of the measured base (the warm-up fills its window)."""
+    data = copy.deepcopy(MINI)
+    data["methods"] = [{"name": "pjtm", "controller": "pjtm", "horizon": 10}]
+    data["forecast"] = {"model": "arma:5,0", "window": 50}
+    data["warmup"] = 1.0
+    scenario = parse_scenario(data)
+    assert scenario.online_forecast
+    result = run_scenario(scenario)
+    m = result.methods["pjtm"].metrics
+    assert not m["diverged"] and m["position_error_mm"]["mean"] < 20.0  # perfect: 5.6 mm
+    assert result.methods["pjtm"].settings["forecaster"] == "online"
