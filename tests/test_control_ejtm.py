@@ -307,13 +307,13 @@ def test_ejtm_reconfigures_to_hold_a_payload_with_less_torque(sawyer):
     end torque (52.02 N m) for alpha 0.8 and 100."""
     from swell.sim.loop import LoopConfig, run_closed_loop
     from swell.sim.reference import FixedPose
-    from swell.sim.study import _pad_still
+    from swell.sim.setup import pad_still
     from swell.sim.torque_plant import TorquePlantConfig
 
     wrench = ExternalWrench.payload(5.0)
     T = sawyer.fk(sawyer.home)
     reference = FixedPose(T.translation, T.rotation)
-    base = _pad_still(None, 6.0, 100.0)
+    base = pad_still(None, 6.0, 100.0)
     config = LoopConfig(duration=4.0, warmup=0.0, plant=TorquePlantConfig(wrench=wrench))
     out = {}
     for name, ctrl in (

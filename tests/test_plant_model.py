@@ -30,9 +30,9 @@ def sea():
 
 @pytest.fixture(scope="module")
 def still():
-    from swell.sim.study import _pad_still
+    from swell.sim.setup import pad_still
 
-    return _pad_still(None, 1.0, 100.0)
+    return pad_still(None, 1.0, 100.0)
 
 
 def _build(robot, base, steps, q0=None, **config) -> TorquePlant:

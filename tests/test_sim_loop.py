@@ -156,9 +156,9 @@ def test_pid_error_decays_at_rate_kp_on_a_still_base(sawyer):
     """App. C eqs. 44-45 with ki = 0: e_p(t) = e_p(0) exp(-kp t) for a fixed target."""
     from swell.control import PIDGains
     from swell.sim import FixedPose
-    from swell.sim.study import _pad_still
+    from swell.sim.setup import pad_still
 
-    still = _pad_still(None, 4.0, 100.0)
+    still = pad_still(None, 4.0, 100.0)
     q0 = sawyer.home
     T0 = sawyer.fk(q0)
     target = FixedPose(T0.translation + np.array([0.0, 0.02, 0.0]), T0.rotation)

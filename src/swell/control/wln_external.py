@@ -17,9 +17,9 @@ exact 6-DOF solution).
 
 from __future__ import annotations
 
-import numpy as np
+from typing import Any
 
-from swell.control.acceleration import PDGains, desired_acceleration
+from swell.control.acceleration import desired_acceleration
 from swell.control.base import (
     ArmState,
     BaseMeasurement,
@@ -27,9 +27,7 @@ from swell.control.base import (
     ForecastInput,
     Reference,
 )
-from swell.control.redundancy import Damping
 from swell.control.wln import WLN, wln_acceleration
-from swell.gravity import STANDARD_GRAVITY
 from swell.robots.model import Robot
 from swell.robots.wrench import ExternalWrench, check_wrench, wrench_joint_torque
 
@@ -38,26 +36,15 @@ class WLNExternal(WLN):
     """WLN with the external wrench (Eq. 6.6, sign corrected: see the module docstring).
 
     Args:
-        robot, dt, gamma, gains, damping, effort_limit, gravity_world, damping_energy: as
-            ``WLN`` (``swell.control.wln.TorqueController``).
+        robot, dt, gamma: as ``WLN``; ``options`` are ``WLN``'s keyword arguments (``gains``,
+            ``damping``, ``effort_limit``, ``gravity_world``, ``damping_energy``).
         wrench: the wrench the arm applies (``ExternalWrench``).
     """
 
     def __init__(
-        self,
-        robot: Robot,
-        dt: float,
-        wrench: ExternalWrench,
-        gamma: float = 0.2,
-        gains: PDGains | None = None,
-        damping: Damping | None = None,
-        effort_limit: np.ndarray | None = None,
-        gravity_world: np.ndarray = STANDARD_GRAVITY,
-        damping_energy: float = 0.0,
+        self, robot: Robot, dt: float, wrench: ExternalWrench, gamma: float = 0.2, **options: Any
     ) -> None:
-        super().__init__(
-            robot, dt, gamma, gains, damping, effort_limit, gravity_world, damping_energy
-        )
+        super().__init__(robot, dt, gamma, **options)
         self.wrench = check_wrench(robot, wrench)
 
     def step(

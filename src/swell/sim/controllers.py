@@ -118,7 +118,9 @@ def _build_wln(robot, scenario, method, gains) -> WLN:
     wrench = build_wrench(scenario)
     pd, energy = PDGains(**scenario.pd), method.damping_energy
     if wrench is not None:
-        return WLNExternal(robot, scenario.dt, wrench, method.gamma, pd, damping_energy=energy)
+        return WLNExternal(
+            robot, scenario.dt, wrench, method.gamma, gains=pd, damping_energy=energy
+        )
     return WLN(robot, scenario.dt, method.gamma, pd, damping_energy=energy)
 
 

@@ -343,9 +343,12 @@ def unused_reason(path: str, name: str, methods: list[MethodSpec], forecast_mode
     return ""
 
 
-def _refuse_unused(data: dict, methods: list[MethodSpec], forecast_model: str) -> None:
-    """Every key the file gives must be read: ``ScenarioError`` naming the first that is not
-    (``unused_reason``)."""
+def unused_keys(
+    data: dict, methods: list[MethodSpec], forecast_model: str
+) -> list[tuple[str, dict, str, str]]:
+    """Every key the file gives that the scenario's loops would not read: (table path, the
+    table's dict in ``data``, key, why), in schema order (``unused_reason``)."""
+    out = []
     for table in keys.TABLES:
         if table.path == keys.METHOD.path:
             continue
@@ -354,14 +357,19 @@ def _refuse_unused(data: dict, methods: list[MethodSpec], forecast_model: str) -
         node = node.get(sub) if sub and isinstance(node, dict) else node
         if not isinstance(node, dict):
             continue
-        names = [k.name for k in table.keys_for(node) if k.name in node]
-        for name in names:
+        for name in [k.name for k in table.keys_for(node) if k.name in node]:
             why = unused_reason(table.path, name, methods, forecast_model)
             if why:
-                where = f"{table.path}.{name}" if table.path else name
-                raise ScenarioError(
-                    f"'{where}' is not used by this scenario: {why}; remove it", where
-                )
+                out.append((table.path, node, name, why))
+    return out
+
+
+def _refuse_unused(data: dict, methods: list[MethodSpec], forecast_model: str) -> None:
+    """Every key the file gives must be read: ``ScenarioError`` naming the first that is not."""
+    for path, _, name, why in unused_keys(data, methods, forecast_model)[:1]:
+        where = f"{path}.{name}" if path else name
+        message = f"'{where}' is not used by this scenario: {why}; remove it"
+        raise ScenarioError(message, where)
 
 
 def _online_forecast(methods: list[MethodSpec], forecast_model: str) -> bool:

@@ -45,7 +45,7 @@ from pathlib import Path
 from typing import Any
 
 from swell.errors import SweepError
-from swell.sim.scenario import load_scenario_data, parse_scenario
+from swell.sim.scenario import load_scenario_data, parse_scenario, unused_keys
 from swell.sim.sweep_params import SweepParameter, check_key, parse_key, parse_set, set_key
 
 __all__ = [
@@ -119,8 +119,6 @@ def select_methods(data: dict, methods: Sequence[str], source: str = "") -> Meth
     read (``unused_reason``: ``[forecast]`` without a forecasting method, a kinematic-level key
     without kinematic methods...) is removed, so the loader accepts the result.
     """
-    from swell.sim import scenario_keys as keys
-    from swell.sim.scenario import unused_reason
 
     names = [str(m).strip() for m in methods]
     if not names or not all(names):
@@ -153,43 +151,38 @@ def select_methods(data: dict, methods: Sequence[str], source: str = "") -> Meth
         del edited["tuning"]
         dropped.append("tuning")
         notes.append("no kept method is tuned: [tuning] dropped")
-    sweep = edited.get("sweep")
-    if isinstance(sweep, dict) and isinstance(sweep.get("methods"), list):
-        kept = [m for m in sweep["methods"] if m in names]
-        if kept:
-            sweep["methods"] = kept
-        else:
-            del edited["sweep"]
-            dropped.append("sweep")
-            notes.append("no method of the [sweep] latency study is kept: [sweep] dropped")
-    mismatch = edited.get("mismatch")
-    if isinstance(mismatch, dict) and isinstance(mismatch.get("methods"), list):
-        kept = [m for m in mismatch["methods"] if m in names]
-        if kept:
-            mismatch["methods"] = kept
-        else:
-            del edited["mismatch"]
-            dropped.append("mismatch")
-            notes.append("no method of the [mismatch] runs is kept: [mismatch] dropped")
-    for table in keys.TABLES:
-        if table.path == keys.METHOD.path:
-            continue
-        head, _, sub = table.path.partition(".")
-        parent = edited if not head else edited.get(head)
-        node = parent.get(sub) if sub and isinstance(parent, dict) else parent
-        if not isinstance(node, dict):
-            continue
-        for key in [k.name for k in table.keys_for(node) if k.name in node]:
-            why = unused_reason(table.path, key, specs, scenario.forecast_model)
-            if why:
-                del node[key]
-                where = f"{table.path}.{key}" if table.path else key
-                dropped.append(where)
-                notes.append(f"'{where}' dropped: {why}")
-        if table.path and not node:  # an emptied table goes too
-            del (edited[head] if sub else edited)[sub or head]
+    _keep_listed(edited, "sweep", names, "the [sweep] latency study", notes, dropped)
+    _keep_listed(edited, "mismatch", names, "the [mismatch] runs", notes, dropped)
+    emptied = set()
+    for path, node, key, why in unused_keys(edited, specs, scenario.forecast_model):
+        del node[key]
+        where = f"{path}.{key}" if path else key
+        dropped.append(where)
+        notes.append(f"'{where}' dropped: {why}")
+        emptied.add(path)
+    for path in sorted(emptied, key=len, reverse=True):  # an emptied table goes too
+        head, _, sub = path.partition(".")
+        container, name = (edited.get(head), sub) if sub else (edited, head)
+        if path and isinstance(container, dict) and container.get(name) == {}:
+            del container[name]
     parse_scenario(copy.deepcopy(edited), source)  # the loader accepts the result
     return MethodSelection(edited, names, baseline, notes, dropped)
+
+
+def _keep_listed(
+    edited: dict, table: str, names: list[str], what: str, notes: list[str], dropped: list[str]
+) -> None:
+    """Keep only the kept methods in ``[table] methods``; drop the table if none is left."""
+    node = edited.get(table)
+    if not (isinstance(node, dict) and isinstance(node.get("methods"), list)):
+        return
+    kept = [m for m in node["methods"] if m in names]
+    if kept:
+        node["methods"] = kept
+        return
+    del edited[table]
+    dropped.append(table)
+    notes.append(f"no method of {what} is kept: [{table}] dropped")
 
 
 _BY_INDEX = re.compile(r"^\s*methods\[\s*(\d+)\s*\]")
