@@ -169,3 +169,26 @@ def test_pid_error_decays_at_rate_kp_on_a_still_base(sawyer):
     err = log.position_error_norm
     expected = 0.02 * (1 - 5.0 * DT) ** np.arange(log.n)  # the discrete-time decay
     np.testing.assert_allclose(err[:60], expected[:60], rtol=0.02, atol=2e-5)
+
+
+def test_a_controller_that_fails_numerically_ends_the_run_as_diverged(sawyer, sea):
+    class Singular:
+        horizon = 0
+        dt = DT
+        velocity_limit = sawyer.velocity_limit
+        effort_limit = sawyer.effort_limit
+        diagnostics = Diagnostics()
+        calls = 0
+
+        def reset(self):
+            pass
+
+        def step(self, arm, base, forecast, reference):
+            Singular.calls += 1
+            if Singular.calls > 20:
+                raise np.linalg.LinAlgError("Singular matrix")
+            return Command(joint_velocity=np.zeros(7))
+
+    log, metrics = _run(sawyer, Singular(), sea, None, duration=1.0)
+    assert log.n == 20 and metrics["diverged"] and not metrics["valid"]
+    assert "failed numerically" in metrics["divergence"] and "LinAlgError" in metrics["divergence"]

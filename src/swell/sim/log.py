@@ -165,6 +165,12 @@ class RunLog:
         logger.warning("run %s diverged: %s", self.name, self.divergence)
         return False
 
+    def stop(self, k: int, reason: str) -> None:
+        """Mark the run diverged at tick ``k`` (not logged: the run stopped before it)."""
+        self.diverged = True
+        self.divergence = f"{reason} at t = {k * self.dt:.2f} s; run stopped"
+        logger.warning("run %s stopped: %s", self.name, self.divergence)
+
     def finish(self, diagnostics: Diagnostics, plant: Plant) -> None:
         """Copy the run-level counts of the controller's diagnostics and the plant."""
         self.qp_failures = int(diagnostics.qp_failures)

@@ -22,7 +22,9 @@ What the controller did over the run (QP solves and failures, rejected forecasts
 torques) is read from its ``diagnostics`` when the run ends.
 
 A run stops early, and says so, if the end-effector error becomes non-finite or exceeds
-``divergence_threshold`` (the loop went unstable).
+``divergence_threshold``, or the controller fails numerically (``NUMERICAL_FAILURES``: a
+singular matrix on a state the unstable loop drove it to): the run is then marked diverged with
+the reason.
 """
 
 from __future__ import annotations
@@ -52,6 +54,10 @@ if TYPE_CHECKING:
 
 ForecastFactory = Callable[[], object]
 _REF_EPS = 1e-3  # s, half-width of the central difference of the reference twist
+# A controller's numerical failure (a singular matrix, a non-finite acceleration) on a state the
+# loop drove it to ends the run as diverged, reported with its reason, not as a crash that loses
+# every other method's run.
+NUMERICAL_FAILURES = (FloatingPointError, np.linalg.LinAlgError)
 
 
 @dataclass
@@ -212,7 +218,11 @@ def run_closed_loop(
         arm = ArmState(plant.q.copy(), plant.dq.copy())
 
         start = time.perf_counter()
-        command = controller.step(arm, measurement, forecast, ref)
+        try:
+            command = controller.step(arm, measurement, forecast, ref)
+        except NUMERICAL_FAILURES as exc:  # the loop went unstable inside the controller
+            log.stop(k, f"the controller failed numerically ({type(exc).__name__}: {exc})")
+            break
         elapsed = time.perf_counter() - start
 
         T_world_ee = true_poses[tick] * robot.fk(arm.q)
