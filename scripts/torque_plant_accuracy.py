@@ -428,6 +428,7 @@ def scenario_check(substeps_list, duration: float = 10.0, finest: int = 20) -> d
 
     base = load_scenario("ch5_pjtm").shortened(duration, tuning_duration=1.0)
     base.methods = [m for m in base.methods if m.name in ("wln", "pjtm_L10")]
+    base.mismatch = None  # the exact plant: this measures the integrator, not a model error
     runs = {}
     for sub in sorted({*substeps_list, finest}):
         result = run_scenario(replace(base, plant_substeps=sub))
