@@ -54,6 +54,8 @@ from typing import Any
 
 import numpy as np
 
+from swell.report.sweep import metric_value
+
 HOLDS, SOME = 0.9, 0.1  # verdict thresholds on the fraction of variants
 RESAMPLES, SEED = 2000, 0  # bootstrap of the mean
 SMALL_N, SMALL = 10, " (fewer than 10 variants: indicative only)"
@@ -162,15 +164,6 @@ def load_sweep(path: str | Path) -> Sweep:
     if not isinstance(doc, dict) or not isinstance(doc.get("variants"), list):
         raise StudyError(f"{path} is not a sweep.json (no 'variants' list)")
     return Sweep(str(path), doc)
-
-
-def metric_value(metrics: dict, path: str) -> Any:
-    node: Any = metrics
-    for part in path.split("."):
-        if not isinstance(node, dict) or part not in node:
-            return None
-        node = node[part]
-    return node
 
 
 def _number(value: Any) -> float | None:

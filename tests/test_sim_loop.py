@@ -81,21 +81,27 @@ def test_constrained_peec_holds_a_10_rpm_cap(sawyer, sea):
     assert metrics["joint_speed_violations"] == 0  # against the robot's own (higher) limits
 
 
+class _FakeController:
+    """The controller interface around a scripted ``step`` (Sawyer's limits)."""
+
+    horizon = 0
+    dt = DT
+
+    def __init__(self, robot):
+        self.velocity_limit = robot.velocity_limit
+        self.effort_limit = robot.effort_limit
+        self.diagnostics = Diagnostics()
+
+    def reset(self):
+        pass
+
+
 def test_divergence_is_detected_and_the_run_stops(sawyer, sea):
-    class Runaway:
-        horizon = 0
-        dt = DT
-        velocity_limit = sawyer.velocity_limit
-        effort_limit = sawyer.effort_limit
-        diagnostics = Diagnostics()
-
-        def reset(self):
-            pass
-
+    class Runaway(_FakeController):
         def step(self, arm, base, forecast, reference):
             return Command(joint_velocity=np.full(7, 0.5))
 
-    log, metrics = _run(sawyer, Runaway(), sea, None, divergence_threshold=0.05)
+    log, metrics = _run(sawyer, Runaway(sawyer), sea, None, divergence_threshold=0.05)
     assert metrics["diverged"] and "exceeds the divergence threshold" in metrics["divergence"]
     assert log.n < 500
 
@@ -172,16 +178,8 @@ def test_pid_error_decays_at_rate_kp_on_a_still_base(sawyer):
 
 
 def test_a_controller_that_fails_numerically_ends_the_run_as_diverged(sawyer, sea):
-    class Singular:
-        horizon = 0
-        dt = DT
-        velocity_limit = sawyer.velocity_limit
-        effort_limit = sawyer.effort_limit
-        diagnostics = Diagnostics()
+    class Singular(_FakeController):
         calls = 0
-
-        def reset(self):
-            pass
 
         def step(self, arm, base, forecast, reference):
             Singular.calls += 1
@@ -189,6 +187,6 @@ def test_a_controller_that_fails_numerically_ends_the_run_as_diverged(sawyer, se
                 raise np.linalg.LinAlgError("Singular matrix")
             return Command(joint_velocity=np.zeros(7))
 
-    log, metrics = _run(sawyer, Singular(), sea, None, duration=1.0)
+    log, metrics = _run(sawyer, Singular(sawyer), sea, None, duration=1.0)
     assert log.n == 20 and metrics["diverged"] and not metrics["valid"]
     assert "failed numerically" in metrics["divergence"] and "LinAlgError" in metrics["divergence"]

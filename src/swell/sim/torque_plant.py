@@ -274,7 +274,7 @@ class TorquePlant:
                 )
             virtual_acc = np.asarray(command.joint_acceleration)[self.virtual]
         tau = command.joint_torque
-        if self.actuator is not None:
+        if self.actuator is not None and not self.actuator.config.ideal:  # step checks tau
             tau = self.actuator(self.robot.check_q(tau, "joint torque command"))
         return self.step(tau, samples, virtual_acc)
 
