@@ -17,6 +17,7 @@ from scipy.stats import chi2
 
 from swell.errors import InvalidArgumentError, NotReadyError
 from swell.estimate import _fusion_kernels as kernels
+from swell.estimate import _fusion_outputs as output_kernel
 from swell.estimate import _fusion_reference as reference
 from swell.estimate.imu_fusion import FixStatus, ImuFusion, ImuFusionConfig
 from swell.gravity import GRAVITY_ACCELERATION, STANDARD_GRAVITY
@@ -671,24 +672,24 @@ def test_compiled_outputs_agree_with_their_numpy_form():
         w, f = rng.normal(0, 1, 3), rng.normal(0, 5, 3)
         window = float(rng.choice([0.02, 0.05, 0.15]))
         dens = (float(rng.choice([0.0, 1e-4])), 1e-3)
-        out = np.empty(kernels.OUT_SIZE)
-        kernels.outputs(x, P, w, f, t, w_buf, lo, k, window, *dens, gravity, out)
+        out = np.empty(output_kernel.OUT_SIZE)
+        output_kernel.outputs(x, P, w, f, t, w_buf, lo, k, window, *dens, gravity, out)
         want = reference.outputs_numpy(
             x, P, w, f, t[lo : k + 1], w_buf[lo : k + 1], window, *dens, gravity
         )
         got = [
-            out[kernels.OUT_POSITION],
-            out[kernels.OUT_ROTATION].reshape(3, 3),
-            out[kernels.OUT_TWIST],
-            out[kernels.OUT_ACCELERATION],
+            out[output_kernel.OUT_POSITION],
+            out[output_kernel.OUT_ROTATION].reshape(3, 3),
+            out[output_kernel.OUT_TWIST],
+            out[output_kernel.OUT_ACCELERATION],
         ]
         for g, v in zip(got, want[:4], strict=True):
             np.testing.assert_allclose(g, v, rtol=0, atol=1e-12 * max(1.0, np.abs(v).max()))
         for g, v in zip(
             (
-                out[kernels.OUT_POSE_COV],
-                out[kernels.OUT_TWIST_COV],
-                out[kernels.OUT_ACCELERATION_COV],
+                out[output_kernel.OUT_POSE_COV],
+                out[output_kernel.OUT_TWIST_COV],
+                out[output_kernel.OUT_ACCELERATION_COV],
             ),
             want[4:],
             strict=True,

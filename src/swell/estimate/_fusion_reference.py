@@ -1,7 +1,7 @@
-"""The numpy forms of the estimator's compiled kernels (``swell.estimate._fusion_kernels``):
-the same arithmetic written plainly, with scipy rotations and dense block matrices, which the
-tests compare the kernels with (states to 1e-12, covariances to 1e-10) and which document the
-math step by step. Not used at run time.
+"""The numpy forms of the estimator's compiled kernels (``swell.estimate._fusion_kernels`` and
+``_fusion_outputs``): the same arithmetic written plainly, with scipy rotations and dense block
+matrices, which the tests compare the kernels with (states to 1e-12, covariances to 1e-10) and
+which document the math step by step. Not used at run time.
 """
 
 from __future__ import annotations

@@ -65,6 +65,7 @@ from scipy.stats import chi2
 
 from swell.errors import InvalidArgumentError, NotReadyError
 from swell.estimate import _fusion_kernels as kernels
+from swell.estimate import _fusion_outputs as output_kernel
 from swell.estimate.fusion_config import FixStatus, FusionCounters, ImuBiases, ImuFusionConfig
 from swell.estimate.state import BaseEstimate
 from swell.spatial import rotation_to_quaternion
@@ -418,11 +419,11 @@ class ImuFusion:
     def _build_estimate(
         self, t: float, x: np.ndarray, P: np.ndarray, w: np.ndarray, f: np.ndarray, k: int
     ) -> BaseEstimate:
-        """The outputs of :func:`~swell.estimate._fusion_kernels.outputs` as a BaseEstimate
+        """The outputs of :func:`~swell.estimate._fusion_outputs.outputs` as a BaseEstimate
         whose arrays are read-only views of one buffer."""
         c = self.config
-        out = np.empty(kernels.OUT_SIZE)
-        kernels.outputs(
+        out = np.empty(output_kernel.OUT_SIZE)
+        output_kernel.outputs(
             x, P, w, f, self._t, self._w, self._lo, k, c.angular_acceleration_window,
             c.gyro_noise_density, c.accel_noise_density, self._gravity, out,
         )  # fmt: skip
