@@ -246,14 +246,14 @@ def test_cli_run_a_failed_method_is_printed_and_exits_1(monkeypatch, tmp_path):
 # run already counts it as running), so SIGINT can be sent while the second method is tuning.
 _SIGNALLED_RUN = """
 import sys
-import swell.sim.study as study
-attempt = study._Ledger.attempt
+import swell.sim.ledger as ledger
+attempt = ledger.EntryLedger.attempt
 def told(self, key, stage, work):
     def started():
         print(f"STARTED {key} {stage}", file=sys.stderr, flush=True)
         return work()
     return attempt(self, key, stage, started)
-study._Ledger.attempt = told
+ledger.EntryLedger.attempt = told
 from swell.cli import main
 sys.argv = ["swell", *sys.argv[1:]]
 main()

@@ -28,8 +28,7 @@ from __future__ import annotations
 import itertools
 import logging
 from collections.abc import Callable
-from dataclasses import dataclass, field, replace
-from typing import TYPE_CHECKING, Any
+from dataclasses import replace
 
 import numpy as np
 import pinocchio as pin
@@ -40,7 +39,6 @@ from swell.errors import (
     DivergedError,
     RunInterrupted,
     ScenarioError,
-    SwellError,
     UnreachableError,
 )
 from swell.robots import load
@@ -49,21 +47,24 @@ from swell.sim import scenario_keys
 from swell.sim.actuator import ActuatorConfig
 from swell.sim.controllers import build_wrench, make_controller, method_settings
 from swell.sim.kinematic_plant import KinematicPlantConfig
+from swell.sim.latency_study import run_latency_study
+from swell.sim.ledger import EntryLedger, gains_text, scenario_result
 from swell.sim.loop import LoopConfig, run_closed_loop
 from swell.sim.metrics import run_metrics
 from swell.sim.plant_model import PlantModel
-from swell.sim.result import MethodFailure, MethodResult, ScenarioResult, Sweep
-from swell.sim.scenario import MethodSpec, Scenario, parse_scenario
+from swell.sim.result import MethodResult, ScenarioResult
+from swell.sim.scenario import MethodSpec, Scenario
 from swell.sim.sensing import ImuFixSensorConfig, sensor_config, with_estimator
 from swell.sim.setup import build_base, build_reference, check_reachable, forecaster_factory
 from swell.sim.torque_plant import TorquePlantConfig
 
-if TYPE_CHECKING:
-    pass
-
 logger = logging.getLogger(__name__)
 
 Progress = Callable[[str, int, int], None]  # (label, done, total) per tick of a run
+
+
+def _sweep_values(scenario: Scenario) -> list[float]:
+    return [] if scenario.sweep is None else list(scenario.sweep.latency_ms)
 
 
 class ScenarioRunner:
@@ -300,63 +301,6 @@ class ScenarioRunner:
         return best
 
 
-def _sweep_values(scenario: Scenario) -> list[float]:
-    return [] if scenario.sweep is None else list(scenario.sweep.latency_ms)
-
-
-@dataclass
-class _Ledger:
-    """What became of each planned entry of a run: finished (``methods``), failed
-    (``failures``) or not yet run (``pending``); ``running`` is the entry under way."""
-
-    pending: list[str]
-    methods: dict[str, MethodResult] = field(default_factory=dict)
-    failures: dict[str, MethodFailure] = field(default_factory=dict)
-    notes: list[str] = field(default_factory=list)
-    running: str | None = None
-
-    def attempt(self, key: str, stage: str, work: Callable[[], Any]) -> tuple[bool, Any]:
-        """``(True, work())``, or ``(False, None)`` with the failure recorded against ``key``
-        (and ``key`` no longer pending). ``ScenarioError`` and ``KeyboardInterrupt`` propagate."""
-        self.running = key
-        try:
-            value = work()
-        except ScenarioError:
-            raise  # the scenario is wrong: every method would fail alike; the caller says so
-        except Exception as exc:  # noqa: BLE001 - recorded (type, message, stage) and reported:
-            # one method failing must not lose the others, nor pass unnoticed
-            failure = MethodFailure.from_exception(exc, stage)
-            bug = not isinstance(exc, SwellError)  # not refused input: keep its traceback
-            logger.warning("%s failed: %s", key, failure.describe(), exc_info=bug)
-            self.failures[key] = failure
-            self.notes.append(f"{key} FAILED: {failure.describe()}")
-            self.pending.remove(key)
-            self.running = None
-            return False, None
-        return True, value
-
-    def finish(self, key: str, result: MethodResult) -> None:
-        self.methods[key] = result
-        self.pending.remove(key)
-        self.running = None
-        if result.metrics["diverged"]:
-            self.notes.append(f"{key} DIVERGED: {result.metrics['divergence']}")
-
-    def mark(self, result: ScenarioResult, interrupted: bool = False) -> ScenarioResult:
-        """``result`` with the failures and the entries not run (and, if ``interrupted``, the
-        entry that was running) recorded on it and in its notes."""
-        result.failures = dict(self.failures)
-        result.not_run = [k for k in self.pending if not (interrupted and k == self.running)]
-        if interrupted:
-            result.interrupted, result.interrupted_during = True, self.running
-            during = f" during {self.running}" if self.running else ""
-            not_run = ", ".join(result.not_run) or "none"
-            result.notes.append(
-                f"INTERRUPTED (Ctrl-C){during}: {len(result.methods)} finished; not run: {not_run}"
-            )
-        return result
-
-
 def run_scenario(scenario: Scenario, progress: Progress | None = None) -> ScenarioResult:
     """Run every method of ``scenario`` (tuning the ``tuned`` ones first), or its sweep.
 
@@ -366,7 +310,7 @@ def run_scenario(scenario: Scenario, progress: Progress | None = None) -> Scenar
     with threadpool_limits(limits=1):  # building the base motion and the reachability check too
         runner = ScenarioRunner(scenario, progress)
         if scenario.sweep is not None:
-            return _run_sweep(runner)
+            return run_latency_study(runner)
         return _run_methods(runner)
 
 
@@ -374,7 +318,7 @@ def _run_methods(runner: ScenarioRunner) -> ScenarioResult:
     scenario = runner.scenario
     names = [m.name for m in scenario.methods]
     mismatch = [] if scenario.mismatch is None else list(scenario.mismatch["methods"])
-    ledger = _Ledger(names + [f"{name}@mismatch" for name in mismatch if name in names])
+    ledger = EntryLedger(names + [f"{name}@mismatch" for name in mismatch if name in names])
     ran: dict[str, tuple[MethodSpec, PIDGains | None]] = {}
     notes = ledger.notes
     settings = {"source": scenario.source}
@@ -390,7 +334,7 @@ def _run_methods(runner: ScenarioRunner) -> ScenarioResult:
                 method.name, "run", lambda m=method, g=gains: runner.run(m, g)
             )
             if gains is not None:  # after the run, as the notes have always been ordered
-                notes.append(f"{method.name}: best gains on the tuning grid {_gains(gains)} "
+                notes.append(f"{method.name}: best gains on the tuning grid {gains_text(gains)} "
                              f"(first {scenario.tuning.duration:g} s, position + angle error "
                              "relative to the thesis gains)")  # fmt: skip
             if ok:
@@ -399,15 +343,11 @@ def _run_methods(runner: ScenarioRunner) -> ScenarioResult:
         if scenario.mismatch is not None:
             _run_mismatch(runner, ledger, ran)
     except KeyboardInterrupt:
-        result = _result(runner, ledger.methods, scenario.baseline, notes, settings)
+        result = scenario_result(runner, ledger.methods, scenario.baseline, notes, settings)
         raise RunInterrupted(
             f"{scenario.name}: interrupted", ledger.mark(result, interrupted=True)
         ) from None
-    return ledger.mark(_result(runner, ledger.methods, scenario.baseline, notes, settings))
-
-
-def _gains(gains: PIDGains) -> str:
-    return f"kp={gains.kp:g}, ki={gains.ki:g}, ko={gains.ko:g}"
+    return ledger.mark(scenario_result(runner, ledger.methods, scenario.baseline, notes, settings))
 
 
 def _tuned(
@@ -431,7 +371,7 @@ def _tuned(
 
 
 def _run_mismatch(
-    runner: ScenarioRunner, ledger: _Ledger, ran: dict[str, tuple[MethodSpec, PIDGains | None]]
+    runner: ScenarioRunner, ledger: EntryLedger, ran: dict[str, tuple[MethodSpec, PIDGains | None]]
 ) -> None:
     """The ``[mismatch]`` runs: each listed method (as tuned) on the mismatched plant model."""
     scenario = runner.scenario
@@ -474,107 +414,3 @@ _MODEL_DEFAULTS = {
     k.name: (tuple(k.default) if isinstance(k.default, list) else k.default)
     for k in scenario_keys.PLANT_MODEL.keys
 }
-
-
-def _latency_variants(scenario: Scenario, noise: dict[str, float]) -> list[Scenario]:
-    """The scenario at each latency of its ``[sweep]`` table, with ``noise`` set on the sensor:
-    variants built by the sweep machinery (``swell.sim.sweep``), so each is checked by the
-    loader exactly as a ``swell sweep`` variant is."""
-    from swell.sim.sweep import SweepParameter, build_variants
-
-    latencies = SweepParameter(
-        "sensor.latency", tuple(v / 1000.0 for v in scenario.sweep.latency_ms)
-    )
-    fixed = [SweepParameter(f"sensor.{key}", (value,)) for key, value in noise.items()]
-    variants = build_variants(scenario.data, [latencies, *fixed], "grid", scenario.source)
-    for v in variants:
-        if v.error:
-            raise ScenarioError(f"[sweep] variant {v.describe()}: {v.error}", "sweep")
-    return [parse_scenario(v.data, scenario.source) for v in variants]
-
-
-def _run_sweep(runner: ScenarioRunner) -> ScenarioResult:
-    """The latency study: each sweep method at each latency, without and with sensor noise,
-    each variant on the parent's base motion and task (built once, for the longest latency)."""
-    scenario = runner.scenario
-    sweep = scenario.sweep
-    by_name = {m.name: m for m in scenario.methods}
-    conditions = [("", "no noise", {}), ("+noise", "noise", sweep.noise)]
-    if sweep.noise is None:  # one condition: the scenario's sensing as configured
-        conditions = [("", "as sensed", {})]
-    runners = {
-        suffix: [
-            ScenarioRunner(variant, runner.progress, shared=runner)
-            for variant in _latency_variants(scenario, noise)
-        ]
-        for suffix, _, noise in conditions
-    }
-    entries = [
-        (f"{name}@{latency_ms:g}ms{suffix}", by_name[name], variant)
-        for name in sweep.methods
-        for suffix, _, _ in conditions
-        for latency_ms, variant in zip(sweep.latency_ms, runners[suffix], strict=True)
-    ]
-    ledger = _Ledger([key for key, _, _ in entries])
-    try:
-        for key, method, variant in entries:
-            gains = None
-            if method.tuned:
-                ok, gains = ledger.attempt(key, "tuning", lambda v=variant, m=method: v.tune(m))
-                if not ok:
-                    continue
-            ok, result = ledger.attempt(
-                key, "run", lambda v=variant, m=method, g=gains, k=key: v.run(m, g, label=k)
-            )
-            if ok:
-                ledger.finish(key, result)
-            if gains is not None:
-                ledger.notes.append(f"{key}: tuned gains {_gains(gains)}")
-    except KeyboardInterrupt:
-        result = _sweep_result(runner, ledger, conditions)
-        raise RunInterrupted(
-            f"{scenario.name}: interrupted", ledger.mark(result, interrupted=True)
-        ) from None
-    return ledger.mark(_sweep_result(runner, ledger, conditions))
-
-
-def _sweep_result(runner: ScenarioRunner, ledger: _Ledger, conditions: list) -> ScenarioResult:
-    """The latency study's result from the entries that finished: the series hold NaN where an
-    entry diverged, failed or did not run, so they stay aligned with the latencies."""
-    scenario = runner.scenario
-    sweep = scenario.sweep
-    series: dict[str, dict[str, list[float]]] = {}
-    diverged: dict[str, dict[str, list[float]]] = {}
-    for name in sweep.methods:
-        series[name] = {condition: [] for _, condition, _ in conditions}
-        diverged[name] = {condition: [] for _, condition, _ in conditions}
-        for suffix, condition, _ in conditions:
-            for latency_ms in sweep.latency_ms:
-                result = ledger.methods.get(f"{name}@{latency_ms:g}ms{suffix}")
-                mean = float("nan")
-                if result is not None and result.metrics["diverged"]:
-                    diverged[name][condition].append(latency_ms)
-                elif result is not None:
-                    mean = result.metrics["position_error_mm"]["mean"]
-                series[name][condition].append(mean)
-    baseline = sweep.methods[0]  # compared at the same latency and noise (baseline_for)
-    settings = {"source": scenario.source, "noise": sweep.noise}
-    result = _result(runner, dict(ledger.methods), baseline, ledger.notes, settings)
-    result.sweep = Sweep("latency_ms", list(sweep.latency_ms), series, diverged)
-    return result
-
-
-def _result(
-    runner: ScenarioRunner, methods: dict, baseline: str, notes: list[str], settings: dict
-) -> ScenarioResult:
-    scenario = runner.scenario
-    return ScenarioResult(
-        scenario=scenario.name,
-        description=scenario.description,
-        robot=runner.robot,
-        dt=scenario.dt,
-        methods=methods,
-        baseline=baseline,
-        notes=notes,
-        settings=settings,
-    )
