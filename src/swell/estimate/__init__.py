@@ -18,7 +18,8 @@ from swell.estimate.imu_fusion import (
     ImuFusion,
     ImuFusionConfig,
 )
-from swell.estimate.pose_filter import PoseFilterConfig, PoseFixFilter, fit_pose_filter
+from swell.estimate.pose_filter import PoseFilterConfig, PoseFixFilter
+from swell.estimate.pose_filter_fit import fit_pose_filter
 from swell.estimate.state import BaseEstimate
 
 __all__ = [

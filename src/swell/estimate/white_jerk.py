@@ -39,8 +39,8 @@ is wrapped to [-pi, pi) (for angles: the state stays continuous, unwrapped, what
 measurement's branch).
 
 The loops are compiled with numba (the likelihood is evaluated hundreds of times by
-:func:`swell.estimate.pose_filter.fit_pose_filter`); :class:`swell.estimate.PoseFixFilter` calls
-the same :func:`step` per DOF. ``tests/test_estimate_pose_filter.py`` checks states,
+:func:`swell.estimate.pose_filter_fit.fit_pose_filter`); :class:`swell.estimate.PoseFixFilter`
+calls the same :func:`step` per DOF. ``tests/test_estimate_pose_filter.py`` checks states,
 covariances and log-likelihood against statsmodels' state-space Kalman filter.
 """
 
