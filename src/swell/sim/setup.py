@@ -28,9 +28,11 @@ def build_base(scenario: Scenario, duration: float) -> BaseTrajectory:
     """The base motion (a ``BaseTrajectory`` at the control rate) covering ``duration`` s.
 
     Generated motion is generated that long (a hand-moved board is held still after its
-    script); a motion log is used whole, and must cover at least the warm-up and the
-    scenario's duration (``ScenarioError`` naming ``base.file``)."""
+    script); a motion log is read with the scenario's reader options, recentred
+    (``base.recentre``, ``swell.motion.recentre``) and used whole, and must cover at least the
+    warm-up and the scenario's duration (``ScenarioError`` naming ``base.file``)."""
     from swell.motion import PRESETS, generate, read
+    from swell.motion.recentre import recentre
     from swell.motion.scripted import hand_moved_board, relative_target
 
     spec = scenario.base
@@ -49,9 +51,10 @@ def build_base(scenario: Scenario, duration: float) -> BaseTrajectory:
         return board
     if spec.kind == "still":
         return pad_still(None, duration, rate)
-    trajectory = read(spec.file, spec.format)
+    trajectory = read(spec.file, spec.format, **spec.reader)
     if not hasattr(trajectory, "sample"):
         trajectory = trajectory.to_trajectory()
+    trajectory = recentre(trajectory, spec.recentre)  # base.recentre: on the mean pose by default
     covered = float(trajectory.t[-1] - trajectory.t[0])
     # the least a run needs; the loop checks the horizon and latency on top (sample_ticks)
     controlled = scenario.warmup + scenario.duration

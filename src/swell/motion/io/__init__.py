@@ -15,6 +15,11 @@ Formats (``read(path, format, **options)``):
   ROS 2 bags via ``rosbags`` (:func:`read_rosbag`).
 - ``"npz"``: files written by ``BaseTrajectory.save`` / ``ImuSeries.save``.
 
+The CSV readers take a ``delimiter`` (``";"`` for a semicolon-separated file);
+:mod:`~swell.motion.io.reader_options` says which reader takes which option and merges a partial
+column mapping over a format's own (what the CLI's ``--columns`` and a scenario's
+``base.columns`` give).
+
 One module per format (:mod:`~swell.motion.io.pose_csv`, :mod:`~swell.motion.io.imu_csv`,
 :mod:`~swell.motion.io.nmea`, :mod:`~swell.motion.io.rosbag`), the parts they share in
 ``_common``; this package dispatches by format and re-exports every reader.
@@ -43,6 +48,13 @@ from swell.motion.io.pose_csv import (
     read_pose_csv,
     write_pose_csv,
 )
+from swell.motion.io.reader_options import (
+    READERS,
+    check_reader_options,
+    column_mapping,
+    formats_taking,
+    parse_columns,
+)
 from swell.motion.io.rosbag import read_rosbag
 from swell.motion.trajectory import BaseTrajectory
 
@@ -50,8 +62,13 @@ __all__ = [
     "DEFAULT_IMU_COLUMNS",
     "DEFAULT_POSE_COLUMNS",
     "FORMATS",
+    "READERS",
     "TANK_POSE_CSV",
+    "check_reader_options",
+    "column_mapping",
+    "formats_taking",
     "load",
+    "parse_columns",
     "read",
     "read_imu_csv",
     "read_nmea",

@@ -21,16 +21,19 @@ LENGTH_UNITS = {"m": 1.0, "cm": 1e-2, "mm": 1e-3}
 
 
 def read_table(
-    path: Path, wanted: Mapping[str, str]
+    path: Path, wanted: Mapping[str, str], delimiter: str = ","
 ) -> tuple[dict[str, np.ndarray], np.ndarray, int]:
-    """Parse the CSV columns in ``wanted`` (name -> column) to float arrays.
+    """Parse the CSV columns in ``wanted`` (name -> column) to float arrays, cells separated by
+    ``delimiter`` (one character: ``","``, ``";"``, ``"\\t"``...).
 
     Returns the arrays, the 1-based file line of each row and the count of blank lines skipped.
     Empty cells become NaN (handled by the ``invalid`` policy); non-numeric cells raise.
     """
+    check_delimiter(delimiter)
     if not path.exists():
         raise FileNotFoundError(f"{path}: no such file")
-    records = _records(path, csv.reader(io.StringIO(decode_text(path), newline="")))
+    reader = csv.reader(io.StringIO(decode_text(path), newline=""), delimiter=delimiter)
+    records = _records(path, reader)
     header = None
     for _, header in records:
         if any(cell.strip() for cell in header):
@@ -43,8 +46,8 @@ def read_table(
     missing = [col for col in wanted.values() if col not in header]
     if missing:
         raise MotionDataError(
-            f"{path}: missing column(s) {missing}; the file has {header[:20]}. Pass a column "
-            "mapping (columns={...}) naming the file's columns (and check the delimiter is ',').",
+            f"{path}: missing column(s) {missing}; the file has {header[:20]}. "
+            + _delimiter_hint(header, delimiter),
             source=str(path),
         )
     index = {name: header.index(col) for name, col in wanted.items()}
@@ -76,6 +79,43 @@ def read_table(
         {k: np.asarray(v, dtype=float) for k, v in values.items()},
         np.asarray(rows, dtype=int),
         blank,
+    )
+
+
+CSV_DELIMITERS = (",", ";", "\t", "|", " ")
+"""The delimiters a header is tried with when its columns are not found (for the hint)."""
+
+
+def check_delimiter(delimiter: object) -> None:
+    """``delimiter`` must be one character that cannot be part of a number or a quote
+    (``InvalidArgumentError`` naming ``delimiter``)."""
+    bad = (
+        not isinstance(delimiter, str)
+        or len(delimiter) != 1
+        or delimiter.isalnum()
+        or delimiter in "\"'.+-\r\n"
+    )
+    if bad:
+        raise InvalidArgumentError(
+            f"delimiter must be one character that is not a letter, digit, sign, point, quote "
+            f"or line break (e.g. ',', ';', '\\t'), got {delimiter!r}",
+            name="delimiter",
+        )
+
+
+def _delimiter_hint(header: list[str], delimiter: str) -> str:
+    """What to pass: the delimiter that splits a one-cell header into columns, if one does;
+    else a column mapping."""
+    if len(header) == 1:
+        for other in CSV_DELIMITERS:
+            if other != delimiter and len(header[0].split(other)) > 1:
+                return (
+                    f"The header is one cell with {other!r} in it: the file looks "
+                    f"{other!r}-delimited; pass delimiter={other!r} (--delimiter '{other}')."
+                )
+    return (
+        "Pass a column mapping (columns={...}, --columns t=time,x=pos_x) naming the file's "
+        f"columns, or the delimiter if it is not {delimiter!r}."
     )
 
 

@@ -56,6 +56,7 @@ def read_imu_csv(
     duplicates: DuplicatePolicy = "error",
     gaps: GapPolicy = "error",
     max_gap: float | None = None,
+    delimiter: str = ",",
     limits: Limits | Mapping[str, float] | None = None,
 ) -> ImuSeries:
     """Read gyro and accelerometer samples (sensor frame) from CSV into an :class:`ImuSeries`.
@@ -65,6 +66,7 @@ def read_imu_csv(
     magnitude is near 1 cannot be in m/s^2 and one near 9.8 cannot be in g. The sampling rate
     and span, and |specific force|, are checked against the named limits of
     :mod:`~swell.motion.io.plausibility` (override with ``limits={"name": value}``).
+    ``delimiter`` separates the cells (``";"`` for a semicolon-separated file).
     """
     path = Path(path)
     mapping = dict(DEFAULT_IMU_COLUMNS if columns is None else columns)
@@ -82,7 +84,7 @@ def read_imu_csv(
             f"gyro_unit must be 'rad/s' or 'deg/s', got {gyro_unit!r}", name="gyro_unit"
         )
     lim = resolve_limits(limits)
-    data, rows, blank = read_table(path, mapping)
+    data, rows, blank = read_table(path, mapping, delimiter)
     source = str(path)
     t, conv = time_seconds(data["t"], time_unit, time_origin)
     names = ["wx", "wy", "wz", "fx", "fy", "fz"]

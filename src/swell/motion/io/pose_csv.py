@@ -82,6 +82,7 @@ def read_pose_csv(
     rate: float | None = None,
     derivatives: Literal["cubic", "smoothing"] = "cubic",
     cutoff_hz: float | None = None,
+    delimiter: str = ",",
     limits: Limits | Mapping[str, float] | None = None,
 ) -> BaseTrajectory:
     """Read base poses from a CSV file into a :class:`BaseTrajectory`.
@@ -91,6 +92,7 @@ def read_pose_csv(
     lacks. Angles are unwrapped (wraps counted in metadata) and converted to radians. Derivatives
     are estimated with :meth:`BaseTrajectory.from_poses`; ``rate`` resamples uniformly.
     ``max_gap=None`` flags intervals over 5x the median interval as gaps.
+    ``delimiter`` separates the cells (``";"`` for a semicolon-separated file).
 
     The log is checked for plausibility (:mod:`~swell.motion.io.plausibility`: sampling rate
     and span for the time unit, |position|, angle magnitudes, spread and rates for the angle
@@ -128,7 +130,7 @@ def read_pose_csv(
         )
     lim = resolve_limits(limits)
     wanted = {k: v for k, v in mapping.items() if v is not None}
-    data, rows, blank = read_table(path, wanted)
+    data, rows, blank = read_table(path, wanted, delimiter)
     source = str(path)
 
     t, conv = time_seconds(data["t"], time_unit, time_origin)
