@@ -122,8 +122,10 @@ BASE = TableSchema(
             Key("origin", "table", None, "with recentre = \"origin\": `{position = [x, y, z], "
                 "rpy = [roll, pitch, yaw]}` (m, rad), the new world frame in the log's frame",
                 check=_origin),
-            Key("invalid", "str", None, "reader policy for NaN or empty cells (CSV formats)", choices=("error", "drop")),
-            Key("duplicates", "str", None, "reader policy for repeated timestamps", choices=("error", "drop")),
+            Key("invalid", "str", None, "reader policy for NaN or empty cells (CSV formats)",
+                choices=("error", "drop")),
+            Key("duplicates", "str", None, "reader policy for repeated timestamps",
+                choices=("error", "drop")),
             Key("gaps", "str", None, "reader policy for gaps in time",
                 choices=("error", "interpolate", "keep")),
             Key("columns", "table", None, "CSV column mapping over the format's own: swell name "
