@@ -3,13 +3,20 @@
 from __future__ import annotations
 
 import math
-import re
 from pathlib import Path
 
 import typer
 from rich.console import Console
 
-from swell.cli.common import progress_bar, reports_errors
+from swell.cli import log_options
+from swell.cli.common import (
+    check_output_folder,
+    list_options_command,
+    prepare_output_folder,
+    progress_bar,
+    reports_errors,
+    split_list,
+)
 from swell.errors import InvalidArgumentError
 
 forecast_app = typer.Typer(
@@ -18,23 +25,21 @@ forecast_app = typer.Typer(
 )
 
 DEFAULT_MODELS = "arma:40,0 arma:40,1 fourier:5 fourier:10 gp:matern gp:prq last"
-FORMAT_HELP = (
-    "Reader format (tank-pose-csv, pose-csv, imu-csv, nmea, rosbag, npz); default from the file "
-    "extension."
-)
 DEFAULT_RATE = 50.0  # Hz, of generated motion (the thesis's AUV IMU)
 RATE_HELP = (
     f"Sample rate (Hz, > 0): of the generated motion (default {DEFAULT_RATE:g}), or to resample "
     "--data to."
 )
-MODELS_HELP = f"Model specs, space separated or repeated (default: '{DEFAULT_MODELS}')."
+MODELS_HELP = (
+    f"Model specs, space separated (quoted or not) or repeated (default: '{DEFAULT_MODELS}')."
+)
 LEADS_HELP = (
     "Leads in seconds, space/comma separated or repeated (default: the thesis's 0.02, 0.2, "
     "0.6 ... 5, those the sample rate resolves). A lead that is not a whole number of samples "
     "is evaluated and labelled at the nearest one, with a warning; one under half a sample is "
     "refused."
 )
-DOFS_HELP = "Comma-separated DOFs (default: the measured ones)."
+DOFS_HELP = "DOFs, comma or space separated: x y z roll pitch yaw (default: the measured ones)."
 CAL_PER_LEAD_HELP = "Calibration errors kept per lead length (0: keep every error)."
 CAL_DECORRELATION_HELP = (
     "Lead fraction after which errors count as independent (0: no small-sample widening)."
@@ -42,29 +47,24 @@ CAL_DECORRELATION_HELP = (
 
 
 def _split_specs(values: list[str] | None, default: str) -> list[str]:
-    items = values or [default]
-    out: list[str] = []
-    for v in items:
-        out += [s for s in v.split() if s]
-    return out
+    """Model specs are separated by spaces only (``arma:10,0`` holds a comma)."""
+    return split_list(values or [default], r"\s+")
 
 
 def _split_leads(values: list[str] | None) -> list[float] | None:
     if not values:
         return None
     out: list[float] = []
-    for v in values:
-        for s in re.split(r"[\s,]+", v.strip()):
-            if s:
-                try:
-                    lead = float(s)
-                except ValueError:
-                    lead = math.nan
-                if not (math.isfinite(lead) and lead > 0):
-                    raise InvalidArgumentError(
-                        f"--leads: {s!r} is not a positive, finite number of seconds", "--leads"
-                    )
-                out.append(lead)
+    for s in split_list(values):
+        try:
+            lead = float(s)
+        except ValueError:
+            lead = math.nan
+        if not (math.isfinite(lead) and lead > 0):
+            raise InvalidArgumentError(
+                f"--leads: {s!r} is not a positive, finite number of seconds", "--leads"
+            )
+        out.append(lead)
     return out
 
 
@@ -114,19 +114,27 @@ _OPTIONS = {
 }
 
 
-@forecast_app.command("evaluate")
+@forecast_app.command("evaluate", cls=list_options_command("--models", "--leads", "--dofs"))
 @reports_errors
 def evaluate_cmd(
     data: Path | None = typer.Option(None, "--data", help="Base-motion file to evaluate on."),
-    format: str | None = typer.Option(None, "--format", help=FORMAT_HELP),
+    format: str | None = typer.Option(None, "--format", help=log_options.FORMAT_HELP),
+    invalid: str | None = log_options.INVALID_OPTION,
+    duplicates: str | None = log_options.DUPLICATES_OPTION,
+    gaps: str | None = log_options.GAPS_OPTION,
+    columns: str | None = log_options.COLUMNS_OPTION,
+    delimiter: str | None = log_options.DELIMITER_OPTION,
     preset: str | None = typer.Option(None, help="Generate motion instead: antarctic_auv or spir."),
     duration: float = typer.Option(60.0, "--duration", help="Generated duration (s)."),
     rate: float | None = typer.Option(None, "--rate", help=RATE_HELP),
     seed: int = typer.Option(0, "--seed", help="Seed of the generated motion."),
     models: list[str] | None = typer.Option(None, "--models", help=MODELS_HELP),
     leads: list[str] | None = typer.Option(None, "--leads", help=LEADS_HELP),
-    dofs: str | None = typer.Option(None, help=DOFS_HELP),
-    out: Path = typer.Option(Path("forecast_eval"), "--out", help="Output directory."),
+    dofs: list[str] | None = typer.Option(None, "--dofs", help=DOFS_HELP),
+    out: Path = typer.Option(
+        Path("runs/forecast_eval"), "--out", help="Output folder (a new one, or --force)."
+    ),
+    force: bool = typer.Option(False, "--force", help="clear an earlier evaluation's --out first"),
     stride: int = typer.Option(1, "--stride", help="Samples between forecast origins."),
     gp_refit_every: int = typer.Option(
         1000, "--gp-refit-every", help="Refit GP hyperparameters every K origins."
@@ -149,6 +157,7 @@ def evaluate_cmd(
     from swell.forecast.specs import parse_spec
 
     console = Console(stderr=True)
+    check_output_folder(out, force)
     specs = _split_specs(models, DEFAULT_MODELS)
     for spec in specs:
         parse_spec(spec)  # a bad spec is an error before anything runs
@@ -157,6 +166,10 @@ def evaluate_cmd(
         _check_positive(rate, "--rate", "Hz")
     if (data is None) == (preset is None):
         raise InvalidArgumentError("give exactly one of --data FILE or --preset NAME", "--data")
+    policies = log_options.policy_options(invalid, duplicates, gaps, columns, delimiter)
+    given = [flag for flag, (_, value) in policies.items() if value is not None]
+    if given and data is None:
+        raise InvalidArgumentError(f"{given[0]} applies to --data (a log), not --preset", given[0])
     import swell.motion as motion
 
     if preset is not None:
@@ -171,14 +184,15 @@ def evaluate_cmd(
     else:
         if not data.exists():
             raise InvalidArgumentError(f"--data: no such file or directory: {data}", "--data")
-        fmt = format or _guess_format(data)
-        traj = motion.read(data, fmt)
+        fmt = format or log_options.guess_format(data)
+        options = log_options.reader_options(fmt, policies)
+        traj = motion.read(data, fmt, **options)
         if not isinstance(traj, motion.BaseTrajectory):
             traj = motion.imu_to_trajectory(traj)
         resample = rate
     if start is not None or end is not None:
         traj = _window(traj, start, end)
-    dof_list = [d.strip() for d in dofs.split(",")] if dofs else None
+    dof_list = split_list(dofs) or None
     n_dofs = len(dof_list) if dof_list else len(traj.metadata.get("measured_dofs", [1] * 6))
     r = resample or traj.rate
     n_samples = int(round(traj.duration * r)) + 1
@@ -222,29 +236,22 @@ def evaluate_cmd(
             prog.stop()
     for note in res.meta["notes"]:
         console.print(f"warning: {note}", markup=False, highlight=False, soft_wrap=True)
-    paths = write_all(res, out)
-    reach = res.leads.max() + 0.5 * res.dt
-    shown = [s for s in (0.2, 1.0, 2.0) if s <= reach] or [float(res.leads[0])]
-    console.print(res.summary(shown), markup=False)
+    paths = write_all(res, prepare_output_folder(out, force))
+    console.print(res.summary(_summary_leads(res.leads)), markup=False)
     console.print(f"wrote {len(paths)} files to {out}/", markup=False)
 
 
-def _guess_format(path: Path) -> str:
-    name = path.name.lower()
-    if name.endswith(".nmea") or name.endswith(".nmea.txt"):
-        return "nmea"
-    if name.endswith(".npz"):
-        return "npz"
-    if name.endswith(".bag") or path.is_dir():
-        return "rosbag"
-    if name.endswith(".csv"):
-        head = path.open().readline()
-        if "timeStamp" in head and "roll" in head:
-            return "tank-pose-csv"
-        if any(k in head.lower() for k in ("gyro", "acc", "wx", "ax")):
-            return "imu-csv"
-        return "pose-csv"
-    raise InvalidArgumentError(f"cannot guess the format of {path.name}; pass --format", "--format")
+SUMMARY_LEADS = 4  # leads in the console summary (every one is in the files)
+
+
+def _summary_leads(leads) -> list[float]:
+    """The evaluated leads the console summary shows: all of them, or ``SUMMARY_LEADS`` spread
+    from the shortest to the longest."""
+    leads = [float(v) for v in leads]
+    if len(leads) <= SUMMARY_LEADS:
+        return leads
+    picks = {round(i * (len(leads) - 1) / (SUMMARY_LEADS - 1)) for i in range(SUMMARY_LEADS)}
+    return [leads[i] for i in sorted(picks)]
 
 
 def register(app: typer.Typer) -> None:

@@ -5,15 +5,20 @@
   [--limit NAME=VALUE ...] --out FILE``: a log whose rate, span, units or magnitudes look wrong
   is refused, naming the limit (:mod:`swell.motion.io.plausibility`); ``--limit`` overrides it.
   Doubts that may be right (a calm log declared in degrees) are printed as ``warning:`` lines.
-- ``swell motion show FILE [--out PNG]``: summary (std and dominant period per DOF) and a plot
-  of position and orientation over time (like Fig. 4.5 of the thesis).
+- ``swell motion show FILE [--format F] [--out PNG]``: summary (std and dominant period per DOF)
+  and a plot of position and orientation over time (like Fig. 4.5 of the thesis), of a swell
+  ``.npz`` file or of a log read as ``import`` reads it.
+
+Reading a log takes the reader policies (``--invalid``, ``--duplicates``, ``--gaps``), a column
+mapping over the format's own (``--columns t=time,x=pos_x``), the CSV ``--delimiter`` and
+``--recentre mean`` (:mod:`swell.cli.log_options`); an option the format's reader does not take
+is refused, naming it.
 
 Output files are ``BaseTrajectory`` ``.npz`` files (format in :mod:`swell.motion.trajectory`).
 """
 
 from __future__ import annotations
 
-import math
 import warnings
 from pathlib import Path
 
@@ -21,6 +26,7 @@ import typer
 from rich.console import Console
 from rich.text import Text
 
+from swell.cli import log_options
 from swell.cli.common import console, fail, reports_errors
 
 motion_app = typer.Typer(
@@ -81,30 +87,28 @@ def import_cmd(
     out: Path = typer.Option(..., "--out", "-o", help="Output .npz trajectory file."),
     topic: str | None = typer.Option(None, help="ROS bag topic (Imu or PoseStamped)."),
     rate: float | None = typer.Option(None, help="Resample to this rate (Hz)."),
-    gaps: str = typer.Option("error", help="Gap policy: error | interpolate | keep."),
+    gaps: str | None = log_options.GAPS_OPTION,
     max_gap: float | None = typer.Option(None, help="Gap threshold in s (default 5x median)."),
+    invalid: str | None = log_options.INVALID_OPTION,
+    duplicates: str | None = log_options.DUPLICATES_OPTION,
+    columns: str | None = log_options.COLUMNS_OPTION,
+    delimiter: str | None = log_options.DELIMITER_OPTION,
     angle_unit: str | None = typer.Option(None, help="pose-csv angles: rad | deg."),
     time_unit: str | None = typer.Option(None, help="CSV time unit: s | ms | us | ns."),
     length_unit: str | None = typer.Option(None, help="pose-csv positions: m | cm | mm."),
     gyro_unit: str | None = typer.Option(None, help="imu-csv gyro: rad/s | deg/s."),
     accel_unit: str | None = typer.Option(None, help="imu-csv accelerometer: m/s^2 | g."),
     heading: bool = typer.Option(True, help="nmea: yaw from HDT true heading (--no-heading: off)."),
-    limit: list[str] = typer.Option(
-        [],
-        "--limit",
-        help="Override a plausibility limit, NAME=VALUE (repeatable; inf disables an upper "
-        "limit), e.g. --limit min_rate_hz=0.1. Names: swell.motion.io.plausibility.Limits.",
-    ),
+    limit: list[str] = typer.Option([], "--limit", help=log_options.LIMIT_HELP),
+    recentre: str = log_options.RECENTRE_OPTION,
 ) -> None:
     """Read a real log into a BaseTrajectory (IMU logs go through attitude + integration)."""
-    from swell.motion import FORMATS, ImuSeries, read
-    from swell.motion.io.plausibility import MotionDataWarning
+    from swell.motion import FORMATS
     from swell.report.motion import motion_summary_table
 
     if format not in FORMATS or format == "npz":
         fail(f"unknown format {format!r}; use one of {', '.join(f for f in FORMATS if f != 'npz')}")
     _check_out_folder(out, "--out")
-    options: dict = {"gaps": gaps, "max_gap": max_gap}
     given = {
         "--topic": ("topic", topic),
         "--angle-unit": ("angle_unit", angle_unit),
@@ -112,23 +116,34 @@ def import_cmd(
         "--length-unit": ("length_unit", length_unit),
         "--gyro-unit": ("gyro_unit", gyro_unit),
         "--accel-unit": ("accel_unit", accel_unit),
-        "--rate": ("rate", rate),
+        "--max-gap": ("max_gap", max_gap),
+        "--no-heading": ("heading", None if heading else False),
+        "--limit": ("limits", log_options.parse_limits(limit) if limit else None),
+        **log_options.policy_options(invalid, duplicates, gaps, columns, delimiter),
     }
-    for flag, (key, value) in given.items():
-        if value is None:
-            continue
-        if format not in _FORMATS_OF[flag]:
-            fail(
-                f"{flag} does not apply to --format {format} (only {', '.join(_FORMATS_OF[flag])})"
-            )
-        if not (key == "rate" and format == "imu-csv"):  # IMU: resample the trajectory below
-            options[key] = value
-    if not heading:
-        if format != "nmea":
-            fail(f"--no-heading only applies to --format nmea, not {format}")
-        options["heading"] = False
-    if limit:
-        options["limits"] = _parse_limits(limit)
+    traj = _read_log(file, format, given, rate, log_options.check_recentre(recentre))
+    path = traj.save(out)
+    out_console = console(120)
+    out_console.print(
+        f"wrote {path} ({len(traj)} samples, ~{traj.rate:.3g} Hz, "
+        f"{traj.duration:.1f} s); measured DOFs: {traj.metadata['measured_dofs']}",
+        markup=False,
+    )
+    _print_policies(traj, out_console)
+    out_console.print(motion_summary_table(traj, str(file)))
+
+
+def _read_log(file: Path, format: str, given: dict, rate: float | None, recentre: str):
+    """The log ``file`` as a ``BaseTrajectory``: read with the options ``given`` (each checked
+    against the format's reader), its warnings printed once on stderr, an IMU log turned into a
+    trajectory, resampled to ``rate`` and recentred (``--recentre``)."""
+    from swell.motion import ImuSeries, read
+    from swell.motion.io.plausibility import MotionDataWarning
+    from swell.motion.recentre import recentre as recentred
+
+    imu_rate = format == "imu-csv" and rate is not None  # IMU: resample the trajectory below
+    reader_rate = {} if imu_rate else {"--rate": ("rate", rate)}
+    options = log_options.reader_options(format, {**given, **reader_rate})
     with warnings.catch_warnings():
         # the reader records each warning in metadata["warnings"]; printed once, below
         warnings.simplefilter("ignore", MotionDataWarning)
@@ -137,19 +152,14 @@ def import_cmd(
         Console(stderr=True, highlight=False).print(
             Text("warning: ", style="yellow") + Text(message), soft_wrap=True
         )
-    if isinstance(data, ImuSeries):
-        traj = data.to_trajectory()
-        if rate is not None:
-            traj = traj.resample(rate)
-    else:
-        traj = data
-    path = traj.save(out)
-    out_console = console(120)
-    out_console.print(
-        f"wrote {path} ({len(traj)} samples, ~{traj.rate:.3g} Hz, "
-        f"{traj.duration:.1f} s); measured DOFs: {traj.metadata['measured_dofs']}",
-        markup=False,
-    )
+    traj = data.to_trajectory() if isinstance(data, ImuSeries) else data
+    if imu_rate:
+        traj = traj.resample(rate)
+    return recentred(traj, recentre)
+
+
+def _print_policies(traj, out_console: Console) -> None:
+    """Each policy the reader applied, and an NMEA log's sentence counts."""
     for report in traj.metadata.get("policies", []):
         out_console.print(f"  policy applied: {report}", markup=False)
     if "nmea" in traj.metadata:
@@ -159,37 +169,6 @@ def import_cmd(
             f"{nm['skipped']}; other sentences {nm['other_sentences']}",
             markup=False,
         )
-    out_console.print(motion_summary_table(traj, str(file)))
-
-
-_CSV = ("tank-pose-csv", "pose-csv", "imu-csv")
-_POSE_CSV = ("tank-pose-csv", "pose-csv")
-_FORMATS_OF: dict[str, tuple[str, ...]] = {
-    "--topic": ("rosbag",),
-    "--angle-unit": _POSE_CSV,
-    "--time-unit": _CSV,
-    "--length-unit": _POSE_CSV,
-    "--gyro-unit": ("imu-csv",),
-    "--accel-unit": ("imu-csv",),
-    "--rate": ("tank-pose-csv", "pose-csv", "imu-csv", "nmea", "rosbag"),
-}
-"""The formats each reader option applies to (a flag given for another format is refused)."""
-
-
-def _parse_limits(items: list[str]) -> dict[str, float]:
-    """``["name=value", ...]`` -> ``{name: value}``; bad syntax fails naming ``--limit``
-    (names and values are checked by the reader's ``resolve_limits``)."""
-    limits: dict[str, float] = {}
-    for item in items:
-        name, sep, text = item.partition("=")
-        try:
-            value = float(text)
-        except ValueError:
-            value = math.nan
-        if not sep or not name.strip() or math.isnan(value):
-            fail(f"--limit {item!r}: expected NAME=VALUE with a number, e.g. min_rate_hz=0.1")
-        limits[name.strip()] = value
-    return limits
 
 
 def _check_out_folder(path: Path, flag: str) -> None:
@@ -202,23 +181,43 @@ def _check_out_folder(path: Path, flag: str) -> None:
 @motion_app.command("show")
 @reports_errors
 def show_cmd(
-    file: Path = typer.Argument(..., help="A swell .npz trajectory file."),
+    file: Path = typer.Argument(..., help="A swell .npz file or a log (any --format)."),
     out: Path | None = typer.Option(None, "--out", "-o", help="Write the plot to this PNG."),
+    format: str | None = typer.Option(None, "--format", "-f", help=log_options.FORMAT_HELP),
+    invalid: str | None = log_options.INVALID_OPTION,
+    duplicates: str | None = log_options.DUPLICATES_OPTION,
+    gaps: str | None = log_options.GAPS_OPTION,
+    columns: str | None = log_options.COLUMNS_OPTION,
+    delimiter: str | None = log_options.DELIMITER_OPTION,
+    recentre: str = log_options.RECENTRE_OPTION,
 ) -> None:
     """Print std and dominant period per DOF, and plot position and orientation over time."""
     from swell.motion import BaseTrajectory, ImuSeries, load
+    from swell.motion.recentre import recentre as recentred
     from swell.report.motion import motion_summary_table, plot_motion
 
-    data = load(file)
-    traj = data.to_trajectory() if isinstance(data, ImuSeries) else data
-    if not isinstance(traj, BaseTrajectory):
-        fail(f"{file} holds no base trajectory")
+    if out is not None:
+        _check_out_folder(out, "--out")
+    log_options.check_recentre(recentre)
+    fmt = format or ("npz" if not file.exists() else log_options.guess_format(file))
+    policies = log_options.policy_options(invalid, duplicates, gaps, columns, delimiter)
+    if fmt == "npz":
+        log_options.reader_options(fmt, policies)  # none applies: each given is refused
+        data = load(file)
+        traj = data.to_trajectory() if isinstance(data, ImuSeries) else data
+        if not isinstance(traj, BaseTrajectory):
+            fail(f"{file} holds no base trajectory")
+        traj = recentred(traj, recentre)
+    else:
+        traj = _read_log(file, fmt, policies, None, recentre)
     out_console = console(120)
     out_console.print(
         f"{file}: {len(traj)} samples over {traj.duration:.2f} s (~{traj.rate:.3g} Hz); "
         f"source {traj.metadata.get('source')}",
         markup=False,
     )
+    if fmt != "npz":
+        _print_policies(traj, out_console)
     out_console.print(motion_summary_table(traj, str(file)))
     if out is not None:
         plot_motion(traj, out)

@@ -2,6 +2,10 @@
 tables, write its files (``swell.report.write_run``: ``metrics.json``, ``timeseries.npz`` with
 every method's time series keyed ``METHOD/signal``, ``report.md`` and the PNG figures).
 
+Output folders: ``--out`` (default ``runs/NAME``) must be a new or empty folder, or an
+earlier run's folder with ``--force``, which clears it just before the files are written; a file
+is refused before anything runs. ``swell demo`` replaces its own ``runs/demo`` with a note.
+
 Exit status of ``swell run``: 0 when every method ran (a diverged run ran: its metrics say so);
 1 when a method failed part-way (its error is printed and recorded under ``failed`` in
 metrics.json; the other methods' files are written); 130 on Ctrl-C: the methods that finished are
@@ -19,20 +23,32 @@ from rich.text import Text
 
 from swell.cli.common import (
     SCENARIO_HELP,
+    check_output_folder,
     console,
+    is_results_folder,
+    prepare_output_folder,
     progress_bar,
     reports_errors,
     scenario_with_duration,
 )
 
 DEMO_SCENARIO = "demo"  # ch4_sensing shortened
+DEMO_OUT = Path("runs/demo")  # the demo's own folder: a rerun replaces it
 EXIT_FAILED = 1  # a method failed part-way; the others were written
 EXIT_INTERRUPTED = 130  # Ctrl-C (128 + SIGINT), the shell's convention
 
 
-def run_and_report(scenario_name: str, out: Path | None, duration: float | None) -> int:
+FORCE_HELP = "clear an earlier run's results folder first (without it, one is refused)"
+
+
+def run_and_report(
+    scenario_name: str, out: Path | None, duration: float | None, force: bool = False
+) -> int:
     """Load, run with a progress bar, print the tables, write the files; the exit status
-    (``EXIT_FAILED`` if a method failed, ``EXIT_INTERRUPTED`` on Ctrl-C, else 0)."""
+    (``EXIT_FAILED`` if a method failed, ``EXIT_INTERRUPTED`` on Ctrl-C, else 0). The output
+    folder (``out``, default ``runs/NAME``) is checked before anything runs: a file, or an earlier
+    run's folder without ``force``, is refused (``swell.cli.common.check_output_folder``); with
+    ``force`` it is cleared just before the files are written."""
     from swell.errors import RunInterrupted
     from swell.report import console_table, torque_console_table, write_run
     from swell.sim.scenario import load_scenario
@@ -43,6 +59,7 @@ def run_and_report(scenario_name: str, out: Path | None, duration: float | None)
     if duration is not None:
         scenario = scenario_with_duration(scenario, duration, out_console)
     out_dir = out or Path("runs") / scenario.name
+    check_output_folder(out_dir, force)
     out_console.print(f"[bold]{escape(scenario.name)}[/]: {escape(scenario.description)}")
     start = time.perf_counter()
     with progress_bar(out_console, label_width=40) as progress:
@@ -67,7 +84,7 @@ def run_and_report(scenario_name: str, out: Path | None, duration: float | None)
     for note in result.notes:
         out_console.print(f"- {note}", markup=False)
     try:
-        files = write_run(result, out_dir)
+        files = write_run(result, prepare_output_folder(out_dir, force))
     except KeyboardInterrupt:
         return _interrupted(f"while writing the files to {out_dir}/: they may be incomplete")
     elapsed = time.perf_counter() - start
@@ -109,10 +126,11 @@ def register(app: typer.Typer) -> None:
         duration: float | None = typer.Option(
             None, "--duration", help="controlled time (s): shorter (a quick look) or longer"
         ),
+        force: bool = typer.Option(False, "--force", help=FORCE_HELP),
     ) -> None:
         """Run a scenario: progress bar, results table, metrics.json, time series, report, plots."""
         try:
-            code = run_and_report(scenario, out, duration)
+            code = run_and_report(scenario, out, duration, force)
         except KeyboardInterrupt:  # while loading the scenario
             code = _interrupted("before the run started: nothing written")
         _exit(code)
@@ -176,13 +194,18 @@ def register(app: typer.Typer) -> None:
     @app.command("demo")
     @reports_errors
     def demo(
-        out: Path = typer.Option(Path("runs/demo"), "--out", help="output folder"),
+        out: Path = typer.Option(DEMO_OUT, "--out", help="output folder (runs/demo: replaced)"),
+        force: bool = typer.Option(False, "--force", help=FORCE_HELP),
     ) -> None:
         """The main job: Sawyer on synthetic sea-state motion, its base sensed by an IMU and pose
         fixes through the base state estimator: tuned PID + feedforward vs PEEC (the shipped
-        scenario `demo`, ch4_sensing shortened)."""
+        scenario `demo`, ch4_sensing shortened). A rerun replaces its own runs/demo, saying so;
+        another --out follows `swell run`'s rule."""
+        if out == DEMO_OUT and is_results_folder(out) and not force:
+            console().print(f"note: replacing {out}/, the previous demo run", markup=False)
+            force = True
         try:
-            code = run_and_report(DEMO_SCENARIO, out, None)
+            code = run_and_report(DEMO_SCENARIO, out, None, force)
         except KeyboardInterrupt:  # while loading the scenario
             code = _interrupted("before the run started: nothing written")
         _exit(code)

@@ -1,11 +1,14 @@
 """``swell sweep SCENARIO --set KEY=V1,V2 ... --out DIR``: a parameter sweep, on Dask.
 
 Writes ``sweep.csv``, ``sweep.md``, ``sweep.json`` and ``sweep_METRIC.png`` (see
-``swell.report.sweep``). Exit status: 0 when every variant ran, 1 when some failed or were rejected
-by the scenario loader (they are listed, with their parameters and the error, and the files hold
-the others), 2 for a usage error (bad ``--set``, unknown key or metric, unknown scenario, a
-``--methods`` name the scenario does not have, a ``--duration`` that shortens nothing, a
-``--scheduler`` that does not answer within ``--connect-timeout`` seconds, 5 by default).
+``swell.report.sweep``) to ``--out``: a new or empty folder, or an earlier sweep's with
+``--force`` (cleared first); a file is refused before anything runs.
+
+Exit status: 0 when every variant ran, 1 when some failed or were rejected by the scenario
+loader (they are listed, with their parameters and the error, and the files hold the others), 2
+for a usage error (bad ``--set``, unknown key or metric, unknown scenario, a ``--methods`` name
+the scenario does not have, a ``--duration`` that shortens nothing, a ``--scheduler`` that does
+not answer within ``--connect-timeout`` seconds, 5 by default).
 """
 
 from __future__ import annotations
@@ -16,7 +19,17 @@ from pathlib import Path
 import typer
 from rich.markup import escape
 
-from swell.cli.common import SCENARIO_HELP, check_seconds, console, progress_bar, reports_errors
+from swell.cli.common import (
+    SCENARIO_HELP,
+    check_output_folder,
+    check_seconds,
+    console,
+    list_options_command,
+    prepare_output_folder,
+    progress_bar,
+    reports_errors,
+    split_list,
+)
 
 SET_HELP = (
     "KEY=V1,V2,...: a dotted key of the scenario file (methods[2].horizon, "
@@ -29,8 +42,8 @@ SCHEDULER_HELP = (
 CONNECT_TIMEOUT = 5.0  # s: a scheduler on a LAN answers in milliseconds
 CONNECT_TIMEOUT_HELP = "seconds to wait for the --scheduler to answer before giving up (exit 2)"
 METHODS_HELP = (
-    "NAME,NAME,...: run only these methods of the scenario (in this order; the first is the "
-    "baseline if the scenario's baseline is left out); e.g. wln_g05,ejtm"
+    "NAME NAME ... (or NAME,NAME): run only these methods of the scenario (in this order; the "
+    "first is the baseline if the scenario's baseline is left out); e.g. wln_g05 ejtm"
 )
 METRIC_HELP = (
     "metric to plot: position_error_mm.mean (default), sum_abs_torque_Nm.mean (default for "
@@ -108,8 +121,11 @@ def sweep_and_report(
     metric: str | None = None,
     methods: str | None = None,
     connect_timeout: float = CONNECT_TIMEOUT,
+    force: bool = False,
 ) -> int:
-    """Build the variants, run them with a progress bar, write the files; the exit status."""
+    """Build the variants, run them with a progress bar, write the files; the exit status.
+    ``out`` is checked before anything runs (a file, or an earlier sweep's folder without
+    ``force``, is refused) and, with ``force``, cleared just before the files are written."""
     from swell.errors import RunInterrupted, SweepError
     from swell.report.sweep import check_metric, scenario_metric, sweep_console_table, write_sweep
     from swell.sim.sweep import (
@@ -122,6 +138,7 @@ def sweep_and_report(
     )
 
     out_console = console()
+    check_output_folder(out, force)
     if not sets:
         raise SweepError("give at least one --set KEY=V1,V2,... (e.g. --set base.hs=1.0,2.0)")
     if duration is not None:
@@ -131,7 +148,7 @@ def sweep_and_report(
         raise SweepError(f"--workers must be >= 1, got {workers}")
     parameters = [parse_set(text) for text in sets]
     data, source = scenario_data(scenario)
-    names = None if methods is None else [m.strip() for m in methods.split(",")]
+    names = None if methods is None else split_list(methods)
     selection = None if names is None else select_methods(data, names, source)
     metric = metric or scenario_metric(data if selection is None else selection.data)
     check_metric(metric)
@@ -184,7 +201,7 @@ def sweep_and_report(
             )
         except RunInterrupted as stop:  # Ctrl-C: write the variants that finished
             result = stop.result
-    files = write_sweep(result, out, metric)
+    files = write_sweep(result, prepare_output_folder(out, force), metric)
     elapsed = time.perf_counter() - start
     out_console.print(sweep_console_table(result, metric))
     out_console.print(f"wrote {len(files)} files to {out}/ in {elapsed:.1f} s:", markup=False)
@@ -209,7 +226,7 @@ def sweep_and_report(
 def register(app: typer.Typer) -> None:
     """Add ``sweep`` to the ``swell`` app."""
 
-    @app.command("sweep")
+    @app.command("sweep", cls=list_options_command("--methods"))
     @reports_errors
     def sweep(
         scenario: str = typer.Argument(..., help=SCENARIO_HELP),
@@ -230,6 +247,9 @@ def register(app: typer.Typer) -> None:
         connect_timeout: float = typer.Option(
             CONNECT_TIMEOUT, "--connect-timeout", help=CONNECT_TIMEOUT_HELP
         ),
+        force: bool = typer.Option(
+            False, "--force", help="clear an earlier sweep's --out folder first"
+        ),
     ) -> None:
         """Sweep scenario parameters over local processes or a Dask cluster: table and plot."""
         code = sweep_and_report(
@@ -243,6 +263,7 @@ def register(app: typer.Typer) -> None:
             metric,
             methods,
             connect_timeout,
+            force,
         )
         if code:
             raise typer.Exit(code)

@@ -50,19 +50,23 @@ def formats_taking(option: str) -> list[str]:
     return [f for f in READERS if option in reader_parameters(f)]
 
 
-def check_reader_options(format: str, options: Mapping[str, Any], names: Mapping[str, str]) -> None:
+def check_reader_options(
+    format: str,
+    options: Mapping[str, Any],
+    names: Mapping[str, str],
+    format_label: str | None = None,
+) -> None:
     """Every option must be one ``format``'s reader takes: ``InvalidArgumentError`` naming the
-    option as the user wrote it (``names[option]``: ``--invalid``, ``base.invalid``) and the
-    formats that take it."""
+    option as the user wrote it (``names[option]``: ``--invalid``, ``base.invalid``), the format
+    (as ``format_label``, e.g. ``--format nmea``) and the formats that take it."""
     takes = reader_parameters(format)
+    label = format_label or f"format {format!r}"
     for option in options:
         if option not in takes:
             shown = names.get(option, option)
             others = formats_taking(option)
             where = f"only {', '.join(others)}" if others else "no format"
-            raise InvalidArgumentError(
-                f"{shown} does not apply to format {format!r} ({where} takes it)", shown
-            )
+            raise InvalidArgumentError(f"{shown} does not apply to {label} ({where})", shown)
 
 
 def parse_columns(text: str, option: str = "--columns") -> dict[str, str | None]:
