@@ -218,7 +218,7 @@ def test_force_replaces_an_earlier_run_without_stale_files(tmp_path):
 
 
 def test_sweep_and_evaluate_refuse_a_file_and_an_earlier_folder(monkeypatch, tmp_path):
-    seen = _capture(monkeypatch, swell.sim.sweep, "scenario_data")
+    seen = _capture(monkeypatch, swell.sim.sweep, "run_sweep")
     a_file = tmp_path / "f"
     a_file.write_text("")
     sweep = ["sweep", "ch4_unconstrained", "--set", "sensor.latency=0.0,0.02"]

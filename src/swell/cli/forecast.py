@@ -157,7 +157,6 @@ def evaluate_cmd(
     from swell.forecast.specs import parse_spec
 
     console = Console(stderr=True)
-    check_output_folder(out, force)
     specs = _split_specs(models, DEFAULT_MODELS)
     for spec in specs:
         parse_spec(spec)  # a bad spec is an error before anything runs
@@ -170,6 +169,7 @@ def evaluate_cmd(
     given = [flag for flag, (_, value) in policies.items() if value is not None]
     if given and data is None:
         raise InvalidArgumentError(f"{given[0]} applies to --data (a log), not --preset", given[0])
+    check_output_folder(out, force)  # the arguments first, then the folder, then the work
     import swell.motion as motion
 
     if preset is not None:

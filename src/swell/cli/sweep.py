@@ -138,7 +138,6 @@ def sweep_and_report(
     )
 
     out_console = console()
-    check_output_folder(out, force)
     if not sets:
         raise SweepError("give at least one --set KEY=V1,V2,... (e.g. --set base.hs=1.0,2.0)")
     if duration is not None:
@@ -159,6 +158,7 @@ def sweep_and_report(
         _check_duration(duration, variants, out_console)
     if scheduler and scheduler != SYNC:
         check_scheduler(scheduler, connect_timeout)
+    check_output_folder(out, force)  # the arguments first, then the folder, then the work
     where = scheduler or ("in-process" if workers == 1 else f"{workers or 'auto'} local workers")
     keys = ", ".join(p.key for p in parameters)
     out_console.print(
