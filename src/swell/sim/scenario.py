@@ -26,25 +26,12 @@ from swell.errors import InvalidArgumentError, ScenarioError
 from swell.sim import scenario_keys as keys
 from swell.sim.controllers import REGISTRY
 from swell.sim.faults import FaultEvent
+from swell.sim.scenario_base import BaseSpec, read_base
 from swell.sim.schema import read_table
 
 SCENARIO_PACKAGE = "swell.sim.scenarios"
 CONTROLLERS = tuple(REGISTRY)
 TORQUE_CONTROLLERS = tuple(name for name, kind in REGISTRY.items() if kind.torque_level)
-
-
-@dataclass
-class BaseSpec:
-    kind: str
-    preset: str = ""
-    seed: int = 0
-    hs: float | None = None  # significant wave height override (m), preset only
-    file: str = ""  # kind = "file": resolved against the scenario file's folder
-    format: str = ""
-    options: dict = field(default_factory=dict)
-    # kind = "file": "mean", "none" or a swell.motion.recentre.Origin (swell.motion.recentre)
-    recentre: object = "mean"
-    reader: dict = field(default_factory=dict)  # keyword arguments of the format's reader
 
 
 @dataclass
@@ -209,90 +196,6 @@ def _check_skip(skip: float, duration: float, what: str, key: str) -> None:
             "measure",
             key,
         )
-
-
-def _base(data: object, source: str = "") -> BaseSpec:
-    values = read_table(data, keys.BASE)
-    spec = BaseSpec(values["kind"])
-    if spec.kind == "preset":
-        spec.preset, spec.seed, spec.hs = values["preset"], values["seed"], values["hs"]
-    elif spec.kind == "file":
-        spec.file, spec.format = _base_file(values["file"], source), values["format"]
-        spec.recentre = _recentre(values)
-        spec.reader = _base_reader(values, spec.format)
-    elif "options" in values:
-        spec.options = dict(values["options"])
-    return spec
-
-
-def _base_file(file: str, source: str) -> str:
-    """``base.file`` resolved against the folder of the scenario file ``source`` (when the
-    scenario came from a file; else against the current directory), which must hold it."""
-    path = Path(file).expanduser()
-    scenario_file = Path(source) if source else None
-    if scenario_file is None or not scenario_file.is_file():
-        return str(path)
-    resolved = path if path.is_absolute() else scenario_file.resolve().parent / path
-    if not resolved.exists():
-        raise ScenarioError(
-            f"'base.file' {file!r}: no such file {str(resolved)!r} (a relative path is read from "
-            f"the scenario file's folder, {str(scenario_file.resolve().parent)!r})",
-            "base.file",
-        )
-    return str(resolved)
-
-
-def _recentre(values: dict) -> object:
-    """``base.recentre`` and ``base.origin``: "mean", "none" or an ``Origin``."""
-    from swell.motion.recentre import Origin
-
-    if values["recentre"] != "origin":
-        if values["origin"] is not None:
-            raise ScenarioError(
-                f"'base.origin' is read only with recentre = \"origin\" (it is "
-                f"{values['recentre']!r})",
-                "base.origin",
-            )
-        return values["recentre"]
-    if values["origin"] is None:
-        raise ScenarioError(
-            "recentre = \"origin\" needs 'base.origin' = {position = [x, y, z], rpy = [r, p, y]}",
-            "base.origin",
-        )
-    return Origin(**values["origin"])
-
-
-_READER_KEYS = ("invalid", "duplicates", "gaps", "delimiter")
-
-
-def _base_reader(values: dict, format: str) -> dict:
-    """The reader's keyword arguments from ``[base]``: the policy keys, the column mapping over
-    the format's own and ``base.reader``; each must be one the format's reader takes."""
-    from swell.motion.io import check_reader_options, column_mapping
-    from swell.motion.io._common import check_delimiter
-
-    options = dict(values["reader"])
-    for name in _READER_KEYS:
-        if values[name] is not None:
-            if name in options:
-                raise ScenarioError(
-                    f"'base.reader.{name}' repeats 'base.{name}'; give it once", f"base.{name}"
-                )
-            options[name] = values[name]
-    if values["columns"] is not None:
-        options["columns"] = values["columns"]
-    names = {k: f"base.{k}" if k in (*_READER_KEYS, "columns") else f"base.reader.{k}"
-             for k in options}  # fmt: skip
-    try:
-        check_reader_options(format, options, names)
-        if "delimiter" in options:
-            check_delimiter(options["delimiter"])
-        if "columns" in options:
-            options["columns"] = column_mapping(format, options["columns"])
-    except InvalidArgumentError as exc:
-        key = exc.name if exc.name.startswith("base.") else f"base.{exc.name}"
-        raise ScenarioError(f"'{key}': {exc}", key) from None
-    return options
 
 
 def _shuttle(start, end, t0: float, leg: float, pause: float, legs: int):
@@ -631,7 +534,7 @@ def parse_scenario(data: dict, source: str = "") -> Scenario:
         duration=top["duration"],
         warmup=top["warmup"],
         skip=top["skip"],
-        base=_base(_required_table(data, "base"), source),
+        base=read_base(_required_table(data, "base"), source),
         reference=_reference(_required_table(data, "reference")),
         forecast_model=forecast["model"],
         forecast_window=forecast["window"],

@@ -11,9 +11,9 @@ from swell.errors import ScenarioError
 from swell.robots import BUILTIN
 from swell.sim.controllers import REGISTRY
 from swell.sim.faults import FAULT_KINDS, FAULT_STREAMS
+from swell.sim.scenario_base import BASE
 from swell.sim.schema import REQUIRED, Key, TableSchema
 
-BASE_KINDS = ("preset", "file", "hand_moved_board", "relative_target", "still")
 REFERENCE_KINDS = ("line", "shuttle", "waypoints", "fixed")
 WRENCH_FRAMES = ("world", "base", "local")
 SENSOR_NOISES = (
@@ -39,34 +39,6 @@ def _builtin_robot(value: str, where: str) -> None:
         raise ScenarioError(
             f"{where!r}: unknown robot {value!r}; built-in robots: {list(BUILTIN)}", where
         )
-
-
-def _sea_preset(value: str, where: str) -> None:
-    from swell.motion import PRESETS
-
-    if value not in PRESETS:
-        raise ScenarioError(
-            f"{where!r}: unknown preset {value!r}; presets: {sorted(PRESETS)}", where
-        )
-
-
-def _origin(value: dict, where: str) -> None:
-    for name in set(value) - {"position", "rpy"}:
-        raise ScenarioError(f"{where!r}: unknown key {name!r} (position, rpy)", f"{where}.{name}")
-    for name in ("position", "rpy"):
-        v = value.get(name, [0.0, 0.0, 0.0])
-        numbers = isinstance(v, list) and len(v) == 3
-        if not numbers or not all(
-            isinstance(x, int | float) and not isinstance(x, bool) for x in v
-        ):
-            raise ScenarioError(f"'{where}.{name}' must be 3 numbers, got {v!r}", f"{where}.{name}")
-
-
-def _columns(value: dict, where: str) -> None:
-    for name, column in value.items():
-        if not isinstance(column, str):
-            message = f"'{where}.{name}' must be a column name (\"\" for none), got {column!r}"
-            raise ScenarioError(message, f"{where}.{name}")
 
 
 def _probability(value: float, where: str) -> None:
@@ -99,54 +71,6 @@ TOP = TableSchema(
             "tuning", "sweep", "wrench", "initial", "mismatch"),
 )  # fmt: skip
 
-BASE = TableSchema(
-    "base",
-    (Key("kind", "str", doc="where the base motion comes from", choices=BASE_KINDS),),
-    "The base motion.",
-    selector="kind",
-    by_kind={
-        "preset": (
-            Key("preset", "str", doc="a sea-state preset of swell.motion (`antarctic_auv`, `spir`)",
-                check=_sea_preset),
-            Key("seed", "int", 0, "random phases of the sea state"),
-            Key("hs", "float", None, "significant wave height override (m)", minimum=0.0,
-                strict=True),
-        ),
-        "file": (
-            Key("file", "str", doc="a motion log (any format of `swell motion import`), its path "
-                "relative to the scenario file's folder"),
-            Key("format", "str", doc="its format, as `swell motion import --format`"),
-            Key("recentre", "str", "mean", "the world frame the log is re-expressed in: `mean` "
-                "(its mean position and mean heading, swell.motion.recentre), `none` (the log's "
-                "own frame) or `origin` (`base.origin`)", choices=("mean", "none", "origin")),
-            Key("origin", "table", None, "with recentre = \"origin\": `{position = [x, y, z], "
-                "rpy = [roll, pitch, yaw]}` (m, rad), the new world frame in the log's frame",
-                check=_origin),
-            Key("invalid", "str", None, "reader policy for NaN or empty cells (CSV formats)",
-                choices=("error", "drop")),
-            Key("duplicates", "str", None, "reader policy for repeated timestamps",
-                choices=("error", "drop")),
-            Key("gaps", "str", None, "reader policy for gaps in time",
-                choices=("error", "interpolate", "keep")),
-            Key("columns", "table", None, "CSV column mapping over the format's own: swell name "
-                "(t, x, y, z, roll, pitch, yaw or qx..qw; wx.. fz for imu-csv) = the file's "
-                "column, \"\" for a DOF the file lacks", check=_columns),
-            Key("delimiter", "str", None, "the CSV cell separator (default \",\"; \";\", "
-                "\"\\t\"...)"),
-            Key("reader", "table", {}, "further keyword arguments of the format's reader "
-                "(time_unit, angle_unit, length_unit, topic, limits, ...; swell.motion.io)"),
-        ),
-        "hand_moved_board": (
-            Key("options", "table", {}, "keyword arguments of "
-                "swell.motion.scripted.hand_moved_board"),
-        ),
-        "relative_target": (
-            Key("options", "table", {}, "keyword arguments of "
-                "swell.motion.scripted.relative_target"),
-        ),
-        "still": (),
-    },
-)  # fmt: skip
 
 _START = Key("start", "vector", doc="first end of the line, world frame (m)", length=3)
 _END = Key("end", "vector", doc="second end of the line, world frame (m)", length=3)
