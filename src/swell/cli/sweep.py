@@ -43,7 +43,8 @@ CONNECT_TIMEOUT = 5.0  # s: a scheduler on a LAN answers in milliseconds
 CONNECT_TIMEOUT_HELP = "seconds to wait for the --scheduler to answer before giving up (exit 2)"
 METHODS_HELP = (
     "NAME NAME ... (or NAME,NAME): run only these methods of the scenario (in this order; the "
-    "first is the baseline if the scenario's baseline is left out); e.g. wln_g05 ejtm"
+    "first is the baseline if the scenario's baseline is left out); e.g. wln_g05 ejtm. The names "
+    "run up to the next option: give SCENARIO before --methods"
 )
 METRIC_HELP = (
     "metric to plot: position_error_mm.mean (default), sum_abs_torque_Nm.mean (default for "
