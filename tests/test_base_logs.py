@@ -1,8 +1,8 @@
 """Any base log (issue 13): recentring a log on its mean pose or a given origin
 (``swell.motion.recentre``), ``base.file`` read from the scenario file's folder, the reader's
 policies, column mapping and delimiter as ``[base]`` keys, and a ``;``-delimited CSV read from
-Python. The tank log of ``../shared/data`` (3.4 m from its own origin) runs with the shipped
-reference."""
+Python. The tank log of ``../shared/data`` (at (3.4, 3.4) m in its own frame) runs with the
+shipped reference."""
 
 from __future__ import annotations
 
@@ -211,7 +211,7 @@ def test_a_policy_the_format_does_not_take_and_a_missing_file_are_named(tmp_path
 
 @pytest.mark.skipif(not TANK.is_file(), reason=f"the tank log is not at {TANK}")
 def test_the_tank_log_runs_with_the_shipped_reference():
-    """The tank log sits 3.4 m from its origin, heading -163 deg: recentred on its mean pose the
+    """The tank log sits at (3.4, 3.4) m, heading -163 deg: recentred on its mean pose the
     shipped ch4_unconstrained reference is reached; in the log's own frame it is not."""
     data, source = load_scenario_data("ch4_unconstrained")
     data["base"] = {"kind": "file", "file": str(TANK), "format": "tank-pose-csv"}
