@@ -37,7 +37,8 @@ def main(folder: Path) -> None:
     text = text.replace('name = "ch5_pjtm"', 'name = "ch5_pjtm_tilt"')
     text = text.replace(
         'kind = "preset"\npreset = "spir"\nseed = 1',
-        f'kind = "file"\nfile = "{(folder / "base.npz").resolve()}"\nformat = "npz"',
+        f'kind = "file"\nfile = "{(folder / "base.npz").resolve()}"\nformat = "npz"\n'
+        'recentre = "none"  # generated in the world frame: keep it',
     )
     for old, new in (
         ("duration = 30.0           # controlled", "duration = 20.0           # controlled"),
