@@ -202,6 +202,10 @@ def test_a_policy_the_format_does_not_take_and_a_missing_file_are_named(tmp_path
     nmea["base"].update(format="nmea", file="logs/offset.csv")
     with pytest.raises(ScenarioError, match="'base.delimiter'.*only tank-pose-csv, pose-csv"):
         parse_scenario(nmea, source)
+    unknown = copy.deepcopy(data)
+    unknown["base"]["format"] = "excel"
+    with pytest.raises(ScenarioError, match="unknown format 'excel'"):
+        parse_scenario(unknown, source)
     missing = copy.deepcopy(data)
     missing["base"]["file"] = "logs/none.csv"
     with pytest.raises(ScenarioError, match="scenario file's folder") as caught:

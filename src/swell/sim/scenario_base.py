@@ -32,6 +32,13 @@ def _sea_preset(value: str, where: str) -> None:
         )
 
 
+def _log_format(value: str, where: str) -> None:
+    from swell.motion.io import FORMATS
+
+    if value not in FORMATS:
+        raise ScenarioError(f"{where!r}: unknown format {value!r}; formats: {list(FORMATS)}", where)
+
+
 def _origin(value: dict, where: str) -> None:
     for name in set(value) - {"position", "rpy"}:
         raise ScenarioError(f"{where!r}: unknown key {name!r} (position, rpy)", f"{where}.{name}")
@@ -67,7 +74,8 @@ BASE = TableSchema(
         "file": (
             Key("file", "str", doc="a motion log (any format of `swell motion import`), its path "
                 "relative to the scenario file's folder"),
-            Key("format", "str", doc="its format, as `swell motion import --format`"),
+            Key("format", "str", doc="its format, as `swell motion import --format`",
+                check=_log_format),
             Key("recentre", "str", "mean", "the world frame the log is re-expressed in: `mean` "
                 "(its mean position and mean heading, swell.motion.recentre), `none` (the log's "
                 "own frame) or `origin` (`base.origin`)", choices=("mean", "none", "origin")),
