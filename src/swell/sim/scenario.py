@@ -26,22 +26,12 @@ from swell.errors import InvalidArgumentError, ScenarioError
 from swell.sim import scenario_keys as keys
 from swell.sim.controllers import REGISTRY
 from swell.sim.faults import FaultEvent
+from swell.sim.scenario_base import BaseSpec, read_base
 from swell.sim.schema import read_table
 
 SCENARIO_PACKAGE = "swell.sim.scenarios"
 CONTROLLERS = tuple(REGISTRY)
 TORQUE_CONTROLLERS = tuple(name for name, kind in REGISTRY.items() if kind.torque_level)
-
-
-@dataclass
-class BaseSpec:
-    kind: str
-    preset: str = ""
-    seed: int = 0
-    hs: float | None = None  # significant wave height override (m), preset only
-    file: str = ""
-    format: str = ""
-    options: dict = field(default_factory=dict)
 
 
 @dataclass
@@ -206,18 +196,6 @@ def _check_skip(skip: float, duration: float, what: str, key: str) -> None:
             "measure",
             key,
         )
-
-
-def _base(data: object) -> BaseSpec:
-    values = read_table(data, keys.BASE)
-    spec = BaseSpec(values["kind"])
-    if spec.kind == "preset":
-        spec.preset, spec.seed, spec.hs = values["preset"], values["seed"], values["hs"]
-    elif spec.kind == "file":
-        spec.file, spec.format = values["file"], values["format"]
-    elif "options" in values:
-        spec.options = dict(values["options"])
-    return spec
 
 
 def _shuttle(start, end, t0: float, leg: float, pause: float, legs: int):
@@ -556,7 +534,7 @@ def parse_scenario(data: dict, source: str = "") -> Scenario:
         duration=top["duration"],
         warmup=top["warmup"],
         skip=top["skip"],
-        base=_base(_required_table(data, "base")),
+        base=read_base(_required_table(data, "base"), source),
         reference=_reference(_required_table(data, "reference")),
         forecast_model=forecast["model"],
         forecast_window=forecast["window"],

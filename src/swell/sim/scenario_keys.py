@@ -11,9 +11,9 @@ from swell.errors import ScenarioError
 from swell.robots import BUILTIN
 from swell.sim.controllers import REGISTRY
 from swell.sim.faults import FAULT_KINDS, FAULT_STREAMS
+from swell.sim.scenario_base import BASE
 from swell.sim.schema import REQUIRED, Key, TableSchema
 
-BASE_KINDS = ("preset", "file", "hand_moved_board", "relative_target", "still")
 REFERENCE_KINDS = ("line", "shuttle", "waypoints", "fixed")
 WRENCH_FRAMES = ("world", "base", "local")
 SENSOR_NOISES = (
@@ -38,15 +38,6 @@ def _builtin_robot(value: str, where: str) -> None:
     if value not in BUILTIN:
         raise ScenarioError(
             f"{where!r}: unknown robot {value!r}; built-in robots: {list(BUILTIN)}", where
-        )
-
-
-def _sea_preset(value: str, where: str) -> None:
-    from swell.motion import PRESETS
-
-    if value not in PRESETS:
-        raise ScenarioError(
-            f"{where!r}: unknown preset {value!r}; presets: {sorted(PRESETS)}", where
         )
 
 
@@ -80,34 +71,6 @@ TOP = TableSchema(
             "tuning", "sweep", "wrench", "initial", "mismatch"),
 )  # fmt: skip
 
-BASE = TableSchema(
-    "base",
-    (Key("kind", "str", doc="where the base motion comes from", choices=BASE_KINDS),),
-    "The base motion.",
-    selector="kind",
-    by_kind={
-        "preset": (
-            Key("preset", "str", doc="a sea-state preset of swell.motion (`antarctic_auv`, `spir`)",
-                check=_sea_preset),
-            Key("seed", "int", 0, "random phases of the sea state"),
-            Key("hs", "float", None, "significant wave height override (m)", minimum=0.0,
-                strict=True),
-        ),
-        "file": (
-            Key("file", "str", doc="a motion log (any format of `swell motion import`)"),
-            Key("format", "str", doc="its format, as `swell motion import --format`"),
-        ),
-        "hand_moved_board": (
-            Key("options", "table", {}, "keyword arguments of "
-                "swell.motion.scripted.hand_moved_board"),
-        ),
-        "relative_target": (
-            Key("options", "table", {}, "keyword arguments of "
-                "swell.motion.scripted.relative_target"),
-        ),
-        "still": (),
-    },
-)  # fmt: skip
 
 _START = Key("start", "vector", doc="first end of the line, world frame (m)", length=3)
 _END = Key("end", "vector", doc="second end of the line, world frame (m)", length=3)
