@@ -13,6 +13,8 @@ from swell.robots.dynamics import (
     mass_matrix,
     torque_split,
 )
+from swell.robots.custom import RobotFile
+from swell.robots.files import lock_joints
 from swell.robots.ik import solve_ik
 from swell.robots.loaders import BUILTIN, from_file, from_mjcf, from_urdf, load
 from swell.robots.model import Robot, manipulability
@@ -25,6 +27,7 @@ __all__ = [
     "BaseState",
     "ExternalWrench",
     "Robot",
+    "RobotFile",
     "TorqueSplit",
     "add_payload",
     "coriolis_matrix",
@@ -35,6 +38,7 @@ __all__ = [
     "from_urdf",
     "gravity_torque",
     "load",
+    "lock_joints",
     "manipulability",
     "mass_matrix",
     "scale_link_inertias",

@@ -146,14 +146,14 @@ def mass_matrix(robot: Robot, q: np.ndarray) -> np.ndarray:
 def coriolis_matrix(robot: Robot, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
     """Coriolis matrix C(q, qd) of the arm with a still base (App. C eq. 29), nv x nv."""
     q = robot.check_q(q)
-    dq = robot.check_q(dq, "dq")
+    dq = robot.check_v(dq, "dq")
     return pin.computeCoriolisMatrix(robot.model, robot.data, q, dq).copy()
 
 
 def coriolis_torque(robot: Robot, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
     """tau_c = C(q, qd) qd, Coriolis and centripetal torques with a still base (Eq. 5.8)."""
     q = robot.check_q(q)
-    dq = robot.check_q(dq, "dq")
+    dq = robot.check_v(dq, "dq")
     return _rnea_fixed(robot, q, dq, np.zeros(robot.nv), _ZERO3)
 
 
@@ -191,15 +191,15 @@ def torque_split(
     and signs.
     """
     q = robot.check_q(q)
-    dq = robot.check_q(dq, "dq")
-    ddq = robot.check_q(ddq, "ddq")
+    dq = robot.check_v(dq, "dq")
+    ddq = robot.check_v(ddq, "ddq")
     base = base or BaseState()
     g_world = check_vector(gravity_world, 3, "gravity_world")
     ff_model, ff_data = robot.free_flyer()
     nv = robot.nv
 
     v_base, a_base = base.free_flyer_velocity()
-    q_ff = np.empty(7 + nv)
+    q_ff = np.empty(7 + robot.nq)
     q_ff[:3] = 0.0
     q_ff[3:7] = pin.Quaternion(base.R_world_base).normalized().coeffs()
     q_ff[7:] = q
@@ -257,8 +257,8 @@ def forward_dynamics(
     joints are ignored.
     """
     q = robot.check_q(q)
-    dq = robot.check_q(dq, "dq")
-    tau = robot.check_q(tau, "tau")
+    dq = robot.check_v(dq, "dq")
+    tau = robot.check_v(tau, "tau")
     zero = np.zeros(robot.nv)
     if robot.virtual.any():
         n_virtual = int(robot.virtual.sum())

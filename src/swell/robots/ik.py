@@ -2,7 +2,8 @@
 
 Used to start a simulation on its reference and to check a reference for reachability. Damped
 least-squares Newton iterations on the SE(3) log error, from several starting configurations,
-keeping joints inside their limits.
+keeping joints inside their limits; each step moves the configuration by
+``Robot.integrate`` (``pinocchio.integrate``), so continuous joints stay on their circle.
 """
 
 from __future__ import annotations
@@ -50,7 +51,7 @@ def solve_ik(
                 return center_revolute_joints(robot, q)
             jac = robot.jacobian(q)
             step = jac.T @ np.linalg.solve(jac @ jac.T + 1e-4 * np.eye(6), err)
-            q = np.clip(q + step, robot.lower, robot.upper)
+            q = robot.clamp(robot.integrate(q, step))[0]
         score = pos_err + 0.1 * ang_err
         if score < best_err:
             best_q, best_err = q, score
@@ -66,19 +67,21 @@ def solve_ik(
 
 
 def center_revolute_joints(robot: Robot, q: np.ndarray) -> np.ndarray:
-    """The same pose with each revolute joint moved by a multiple of 2 pi, within its limits,
-    as close as possible to the middle of its range (more room to move before a limit)."""
+    """The same pose with each bounded revolute joint moved by a multiple of 2 pi, within its
+    limits, as close as possible to the middle of its range (more room to move before a limit).
+    Continuous joints (stored as cos, sin) have no range and are left as they are."""
     q = q.copy()
     for j in range(1, robot.model.njoints):
         joint = robot.model.joints[j]
-        if "R" not in joint.shortname().replace("Prismatic", ""):
+        if joint.nq != 1 or "R" not in joint.shortname().replace("Prismatic", ""):
             continue
-        i = joint.idx_q
-        middle = 0.5 * (robot.lower[i] + robot.upper[i])
+        i, v = joint.idx_q, joint.idx_v
+        lower, upper = robot.lower[v], robot.upper[v]
+        middle = 0.5 * (lower + upper)
         best = q[i]
         for turns in (-2, -1, 1, 2):
             cand = q[i] + turns * 2 * np.pi
-            if robot.lower[i] <= cand <= robot.upper[i] and abs(cand - middle) < abs(best - middle):
+            if lower <= cand <= upper and abs(cand - middle) < abs(best - middle):
                 best = cand
         q[i] = best
     return q

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import importlib.metadata
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from pathlib import Path
 
 import numpy as np
@@ -11,48 +11,84 @@ import pinocchio as pin
 
 from swell.errors import RobotModelError
 from swell.robots.blasting import add_virtual_ball_joint
+from swell.robots.custom import RobotFile
+from swell.robots.files import lock_joints, read_model, visual_loader
 from swell.robots.model import Robot
 
 LIBRARY = Path(__file__).resolve().parent / "library"
 
 
 def _from_model_file(
-    path: str | Path, ee_frame: str, name: str | None, kind: str, build: Callable
+    path: str | Path,
+    ee_frame: str,
+    name: str | None,
+    kind: str,
+    build: Callable,
+    locked_joints: Mapping[str, float] | None,
+    visual: Callable[[pin.Model], pin.GeometryModel],
 ) -> Robot:
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"{kind} file not found: {path}")
-    try:
-        model = build(str(path))
-    except (RuntimeError, ValueError) as exc:
-        raise RobotModelError(f"could not parse {kind} {path}: {exc}", robot=str(path)) from exc
-    return Robot(model, ee_frame, name or model.name, source=str(path))
+    model = read_model(path, kind, build)
+    source = str(path)
+    if locked_joints:
+        model = lock_joints(model, locked_joints, label=name or str(path))
+        locked = ", ".join(f"{k} = {v:g}" for k, v in locked_joints.items())
+        source += f" (locked: {locked})"
+    return Robot(model, ee_frame, name or model.name, source=source, visual_loader=visual)
 
 
-def from_urdf(path: str | Path, ee_frame: str, name: str | None = None) -> Robot:
+def from_urdf(
+    path: str | Path,
+    ee_frame: str,
+    name: str | None = None,
+    locked_joints: Mapping[str, float] | None = None,
+) -> Robot:
     """A ``Robot`` from a URDF file, with ``ee_frame`` (a link or frame name) as end-effector.
 
+    ``locked_joints``: joint name -> position (rad or m) of joints to fix (a gripper's fingers),
+    removed from the controlled joints by ``pinocchio.buildReducedModel`` (``lock_joints``).
+    Continuous joints become joints without position limits (``swell.robots.coordinates``).
+    The robot's ``visual_model`` reads the URDF's visual meshes on first use (``package://``
+    paths are looked for in the file's folder and those above it).
+
     Raises ``FileNotFoundError`` if the file does not exist and ``RobotModelError`` if it does
-    not parse or has no frame ``ee_frame``.
+    not parse, has no frame ``ee_frame`` or no joint named in ``locked_joints``.
     """
-    return _from_model_file(path, ee_frame, name, "URDF", pin.buildModelFromUrdf)
+    path = Path(path)
+    build, visual = pin.buildModelFromUrdf, visual_loader(path, "URDF")
+    return _from_model_file(path, ee_frame, name, "URDF", build, locked_joints, visual)
 
 
-def from_mjcf(path: str | Path, ee_frame: str, name: str | None = None) -> Robot:
-    """A ``Robot`` from a MuJoCo MJCF file (read by Pinocchio), ``ee_frame`` as end-effector.
+def from_mjcf(
+    path: str | Path,
+    ee_frame: str,
+    name: str | None = None,
+    locked_joints: Mapping[str, float] | None = None,
+) -> Robot:
+    """A ``Robot`` from a MuJoCo MJCF file (read by Pinocchio), ``ee_frame`` as end-effector;
+    ``locked_joints`` as in ``from_urdf``.
 
     MJCF angles follow MuJoCo's ``<compiler angle=...>`` (degrees unless the file says radian).
     """
-    return _from_model_file(path, ee_frame, name, "MJCF", pin.buildModelFromMJCF)
+    path = Path(path)
+    build, visual = pin.buildModelFromMJCF, visual_loader(path, "MJCF")
+    return _from_model_file(path, ee_frame, name, "MJCF", build, locked_joints, visual)
 
 
-def from_file(path: str | Path, ee_frame: str, name: str | None = None) -> Robot:
+def from_file(
+    path: str | Path,
+    ee_frame: str,
+    name: str | None = None,
+    locked_joints: Mapping[str, float] | None = None,
+) -> Robot:
     """A ``Robot`` from a URDF (``.urdf``) or MJCF (``.xml``/``.mjcf``) file."""
     suffix = Path(path).suffix.lower()
     if suffix == ".urdf":
-        return from_urdf(path, ee_frame, name)
+        return from_urdf(path, ee_frame, name, locked_joints)
     if suffix in (".xml", ".mjcf"):
-        return from_mjcf(path, ee_frame, name)
+        return from_mjcf(path, ee_frame, name, locked_joints)
     raise RobotModelError(
         f"unknown robot file type {suffix!r} for {path}: expected .urdf, .xml or .mjcf",
         robot=str(path),
@@ -113,6 +149,7 @@ def _ur3() -> Robot:
         "ur3",
         source=f"example-robot-data {path.name} + UR3 datasheet",
         home=np.array(UR3_HOME),
+        visual_loader=visual_loader(path, "URDF"),
     )
 
 
@@ -133,12 +170,15 @@ BUILTIN: dict[str, Callable[..., Robot]] = {
 }
 
 
-def load(name: str, **options: float) -> Robot:
-    """A built-in robot by name: ``sawyer``, ``ur3``, ``robolink`` or ``robolink_blasting``.
+def load(name: str | RobotFile, **options: float) -> Robot:
+    """A built-in robot by name (``sawyer``, ``ur3``, ``robolink`` or ``robolink_blasting``),
+    or the robot a ``RobotFile`` describes (a scenario's ``[robot]`` table).
 
     Options go to the model's builder (``robolink_blasting`` takes ``nozzle_offset`` in m, the
     distance from the nozzle outlet {6} to the virtual end-effector, default 0.1).
     """
+    if isinstance(name, RobotFile):
+        return name.load()
     if name not in BUILTIN:
         raise RobotModelError(
             f"unknown robot {name!r}; built-in robots: {', '.join(BUILTIN)}", robot=name

@@ -7,19 +7,26 @@ the velocity of the frame's origin, both expressed in the base frame (Pinocchio'
 ``LOCAL_WORLD_ALIGNED`` for a fixed-base model).
 
 Joints. ``nv`` counts every joint, virtual ones included (the massless ball joint of the blasting
-arm, Section 6.4.2). Only single-DOF joints are supported (``nq == nv``), which covers revolute
-and prismatic arms; a URDF with continuous or spherical joints gives a clear error.
+arm, Section 6.4.2). Revolute, prismatic and continuous joints are supported; a continuous joint
+is stored by Pinocchio as (cos, sin), so q has ``nq`` >= ``nv`` numbers. Configurations ``q`` are
+always Pinocchio's (length ``nq``; ``check_q``), velocities, accelerations and torques have
+``nv`` entries (``check_v``), and configurations move by ``integrate`` / ``difference``
+(``pinocchio.integrate`` / ``pinocchio.difference``), never by ``q + dq dt``. Limits, logs and
+people see joint positions, one per joint (``joint_positions``, ``configuration``; see
+``swell.robots.coordinates``): ``lower`` and ``upper`` are per joint, -inf and +inf for a
+continuous joint. Spherical, planar or free joints give a clear error (lock them).
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 import pinocchio as pin
 from scipy.linalg import lapack
 
 from swell.errors import RobotModelError
+from swell.robots.coordinates import JointCoordinates
 from swell.robots.validation import check_vector
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
@@ -49,14 +56,22 @@ class Robot:
         data: a ``pinocchio.Data`` for ``model``, reused by every call (not thread safe: give
             each thread its own ``Robot.copy()``).
         ee_frame: name of the end-effector frame.
-        nv: number of joints (virtual ones included).
+        nv: number of joints (virtual ones included); velocities and torques have ``nv``
+            entries.
+        nq: length of a configuration q (``nv`` plus one per continuous joint).
         joint_names: names of the joints in configuration order.
-        lower, upper: joint position limits (rad or m), arrays of length ``nv``.
+        continuous: boolean mask (``nv``) of the continuous joints (no position limit).
+        coordinates: where each joint's position lives in q (``JointCoordinates``).
+        lower, upper: joint position limits (rad or m), arrays of length ``nv``; -inf and
+            +inf for continuous joints.
         velocity_limit: joint speed limits (rad/s or m/s), length ``nv``.
         effort_limit: joint torque limits (N m or N), length ``nv``; ``inf`` for virtual joints.
         virtual: boolean mask of virtual (massless, unactuated-in-reality) joints.
-        home: a well-conditioned default configuration (the vendor's "neutral" pose where
+        home: a well-conditioned default configuration q (the vendor's "neutral" pose where
             known, else the middle of the joint ranges); inverse kinematics starts from it.
+        visual_model: the visual ``pinocchio.GeometryModel`` (mesh paths in each geometry
+            object's ``meshPath``) of a robot loaded from a file, built on first use; None if
+            the robot has no visual description (``visual_loader``).
     """
 
     def __init__(
@@ -67,30 +82,29 @@ class Robot:
         virtual_joints: Sequence[str] = (),
         source: str = "",
         home: np.ndarray | None = None,
+        visual_loader: Callable[[pin.Model], pin.GeometryModel] | None = None,
     ) -> None:
         label = name or model.name
-        if model.nq != model.nv:
-            raise RobotModelError(
-                f"robot {label!r}: only single-DOF joints are supported "
-                f"(nq={model.nq}, nv={model.nv}); continuous, spherical or free joints are not",
-                robot=label,
-            )
         if model.nv == 0:
             raise RobotModelError(f"robot {label!r} has no joints", robot=label)
+        self.coordinates = JointCoordinates.of(model, label)
         self.model = model
         self.data = model.createData()
         self.name = name or model.name
         self.source = source
         self.nv = int(model.nv)
+        self.nq = int(model.nq)
         self.joint_names: list[str] = list(model.names)[1:]
+        self.continuous = self.coordinates.continuous
         unknown = [j for j in virtual_joints if j not in self.joint_names]
         if unknown:
             raise RobotModelError(
                 f"virtual joints {unknown} are not joints of {self.name!r}", robot=self.name
             )
         self.virtual = np.array([j in virtual_joints for j in self.joint_names], dtype=bool)
-        self.lower = np.array(model.lowerPositionLimit, dtype=float)
-        self.upper = np.array(model.upperPositionLimit, dtype=float)
+        index = self.coordinates.index
+        self.lower = np.where(self.continuous, -np.inf, model.lowerPositionLimit[index])
+        self.upper = np.where(self.continuous, np.inf, model.upperPositionLimit[index])
         self.velocity_limit = np.array(model.velocityLimit, dtype=float)
         self.effort_limit = np.array(model.effortLimit, dtype=float)
         self.effort_limit[self.virtual] = np.inf
@@ -104,6 +118,16 @@ class Robot:
             )
         self._free_flyer: tuple[pin.Model, pin.Data] | None = None
         self._reach: float | None = None
+        self.visual_loader = visual_loader
+        self._visual_model: pin.GeometryModel | None = None
+
+    @property
+    def visual_model(self) -> pin.GeometryModel | None:
+        """The visual geometry (meshes, with their file paths) for this robot's model, built on
+        first use by ``visual_loader``; None without one (a robot built in code)."""
+        if self._visual_model is None and self.visual_loader is not None:
+            self._visual_model = self.visual_loader(self.model)
+        return self._visual_model
 
     # ------------------------------------------------------------------ frames and checks
     @property
@@ -121,23 +145,78 @@ class Robot:
         return int(self.model.getFrameId(frame))
 
     def check_q(self, q: np.ndarray, name: str = "q") -> np.ndarray:
-        """``q`` as a float64 array (a copy) of length ``nv``; ``InvalidArgumentError`` on a bad
-        length or value."""
-        return check_vector(q, self.nv, name, self.name)
+        """A configuration ``q`` as a float64 array (a copy) of length ``nq``;
+        ``InvalidArgumentError`` on a bad length or value."""
+        return check_vector(q, self.nq, name, self.name)
+
+    def check_v(self, v: np.ndarray, name: str = "dq") -> np.ndarray:
+        """A tangent vector (joint velocity, acceleration or torque) as a float64 array (a copy)
+        of length ``nv``; ``InvalidArgumentError`` on a bad length or value."""
+        return check_vector(v, self.nv, name, self.name)
+
+    def joint_positions(self, q: np.ndarray) -> np.ndarray:
+        """The position of each joint (``nv``; rad or m) at configuration ``q`` (``nq``): q
+        itself without continuous joints, else their angles atan2(sin, cos) in (-pi, pi]
+        (``swell.robots.coordinates``). What limits are compared with."""
+        return self.coordinates.positions(q)
+
+    def configuration(self, positions: np.ndarray) -> np.ndarray:
+        """The configuration q (``nq``) with these joint positions (``nv``), checked; the
+        inverse of ``joint_positions``."""
+        positions = check_vector(positions, self.nv, "joint positions", self.name)
+        return self.coordinates.configuration(positions)
+
+    def integrate(self, q: np.ndarray, v: np.ndarray, dt: float = 1.0) -> np.ndarray:
+        """The configuration reached from ``q`` moving with joint velocity ``v`` for ``dt``
+        seconds: ``pinocchio.integrate(model, q, v dt)`` (q + v dt without continuous
+        joints). A new array."""
+        if self.nq == self.nv:
+            return q + dt * v
+        return pin.integrate(self.model, q, dt * v)
+
+    def difference(self, q0: np.ndarray, q1: np.ndarray) -> np.ndarray:
+        """The joint displacement (``nv``) from ``q0`` to ``q1``:
+        ``pinocchio.difference`` (q1 - q0 without continuous joints), so that
+        ``integrate(q0, difference(q0, q1)) == q1``."""
+        if self.nq == self.nv:
+            return q1 - q0
+        return pin.difference(self.model, q0, q1)
+
+    def clamp(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(q within the position limits, mask (nv) of the joints that were outside)``:
+        each bounded joint's position clipped to its range, continuous joints as they are."""
+        positions = self.joint_positions(q)
+        clipped = np.clip(positions, self.lower, self.upper)
+        outside = clipped != positions
+        if not outside.any():
+            return q, outside
+        if self.nq == self.nv:
+            return clipped, outside
+        out = np.array(q, dtype=float)
+        out[self.coordinates.index[outside]] = clipped[outside]
+        return out, outside
 
     def within_limits(self, q: np.ndarray, tol: float = 0.0) -> bool:
-        """True if ``q`` lies within the position limits (widened by ``tol``)."""
-        q = self.check_q(q)
-        return bool(np.all(q >= self.lower - tol) and np.all(q <= self.upper + tol))
+        """True if configuration ``q`` lies within the position limits (widened by ``tol``)."""
+        positions = self.joint_positions(self.check_q(q))
+        return bool(np.all(positions >= self.lower - tol) and np.all(positions <= self.upper + tol))
 
     def neutral(self) -> np.ndarray:
-        """Middle of the joint range (a well-defined default configuration)."""
-        return 0.5 * (self.lower + self.upper)
+        """Middle of the joint ranges, angle 0 for continuous joints (a well-defined default
+        configuration q)."""
+        bounded = ~self.continuous
+        middle = np.zeros(self.nv)
+        middle[bounded] = 0.5 * (self.lower[bounded] + self.upper[bounded])
+        return self.coordinates.configuration(middle)
 
     def random_configuration(self, rng: np.random.Generator, margin: float = 0.05) -> np.ndarray:
-        """A configuration uniformly inside the limits, ``margin`` (fraction) from each end."""
-        span = self.upper - self.lower
-        return self.lower + span * (margin + (1 - 2 * margin) * rng.random(self.nv))
+        """A configuration q uniformly inside the limits, ``margin`` (fraction) from each end
+        (continuous joints: uniform in [-pi, pi])."""
+        lower = np.where(self.continuous, -np.pi, self.lower)
+        upper = np.where(self.continuous, np.pi, self.upper)
+        span = upper - lower
+        positions = lower + span * (margin + (1 - 2 * margin) * rng.random(self.nv))
+        return self.coordinates.configuration(positions)
 
     # ------------------------------------------------------------------ kinematics
     def fk(self, q: np.ndarray, frame: str | None = None) -> pin.SE3:
@@ -180,7 +259,7 @@ class Robot:
         Used in App. C eq. 28: xdd = J qdd + Jdot qd.
         """
         q = self.check_q(q)
-        dq = self.check_q(dq, "dq")
+        dq = self.check_v(dq, "dq")
         fid = self.ee_frame_id if frame is None else self.frame_id(frame)
         pin.computeJointJacobiansTimeVariation(self.model, self.data, q, dq)
         pin.updateFramePlacements(self.model, self.data)
@@ -191,7 +270,7 @@ class Robot:
     ) -> tuple[np.ndarray, np.ndarray]:
         """``(J, Jdot)`` from one kinematic pass (what a controller step needs)."""
         q = self.check_q(q)
-        dq = self.check_q(dq, "dq")
+        dq = self.check_v(dq, "dq")
         fid = self.ee_frame_id if frame is None else self.frame_id(frame)
         pin.computeJointJacobiansTimeVariation(self.model, self.data, q, dq)
         pin.updateFramePlacements(self.model, self.data)
@@ -280,7 +359,8 @@ class Robot:
     def copy(self) -> Robot:
         """An independent copy (own Pinocchio data), e.g. for another thread."""
         names = [n for n, v in zip(self.joint_names, self.virtual, strict=True) if v]
-        return Robot(self.model.copy(), self.ee_frame, self.name, names, self.source, self.home)
+        return Robot(self.model.copy(), self.ee_frame, self.name, names, self.source, self.home,
+                     self.visual_loader)  # fmt: skip
 
     def __repr__(self) -> str:
         return f"Robot({self.name!r}, nv={self.nv}, ee_frame={self.ee_frame!r})"

@@ -31,7 +31,7 @@ def with_model(robot: Robot, model: pin.Model, source: str = "") -> Robot:
     must have the same joints and frames; ``source`` is appended to the robot's own."""
     virtual = [n for n, v in zip(robot.joint_names, robot.virtual, strict=True) if v]
     label = f"{robot.source} + {source}" if source else robot.source
-    return Robot(model, robot.ee_frame, robot.name, virtual, label, robot.home)
+    return Robot(model, robot.ee_frame, robot.name, virtual, label, robot.home, robot.visual_loader)
 
 
 def link_scales(robot: Robot, scale: float | Sequence[float]) -> np.ndarray:
