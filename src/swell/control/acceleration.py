@@ -185,7 +185,7 @@ class _Workspace:
         self.fid = _ee_frame_in_free_flyer(robot)
         nv = robot.nv
         # base at the origin with identity orientation: see _compute_terms
-        self.q_ff = np.zeros(7 + nv)
+        self.q_ff = np.zeros(7 + robot.nq)
         self.q_ff[6] = 1.0
         self.v_ff = np.zeros(6 + nv)
         self.a_ff = np.zeros(6 + nv)

@@ -351,7 +351,8 @@ class EJTM(PJTM):
         robot = self.robot
         if not self.joint_limits:
             return np.zeros(robot.nv), np.zeros(robot.nv)
-        return limit_penalty(q, dq, robot.lower, robot.upper, direction, self.limit_ramp)
+        positions = robot.joint_positions(q)
+        return limit_penalty(positions, dq, robot.lower, robot.upper, direction, self.limit_ramp)
 
     def weights(
         self, terms: TorqueTerms, q: np.ndarray, penalty: np.ndarray, penalty_rate: np.ndarray

@@ -97,8 +97,9 @@ class JointResolver:
 
     def bounds(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Joint velocity bounds for this step (speed limits, tightened near position limits)."""
+        robot = self.robot
         lo, hi = joint_velocity_bounds(
-            q, self.robot.lower, self.robot.upper, self.velocity_limit, self.dt
+            robot.joint_positions(q), robot.lower, robot.upper, self.velocity_limit, self.dt
         )
         # the box always contains 0: a joint at or past a limit may stop or move back, not on
         return np.minimum(lo, 0.0), np.maximum(hi, 0.0)
@@ -112,7 +113,10 @@ class JointResolver:
     ) -> np.ndarray:
         """J_W^+ for this configuration, weighted as configured and damped with ``lam2`` =
         lambda^2 (default: ``lambda_squared(jacobian)``)."""
-        weight_inv = None if self.weighting is None else 1.0 / self.weighting.weights(q)
+        weighting = self.weighting
+        weight_inv = (
+            None if weighting is None else 1.0 / weighting.weights(self.robot.joint_positions(q))
+        )
         lam2 = self.lambda_squared(jacobian) if lam2 is None else lam2
         return damped_pseudoinverse(jacobian, lam2, weight_inv)
 
@@ -163,7 +167,7 @@ def joint_limit_centering(robot: Robot, gain: float = 1.0) -> NullSpaceTask:
     (Chan & Dubey cost, App. C eq. 68), clipped to the joint speed limits."""
 
     def task(q: np.ndarray) -> np.ndarray:
-        grad = joint_limit_gradient(q, robot.lower, robot.upper)
+        grad = joint_limit_gradient(robot.joint_positions(q), robot.lower, robot.upper)
         return np.clip(-gain * grad, -robot.velocity_limit, robot.velocity_limit)
 
     return task

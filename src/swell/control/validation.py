@@ -354,7 +354,7 @@ class InputGuard:
         """Check one tick's arm state, base measurement and the first ``rows`` reference poses:
         shapes and types raise ``InvalidArgumentError``, bad values give ``fault``."""
         n = self.nv
-        q = _vector(arm.q, n, "arm.q").copy()
+        q = _vector(arm.q, self.robot.nq, "arm.q").copy()
         dq = _vector(arm.dq, n, "arm.dq").copy()
         T = base.T_world_base
         if not isinstance(T, pin.SE3):
@@ -373,7 +373,7 @@ class InputGuard:
 
         ref_acc = getattr(reference, "acceleration_world", None)
         where, kind, index = _tick_fault(
-            q,
+            self.robot.joint_positions(q),  # what the limits bound (q without continuous joints)
             self.q_bounds,
             dq,
             p,
@@ -471,7 +471,7 @@ class InputGuard:
         was valid yet (None if not finite); an upright, still base when none was valid yet."""
         q = self.last_q
         if q is None and np.isfinite(checked.q).all():
-            q = np.clip(checked.q, self.robot.lower, self.robot.upper)
+            q = self.robot.clamp(checked.q)[0]
         base = self.last_base
         if base is None:
             base = (np.eye(3), np.zeros(3), None, None)

@@ -235,8 +235,9 @@ def snapshot_methods(result: ScenarioResult) -> list[MethodResult]:
 def arm_points(
     robot: Robot, data: pin.Data, q: np.ndarray, T_world_base: pin.SE3
 ) -> tuple[np.ndarray, np.ndarray]:
-    """World-frame joint origins (base first) and end-effector origin of the arm at ``q``."""
-    pin.forwardKinematics(robot.model, data, q)
+    """World-frame joint origins (base first) and end-effector origin of the arm at joint
+    positions ``q`` (a log's row: ``RunLog.q``)."""
+    pin.forwardKinematics(robot.model, data, robot.configuration(q))
     pin.updateFramePlacements(robot.model, data)
     R, p = T_world_base.rotation, T_world_base.translation
     joints = np.array([data.oMi[j].translation for j in range(robot.model.njoints)])

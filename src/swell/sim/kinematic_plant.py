@@ -1,9 +1,10 @@
 """The kinematic plant: a velocity-resolved arm (Chapter 4).
 
 Commanded joint velocities reach the joints after an optional delay and through an optional
-first-order lag (a real arm's velocity loop), and are integrated over one control step. Joint
-positions stop at their limits; every such event is counted, never hidden. It implements the
-``swell.sim.plant.Plant`` protocol.
+first-order lag (a real arm's velocity loop), and are integrated over one control step
+(``Robot.integrate``: ``pinocchio.integrate``, so a continuous joint's (cos, sin) stays on its
+circle). Joint positions stop at their limits; every such event is counted, never hidden. It
+implements the ``swell.sim.plant.Plant`` protocol.
 """
 
 from __future__ import annotations
@@ -41,12 +42,13 @@ class KinematicPlantConfig:
 
 
 class KinematicPlant:
-    """Velocity-level arm: q(t + dt) = q(t) + dt * qd_actual.
+    """Velocity-level arm: q(t + dt) = integrate(q(t), dt * qd_actual) (q + dt * qd_actual
+    without continuous joints).
 
     Args:
         robot: the arm.
         dt: control period (s).
-        q0: initial joint positions.
+        q0: initial configuration (``robot.nq`` numbers).
         lag: time constant (s) of the first-order response of the joint velocity to the command
             (0: ideal tracking). Discretised exactly: qd += (1 - exp(-dt / lag)) (qd_cmd - qd).
         delay_steps: whole control steps between a command and the joints seeing it.
@@ -86,18 +88,19 @@ class KinematicPlant:
 
     def step(self, command: np.ndarray) -> None:
         """Apply a joint velocity command for one control period."""
-        command = self.robot.check_q(command, "joint velocity command")
+        robot = self.robot
+        command = robot.check_v(command, "joint velocity command")
         if self._queue:
             self._queue.append(command)
             command = self._queue.popleft()
         self.dq = (
             command.copy() if self.alpha == 1.0 else self.dq + self.alpha * (command - self.dq)
         )
-        q_next = self.q + self.dt * self.dq
-        if (q_next >= self.robot.lower).all() and (q_next <= self.robot.upper).all():
+        q_next = robot.integrate(self.q, self.dq, self.dt)
+        positions = robot.joint_positions(q_next)
+        if (positions >= robot.lower).all() and (positions <= robot.upper).all():
             self.q = q_next
             return
-        clipped = np.clip(q_next, self.robot.lower, self.robot.upper)
         self.limit_hits += 1
-        self.dq[clipped != q_next] = 0.0
-        self.q = clipped
+        self.q, outside = robot.clamp(q_next)
+        self.dq[outside] = 0.0

@@ -36,6 +36,7 @@ import pinocchio as pin
 from swell.control.base import ArmState, Command, Diagnostics
 from swell.errors import InvalidArgumentError
 from swell.robots import Robot
+from swell.robots.coordinates import JointCoordinates
 from swell.spatial import rotation_angle
 
 if TYPE_CHECKING:
@@ -321,6 +322,12 @@ class RunLog:
     Arrays are preallocated for the planned length; ``n`` is how many ticks actually ran (fewer if
     the run diverged and stopped). A summary log (``LogConfig``) holds the last ticks only, from
     tick ``offset``, and keeps its statistics in ``summary``.
+
+    ``q`` and ``q0`` are joint positions, one per joint (``nv`` columns, like ``dq`` and the
+    limits ``lower``, ``upper``): the configuration itself for revolute and prismatic joints, a
+    continuous joint's angle atan2(sin, cos) in (-pi, pi] where Pinocchio's configuration holds
+    (cos, sin) (``Robot.joint_positions``). ``Robot.configuration`` turns a row back into the
+    configuration q, e.g. for forward kinematics.
     """
 
     name: str
@@ -366,6 +373,8 @@ class RunLog:
     controller_torque_clips: int = 0
     lower: np.ndarray | None = None  # (nv,) joint position limits
     upper: np.ndarray | None = None
+    # how the robot's configurations map to the logged joint positions; None: they are the same
+    coordinates: JointCoordinates | None = field(default=None, repr=False)
     # a summary log (LogConfig(summary=True)): the statistics, and the tick of buffer row 0
     summary: RunSummary | None = None
     offset: int = 0
@@ -409,6 +418,7 @@ class RunLog:
             saturated=np.zeros(steps, dtype=bool),
             fallback=np.zeros(steps, dtype=bool),
             summary=summary,
+            coordinates=None if robot.coordinates.trivial else robot.coordinates,
         )
 
     def allocate_torque(self, effort_limit: np.ndarray) -> None:
@@ -453,7 +463,7 @@ class RunLog:
         if self.summary is not None and k - self.offset == self.q.shape[0]:
             self.fold()
         k -= self.offset
-        self.q[k] = arm.q
+        self.q[k] = arm.q if self.coordinates is None else self.coordinates.positions(arm.q)
         self.dq[k] = arm.dq
         self.dq_command[k] = command.joint_velocity
         self.step_time[k] = elapsed

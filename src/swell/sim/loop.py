@@ -270,7 +270,7 @@ def run_closed_loop(
     )
     if plant.torque_level:
         log.allocate_torque(controller.effort_limit)
-    log.q0 = np.asarray(q0, dtype=float).copy()
+    log.q0 = np.array(robot.joint_positions(np.asarray(q0, dtype=float)))  # joint positions
     log.lower, log.upper = robot.lower.copy(), robot.upper.copy()
     diagnostics = controller.diagnostics
     kept: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []  # base and reference, logged

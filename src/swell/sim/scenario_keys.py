@@ -34,10 +34,13 @@ _NOISE_DOCS = {
 }
 
 
-def _builtin_robot(value: str, where: str) -> None:
-    if value not in BUILTIN:
+def _builtin_robot(value: str | dict, where: str) -> None:
+    """A robot name must be a built-in one (a ``[robot]`` table is read by ``ROBOT``)."""
+    if isinstance(value, str) and value not in BUILTIN:
         raise ScenarioError(
-            f"{where!r}: unknown robot {value!r}; built-in robots: {list(BUILTIN)}", where
+            f"{where!r}: unknown robot {value!r}; built-in robots: {list(BUILTIN)} (or a "
+            "[robot] table with a urdf or mjcf file)",
+            where,
         )
 
 
@@ -64,7 +67,8 @@ TOP = TableSchema(
     (
         Key("name", "str", doc="the scenario's name (output folder runs/NAME)"),
         Key("description", "str", "", "one line for `swell scenarios` and the report"),
-        Key("robot", "str", doc="a built-in robot: see `swell robots`", check=_builtin_robot),
+        Key("robot", "str or table", doc="a built-in robot (see `swell robots`), or a [robot] "
+            "table: your own URDF or MJCF file", check=_builtin_robot),
         Key("rate", "float", doc="control rate (Hz); also the sensor and forecast rate",
             minimum=0.0, strict=True),
         Key("duration", "float", doc="controlled time (s)", minimum=0.0, strict=True),
@@ -78,6 +82,30 @@ TOP = TableSchema(
     ),
     tables=("base", "reference", "forecast", "sensor", "plant", "pd", "limits", "pid",
             "tuning", "sweep", "wrench", "initial", "mismatch"),
+)  # fmt: skip
+
+ROBOT = TableSchema(
+    "robot",
+    (
+        Key("urdf", "str", None, "a URDF file, relative to the scenario file (give urdf or "
+            "mjcf); `package://` meshes are looked for in the folders above it"),
+        Key("mjcf", "str", None, "a MuJoCo MJCF file, relative to the scenario file"),
+        Key("ee_frame", "str", doc="the end-effector: a link or frame of the file"),
+        Key("name", "str", None, "the robot's name (default: the file's name)"),
+        Key("locked_joints", "table", {}, "joint name = position (rad or m) of joints held "
+            "fixed and not controlled (a gripper's fingers)"),
+        Key("velocity_limits", "table", {}, "joint name = speed limit (rad/s or m/s), "
+            "replacing the file's"),
+        Key("effort_limits", "table", {}, "joint name = torque limit (N m or N), replacing "
+            "the file's"),
+        Key("position_limits", "table", {}, "joint name = [lower, upper] (rad or m), "
+            "replacing the file's (not for continuous joints, which have none)"),
+        Key("home", "joint values", None, "where inverse kinematics starts: joint name = "
+            "position, or a list of every controlled joint's position (default: mid-range; "
+            "continuous joints 0)"),
+    ),
+    "Your own robot, instead of a built-in name: `robot = \"sawyer\"` or a `[robot]` table. "
+    "Continuous joints have no position limit; joint values are positions in rad or m.",
 )  # fmt: skip
 
 BASE = TableSchema(
@@ -468,7 +496,7 @@ METHOD = TableSchema(
 )
 
 TABLES: tuple[TableSchema, ...] = (
-    TOP, BASE, REFERENCE, FORECAST, SENSOR, SENSOR_IMU, SENSOR_FIXES, SENSOR_FAULT, PLANT,
+    TOP, ROBOT, BASE, REFERENCE, FORECAST, SENSOR, SENSOR_IMU, SENSOR_FIXES, SENSOR_FAULT, PLANT,
     PLANT_MODEL,
     INITIAL, PD, LIMITS, PID, TUNING, SWEEP, SWEEP_NOISE, WRENCH, MISMATCH, METHOD,
 )  # fmt: skip

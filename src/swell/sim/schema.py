@@ -43,6 +43,8 @@ KINDS = {
     "list": (list,),  # a list of numbers, or of number lists (waypoints)
     "numbers": (float, list),  # one number, or one per joint
     "table": (dict,),  # free-form (passed on to a function that checks it)
+    "str or table": (str, dict),  # a name, or a table read with its own schema (``robot``)
+    "joint values": (dict, list),  # joint name = value, or one value per joint in order
 }
 
 

@@ -138,7 +138,7 @@ class ScenarioRunner:
         robot's home configuration)."""
         initial, robot = self.scenario.initial, self.robot
         if initial.get("q") is not None:
-            q = np.asarray(initial["q"], dtype=float)
+            q = np.asarray(initial["q"], dtype=float)  # joint positions (continuous: angles)
             if q.shape != (robot.nv,):
                 raise ScenarioError(
                     f"'initial.q' must give {robot.nv} joint positions for {robot.name!r}, "
@@ -152,7 +152,7 @@ class ScenarioRunner:
                     "position limits",
                     "initial.q",
                 )
-            return q
+            return robot.configuration(q)
         if initial.get("seed") is None:
             return None
         rng = np.random.default_rng(initial["seed"])
@@ -170,7 +170,8 @@ class ScenarioRunner:
             except UnreachableError as exc:
                 last = exc
                 continue
-            if np.all(q >= robot.lower + room) and np.all(q <= robot.upper - room):
+            positions = robot.joint_positions(q)
+            if np.all(positions >= robot.lower + room) and np.all(positions <= robot.upper - room):
                 return q
         why = f" (last: {last})" if last is not None else ""
         raise ScenarioError(

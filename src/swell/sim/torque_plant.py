@@ -1,7 +1,8 @@
 """A torque-level plant: the rigid-body arm on a base whose motion is prescribed (Chapter 5).
 
 Each control tick the commanded joint torque is held (zero-order hold) and the state (q, qd) is
-integrated with classical Runge-Kutta 4 over ``substeps`` substeps (default 10: 1 kHz inside a
+integrated with classical Runge-Kutta 4 (each stage's configuration moved by ``Robot.integrate``,
+``pinocchio.integrate``, so continuous joints stay on their circle) over ``substeps`` substeps (default 10: 1 kHz inside a
 100 Hz control tick). The joint accelerations are the forward dynamics with the base's motion
 prescribed (Eqs. 1.2, 5.8):
 
@@ -176,7 +177,7 @@ class TorquePlant:
     Args:
         robot: the arm (its effort and position limits are enforced).
         dt: control period (s).
-        q0, dq0: initial joint positions and velocities.
+        q0, dq0: initial configuration (``robot.nq``) and joint velocities (``robot.nv``).
         substeps: RK4 steps per control tick (>= 1).
         gravity_world: gravity in the world frame (m/s^2).
         wrench: an ``ExternalWrench`` the arm applies (None: no contact or payload).
@@ -208,11 +209,11 @@ class TorquePlant:
         self.substeps = int(substeps)
         self.h = self.dt / self.substeps
         self.q = robot.check_q(q0, "q0").copy()
-        self.dq = np.zeros(robot.nv) if dq0 is None else robot.check_q(dq0, "dq0").copy()
+        self.dq = np.zeros(robot.nv) if dq0 is None else robot.check_v(dq0, "dq0").copy()
         self.gravity_world = check_vector(gravity_world, 3, "gravity_world")
         self.torque_clips = 0
         self.limit_hits = 0
-        self._qff = np.zeros(7 + robot.nv)
+        self._qff = np.zeros(7 + robot.nq)
         self._vff = np.zeros(6 + robot.nv)
         self._aff = np.zeros(6 + robot.nv)
         if wrench is not None and not isinstance(wrench, ExternalWrench):
@@ -273,7 +274,7 @@ class TorquePlant:
             virtual_acc = np.asarray(command.joint_acceleration)[self.virtual]
         tau = command.joint_torque
         if self.actuator is not None and not self.actuator.config.ideal:  # step checks tau
-            tau = self.actuator(self.robot.check_q(tau, "joint torque command"))
+            tau = self.actuator(self.robot.check_v(tau, "joint torque command"))
         return self.step(tau, samples, virtual_acc)
 
     def prepare(self, first: int, count: int) -> None:
@@ -393,7 +394,7 @@ class TorquePlant:
         ``virtual_acceleration``: the commanded accelerations of the massless virtual joints
         (rad/s^2, held over the tick; default zero). Torques given for virtual joints are ignored.
         """
-        tau = self.robot.check_q(tau, "joint torque command")
+        tau = self.robot.check_v(tau, "joint torque command")
         n_virtual = int(self.virtual.sum())
         if virtual_acceleration is not None and n_virtual == 0:
             raise InvalidArgumentError(
@@ -421,39 +422,36 @@ class TorquePlant:
             rots = [None] * k
         self.robot.free_flyer()[0].gravity.linear = self.gravity_world
         f = self._qdd
-        n, h = self.robot.nv, self.h
+        robot, h = self.robot, self.h
+        move = robot.integrate
         half, sixth = 0.5 * h, h / 6.0
-        lower, upper = self.robot.lower, self.robot.upper
+        lower, upper = robot.lower, robot.upper
         hit = False
-        # RK4 on the stacked state x = [q; qd], x' = [qd; qdd]: the same arithmetic, element by
-        # element, as stepping q and qd separately
-        x = np.concatenate((self.q, self.dq))
-        k1, k2, k3, k4 = (np.empty(2 * n) for _ in range(4))
+        # RK4 on (q, qd) with the configuration moved by ``integrate`` (pinocchio.integrate):
+        # each stage's q is q moved by its stage velocity, the step's q is q moved by the
+        # weighted mean velocity; without continuous joints, q + c h qd as usual
+        q, dq = self.q, self.dq
         for s in range(self.substeps):
             i0, i1, i2 = 2 * s, 2 * s + 1, 2 * s + 2
-            k1[:n] = x[n:]
-            k1[n:] = f(x[:n], x[n:], applied, quats[i0], v_b[i0], a_b[i0], rots[i0])
-            x2 = x + half * k1
-            k2[:n] = x2[n:]
-            k2[n:] = f(x2[:n], x2[n:], applied, quats[i1], v_b[i1], a_b[i1], rots[i1])
-            x3 = x + half * k2
-            k3[:n] = x3[n:]
-            k3[n:] = f(x3[:n], x3[n:], applied, quats[i1], v_b[i1], a_b[i1], rots[i1])
-            x4 = x + h * k3
-            k4[:n] = x4[n:]
-            k4[n:] = f(x4[:n], x4[n:], applied, quats[i2], v_b[i2], a_b[i2], rots[i2])
-            x = x + sixth * (k1 + 2 * k2 + 2 * k3 + k4)
-            q = x[:n]
-            low, high = q < lower, q > upper
+            a1 = f(q, dq, applied, quats[i0], v_b[i0], a_b[i0], rots[i0])
+            dq2 = dq + half * a1
+            a2 = f(move(q, dq, half), dq2, applied, quats[i1], v_b[i1], a_b[i1], rots[i1])
+            dq3 = dq + half * a2
+            a3 = f(move(q, dq2, half), dq3, applied, quats[i1], v_b[i1], a_b[i1], rots[i1])
+            dq4 = dq + h * a3
+            a4 = f(move(q, dq3, h), dq4, applied, quats[i2], v_b[i2], a_b[i2], rots[i2])
+            q = move(q, dq + 2 * dq2 + 2 * dq3 + dq4, sixth)
+            dq = dq + sixth * (a1 + 2 * a2 + 2 * a3 + a4)
+            positions = robot.joint_positions(q)
+            low, high = positions < lower, positions > upper
             if low.any() or high.any():
                 hit = True
                 if not self.end_stops:  # free to pass: counted, not stopped
                     continue
-                x[:n] = np.clip(q, lower, upper)
-                dq = x[n:]
+                q = robot.clamp(q)[0]
                 dq[low & (dq < 0)] = 0.0
                 dq[high & (dq > 0)] = 0.0
-        q, dq = x[:n].copy(), x[n:].copy()
+        q, dq = q.copy(), dq.copy()
         if hit:
             self.limit_hits += 1
             log = logger.warning if self.limit_hits == 1 else logger.debug
