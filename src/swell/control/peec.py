@@ -432,9 +432,8 @@ class PEEC(VelocityLimits):
             self.diagnostics.damped_steps += 1
         if resolver.weighting is None and not lam2:
             pinv, lo, hi, joint_velocity, inside = _peec_kernels.resolve_first_action(
-                jac, target, robot.joint_positions(q), robot.lower, robot.upper,
-                resolver.velocity_limit, self.dt,
-            )
+                jac, target, robot.joint_positions(q), robot.lower, robot.upper, resolver.velocity_limit, self.dt  # noqa: E501
+            )  # fmt: skip
         else:
             pinv = resolver.pseudoinverse(q, jac, lam2)
             lo, hi = resolver.bounds(q)

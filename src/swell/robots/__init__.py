@@ -3,6 +3,7 @@ external wrench the arm applies (``wrench``) and modified copies of a robot (``v
 link inertias, an attached payload); ``STANDARD_GRAVITY`` comes from ``swell.gravity``."""
 
 from swell.gravity import STANDARD_GRAVITY
+from swell.robots.custom import RobotFile
 from swell.robots.dynamics import (
     BaseState,
     TorqueSplit,
@@ -13,7 +14,6 @@ from swell.robots.dynamics import (
     mass_matrix,
     torque_split,
 )
-from swell.robots.custom import RobotFile
 from swell.robots.files import lock_joints
 from swell.robots.ik import solve_ik
 from swell.robots.loaders import BUILTIN, from_file, from_mjcf, from_urdf, load

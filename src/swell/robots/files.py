@@ -16,9 +16,7 @@ PARSERS: dict[str, Callable[[str], pin.Model]] = {
 }
 
 
-def read_model(
-    path: Path, kind: str, build: Callable[[str], pin.Model] | None = None
-) -> pin.Model:
+def read_model(path: Path, kind: str, build: Callable[[str], pin.Model] | None = None) -> pin.Model:
     """The ``pinocchio.Model`` of robot file ``path`` (``kind``: ``"URDF"`` or ``"MJCF"``);
     ``RobotModelError`` naming the file if it does not parse."""
     build = PARSERS[kind] if build is None else build
@@ -28,9 +26,7 @@ def read_model(
         raise RobotModelError(f"could not parse {kind} {path}: {exc}", robot=str(path)) from exc
 
 
-def lock_joints(
-    model: pin.Model, locked_joints: Mapping[str, float], label: str = ""
-) -> pin.Model:
+def lock_joints(model: pin.Model, locked_joints: Mapping[str, float], label: str = "") -> pin.Model:
     """``model`` with the joints of ``locked_joints`` fixed at the given positions (rad or m;
     a continuous joint's angle): ``pinocchio.buildReducedModel``, the other joints at their
     neutral configuration while reducing (their values do not change the reduced model).
@@ -95,5 +91,3 @@ def visual_loader(path: Path, kind: str) -> Callable[[pin.Model], pin.GeometryMo
             ) from exc
 
     return load
-
-

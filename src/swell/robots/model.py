@@ -202,18 +202,19 @@ class Robot:
         return bool(np.all(positions >= self.lower - tol) and np.all(positions <= self.upper + tol))
 
     def neutral(self) -> np.ndarray:
-        """Middle of the joint ranges, angle 0 for continuous joints (a well-defined default
-        configuration q)."""
-        bounded = ~self.continuous
+        """Middle of the joint ranges, 0 for joints without limits (continuous ones; an MJCF
+        hinge without a range): a well-defined default configuration q."""
+        bounded = np.isfinite(self.lower) & np.isfinite(self.upper)
         middle = np.zeros(self.nv)
         middle[bounded] = 0.5 * (self.lower[bounded] + self.upper[bounded])
         return self.coordinates.configuration(middle)
 
     def random_configuration(self, rng: np.random.Generator, margin: float = 0.05) -> np.ndarray:
         """A configuration q uniformly inside the limits, ``margin`` (fraction) from each end
-        (continuous joints: uniform in [-pi, pi])."""
-        lower = np.where(self.continuous, -np.pi, self.lower)
-        upper = np.where(self.continuous, np.pi, self.upper)
+        (joints without limits, such as continuous ones: in [-pi, pi])."""
+        bounded = np.isfinite(self.lower) & np.isfinite(self.upper)
+        lower = np.where(bounded, self.lower, -np.pi)
+        upper = np.where(bounded, self.upper, np.pi)
         span = upper - lower
         positions = lower + span * (margin + (1 - 2 * margin) * rng.random(self.nv))
         return self.coordinates.configuration(positions)
