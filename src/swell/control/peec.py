@@ -431,9 +431,10 @@ class PEEC(VelocityLimits):
         if lam2:
             self.diagnostics.damped_steps += 1
         if resolver.weighting is None and not lam2:
+            positions = robot.joint_positions(q)  # q itself without continuous joints
             pinv, lo, hi, joint_velocity, inside = _peec_kernels.resolve_first_action(
-                jac, target, robot.joint_positions(q), robot.lower, robot.upper, resolver.velocity_limit, self.dt  # noqa: E501
-            )  # fmt: skip
+                jac, target, positions, robot.lower, robot.upper, resolver.velocity_limit, self.dt
+            )
         else:
             pinv = resolver.pseudoinverse(q, jac, lam2)
             lo, hi = resolver.bounds(q)

@@ -3,8 +3,8 @@
 Each control tick the commanded joint torque is held (zero-order hold) and the state (q, qd) is
 integrated with classical Runge-Kutta 4 over ``substeps`` substeps (default 10: 1 kHz inside a
 100 Hz control tick), each stage's configuration moved by ``Robot.integrate``
-(``pinocchio.integrate``, so continuous joints stay on their circle). The joint accelerations are the forward dynamics with the base's motion
-prescribed (Eqs. 1.2, 5.8):
+(``pinocchio.integrate``, so continuous joints stay on their circle). The joint accelerations
+are the forward dynamics with the base's motion prescribed (Eqs. 1.2, 5.8):
 
     qdd = M(q)^-1 (tau - h(q, qd, base)),   h = tau_c + tau_b + tau_g,
 
