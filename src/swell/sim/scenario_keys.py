@@ -104,7 +104,7 @@ ROBOT = TableSchema(
             "position, or a list of every controlled joint's position (default: mid-range; "
             "continuous joints 0)"),
     ),
-    "Your own robot, instead of a built-in name: `robot = \"sawyer\"` or a `[robot]` table. "
+    "Your own robot: a `[robot]` table in place of a built-in name (`robot = \"sawyer\"`). "
     "Continuous joints have no position limit; joint values are positions in rad or m.",
 )  # fmt: skip
 
