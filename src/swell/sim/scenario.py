@@ -22,11 +22,12 @@ from pathlib import Path
 
 import numpy as np
 
-from swell.errors import InvalidArgumentError, RobotModelError, ScenarioError
+from swell.errors import InvalidArgumentError, ScenarioError
 from swell.robots import RobotFile
 from swell.sim import scenario_keys as keys
 from swell.sim.controllers import REGISTRY
 from swell.sim.faults import FaultEvent
+from swell.sim.scenario_robot import robot_spec
 from swell.sim.schema import read_table
 
 SCENARIO_PACKAGE = "swell.sim.scenarios"
@@ -207,45 +208,6 @@ def _check_skip(skip: float, duration: float, what: str, key: str) -> None:
             "measure",
             key,
         )
-
-
-def _robot(value: str | dict, source: str) -> str | RobotFile:
-    """The ``robot`` key: a built-in name as it is, or a ``[robot]`` table as a ``RobotFile``
-    whose file is relative to the scenario file (``source``; the current folder without one),
-    loaded once here so that a bad file, frame, joint name or value is refused before anything
-    runs: ``ScenarioError`` naming the key (``robot.ee_frame``...) and the scenario file."""
-    if isinstance(value, str):
-        return value
-    where = f" in {source}" if source else ""
-    try:
-        values = read_table(value, keys.ROBOT)
-    except ScenarioError as exc:
-        raise ScenarioError(f"{exc}{where}", exc.key) from None
-    given = [k for k in ("urdf", "mjcf") if values[k] is not None]
-    if len(given) != 1:
-        message = "give one robot file: 'robot.urdf' or 'robot.mjcf'"
-        raise ScenarioError(f"{message}{where}", "robot.urdf")
-    folder = Path(source).parent if source and Path(source).is_file() else Path.cwd()
-    path = folder / values[given[0]]
-    spec = RobotFile(
-        path=path,
-        format=given[0],
-        ee_frame=values["ee_frame"],
-        name=values["name"] or "",
-        locked_joints=values["locked_joints"],
-        velocity_limits=values["velocity_limits"],
-        effort_limits=values["effort_limits"],
-        position_limits=values["position_limits"],
-        home=values["home"],
-    )
-    try:
-        spec.load()
-    except InvalidArgumentError as exc:
-        key = f"robot.{exc.name}" if exc.name else "robot"
-        raise ScenarioError(f"'{key}': {exc}{where}", key) from None
-    except RobotModelError as exc:
-        raise ScenarioError(f"'robot': {exc}{where}", "robot") from None
-    return spec
 
 
 def _base(data: object) -> BaseSpec:
@@ -591,7 +553,7 @@ def parse_scenario(data: dict, source: str = "") -> Scenario:
     return Scenario(
         name=top["name"],
         description=top["description"],
-        robot=_robot(top["robot"], source),
+        robot=robot_spec(top["robot"], source),
         rate=top["rate"],
         duration=top["duration"],
         warmup=top["warmup"],

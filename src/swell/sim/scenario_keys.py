@@ -8,9 +8,9 @@ A method table's keys per controller come from the controller registry
 from __future__ import annotations
 
 from swell.errors import ScenarioError
-from swell.robots import BUILTIN
 from swell.sim.controllers import REGISTRY
 from swell.sim.faults import FAULT_KINDS, FAULT_STREAMS
+from swell.sim.scenario_robot import ROBOT, builtin_robot
 from swell.sim.schema import REQUIRED, Key, TableSchema
 
 BASE_KINDS = ("preset", "file", "hand_moved_board", "relative_target", "still")
@@ -32,16 +32,6 @@ _NOISE_DOCS = {
     "linear_acceleration_noise": "m/s^2 RMS per axis (what torque-level methods use)",
     "angular_acceleration_noise": "rad/s^2 RMS per axis",
 }
-
-
-def _builtin_robot(value: str | dict, where: str) -> None:
-    """A robot name must be a built-in one (a ``[robot]`` table is read by ``ROBOT``)."""
-    if isinstance(value, str) and value not in BUILTIN:
-        raise ScenarioError(
-            f"{where!r}: unknown robot {value!r}; built-in robots: {list(BUILTIN)} (or a "
-            "[robot] table with a urdf or mjcf file)",
-            where,
-        )
 
 
 def _sea_preset(value: str, where: str) -> None:
@@ -68,7 +58,7 @@ TOP = TableSchema(
         Key("name", "str", doc="the scenario's name (output folder runs/NAME)"),
         Key("description", "str", "", "one line for `swell scenarios` and the report"),
         Key("robot", "str or table", doc="a built-in robot (see `swell robots`), or a [robot] "
-            "table: your own URDF or MJCF file", check=_builtin_robot),
+            "table: your own URDF or MJCF file", check=builtin_robot),
         Key("rate", "float", doc="control rate (Hz); also the sensor and forecast rate",
             minimum=0.0, strict=True),
         Key("duration", "float", doc="controlled time (s)", minimum=0.0, strict=True),
@@ -82,30 +72,6 @@ TOP = TableSchema(
     ),
     tables=("base", "reference", "forecast", "sensor", "plant", "pd", "limits", "pid",
             "tuning", "sweep", "wrench", "initial", "mismatch"),
-)  # fmt: skip
-
-ROBOT = TableSchema(
-    "robot",
-    (
-        Key("urdf", "str", None, "a URDF file, relative to the scenario file (give urdf or "
-            "mjcf); `package://` meshes are looked for in the folders above it"),
-        Key("mjcf", "str", None, "a MuJoCo MJCF file, relative to the scenario file"),
-        Key("ee_frame", "str", doc="the end-effector: a link or frame of the file"),
-        Key("name", "str", None, "the robot's name (default: the file's name)"),
-        Key("locked_joints", "table", {}, "joint name = position (rad or m) of joints held "
-            "fixed and not controlled (a gripper's fingers)"),
-        Key("velocity_limits", "table", {}, "joint name = speed limit (rad/s or m/s), "
-            "replacing the file's"),
-        Key("effort_limits", "table", {}, "joint name = torque limit (N m or N), replacing "
-            "the file's"),
-        Key("position_limits", "table", {}, "joint name = [lower, upper] (rad or m), "
-            "replacing the file's (not for continuous joints, which have none)"),
-        Key("home", "joint values", None, "where inverse kinematics starts: joint name = "
-            "position, or a list of every controlled joint's position (default: mid-range; "
-            "continuous joints 0)"),
-    ),
-    "Your own robot: a `[robot]` table in place of a built-in name (`robot = \"sawyer\"`). "
-    "Continuous joints have no position limit; joint values are positions in rad or m.",
 )  # fmt: skip
 
 BASE = TableSchema(
