@@ -322,3 +322,13 @@ def test_a_robot_name_is_still_a_built_in_one(tmp_path):
         load_scenario(path)
     path.write_text('robot = "sawyer"\n' + text)
     assert load_scenario(path).robot == "sawyer"
+
+
+def test_an_mjcf_table_with_speed_limits_for_its_unlimited_joints(tmp_path):
+    (tmp_path / "arm.xml").write_text(MJCF)
+    table = 'mjcf = "arm.xml"\nee_frame = "tip"\nlocked_joints = { grip = 0.0 }\n'
+    table += "velocity_limits = { j1 = 1.5, j2 = 2.5 }\nhome = { j2 = 0.5 }"
+    robot = load_robot(write_scenario(tmp_path, "mjcf", table, [0.5, 0, 0.2], [0.6, 0, 0.2]))
+    assert robot.joint_names == ["j1", "j2"]
+    np.testing.assert_array_equal(robot.velocity_limit, [1.5, 2.5])
+    np.testing.assert_array_equal(robot.joint_positions(robot.home), [0.0, 0.5])
