@@ -105,6 +105,11 @@ class BaseSamples:
         return quats, np.hstack((v, w)), np.hstack((dv, dw))
 
 
+def _add(q: np.ndarray, v: np.ndarray, dt: float) -> np.ndarray:
+    """q + dt v: ``Robot.integrate`` of a robot without continuous joints, without its checks."""
+    return q + dt * v
+
+
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Row-wise a x b of (K, 3) arrays (``np.cross``'s arithmetic without its overhead)."""
     out = np.empty_like(a)
@@ -423,7 +428,8 @@ class TorquePlant:
         self.robot.free_flyer()[0].gravity.linear = self.gravity_world
         f = self._qdd
         robot, h = self.robot, self.h
-        move = robot.integrate
+        trivial = robot.coordinates.trivial  # no continuous joint: q + c h qd, positions = q
+        move = _add if trivial else robot.integrate
         half, sixth = 0.5 * h, h / 6.0
         lower, upper = robot.lower, robot.upper
         hit = False
@@ -442,7 +448,7 @@ class TorquePlant:
             a4 = f(move(q, dq3, h), dq4, applied, quats[i2], v_b[i2], a_b[i2], rots[i2])
             q = move(q, dq + 2 * dq2 + 2 * dq3 + dq4, sixth)
             dq = dq + sixth * (a1 + 2 * a2 + 2 * a3 + a4)
-            positions = robot.joint_positions(q)
+            positions = q if trivial else robot.joint_positions(q)
             low, high = positions < lower, positions > upper
             if low.any() or high.any():
                 hit = True
