@@ -438,11 +438,12 @@ class InputGuard:
 
     def _describe(self, where: int, kind: int, i: int) -> str:
         """The words of a fault ``_tick_fault`` found (what the status names)."""
-        if where == _IN_Q:
+        if where == _IN_Q:  # i: the joint; j: where its position starts in q
+            j = int(self.robot.coordinates.index[i])
             if kind == _NONFINITE:
-                return f"non-finite joint position arm.q[{i}]"
+                return f"non-finite joint position arm.q[{j}]"
             return (
-                f"joint position arm.q[{i}] beyond its limits "
+                f"joint position arm.q[{j}] beyond its limits "
                 f"[{self.robot.lower[i]:.4g}, {self.robot.upper[i]:.4g}] by more than "
                 f"{JOINT_LIMIT_TOLERANCE:g}"
             )
