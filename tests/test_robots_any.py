@@ -18,6 +18,7 @@ from swell.robots import (
     from_mjcf,
     from_urdf,
     gravity_torque,
+    load,
     solve_ik,
 )
 from swell.robots.loaders import example_robot_data_path
@@ -85,6 +86,12 @@ def test_the_visual_model_follows_the_locked_model_and_names_its_meshes():
     assert visual.ngeoms == 11
     assert all(Path(g.meshPath).is_file() for g in visual.geometryObjects)
     assert max(g.parentJoint for g in visual.geometryObjects) == arm.model.njoints - 1
+
+
+def test_built_in_robots_from_files_keep_their_visual_meshes():
+    ur3 = load("ur3")
+    assert ur3.visual_model.ngeoms == 7 and ur3.copy().visual_model.ngeoms == 7
+    assert load("robolink_blasting").visual_model is None  # built in code
 
 
 def test_an_unknown_locked_joint_is_named():
@@ -282,8 +289,6 @@ def test_limit_overrides_and_home_from_the_table(tmp_path):
 
 
 def load_robot(path: Path):
-    from swell.robots import load
-
     return load(load_scenario(path).robot)
 
 
