@@ -1,6 +1,9 @@
-"""Robot models on Pinocchio: kinematics (``Robot``), moving-base dynamics (``dynamics``), the
-external wrench the arm applies (``wrench``) and modified copies of a robot (``variants``: scaled
-link inertias, an attached payload); ``STANDARD_GRAVITY`` comes from ``swell.gravity``."""
+"""Robot models on Pinocchio: kinematics (``Robot``; configurations and joint positions of
+continuous joints in ``coordinates``), moving-base dynamics (``dynamics``), the external wrench
+the arm applies (``wrench``), modified copies of a robot (``variants``: scaled link inertias, an
+attached payload) and robots from files (``from_urdf``, ``from_mjcf`` with locked joints;
+``RobotFile``, a scenario's ``[robot]`` table); ``STANDARD_GRAVITY`` comes from
+``swell.gravity``."""
 
 from swell.gravity import STANDARD_GRAVITY
 from swell.robots.custom import RobotFile
