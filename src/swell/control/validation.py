@@ -354,7 +354,7 @@ class InputGuard:
         """Check one tick's arm state, base measurement and the first ``rows`` reference poses:
         shapes and types raise ``InvalidArgumentError``, bad values give ``fault``."""
         n = self.nv
-        q = _vector(arm.q, n, "arm.q").copy()
+        q = _vector(arm.q, self.robot.nq, "arm.q").copy()
         dq = _vector(arm.dq, n, "arm.dq").copy()
         T = base.T_world_base
         if not isinstance(T, pin.SE3):
@@ -373,7 +373,7 @@ class InputGuard:
 
         ref_acc = getattr(reference, "acceleration_world", None)
         where, kind, index = _tick_fault(
-            q,
+            self.robot.joint_positions(q),  # what the limits bound (q without continuous joints)
             self.q_bounds,
             dq,
             p,
@@ -438,11 +438,12 @@ class InputGuard:
 
     def _describe(self, where: int, kind: int, i: int) -> str:
         """The words of a fault ``_tick_fault`` found (what the status names)."""
-        if where == _IN_Q:
+        if where == _IN_Q:  # i: the joint; j: where its position starts in q
+            j = int(self.robot.coordinates.index[i])
             if kind == _NONFINITE:
-                return f"non-finite joint position arm.q[{i}]"
+                return f"non-finite joint position arm.q[{j}]"
             return (
-                f"joint position arm.q[{i}] beyond its limits "
+                f"joint position arm.q[{j}] beyond its limits "
                 f"[{self.robot.lower[i]:.4g}, {self.robot.upper[i]:.4g}] by more than "
                 f"{JOINT_LIMIT_TOLERANCE:g}"
             )
@@ -471,7 +472,7 @@ class InputGuard:
         was valid yet (None if not finite); an upright, still base when none was valid yet."""
         q = self.last_q
         if q is None and np.isfinite(checked.q).all():
-            q = np.clip(checked.q, self.robot.lower, self.robot.upper)
+            q = self.robot.clamp(checked.q)[0]
         base = self.last_base
         if base is None:
             base = (np.eye(3), np.zeros(3), None, None)

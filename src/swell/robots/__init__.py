@@ -1,8 +1,12 @@
-"""Robot models on Pinocchio: kinematics (``Robot``), moving-base dynamics (``dynamics``), the
-external wrench the arm applies (``wrench``) and modified copies of a robot (``variants``: scaled
-link inertias, an attached payload); ``STANDARD_GRAVITY`` comes from ``swell.gravity``."""
+"""Robot models on Pinocchio: kinematics (``Robot``; configurations and joint positions of
+continuous joints in ``coordinates``), moving-base dynamics (``dynamics``), the external wrench
+the arm applies (``wrench``), modified copies of a robot (``variants``: scaled link inertias, an
+attached payload) and robots from files (``from_urdf``, ``from_mjcf`` with locked joints;
+``RobotFile``, a scenario's ``[robot]`` table); ``STANDARD_GRAVITY`` comes from
+``swell.gravity``."""
 
 from swell.gravity import STANDARD_GRAVITY
+from swell.robots.custom import RobotFile
 from swell.robots.dynamics import (
     BaseState,
     TorqueSplit,
@@ -13,6 +17,7 @@ from swell.robots.dynamics import (
     mass_matrix,
     torque_split,
 )
+from swell.robots.files import lock_joints
 from swell.robots.ik import solve_ik
 from swell.robots.loaders import BUILTIN, from_file, from_mjcf, from_urdf, load
 from swell.robots.model import Robot, manipulability
@@ -25,6 +30,7 @@ __all__ = [
     "BaseState",
     "ExternalWrench",
     "Robot",
+    "RobotFile",
     "TorqueSplit",
     "add_payload",
     "coriolis_matrix",
@@ -35,6 +41,7 @@ __all__ = [
     "from_urdf",
     "gravity_torque",
     "load",
+    "lock_joints",
     "manipulability",
     "mass_matrix",
     "scale_link_inertias",

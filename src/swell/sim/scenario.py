@@ -23,10 +23,12 @@ from pathlib import Path
 import numpy as np
 
 from swell.errors import InvalidArgumentError, ScenarioError
+from swell.robots import RobotFile
 from swell.sim import scenario_keys as keys
 from swell.sim.controllers import REGISTRY
 from swell.sim.faults import FaultEvent
 from swell.sim.scenario_base import BaseSpec, read_base
+from swell.sim.scenario_robot import robot_spec
 from swell.sim.schema import read_table
 
 SCENARIO_PACKAGE = "swell.sim.scenarios"
@@ -106,7 +108,7 @@ class Scenario:
 
     name: str
     description: str
-    robot: str
+    robot: str | RobotFile  # a built-in robot's name, or the [robot] table (``load`` takes both)
     rate: float
     duration: float
     warmup: float
@@ -529,7 +531,7 @@ def parse_scenario(data: dict, source: str = "") -> Scenario:
     return Scenario(
         name=top["name"],
         description=top["description"],
-        robot=top["robot"],
+        robot=robot_spec(top["robot"], source),
         rate=top["rate"],
         duration=top["duration"],
         warmup=top["warmup"],

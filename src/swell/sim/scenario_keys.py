@@ -8,10 +8,10 @@ A method table's keys per controller come from the controller registry
 from __future__ import annotations
 
 from swell.errors import ScenarioError
-from swell.robots import BUILTIN
 from swell.sim.controllers import REGISTRY
 from swell.sim.faults import FAULT_KINDS, FAULT_STREAMS
 from swell.sim.scenario_base import BASE
+from swell.sim.scenario_robot import ROBOT, builtin_robot
 from swell.sim.schema import REQUIRED, Key, TableSchema
 
 REFERENCE_KINDS = ("line", "shuttle", "waypoints", "fixed")
@@ -34,13 +34,6 @@ _NOISE_DOCS = {
 }
 
 
-def _builtin_robot(value: str, where: str) -> None:
-    if value not in BUILTIN:
-        raise ScenarioError(
-            f"{where!r}: unknown robot {value!r}; built-in robots: {list(BUILTIN)}", where
-        )
-
-
 def _probability(value: float, where: str) -> None:
     if not value < 1.0:
         raise ScenarioError(f"{where!r} must be a probability below 1, got {value!r}", where)
@@ -55,7 +48,8 @@ TOP = TableSchema(
     (
         Key("name", "str", doc="the scenario's name (output folder runs/NAME)"),
         Key("description", "str", "", "one line for `swell scenarios` and the report"),
-        Key("robot", "str", doc="a built-in robot: see `swell robots`", check=_builtin_robot),
+        Key("robot", "str or table", doc="a built-in robot (see `swell robots`), or a [robot] "
+            "table: your own URDF or MJCF file", check=builtin_robot),
         Key("rate", "float", doc="control rate (Hz); also the sensor and forecast rate",
             minimum=0.0, strict=True),
         Key("duration", "float", doc="controlled time (s)", minimum=0.0, strict=True),
@@ -431,7 +425,7 @@ METHOD = TableSchema(
 )
 
 TABLES: tuple[TableSchema, ...] = (
-    TOP, BASE, REFERENCE, FORECAST, SENSOR, SENSOR_IMU, SENSOR_FIXES, SENSOR_FAULT, PLANT,
+    TOP, ROBOT, BASE, REFERENCE, FORECAST, SENSOR, SENSOR_IMU, SENSOR_FIXES, SENSOR_FAULT, PLANT,
     PLANT_MODEL,
     INITIAL, PD, LIMITS, PID, TUNING, SWEEP, SWEEP_NOISE, WRENCH, MISMATCH, METHOD,
 )  # fmt: skip
