@@ -340,12 +340,17 @@ def test_bad_arm_messages_are_refused(robot, bad, words, caplog):
         assert stage.accept_arm(bad(later)) is good  # refused: the last good one stays
     assert stage.counts["bad_arm_message"] == 1
     assert words in caplog.text
+    assert stage.stopped.startswith("bad_arm_message") and words in stage.stopped
 
 
 def test_bad_arm_messages_that_persist_end_in_a_stop(robot):
+    """Without the stop on a bad message, refusals that persist end in a stale-data stop."""
     clock = FakeClock()
     bad = {i: _nan for i in range(4, 100)}
-    runtime, _, arm = make_runtime(robot, clock, arm=FakeArm(robot, clock, bad=bad), stale_arm=0.03)
+    runtime, _, arm = make_runtime(
+        robot, clock, arm=FakeArm(robot, clock, bad=bad), stale_arm=0.03,
+        stop_on_bad_message=False,
+    )  # fmt: skip
     summary = runtime.run(20 * P)
     _stopped_with(summary, "stale_arm", arm, robot)
     assert summary.safety["counts"]["bad_arm_message"] > 5

@@ -17,10 +17,14 @@ Each part implements one protocol:
   checks what comes in and limits what goes out; the interface just moves data.
 - ``ReferenceSource``: the world-frame end-effector reference over the horizon at run time tau.
 - ``Forecaster``: the base forecast over the horizon from the newest base sample.
+- ``StopInput``: anything that can ask for the controlled stop (a stop topic, a button, a
+  watchdog of another process), polled once per tick; ``StopFlag`` is one an adapter can set
+  from any thread (a ROS 2 subscription's callback).
 """
 
 from __future__ import annotations
 
+import threading
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -119,3 +123,32 @@ class Forecaster(Protocol):
         """Forecast base poses one period apart, for the ``horizon`` ticks after ``now`` (the
         tick's deadline, runtime clock), from ``sample``, the newest base sample."""
         ...
+
+
+class StopInput(Protocol):
+    """A stop input, polled by the runtime at the start of every tick."""
+
+    def poll(self) -> str | None:
+        """Why the arm must stop (a reason for the log and the summary), or None."""
+        ...
+
+
+class StopFlag:
+    """A ``StopInput`` set from any thread: ``trigger`` asks for the stop, latched until
+    ``clear``; the first reason is kept."""
+
+    def __init__(self) -> None:
+        self._lock = threading.Lock()
+        self._reason: str | None = None
+
+    def trigger(self, reason: str = "stop input") -> None:
+        with self._lock:
+            if self._reason is None:
+                self._reason = str(reason)
+
+    def clear(self) -> None:
+        with self._lock:
+            self._reason = None
+
+    def poll(self) -> str | None:
+        return self._reason

@@ -4,10 +4,10 @@ stage.
 A tick (deadline k, run time tau = k period):
 
 1. *base*: read the newest base sample; the safety stage accepts or refuses it;
-2. *arm*: read the newest joint state, accepted or refused likewise (its cost is counted with
-   ``send`` under ``arm``);
-3. *safety*: the watchdog measures the data's ages (recorded) and stops on stale data; a
-   pending stop request (``request_stop``) is applied;
+2. *arm*: read the newest joint state, accepted or refused likewise;
+3. *safety*: a pending stop request (``request_stop``, the stop signal) and the stop inputs
+   (``StopInput.poll``) are applied; the watchdog measures the data's ages (recorded) and stops
+   on stale data;
 4. *forecaster* (predictive controllers): the base forecast over the horizon from the newest
    base sample (``swell.runtime.forecasting``);
 5. *controller*: ``step`` on the arm state, the base measurement, the forecast and the
@@ -16,9 +16,11 @@ A tick (deadline k, run time tau = k period):
    stops the arm; the forecaster likewise;
 6. *safety*: the command within the limits, or the controlled stop
    (``swell.runtime.safety``);
-7. *arm*: send it; the input-to-command latency is the send time less the arrival of the newest
-   input the command was computed from;
-8. sleep until the next deadline (``swell.runtime.clock.DeadlineGrid``: absolute deadlines,
+7. *send*: send it to the arm; the input-to-command latency is the send time less the arrival
+   of the newest input the command was computed from;
+8. *gc*: every ``gc_interval`` seconds of ticks, a collection of Python's young generations
+   (below);
+9. sleep until the next deadline (``swell.runtime.clock.DeadlineGrid``: absolute deadlines,
    overruns counted, the grid kept).
 
 Steps 4-5 are skipped while stopped or before both base and arm data have arrived (the arm is
@@ -29,9 +31,24 @@ paths (``_prime``). Before the first tick, a base source or arm interface with a
 ``start(t0)`` method is told the first deadline (the simulated parts keep their time on the
 grid; a real interface may clear its buffers).
 
+Garbage collection. Python's cyclic collector runs when allocations pass a threshold, at any
+point of a tick, and a collection of the older generations walks every tracked object: a few
+milliseconds with numpy, SciPy and Pinocchio loaded, a skipped tick at 500 Hz. With
+``gc_control`` (the default) ``run`` collects everything once, moves the survivors (the
+libraries, the model, the rig) to the permanent generation (``gc.freeze``), disables the
+automatic collector, and collects the two young generations at a tick's end every
+``gc_interval`` s (their cost is the ``gc`` part); the state of the collector is restored at
+the end. Garbage in reference cycles that survives into the oldest generation during the run
+is collected only after it; the loop's own objects are freed by reference counting.
+
+Stop inputs. Besides ``request_stop`` (from code), the stop signal (default ``SIGUSR1``:
+``kill -USR1 PID``) and each ``StopInput`` (polled every tick) bring the arm to the controlled
+stop, latched: the run goes on holding the arm (``safety.reset()`` resumes). SIGINT and SIGTERM
+end the run (below).
+
 Ending. ``run(seconds)`` returns after the tick whose deadline is the last before ``seconds``,
-or at the tick boundary after ``stop()`` (from another thread, or SIGINT: ``run`` installs a
-SIGINT handler in the main thread for its duration; a second Ctrl-C raises
+or at the tick boundary after ``stop()`` (from another thread, or SIGINT or SIGTERM: ``run``
+installs their handlers in the main thread for its duration; a second Ctrl-C raises
 ``KeyboardInterrupt`` as usual). Either way the arm is sent the controlled stop's command once
 more (velocity interfaces keep the last command) and the ``RunSummary`` is returned. If a part
 raises (an interface failing), the arm is sent the controlled stop's command if it can be, and
@@ -41,16 +58,24 @@ the error propagates.
 from __future__ import annotations
 
 import copy
+import gc
 import logging
 import math
 import signal
 import threading
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 from swell.control.base import ArmState, Command, Controller
 from swell.errors import InvalidArgumentError
 from swell.runtime.clock import Clock, DeadlineGrid, MonotonicClock
-from swell.runtime.interfaces import ArmInterface, BaseSource, Forecaster, ReferenceSource
+from swell.runtime.interfaces import (
+    ArmInterface,
+    BaseSource,
+    Forecaster,
+    ReferenceSource,
+    StopInput,
+)
 from swell.runtime.safety import SafetyStage
 from swell.runtime.stats import RuntimeStats
 
@@ -81,6 +106,7 @@ class RunSummary:
         return {
             **self.stats,
             "safety": self.safety["counts"],
+            "refused": self.safety["refused"],
             "safety_first": self.safety["first"],
             "stopped_by": self.safety["stopped"],
             "ended": self.ended,
@@ -104,6 +130,11 @@ class Runtime:
         safety: the output stage (its period must be the controller's).
         forecaster: the base forecaster (required when ``controller.horizon`` > 0).
         clock: the clock (default: the wall clock).
+        stop_inputs: polled every tick; any that answers brings the arm to the controlled stop.
+        stop_signal: the signal that does the same (None: none).
+        gc_control: the collector frozen, disabled and run every ``gc_interval`` s
+            (module docstring).
+        gc_interval: s between the young generations' collections under ``gc_control``.
     """
 
     def __init__(
@@ -115,8 +146,16 @@ class Runtime:
         safety: SafetyStage,
         forecaster: Forecaster | None = None,
         clock: Clock | None = None,
+        stop_inputs: Sequence[StopInput] = (),
+        stop_signal: int | None = signal.SIGUSR1,
+        gc_control: bool = True,
+        gc_interval: float = 1.0,
     ) -> None:
         self.period = float(controller.dt)
+        if not (gc_interval > 0 and math.isfinite(gc_interval)):
+            raise InvalidArgumentError(
+                f"gc_interval must be > 0 s, got {gc_interval}", "gc_interval"
+            )
         if not math.isclose(safety.period, self.period, rel_tol=1e-9):
             raise InvalidArgumentError(
                 f"the safety stage's period {safety.period} s differs from the controller's "
@@ -142,6 +181,10 @@ class Runtime:
         self.safety = safety
         self.forecaster = forecaster
         self.clock = clock or MonotonicClock()
+        self.stop_inputs = tuple(stop_inputs)
+        self.stop_signal = stop_signal
+        self.gc_control = bool(gc_control)
+        self._gc_every = max(1, int(round(gc_interval / self.period)))
         self.stats = RuntimeStats(self.period)
         self._end: str | None = None
         self._stop_input: str | None = None
@@ -164,16 +207,8 @@ class Runtime:
         self._end = None
         self._prime()
         self.controller.reset()
-        handler_installed, previous = False, None
-        if threading.current_thread() is threading.main_thread():
-            previous = signal.getsignal(signal.SIGINT)
-
-            def on_sigint(signum, frame) -> None:
-                self.stop("SIGINT")
-                signal.signal(signal.SIGINT, previous)  # a second Ctrl-C interrupts at once
-
-            signal.signal(signal.SIGINT, on_sigint)
-            handler_installed = True
+        restore_signals = self._install_signals()
+        restore_gc = self._take_gc() if self.gc_control else None
         clock = self.clock
         grid = DeadlineGrid(self.period, clock.now())
         end = grid.t0 + seconds
@@ -193,8 +228,9 @@ class Runtime:
             self._final_hold_after_error()
             raise
         finally:
-            if handler_installed:
-                signal.signal(signal.SIGINT, previous)
+            restore_signals()
+            if restore_gc is not None:
+                restore_gc()
         self.stats.overruns, self.stats.skipped = grid.overruns, grid.skipped
         diagnostics = self.controller.diagnostics
         return RunSummary(
@@ -204,6 +240,49 @@ class Runtime:
             self.safety.report(),
             {name: int(getattr(diagnostics, name)) for name in _COUNTERS},
         )
+
+    def _install_signals(self) -> Callable[[], None]:
+        """SIGINT and SIGTERM end the run, the stop signal stops the arm (main thread only);
+        returns what restores the previous handlers."""
+        if threading.current_thread() is not threading.main_thread():
+            return lambda: None
+        previous = {}
+
+        def ending(signum, frame) -> None:
+            self.stop(signal.Signals(signum).name)
+            signal.signal(signum, previous[signum])  # a second one acts at once
+
+        def stopping(signum, frame) -> None:
+            self.request_stop(f"signal {signal.Signals(signum).name}")
+
+        handlers = {signal.SIGINT: ending, signal.SIGTERM: ending}
+        if self.stop_signal is not None:
+            handlers[self.stop_signal] = stopping
+        for signum, handler in handlers.items():
+            previous[signum] = signal.getsignal(signum)
+            signal.signal(signum, handler)
+
+        def restore() -> None:
+            for signum, handler in previous.items():
+                signal.signal(signum, handler)
+
+        return restore
+
+    @staticmethod
+    def _take_gc() -> Callable[[], None]:
+        """Collect, freeze and disable the collector (module docstring); returns what restores
+        it."""
+        enabled = gc.isenabled()
+        gc.collect()
+        gc.freeze()
+        gc.disable()
+
+        def restore() -> None:
+            gc.unfreeze()
+            if enabled:
+                gc.enable()
+
+        return restore
 
     def _prime(self) -> None:
         """One forecast and controller step on the first data, off the clock, its command not
@@ -260,6 +339,10 @@ class Runtime:
         if self._stop_input is not None:
             safety.request_stop(self._stop_input)
             self._stop_input = None
+        for stop_input in self.stop_inputs:
+            reason = stop_input.poll()
+            if reason is not None:
+                safety.request_stop(reason)
         base_age, arm_age = safety.watchdog(start)
         self.stats.ages(base_age, arm_age)
         t_watch = clock.now()
@@ -284,10 +367,14 @@ class Runtime:
             latency = sent - max(arrivals)
         self.stats.tick(jitter, latency)
         parts["base"].add(t_base - t)
-        parts["arm"].add((t_arm - t_base) + (sent - t_safe))
+        parts["arm"].add(t_arm - t_base)
         parts["forecaster"].add(forecast_cost)
         parts["controller"].add(controller_cost)
         parts["safety"].add((t_watch - t_arm) + (t_safe - t_ctrl))
+        parts["send"].add(sent - t_safe)
+        if self.gc_control and self.stats.ticks % self._gc_every == 0:
+            gc.collect(1)
+            parts["gc"].add(clock.now() - sent)
 
     def _compute(self, tau, deadline, base, arm) -> tuple[Command | None, float, float]:
         """The forecast and the controller's command (None if either raised: the safety stage

@@ -2,24 +2,32 @@
 and bad or missing data brings the arm to a controlled stop.
 
 Incoming data (``accept_arm``, ``accept_base``). A message is *refused* (kept out of the loop,
-counted under ``bad_arm_message`` / ``bad_base_message`` and logged) when:
+counted under ``bad_arm_message`` / ``bad_base_message`` and by reason in ``refused``, and
+logged with what was wrong) when:
 
-- arm: its joint names differ from the arm's (names and order), its arrays have the wrong
-  length, a position, velocity or effort is not finite, or its stamp is earlier than the last
-  accepted one (stamps going backwards: a reordered or replayed stream);
-- base: a pose, twist or acceleration value is not finite, or its stamp goes backwards.
+- arm: its joint count differs from the arm's (``count``), its joint names differ (names and
+  order: ``names``), an array has the wrong length (``shape``), a position, velocity or effort
+  is not finite (``nonfinite``);
+- base: a pose, twist or acceleration value is not finite (``nonfinite``);
+- both: its stamp is not finite (``nonfinite``), earlier than the last accepted one
+  (``out_of_order``: a reordered or replayed stream), or equal to it with different data
+  (``duplicate_stamp``: two messages claiming the same instant).
 
-A message with the stamp of the last accepted one is the same message read again: neither new
-nor refused. After a refusal the last accepted message stays the newest, so refusals that persist
-end, through the watchdog, in a stale-data stop.
+The very message last accepted (the same object, or equal data with the same stamp: a source
+read twice) is neither new nor refused. A refusal is a *controlled stop* (latched, as below):
+a driver that sends wrong names, NaN or reordered stamps is broken, and the controller must not
+run on its neighbours either. With ``SafetyConfig(stop_on_bad_message=False)`` refused messages
+are only dropped: the last accepted one stays the newest, so refusals that persist end, through
+the watchdog, in a stale-data stop.
 
 Watchdog (``watchdog``). Arm data older than ``stale_arm`` or base data older than
 ``stale_base`` (tick start minus the newest accepted stamp; from the run's first tick when
 nothing has arrived yet) stop the arm.
 
 Stops. A stale-data timeout, a controller raising (``controller_failed``), a command that is not
-finite, and a stop request (``request_stop``: a stop topic, a signal, a button) each switch to the
-*controlled stop*, latched until ``reset``:
+finite, a refused message (above), and a stop request (``request_stop``: a stop topic, a signal,
+a button; the runtime polls its ``StopInput`` parts each tick) each switch to the *controlled
+stop*, latched until ``reset``:
 
 - velocity level: zero joint velocity (``swell.control.validation.safe_velocity_command``, the
   controllers' own safe command);
@@ -27,8 +35,14 @@ finite, and a stop request (``request_stop``: a stop topic, a signal, a button) 
   against gravity and the base motion as last measured, tau = tau_g + tau_b (Eq. 5.8 at
   qd = qdd = 0; the formula of the torque controllers' safe command,
   ``swell.control.validation``), at the newest accepted joint position, clipped to the effort
-  limits; zero torque if no joint state was ever accepted. The external wrench term of the
-  Chapter 6 controllers is not included: the runtime does not know the wrench.
+  limits; zero torque if no joint state was ever accepted. It is recomputed at every tick from
+  the newest accepted base sample: tau_g with gravity in the base frame, R_world_base^T g (the
+  base attitude), and tau_b from the base's measured twist and acceleration (zero where the
+  sample has none), so the hold follows the base as it rolls and heaves. Not included: the
+  external wrench term of the Chapter 6 controllers (the runtime does not know the wrench: a
+  payload or contact force is not held), the arm's own velocity (qd = 0: the hold does not brake
+  a moving arm, the joint friction and the arm's brakes do), and base motion newer than the
+  newest accepted sample (after a stale-base stop the hold uses the last attitude).
 
 Limits on every command that goes out (``output``), each clip counted (ticks with a clip):
 
@@ -66,6 +80,8 @@ STOPS = ("stale_base", "stale_arm", "controller_error", "nonfinite_command", "st
 """Events that switch to the controlled stop."""
 REFUSALS = ("bad_arm_message", "bad_base_message")
 """Messages refused."""
+REASONS = ("count", "names", "shape", "nonfinite", "out_of_order", "duplicate_stamp")
+"""Why a message was refused (``refused`` counts per source and reason)."""
 CLIPS = ("clip_speed", "clip_position", "clip_torque")
 """Limits applied to a command."""
 EVENTS = STOPS + REFUSALS + CLIPS
@@ -78,10 +94,12 @@ class SafetyConfig:
     Attributes:
         stale_base: s, the oldest base data the controller may run on.
         stale_arm: s, the oldest arm data.
+        stop_on_bad_message: a refused message stops the arm (True), or is only dropped.
     """
 
     stale_base: float = 0.1
     stale_arm: float = 0.05
+    stop_on_bad_message: bool = True
 
     def __post_init__(self) -> None:
         for name in ("stale_base", "stale_arm"):
@@ -93,6 +111,42 @@ class SafetyConfig:
 def _first_nonfinite(x: np.ndarray) -> int:
     bad = np.flatnonzero(~np.isfinite(x))
     return int(bad[0]) if bad.size else -1
+
+
+def _stamp_fault(stamp: float, last: float | None) -> tuple[str, str] | None:
+    if not math.isfinite(stamp):
+        return "nonfinite", "non-finite stamp"
+    if last is None:
+        return None
+    if stamp < last:
+        return "out_of_order", f"its stamp goes backwards (the last accepted is {last:.6f} s)"
+    if stamp == last:
+        return "duplicate_stamp", "its stamp is the last accepted one's, with different data"
+    return None
+
+
+def _equal(a, b) -> bool:
+    if a is None or b is None:
+        return a is b
+    return np.array_equal(a, b)
+
+
+def _same_joint_data(a: JointState, b: JointState) -> bool:
+    return (
+        tuple(a.names) == tuple(b.names)
+        and _equal(a.q, b.q)
+        and _equal(a.dq, b.dq)
+        and _equal(a.effort, b.effort)
+    )
+
+
+def _same_base_data(a: BaseSample, b: BaseSample) -> bool:
+    ma, mb = a.measurement, b.measurement
+    return (
+        _equal(ma.T_world_base.homogeneous, mb.T_world_base.homogeneous)
+        and _equal(ma.twist_world, mb.twist_world)
+        and _equal(getattr(ma, "acceleration_world", None), getattr(mb, "acceleration_world", None))
+    )
 
 
 class SafetyStage:
@@ -131,6 +185,7 @@ class SafetyStage:
             )
         self.gravity_world = np.asarray(gravity_world, dtype=float)
         self.counts = dict.fromkeys(EVENTS, 0)
+        self.refused = {"arm": dict.fromkeys(REASONS, 0), "base": dict.fromkeys(REASONS, 0)}
         self.messages: dict[str, str] = {}  # the first message of each kind of event
         self.stopped: str | None = None
         self.arm: JointState | None = None
@@ -173,68 +228,76 @@ class SafetyStage:
     # ------------------------------------------------------------------ incoming data
     def accept_arm(self, msg: JointState | None) -> JointState | None:
         """Check an arm message; returns the newest accepted joint state (None: none yet)."""
-        if msg is None or (self.arm is not None and msg.stamp == self.arm.stamp):
-            return self.arm
+        last = self.arm
+        if msg is None or msg is last:
+            return last
+        if last is not None and msg.stamp == last.stamp and _same_joint_data(msg, last):
+            return last  # the same message read again
         fault = self._arm_fault(msg)
         if fault is not None:
-            self._event("bad_arm_message", f"refused an arm message stamped {msg.stamp:.6f} s: "
-                        f"{fault}")  # fmt: skip
-            return self.arm
+            self._refuse("arm", fault[0], f"refused an arm message stamped {msg.stamp:.6f} s: "
+                         f"{fault[1]}")  # fmt: skip
+            return last
         self.arm = msg
         return msg
 
-    def _arm_fault(self, msg: JointState) -> str | None:
+    def _refuse(self, source: str, reason: str, message: str) -> None:
+        self.refused[source][reason] += 1
+        kind = f"bad_{source}_message"
+        if self.config.stop_on_bad_message:
+            if self.stopped is None:
+                self.stopped = f"{kind}: {message}"
+        self._event(kind, message)
+
+    def _arm_fault(self, msg: JointState) -> tuple[str, str] | None:
         names = tuple(msg.names)
         if len(names) != self.nv:
-            return f"it names {len(names)} joints, the arm has {self.nv}"
+            return "count", f"it names {len(names)} joints, the arm has {self.nv}"
         if names != self.joint_names:
             wrong = [
                 i for i, (a, b) in enumerate(zip(names, self.joint_names, strict=True)) if a != b
             ]
             i = wrong[0]
-            return f"joint {i} is named {names[i]!r}, expected {self.joint_names[i]!r}"
+            return "names", f"joint {i} is named {names[i]!r}, expected {self.joint_names[i]!r}"
         for field_name in ("q", "dq", "effort"):
             value = getattr(msg, field_name)
             if value is None and field_name == "effort":
                 continue
             arr = np.asarray(value, dtype=float)
             if arr.shape != (self.nv,):
-                return f"{field_name} has shape {arr.shape}, expected ({self.nv},)"
+                return "shape", f"{field_name} has shape {arr.shape}, expected ({self.nv},)"
             i = _first_nonfinite(arr)
             if i >= 0:
-                return f"non-finite {field_name}[{i}] ({arr[i]})"
-        if not math.isfinite(msg.stamp):
-            return "non-finite stamp"
-        if self.arm is not None and msg.stamp < self.arm.stamp:
-            return f"its stamp goes backwards (the last accepted is {self.arm.stamp:.6f} s)"
-        return None
+                return "nonfinite", f"non-finite {field_name}[{i}] ({arr[i]})"
+        return _stamp_fault(msg.stamp, None if self.arm is None else self.arm.stamp)
 
     def accept_base(self, sample: BaseSample | None) -> BaseSample | None:
         """Check a base sample; returns the newest accepted one (None: none yet)."""
-        if sample is None or (self.base is not None and sample.stamp == self.base.stamp):
-            return self.base
+        last = self.base
+        if sample is None or sample is last:
+            return last
+        if last is not None and sample.stamp == last.stamp and _same_base_data(sample, last):
+            return last  # the same sample read again
         fault = self._base_fault(sample)
         if fault is not None:
-            self._event("bad_base_message", f"refused a base sample stamped "
-                        f"{sample.stamp:.6f} s: {fault}")  # fmt: skip
-            return self.base
+            self._refuse("base", fault[0], f"refused a base sample stamped {sample.stamp:.6f} s: "
+                         f"{fault[1]}")  # fmt: skip
+            return last
         self.base = sample
         return sample
 
-    def _base_fault(self, sample: BaseSample) -> str | None:
+    def _base_fault(self, sample: BaseSample) -> tuple[str, str] | None:
         m = sample.measurement
         T = m.T_world_base
         if _first_nonfinite(T.translation) >= 0 or _first_nonfinite(T.rotation.ravel()) >= 0:
-            return "non-finite pose"
+            return "nonfinite", "non-finite pose"
         for name in ("twist_world", "acceleration_world"):
             value = getattr(m, name, None)
             if value is not None and _first_nonfinite(np.asarray(value, dtype=float)) >= 0:
-                return f"non-finite {name}"
-        if not math.isfinite(sample.stamp):
-            return "non-finite stamp"
-        if self.base is not None and sample.stamp < self.base.stamp:
-            return f"its stamp goes backwards (the last accepted is {self.base.stamp:.6f} s)"
-        return None
+                return "nonfinite", f"non-finite {name}"
+        if sample.quaternion is not None and _first_nonfinite(sample.quaternion) >= 0:
+            return "nonfinite", "non-finite quaternion"
+        return _stamp_fault(sample.stamp, None if self.base is None else self.base.stamp)
 
     def watchdog(self, now: float) -> tuple[float | None, float | None]:
         """Stop on stale data; returns the ages (s) of the newest base and arm data (None:
@@ -369,5 +432,11 @@ class SafetyStage:
         )
 
     def report(self) -> dict:
-        """The counts, the first message of each kind, and the latched stop (None if none)."""
-        return {"counts": dict(self.counts), "first": dict(self.messages), "stopped": self.stopped}
+        """The counts, the refusals by source and reason, the first message of each kind, and
+        the latched stop (None if none)."""
+        return {
+            "counts": dict(self.counts),
+            "refused": {source: dict(reasons) for source, reasons in self.refused.items()},
+            "first": dict(self.messages),
+            "stopped": self.stopped,
+        }

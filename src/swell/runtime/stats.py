@@ -6,8 +6,8 @@
   input (base or arm data) it was computed from;
 - *data ages*: at the start of each tick, the age of the newest base and arm data (tick start
   minus the data's stamp);
-- *part costs*: the time each part of a tick took (base source, forecaster, controller, safety,
-  arm);
+- *part costs*: the time each part of a tick took (base source, arm read, safety, forecaster,
+  controller, send, and the garbage collections);
 - counts: ticks, overruns, skipped grid points (``swell.runtime.clock.DeadlineGrid``).
 
 Percentiles come from a ``LogHistogram``: fixed log-spaced bins, so memory does not grow with
@@ -31,8 +31,9 @@ RELATIVE_WIDTH = 0.01
 
 _LOG_STEP = math.log1p(RELATIVE_WIDTH)
 _BINS = int(math.ceil(math.log(HIGHEST / LOWEST) / _LOG_STEP)) + 1
-PARTS = ("base", "forecaster", "controller", "safety", "arm")
-"""The parts of a tick whose cost is measured, in the order they run."""
+PARTS = ("base", "arm", "safety", "forecaster", "controller", "send", "gc")
+"""The parts of a tick whose cost is measured, in the order they run (``safety``: the checks
+before the controller and the limits after it; ``gc``: only the ticks that collect)."""
 
 
 class LogHistogram:
