@@ -62,6 +62,17 @@ def test_an_overrun_is_counted_and_the_grid_kept(robot):
     assert summary.stats["ticks"] == 18
 
 
+@pytest.mark.parametrize(("slow", "ticks", "skipped"), [(19, 20, 0), (17, 18, 2)])
+def test_grid_points_past_the_end_are_not_skipped(robot, slow, ticks, skipped):
+    clock = FakeClock()
+    controller = FakeController(robot, clock, cost=0.1 * P)
+    controller.costs = {slow: 3.5 * P}  # overruns past the run's end (20 periods)
+    runtime, _, _ = make_runtime(robot, clock, controller, stale_base=1.0, stale_arm=1.0)
+    stats = runtime.run(20 * P).stats
+    assert (stats["ticks"], stats["overruns"], stats["skipped"]) == (ticks, 1, skipped)
+    assert stats["ticks"] + stats["skipped"] == 20  # every grid point of the run, once
+
+
 def test_grid_advance_rules():
     grid = DeadlineGrid(0.002, 10.0)
     assert not grid.advance(10.002)  # finished exactly at the next deadline: on time

@@ -216,11 +216,13 @@ class Runtime:
             start = getattr(part, "start", None)  # optional: parts that keep time on the grid
             if start is not None:
                 start(grid.t0)
+        last = -1  # the index of the last tick run
         try:
             while self._end is None and grid.deadline() < end - 1e-9:
                 deadline = grid.deadline()
                 clock.sleep_until(deadline)
                 start = clock.now()
+                last = grid.k
                 self._tick(grid.k * self.period, start, start - deadline)
                 grid.advance(clock.now())
             self._send(self.safety.hold("run ended"))
@@ -231,7 +233,11 @@ class Runtime:
             restore_signals()
             if restore_gc is not None:
                 restore_gc()
-        self.stats.overruns, self.stats.skipped = grid.overruns, grid.skipped
+        # grid points a last overrun passed over beyond the run's end (or after a stop) were
+        # never due: not skipped
+        due = math.ceil((end - grid.t0) / self.period - 1e-9) if self._end is None else last + 1
+        beyond = max(0, grid.k - max(due, last + 1))
+        self.stats.overruns, self.stats.skipped = grid.overruns, grid.skipped - beyond
         diagnostics = self.controller.diagnostics
         return RunSummary(
             "completed" if self._end is None else f"stopped: {self._end}",

@@ -16,6 +16,15 @@ departs from the offline one (``tests/test_runtime.py`` measures by how much). S
 times: the arm's state at tick k is stamped t0 + k period, the base measurement t0 + (k - d)
 period when the sensing is d periods late.
 
+Base sensing. With pose sensing (``[sensor] kind = "pose"``) the base source is the scenario's
+sensor sampled once per grid tick (``SimBase``). With ``kind = "imu_fixes"`` and the estimator
+(a method's ``sensing = "estimated"``) it is the live estimator (``SimEstimatedBase``, an
+``EstimatedBaseSource``): the simulator's IMU samples and pose fixes, at their own rates and
+latencies, are pushed into the source as they arrive (the streams of the offline loop, faults
+included), fused there by ``swell.estimate.ImuFusion``, and the estimate read at each tick, so
+the runtime runs the estimator as a real installation would. Raw ``imu_fixes`` sensing (no
+estimator) is the offline sensing sampled per tick, as pose sensing.
+
 Before the run, off the clock, the warm-up (the scenario's ``warmup``) feeds the forecaster
 the measured base, as the offline loop does. The simulation covers ``seconds`` of run time;
 past its end the world stops advancing, its data goes stale, and the watchdog stops the arm.
@@ -32,17 +41,20 @@ import pinocchio as pin
 from swell.control.acceleration import AccelerationReference
 from swell.control.base import Command, Controller, StaticForecast
 from swell.errors import InvalidArgumentError, ScenarioError
+from swell.estimate import ImuFusion
+from swell.runtime.estimated_source import EstimatedBaseSource
 from swell.runtime.forecasting import OnlineForecaster
 from swell.runtime.interfaces import BaseSample, JointState
 from swell.runtime.runtime import Runtime
 from swell.runtime.safety import SafetyConfig, SafetyStage
 from swell.sim.controllers import make_controller
-from swell.sim.loop import initial_configuration, sample_reference, sample_ticks
+from swell.sim.loop import _rows, initial_configuration, sample_reference, sample_ticks
 from swell.sim.plant import PlantSetup
 from swell.sim.scenario import MethodSpec, Scenario
-from swell.sim.sensing import build_sensing
+from swell.sim.sensing import EstimatedSensing, build_sensing, fusion_config
 
 _EPS = 1e-6  # of a period: a read at a deadline (to rounding) is on that tick
+_EPS_S = 1e-9  # s, tolerance of time comparisons on the sensor streams
 
 
 def choose_method(scenario: Scenario, name: str | None = None) -> MethodSpec:
@@ -177,6 +189,69 @@ class SimBase:
         return sample
 
 
+class SimEstimatedBase:
+    """The simulator's IMU and fix streams pushed into a live ``EstimatedBaseSource`` as they
+    arrive on the grid (module docstring): at grid tick k (absolute time t_k), every IMU sample
+    arrived by t_k and stamped by t_k - d dt, and every fix arrived by t_k; the estimate is read
+    at t_k - d dt, d = ``latency_steps``, as the offline loop's sensing reads it.
+
+    The estimator runs on the simulation's time base (the sensors' clock); ``clock_offset``
+    maps it onto the runtime's grid (tick k at t0 + k dt).
+    """
+
+    def __init__(self, world: SimWorld, sensing: EstimatedSensing, times: np.ndarray) -> None:
+        config = sensing.config
+        self.world = world
+        self.times = np.asarray(times, dtype=float)
+        self.latency_steps = int(sensing.latency_steps)
+        self.imu, self.fixes = sensing.imu, sensing.fixes
+        self.imu_latency = config.latency + config.imu.latency
+        self.source = EstimatedBaseSource(
+            ImuFusion(fusion_config(config)), sensing.imu_guard, sensing.fix_guard
+        )
+        self._next_imu = self._next_fix = 0
+
+    def start(self, t0: float) -> None:
+        self.world.start(t0)
+
+    def deliver(self, tick: int) -> float:
+        """Push what has arrived by tick ``tick`` (absolute index); the sensor time the
+        measurement describes."""
+        now = self.times[tick]
+        t_est = self.times[max(tick - self.latency_steps, 0)]
+        imu, fixes, source = self.imu, self.fixes, self.source
+        i, j = self._next_imu, self._next_fix
+        while (
+            i < len(imu.stamp)
+            and imu.arrival[i] <= now + _EPS_S
+            and (imu.arrival[i] - self.imu_latency <= t_est + _EPS_S)
+        ):
+            while j < len(fixes.stamp) and fixes.arrival[j] <= imu.arrival[i] + _EPS_S:
+                source.add_fix(fixes.stamp[j], fixes.position[j], fixes.quaternion[j],
+                               fixes.arrival[j])  # fmt: skip
+                j += 1
+            source.add_imu(imu.stamp[i], imu.angular_velocity[i], imu.specific_force[i],
+                           imu.arrival[i])  # fmt: skip
+            i += 1
+        while j < len(fixes.stamp) and fixes.arrival[j] <= now + _EPS_S:
+            source.add_fix(fixes.stamp[j], fixes.position[j], fixes.quaternion[j],
+                           fixes.arrival[j])  # fmt: skip
+            j += 1
+        self._next_imu, self._next_fix = i, j
+        return t_est
+
+    def measure(self, tick: int) -> BaseSample | None:
+        """The estimate at absolute tick ``tick`` (on the simulation's time base)."""
+        return self.source.read_at(self.deliver(tick))
+
+    def read(self) -> BaseSample | None:
+        world = self.world
+        k = world.sync()
+        # tick first + k of the simulation is at t0 + k dt on the runtime's clock
+        self.source.clock_offset = world.t0 - self.times[world.first]
+        return self.measure(world.first + k)
+
+
 class SampledReference:
     """The scenario's reference sampled on the grid (a ``ReferenceSource``)."""
 
@@ -219,7 +294,7 @@ class SimRig:
     controller: Controller
     world: SimWorld
     arm: SimArm
-    base: SimBase
+    base: SimBase | SimEstimatedBase
     reference: SampledReference
     forecaster: object | None
     clock: object
@@ -274,7 +349,10 @@ def build_sim(
         q0 = initial_configuration(robot, T_world_base0, ref[0][0], ref[1][0])
     plant = config.plant.build(PlantSetup(robot, dt, q0, runner.base, t_start, n_steps))
     truth = plant.base_truth(ticks, n_warm)
-    sensing = build_sensing(config.sensor, truth, runner.base, times, dt, n_warm)
+    # the sensing over the offline loop's span (its streams' lengths decide their noise draws)
+    span = n_warm + config.steps + horizon + 1
+    sensing = build_sensing(config.sensor, _rows(truth, 0, span), runner.base, times[:span], dt,
+                            n_warm)  # fmt: skip
     true_poses = [pin.SE3(R, p) for R, p in zip(ticks.rotation, ticks.position, strict=True)]
     world = SimWorld(clock, dt, plant, sensing, n_warm, n_steps - 1, true_poses, robot, ref[0])
     forecaster = None
@@ -282,11 +360,22 @@ def build_sim(
         forecaster = PerfectSimForecast(world, ticks.position[n_warm:], ticks.rotation[n_warm:])
     elif horizon > 0:
         forecaster = OnlineForecaster(runner.forecaster(), dt)
+    live = isinstance(sensing, EstimatedSensing)
+    base = SimEstimatedBase(world, sensing, times) if live else SimBase(world)
     for k in range(n_warm):  # the warm-up, off the clock (an estimator runs through it too)
-        measured = sensing.measure(k).T_world_base
+        if live:
+            sample = base.measure(k)
+            if sample is None:  # the estimator has not started: the first fix held
+                position, quaternion = sensing.fixes.position[0], sensing.fixes.quaternion[0]
+            else:
+                position = sample.measurement.T_world_base.translation
+                quaternion = sample.attitude()
+        else:
+            position = sensing.measure(k).T_world_base.translation
+            quaternion = sensing.quaternion(k)
         if isinstance(forecaster, OnlineForecaster):
-            forecaster.forecaster.update(measured.translation, sensing.quaternion(k))
+            forecaster.forecaster.update(position, quaternion)
     return SimRig(
-        scenario, spec, controller, world, SimArm(world), SimBase(world),
-        SampledReference(*ref, dt), forecaster, clock,
+        scenario, spec, controller, world, SimArm(world), base, SampledReference(*ref, dt),
+        forecaster, clock,
     )  # fmt: skip
