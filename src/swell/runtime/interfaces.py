@@ -117,7 +117,8 @@ class ReferenceSource(Protocol):
 
 
 class Forecaster(Protocol):
-    """The base forecast a predictive controller needs."""
+    """The base forecast a predictive controller needs (an online forecaster also has
+    ``observe(sample)``, which the runtime's warm-up feeds)."""
 
     def forecast(self, sample: BaseSample, now: float, horizon: int) -> BaseForecast:
         """Forecast base poses one period apart, for the ``horizon`` ticks after ``now`` (the

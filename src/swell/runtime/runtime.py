@@ -26,6 +26,11 @@ A tick (deadline k, run time tau = k period):
 Steps 4-5 are skipped while stopped or before both base and arm data have arrived (the arm is
 then sent the controlled stop's command: zero velocity, or gravity compensation).
 
+Warm-up. With ``warmup`` > 0 the first ``warmup`` seconds of ticks feed the forecaster the base
+samples (``observe``) and hold the arm (the controlled stop's command, status "warm-up", not a
+latched stop): a forecaster needs a window of base motion before its forecasts mean anything.
+Run time tau (the reference's) starts at 0 when the warm-up ends.
+
 Starting. Off the clock, one forecast and controller step on the first data primes the code
 paths (``_prime``). Before the first tick, a base source or arm interface with a
 ``start(t0)`` method is told the first deadline (the simulated parts keep their time on the
@@ -135,6 +140,7 @@ class Runtime:
         gc_control: the collector frozen, disabled and run every ``gc_interval`` s
             (module docstring).
         gc_interval: s between the young generations' collections under ``gc_control``.
+        warmup: s of ticks that only feed the forecaster, the arm held (module docstring).
     """
 
     def __init__(
@@ -150,6 +156,7 @@ class Runtime:
         stop_signal: int | None = signal.SIGUSR1,
         gc_control: bool = True,
         gc_interval: float = 1.0,
+        warmup: float = 0.0,
     ) -> None:
         self.period = float(controller.dt)
         if not (gc_interval > 0 and math.isfinite(gc_interval)):
@@ -181,6 +188,9 @@ class Runtime:
         self.safety = safety
         self.forecaster = forecaster
         self.clock = clock or MonotonicClock()
+        if not (warmup >= 0 and math.isfinite(warmup)):
+            raise InvalidArgumentError(f"warmup must be >= 0 s, got {warmup}", "warmup")
+        self.warmup_ticks = int(math.ceil(warmup / self.period - 1e-9))
         self.stop_inputs = tuple(stop_inputs)
         self.stop_signal = stop_signal
         self.gc_control = bool(gc_control)
@@ -223,7 +233,7 @@ class Runtime:
                 clock.sleep_until(deadline)
                 start = clock.now()
                 last = grid.k
-                self._tick(grid.k * self.period, start, start - deadline)
+                self._tick(grid.k, start, start - deadline)
                 grid.advance(clock.now())
             self._send(self.safety.hold("run ended"))
         except BaseException:
@@ -335,8 +345,9 @@ class Runtime:
         self._arrivals[key] = (stamp, arrival)
         return arrival
 
-    def _tick(self, tau: float, start: float, jitter: float) -> None:
+    def _tick(self, k: int, start: float, jitter: float) -> None:
         clock, safety, parts = self.clock, self.safety, self.stats.parts
+        tau = (k - self.warmup_ticks) * self.period
         t = clock.now()
         base = safety.accept_base(self.base.read())
         t_base = clock.now()
@@ -353,13 +364,21 @@ class Runtime:
         self.stats.ages(base_age, arm_age)
         t_watch = clock.now()
         command, forecast_cost, controller_cost = None, 0.0, 0.0
-        if safety.stopped is None and base is not None and arm is not None:
+        warming = k < self.warmup_ticks
+        if warming and base is not None:
+            observe = getattr(self.forecaster, "observe", None)  # optional: an online one's
+            if observe is not None:
+                observe(base)
+            forecast_cost = clock.now() - t_watch
+        elif safety.stopped is None and base is not None and arm is not None:
             # the forecast is for the ticks after this tick's deadline (the grid), not its
             # actual start: a late wake-up must not shift the forecast's leads
             deadline = start - jitter
             command, forecast_cost, controller_cost = self._compute(tau, deadline, base, arm)
         t_ctrl = clock.now()
-        out = safety.output(command)
+        out = (
+            safety.hold("warm-up") if warming and safety.stopped is None else safety.output(command)
+        )
         t_safe = clock.now()
         self._send(out)
         sent = clock.now()
