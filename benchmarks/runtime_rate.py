@@ -1,22 +1,37 @@
 """The runtime at 500 Hz: PEEC L = 10 on Sawyer (ch4_unconstrained's ``peec_L10``) against the
-simulator, on the wall clock, for N seconds (default 20).
+simulator, on the wall clock.
 
-Prints and writes (``--json FILE``) the overrun fraction, the jitter and input-to-command latency
-percentiles, the data ages, and the cost of each part of a tick (base source, forecaster,
-controller, safety, arm) as p50 microseconds and as a share of the period. The target
-(issue 12): fewer than 1% of ticks overrun on a 2-core machine. The simulated base source and
-arm include the simulator's own work (the plant step, the sensing, the tracking-error record),
-which a real interface would not have.
+Prints and writes (``--json FILE``) for each variant: the overrun fraction and the overruns'
+causes (a tick whose own work took a period, ``long_tick``, or one that started so late that it
+could not finish in time, ``late_start``: the scheduler running something else), the jitter
+(sleep until the deadline: tick start minus deadline), a tick's work, the input-to-command
+latency, and the cost of each part of a tick (base source, arm read, safety, forecaster,
+controller, send, garbage collection) as p50 / p99 microseconds. The target (issue 12): fewer
+than 1% of ticks overrun on a 2-core machine. The simulated base source and arm include the
+simulator's own work (the plant step, the sensing, the tracking-error record), which a real
+interface would not have.
 
-    PYTHONPATH=src python benchmarks/runtime_rate.py --seconds 20 --json runtime_rate.json
-    PYTHONPATH=src python benchmarks/runtime_rate.py --fifo 10   # real-time scheduling
+Variants, run in the same process, alternating in rounds so that a change in the machine's
+load falls on all of them alike (``--rounds`` rounds of ``--seconds`` each):
+
+- ``--gc both``: the runtime's garbage-collector control (``Runtime(gc_control=True)``: frozen,
+  disabled, young generations collected once a second) against Python's automatic collector;
+- ``--nice N,M,...``: the process's nice values (negative ones need the privilege), each a
+  variant;
+- ``--fifo P``: SCHED_FIFO at priority P for every variant.
+
+    PYTHONPATH=src python benchmarks/runtime_rate.py --seconds 10 --rounds 3 --gc both --nice 0,-10
+    PYTHONPATH=src python benchmarks/runtime_rate.py --seconds 20 --fifo 10
 """
 
 from __future__ import annotations
 
 import argparse
+import gc
 import json
+import os
 import platform
+import time
 from pathlib import Path
 
 from threadpoolctl import threadpool_limits
@@ -24,82 +39,194 @@ from threadpoolctl import threadpool_limits
 from swell.runtime.clock import MonotonicClock
 from swell.runtime.priority import request_fifo
 from swell.runtime.sim import build_sim
-from swell.runtime.stats import PARTS
+from swell.runtime.stats import PARTS, LogHistogram
 from swell.sim.scenario import load_scenario
+
+
+class CollectorPauses:
+    """Python's collections during a run (``gc.callbacks``): how many, and their durations
+    (``skip_full``: the first full collection is not counted: the gc control's, before the
+    first tick)."""
+
+    def __init__(self, skip_full: bool) -> None:
+        self.pauses = LogHistogram()
+        self.by_generation = [0, 0, 0]
+        self._start = 0.0
+        self._skip = skip_full
+
+    def __call__(self, phase: str, info: dict) -> None:
+        if phase == "start":
+            self._start = time.perf_counter()
+        elif self._skip and info["generation"] == 2:
+            self._skip = False
+        else:
+            self.pauses.add(time.perf_counter() - self._start)
+            self.by_generation[info["generation"]] += 1
+
+
+def one_run(scenario, method: str, rate: float, seconds: float, gc_control: bool) -> dict:
+    """One run of ``seconds``; its stats JSON with the tracking error and the collector's
+    pauses."""
+    rig = build_sim(scenario, MonotonicClock(), method=method, rate=rate, seconds=seconds)
+    runtime = rig.runtime()
+    runtime.gc_control = gc_control
+    pauses = CollectorPauses(skip_full=gc_control)
+    gc.callbacks.append(pauses)
+    try:
+        summary = runtime.run(seconds)
+    finally:
+        gc.callbacks.remove(pauses)
+    out = summary.as_dict()
+    out["_pauses"] = pauses
+    out["mean_position_error_mm"] = 1e3 * rig.world.mean_error(rig.scenario.skip)
+    out["_histograms"] = runtime.stats  # merged across rounds below
+    return out
+
+
+def merge(runs: list[dict]) -> dict:
+    """The rounds of one variant as one run: counts summed, histograms merged."""
+    stats = [run.pop("_histograms") for run in runs]
+    pauses = [run.pop("_pauses") for run in runs]
+    for other in pauses[1:]:
+        _add(pauses[0].pauses, other.pauses)
+        pairs = zip(pauses[0].by_generation, other.by_generation, strict=True)
+        pauses[0].by_generation = [a + b for a, b in pairs]
+    total = stats[0]
+    for other in stats[1:]:
+        for name in ("jitter", "work", "latency", "base_age", "arm_age"):
+            _add(getattr(total, name), getattr(other, name))
+        for part in PARTS:
+            _add(total.parts[part], other.parts[part])
+        total.ticks += other.ticks
+        total.overruns += other.overruns
+        total.skipped += other.skipped
+        for cause, n in other.overrun_causes.items():
+            total.overrun_causes[cause] += n
+    out = total.as_dict()
+    out["rounds"] = [
+        {k: run[k] for k in ("ticks", "overruns", "overrun_fraction", "ended")} for run in runs
+    ]
+    out["safety"] = {k: sum(run["safety"][k] for run in runs) for k in runs[0]["safety"]}
+    out["mean_position_error_mm"] = sum(r["mean_position_error_mm"] for r in runs) / len(runs)
+    out["collections"] = {
+        "by_generation": pauses[0].by_generation,
+        "pause_us": pauses[0].pauses.summary(1e6),
+    }
+    return out
+
+
+def _add(h: LogHistogram, other: LogHistogram) -> None:
+    h.counts += other.counts
+    h.n += other.n
+    h.max = max(h.max, other.max)
+
+
+def report(name: str, result: dict, period_us: float) -> None:
+    causes = result["overrun_causes"]
+    print(
+        f"[{name}] {result['ticks']} ticks, {result['overruns']} overruns "
+        f"({100 * result['overrun_fraction']:.2f}%: {causes['long_tick']} long ticks, "
+        f"{causes['late_start']} late starts), {result['skipped']} skipped; per round "
+        + ", ".join(f"{100 * r['overrun_fraction']:.2f}%" for r in result["rounds"])
+    )
+    for key, label in (("jitter_us", "jitter"), ("work_us", "tick work"),
+                       ("latency_us", "latency")):  # fmt: skip
+        s = result[key]
+        print(f"  {label:<11} p50 {s['p50']:8.1f}  p99 {s['p99']:8.1f}  max {s['max']:8.1f} us")
+    total = 0.0
+    for part in PARTS:
+        s = result["part_us"][part]
+        if s["p50"] is None:
+            print(f"  {part:<11} (not run)")
+            continue
+        share = s["p50"] / period_us if part != "gc" else 0.0
+        total += share
+        print(
+            f"  {part:<11} p50 {s['p50']:7.1f} us ({100 * share:4.1f}% of the period)  "
+            f"p99 {s['p99']:7.1f} us  max {s['max']:8.1f} us"
+        )
+    c = result["collections"]
+    if sum(c["by_generation"]):
+        p = c["pause_us"]
+        print(
+            f"  collections {c['by_generation']} (generations 0/1/2): pause p50 {p['p50']:.1f}"
+            f"  p99 {p['p99']:.1f}  max {p['max']:.1f} us"
+        )
+    print(
+        f"  sum of p50s (gc aside: {'once a second' if 'control' in name else 'none'}): "
+        f"{100 * total:.1f}% of the {period_us:.0f} us period; tracking "
+        f"{result['mean_position_error_mm']:.3f} mm; safety events: "
+        f"{ {k: v for k, v in result['safety'].items() if v} or 'none' }"
+    )
+
+
+def _name(gc_control: bool, nice: int | None) -> str:
+    name = "gc control" if gc_control else "python gc"
+    return name if nice is None else f"{name}, nice {nice}"
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--seconds", type=float, default=20.0)
+    parser.add_argument("--seconds", type=float, default=20.0, help="s per round")
+    parser.add_argument("--rounds", type=int, default=1)
     parser.add_argument("--rate", type=float, default=500.0)
     parser.add_argument("--scenario", default="ch4_unconstrained")
     parser.add_argument("--method", default="peec_L10")
+    parser.add_argument(
+        "--gc",
+        choices=("on", "off", "both"),
+        default="on",
+        help="the runtime's collector control (on), Python's (off), or both",
+    )
+    parser.add_argument("--nice", default="", help="nice values, comma-separated (variants)")
     parser.add_argument("--json", type=Path, default=None)
     parser.add_argument(
         "--fifo", type=int, default=0, help="run under SCHED_FIFO at this priority (0: no)"
     )
     args = parser.parse_args()
     refused = request_fifo(args.fifo) if args.fifo else "not asked"
-
+    gcs = {"on": [True], "off": [False], "both": [True, False]}[args.gc]
+    nices = [int(v) for v in args.nice.split(",") if v.strip()] or [None]
+    variants = [(g, n) for n in nices for g in gcs]
+    scenario = load_scenario(args.scenario)
+    runs: dict[tuple, list[dict]] = {v: [] for v in variants}
+    started = time.strftime("%Y-%m-%d %H:%M:%S UTC", time.gmtime())
+    load_before = os.getloadavg()
+    refusals = {}
     with threadpool_limits(limits=1):  # one BLAS thread: the loop is one thread
-        rig = build_sim(
-            load_scenario(args.scenario),
-            MonotonicClock(),
-            method=args.method,
-            rate=args.rate,
-            seconds=args.seconds,
-        )
-        summary = rig.runtime().run(args.seconds)
-    stats = summary.as_dict()
+        for _ in range(args.rounds):
+            for gc_control, nice in variants:
+                if nice is not None:
+                    try:
+                        os.setpriority(os.PRIO_PROCESS, 0, nice)
+                    except OSError as exc:
+                        refusals[nice] = str(exc)
+                runs[gc_control, nice].append(
+                    one_run(scenario, args.method, args.rate, args.seconds, gc_control)
+                )
     period_us = 1e6 / args.rate
-    parts = {
-        name: {
-            "p50_us": stats["part_us"][name]["p50"],
-            "p99_us": stats["part_us"][name]["p99"],
-            "share_of_period": stats["part_us"][name]["p50"] / period_us,
-        }
-        for name in PARTS
-    }
     result = {
         "scenario": args.scenario,
         "method": args.method,
         "rate_hz": args.rate,
-        "seconds": args.seconds,
+        "seconds_per_round": args.seconds,
+        "rounds": args.rounds,
         "sched_fifo": args.fifo if refused is None else f"no: {refused}",
-        "machine": {"python": platform.python_version(), "cpu": platform.processor()},
-        "ticks": stats["ticks"],
-        "overruns": stats["overruns"],
-        "overrun_fraction": stats["overrun_fraction"],
-        "skipped": stats["skipped"],
-        "jitter_us": stats["jitter_us"],
-        "latency_us": stats["latency_us"],
-        "data_age_ms": stats["data_age_ms"],
-        "parts": parts,
-        "safety": stats["safety"],
-        "ended": stats["ended"],
-        "mean_position_error_mm": 1e3 * rig.world.mean_error(rig.scenario.skip),
+        "nice_refused": refusals,
+        "started": started,
+        "load_average_before": load_before,
+        "load_average_after": os.getloadavg(),
+        "machine": {"python": platform.python_version(), "cpus": os.cpu_count()},
+        "variants": {_name(*v): merge(runs[v]) for v in variants},
     }
     print(
-        f"{args.method} on {args.scenario} at {args.rate:g} Hz for {args.seconds:g} s "
-        f"(SCHED_FIFO: {result['sched_fifo']}): "
-        f"{result['ticks']} ticks, {result['overruns']} overruns "
-        f"({100 * result['overrun_fraction']:.2f}%), {result['skipped']} skipped"
+        f"{args.method} on {args.scenario} at {args.rate:g} Hz, {args.rounds} x {args.seconds:g} s "
+        f"per variant (SCHED_FIFO: {result['sched_fifo']}); started {started}, "
+        f"load average {load_before[0]:.1f} -> {result['load_average_after'][0]:.1f} on "
+        f"{os.cpu_count()} CPUs"
     )
-    for key in ("jitter_us", "latency_us"):
-        s = result[key]
-        print(f"  {key:<11} p50 {s['p50']:8.1f}  p99 {s['p99']:8.1f}  max {s['max']:8.1f}")
-    total = 0.0
-    for name, part in parts.items():
-        total += part["share_of_period"]
-        print(
-            f"  {name:<11} p50 {part['p50_us']:7.1f} us ({100 * part['share_of_period']:4.1f}% "
-            f"of the period)  p99 {part['p99_us']:7.1f} us"
-        )
-    print(f"  sum of p50s: {100 * total:.1f}% of the {period_us:.0f} us period")
-    events = {k: v for k, v in result["safety"].items() if v}
-    print(
-        f"  safety events: {events or 'none'}; tracking {result['mean_position_error_mm']:.3f} mm"
-    )
+    for name, variant in result["variants"].items():
+        report(name, variant, period_us)
     if args.json is not None:
         args.json.write_text(json.dumps(result, indent=2) + "\n")
         print(f"wrote {args.json}")

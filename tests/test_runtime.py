@@ -60,6 +60,17 @@ def test_an_overrun_is_counted_and_the_grid_kept(robot):
     grid = np.concatenate((np.arange(6), np.arange(8, 20))) * P
     np.testing.assert_allclose(starts, grid, atol=1e-9)
     assert summary.stats["ticks"] == 18
+    assert summary.stats["overrun_causes"] == {"long_tick": 1, "late_start": 0}
+
+
+def test_an_overrun_from_a_late_wake_up_is_told_apart(robot):
+    clock = FakeClock(wake_delay=0.6 * P)  # the scheduler wakes the loop 0.6 periods late
+    controller = FakeController(robot, clock, cost=0.5 * P)
+    runtime, _, _ = make_runtime(robot, clock, controller, stale_base=1.0, stale_arm=1.0)
+    stats = runtime.run(20 * P).stats
+    assert stats["overruns"] > 0
+    assert stats["overrun_causes"] == {"long_tick": 0, "late_start": stats["overruns"]}
+    assert stats["work_us"]["max"] == pytest.approx(0.5 * P * 1e6)
 
 
 @pytest.mark.parametrize(("slow", "ticks", "skipped"), [(19, 20, 0), (17, 18, 2)])

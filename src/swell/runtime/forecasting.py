@@ -88,7 +88,9 @@ class OnlineForecaster:
             return
         period = self.period
         n = math.floor((s - self.last_stamp) / period + _EPS)
-        if n >= 1:
+        if n == 1 and abs(self.last_stamp + period - s) <= _EPS * period:
+            self._feed(self.last_stamp + period, p, q)  # the usual tick: the next grid point
+        elif n >= 1:
             first = 1
             if n > self.max_fill:
                 self.gaps += 1

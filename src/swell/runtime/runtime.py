@@ -234,7 +234,12 @@ class Runtime:
                 start = clock.now()
                 last = grid.k
                 self._tick(grid.k, start, start - deadline)
-                grid.advance(clock.now())
+                finished = clock.now()
+                self.stats.work.add(finished - start)
+                if grid.advance(finished):
+                    # the tick's own work took a period, or it started too late to finish
+                    self.stats.overrun_causes["long_tick" if finished - start > self.period
+                                              else "late_start"] += 1  # fmt: skip
             self._send(self.safety.hold("run ended"))
         except BaseException:
             self._final_hold_after_error()

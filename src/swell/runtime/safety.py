@@ -109,6 +109,10 @@ class SafetyConfig:
 
 
 def _first_nonfinite(x: np.ndarray) -> int:
+    """The index of the first non-finite value of the 1-D ``x``, or -1 (the fast path: the dot
+    product of finite values is finite unless they pass 1e154, then checked one by one)."""
+    if math.isfinite(x @ x):
+        return -1
     bad = np.flatnonzero(~np.isfinite(x))
     return int(bad[0]) if bad.size else -1
 
@@ -289,7 +293,7 @@ class SafetyStage:
     def _base_fault(self, sample: BaseSample) -> tuple[str, str] | None:
         m = sample.measurement
         T = m.T_world_base
-        if _first_nonfinite(T.translation) >= 0 or _first_nonfinite(T.rotation.ravel()) >= 0:
+        if _first_nonfinite(T.homogeneous.ravel()) >= 0:
             return "nonfinite", "non-finite pose"
         for name in ("twist_world", "acceleration_world"):
             value = getattr(m, name, None)
@@ -349,7 +353,7 @@ class SafetyStage:
         v = np.asarray(command.joint_velocity, dtype=float)
         limit = robot.velocity_limit
         clipped = False
-        if np.any(np.abs(v) > limit):
+        if (np.abs(v) > limit).any():
             self._event("clip_speed", f"joint velocity {np.round(v, 4).tolist()} beyond the "
                         f"speed limits {np.round(limit, 4).tolist()} rad/s")  # fmt: skip
             v = np.clip(v, -limit, limit)
@@ -358,7 +362,7 @@ class SafetyStage:
             q = np.asarray(self.arm.q, dtype=float)
             hi = np.maximum((robot.upper - q) / self.period, 0.0)
             lo = np.minimum((robot.lower - q) / self.period, 0.0)
-            if np.any(v > hi) or np.any(v < lo):
+            if (v > hi).any() or (v < lo).any():
                 i = int(np.flatnonzero((v > hi) | (v < lo))[0])
                 self._event("clip_position", f"joint {i} at {q[i]:.4f} rad commanded "
                             f"{v[i]:.4f} rad/s would pass its limits [{robot.lower[i]:.4f}, "
@@ -380,14 +384,14 @@ class SafetyStage:
                 hold = self._gravity_hold()
                 cut = np.where(above, np.minimum(tau, hold), tau)
                 cut = np.where(below, np.maximum(cut, hold), cut)
-                if np.any(cut != tau):
+                if (cut != tau).any():
                     i = int(np.flatnonzero(cut != tau)[0])
                     self._event("clip_position", f"joint {i} at {q[i]:.4f} rad (moving "
                                 f"{dq[i]:.4f} rad/s) is past its limits [{robot.lower[i]:.4f}, "
                                 f"{robot.upper[i]:.4f}]: torque cut to what holds it")  # fmt: skip
                     tau, clipped = cut, True
         limit = robot.effort_limit
-        if np.any(np.abs(tau) > limit):
+        if (np.abs(tau) > limit).any():
             i = int(np.flatnonzero(np.abs(tau) > limit)[0])
             self._event("clip_torque", f"joint {i} torque {tau[i]:.3f} N m beyond its limit "
                         f"{limit[i]:.3f} N m")  # fmt: skip

@@ -8,7 +8,11 @@
   minus the data's stamp);
 - *part costs*: the time each part of a tick took (base source, arm read, safety, forecaster,
   controller, send, and the garbage collections);
-- counts: ticks, overruns, skipped grid points (``swell.runtime.clock.DeadlineGrid``).
+- *work*: a tick's start to its end (its parts and the clock reads between them);
+- counts: ticks, overruns, skipped grid points (``swell.runtime.clock.DeadlineGrid``), and the
+  overruns by cause: ``long_tick`` (the tick's own work took more than a period) or
+  ``late_start`` (it started so late after its deadline, the scheduler running something else,
+  that its work, shorter than a period, ended past the next one).
 
 Percentiles come from a ``LogHistogram``: fixed log-spaced bins, so memory does not grow with
 the run and the p50 and p99 are exact to the bin width (``RELATIVE_WIDTH``, 1%); the maximum and
@@ -90,6 +94,10 @@ class RuntimeStats:
     overruns: int = 0
     skipped: int = 0
     jitter: LogHistogram = field(default_factory=LogHistogram)
+    work: LogHistogram = field(default_factory=LogHistogram)
+    overrun_causes: dict[str, int] = field(
+        default_factory=lambda: {"long_tick": 0, "late_start": 0}
+    )
     latency: LogHistogram = field(default_factory=LogHistogram)
     base_age: LogHistogram = field(default_factory=LogHistogram)
     arm_age: LogHistogram = field(default_factory=LogHistogram)
@@ -113,15 +121,18 @@ class RuntimeStats:
 
     def as_dict(self) -> dict:
         """The stats JSON: ``ticks``, ``overruns``, ``skipped``, ``overrun_fraction``,
-        ``jitter_us`` and ``latency_us`` {p50, p99, max}, ``data_age_ms`` {base, arm} of
-        {p50, p99, max}, ``part_us`` {part: {p50, p99, max}} and ``period_s``."""
+        ``overrun_causes``; ``jitter_us``, ``work_us`` and ``latency_us`` {p50, p99, max};
+        ``data_age_ms`` {base, arm} of {p50, p99, max}; ``part_us`` {part: {p50, p99, max}};
+        ``period_s``."""
         return {
             "period_s": self.period,
             "ticks": self.ticks,
             "overruns": self.overruns,
             "skipped": self.skipped,
             "overrun_fraction": self.overruns / self.ticks if self.ticks else 0.0,
+            "overrun_causes": dict(self.overrun_causes),
             "jitter_us": self.jitter.summary(1e6),
+            "work_us": self.work.summary(1e6),
             "latency_us": self.latency.summary(1e6),
             "data_age_ms": {
                 "base": self.base_age.summary(1e3),
