@@ -18,6 +18,8 @@ load falls on all of them alike (``--rounds`` rounds of ``--seconds`` each):
   disabled, young generations collected once a second) against Python's automatic collector;
 - ``--nice N,M,...``: the process's nice values (negative ones need the privilege), each a
   variant;
+- ``--spin S,T,...``: the wall clock's spin before each deadline (s; 0: sleep only), each a
+  variant;
 - ``--fifo P``: SCHED_FIFO at priority P for every variant.
 
     PYTHONPATH=src python benchmarks/runtime_rate.py --seconds 10 --rounds 3 --gc both --nice 0,-10
@@ -53,21 +55,24 @@ class CollectorPauses:
         self.by_generation = [0, 0, 0]
         self._start = 0.0
         self._skip = skip_full
+        self.full_pause: float | None = None  # s, the skipped one: what a full one costs
 
     def __call__(self, phase: str, info: dict) -> None:
         if phase == "start":
             self._start = time.perf_counter()
         elif self._skip and info["generation"] == 2:
             self._skip = False
+            self.full_pause = time.perf_counter() - self._start
         else:
             self.pauses.add(time.perf_counter() - self._start)
             self.by_generation[info["generation"]] += 1
 
 
-def one_run(scenario, method: str, rate: float, seconds: float, gc_control: bool) -> dict:
+def one_run(scenario, method, rate, seconds, gc_control: bool, spin: float | None) -> dict:
     """One run of ``seconds``; its stats JSON with the tracking error and the collector's
     pauses."""
-    rig = build_sim(scenario, MonotonicClock(), method=method, rate=rate, seconds=seconds)
+    clock = MonotonicClock() if spin is None else MonotonicClock(spin)
+    rig = build_sim(scenario, clock, method=method, rate=rate, seconds=seconds)
     runtime = rig.runtime()
     runtime.gc_control = gc_control
     pauses = CollectorPauses(skip_full=gc_control)
@@ -108,9 +113,11 @@ def merge(runs: list[dict]) -> dict:
     ]
     out["safety"] = {k: sum(run["safety"][k] for run in runs) for k in runs[0]["safety"]}
     out["mean_position_error_mm"] = sum(r["mean_position_error_mm"] for r in runs) / len(runs)
+    fulls = [1e6 * p.full_pause for p in pauses if p.full_pause is not None]
     out["collections"] = {
         "by_generation": pauses[0].by_generation,
         "pause_us": pauses[0].pauses.summary(1e6),
+        "full_collection_before_run_us": max(fulls) if fulls else None,
     }
     return out
 
@@ -146,7 +153,14 @@ def report(name: str, result: dict, period_us: float) -> None:
             f"p99 {s['p99']:7.1f} us  max {s['max']:8.1f} us"
         )
     c = result["collections"]
-    if sum(c["by_generation"]):
+    if c["full_collection_before_run_us"] is not None:
+        print(
+            f"  a full collection (before the run, off the clock) took "
+            f"{1e-3 * c['full_collection_before_run_us']:.1f} ms at most"
+        )
+    if not sum(c["by_generation"]):
+        print("  collections during the run: none")
+    else:
         p = c["pause_us"]
         print(
             f"  collections {c['by_generation']} (generations 0/1/2): pause p50 {p['p50']:.1f}"
@@ -160,9 +174,11 @@ def report(name: str, result: dict, period_us: float) -> None:
     )
 
 
-def _name(gc_control: bool, nice: int | None) -> str:
+def _name(gc_control: bool, nice: int | None, spin: float | None) -> str:
     name = "gc control" if gc_control else "python gc"
-    return name if nice is None else f"{name}, nice {nice}"
+    if nice is not None:
+        name += f", nice {nice}"
+    return name if spin is None else f"{name}, spin {1e6 * spin:g} us"
 
 
 def main() -> None:
@@ -179,6 +195,7 @@ def main() -> None:
         help="the runtime's collector control (on), Python's (off), or both",
     )
     parser.add_argument("--nice", default="", help="nice values, comma-separated (variants)")
+    parser.add_argument("--spin", default="", help="clock spins (s), comma-separated (variants)")
     parser.add_argument("--json", type=Path, default=None)
     parser.add_argument(
         "--fifo", type=int, default=0, help="run under SCHED_FIFO at this priority (0: no)"
@@ -187,7 +204,8 @@ def main() -> None:
     refused = request_fifo(args.fifo) if args.fifo else "not asked"
     gcs = {"on": [True], "off": [False], "both": [True, False]}[args.gc]
     nices = [int(v) for v in args.nice.split(",") if v.strip()] or [None]
-    variants = [(g, n) for n in nices for g in gcs]
+    spins = [float(v) for v in args.spin.split(",") if v.strip()] or [None]
+    variants = [(g, n, sp) for sp in spins for n in nices for g in gcs]
     scenario = load_scenario(args.scenario)
     runs: dict[tuple, list[dict]] = {v: [] for v in variants}
     started = time.strftime("%Y-%m-%d %H:%M:%S UTC", time.gmtime())
@@ -195,14 +213,14 @@ def main() -> None:
     refusals = {}
     with threadpool_limits(limits=1):  # one BLAS thread: the loop is one thread
         for _ in range(args.rounds):
-            for gc_control, nice in variants:
+            for gc_control, nice, spin in variants:
                 if nice is not None:
                     try:
                         os.setpriority(os.PRIO_PROCESS, 0, nice)
                     except OSError as exc:
                         refusals[nice] = str(exc)
-                runs[gc_control, nice].append(
-                    one_run(scenario, args.method, args.rate, args.seconds, gc_control)
+                runs[gc_control, nice, spin].append(
+                    one_run(scenario, args.method, args.rate, args.seconds, gc_control, spin)
                 )
     period_us = 1e6 / args.rate
     result = {

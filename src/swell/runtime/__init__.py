@@ -8,12 +8,15 @@ stage, swappable parts.
 - ``forecasting``: a pose forecaster in the runtime;
 - ``safety``: limits on every command, the watchdog, the controlled stop;
 - ``runtime``: the ``Runtime`` that composes them;
-- ``sim``: a simulated arm and base built from a scenario (``swell serve --sim``).
+- ``sim``: a simulated arm and base built from a scenario (``swell serve --sim``);
+- ``estimated_source``: the base state estimator live, as a base source;
+- ``ur``: Universal Robots arms through ``ur_rtde`` (the ``ur`` extra; not tested on a robot).
 
-ROS 2 and UR interfaces, recording and replay are not here yet.
+ROS 2 interfaces, recording and replay are not here yet.
 """
 
 from swell.runtime.clock import Clock, DeadlineGrid, FakeClock, MonotonicClock
+from swell.runtime.estimated_source import EstimatedBaseSource
 from swell.runtime.forecasting import OnlineForecaster
 from swell.runtime.interfaces import (
     ArmInterface,
@@ -22,6 +25,8 @@ from swell.runtime.interfaces import (
     Forecaster,
     JointState,
     ReferenceSource,
+    StopFlag,
+    StopInput,
 )
 from swell.runtime.runtime import RunSummary, Runtime
 from swell.runtime.safety import SafetyConfig, SafetyStage
@@ -33,6 +38,7 @@ __all__ = [
     "BaseSource",
     "Clock",
     "DeadlineGrid",
+    "EstimatedBaseSource",
     "FakeClock",
     "Forecaster",
     "JointState",
@@ -45,4 +51,6 @@ __all__ = [
     "RuntimeStats",
     "SafetyConfig",
     "SafetyStage",
+    "StopFlag",
+    "StopInput",
 ]
