@@ -46,6 +46,17 @@ def test_samples_on_the_grid_are_fed_as_they_are():
     np.testing.assert_array_equal(np.array(rec.positions)[:, 0], 0.1 * np.arange(5))
 
 
+def test_the_grid_does_not_drift_from_the_stamps_over_a_long_run():
+    """Stamps t0 + k period on a clock reading 2e4 s, 20 000 of them: each is its grid point's
+    own sample (the grid is s_0 + m period, not a sum of periods)."""
+    rec = RecordingForecaster()
+    period, t0 = 0.002, 19863.544891004
+    fc = OnlineForecaster(rec, period)
+    for k in range(20_000):
+        fc.observe(_sample(t0 + k * period, 0.0))
+    assert fc.fed == 20_000 and fc.interpolated == 0
+
+
 def test_a_gap_from_skipped_ticks_is_filled_by_interpolation():
     rec = RecordingForecaster()
     fc = OnlineForecaster(rec, P)

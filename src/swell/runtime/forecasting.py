@@ -73,6 +73,8 @@ class OnlineForecaster:
         self.interpolated = 0
         self.gaps = 0
         self._anchor: tuple[float, np.ndarray, np.ndarray] | None = None  # stamp, p, q (xyzw)
+        self._origin = 0.0  # s_0, the first sample's stamp: grid point m is s_0 + m period
+        self._m = -1  # the index of the newest grid point fed
 
     def observe(self, sample: BaseSample) -> None:
         """Feed the grid points up to ``sample``'s stamp (module docstring)."""
@@ -83,13 +85,14 @@ class OnlineForecaster:
         p = sample.measurement.T_world_base.translation
         q = sample.attitude()
         if anchor is None:
-            self._feed(s, p, q)
+            self._origin = s
+            self._feed(0, p, q)
             self._anchor = (s, p.copy(), np.array(q, dtype=float))
             return
-        period = self.period
-        n = math.floor((s - self.last_stamp) / period + _EPS)
-        if n == 1 and abs(self.last_stamp + period - s) <= _EPS * period:
-            self._feed(self.last_stamp + period, p, q)  # the usual tick: the next grid point
+        period, origin, m0 = self.period, self._origin, self._m
+        n = math.floor((s - origin) / period + _EPS) - m0  # grid points up to s not yet fed
+        if n == 1 and abs(origin + (m0 + 1) * period - s) <= _EPS * period:
+            self._feed(m0 + 1, p, q)  # the usual tick: the next grid point's own sample
         elif n >= 1:
             first = 1
             if n > self.max_fill:
@@ -97,22 +100,23 @@ class OnlineForecaster:
                 first = n - self.max_fill + 1
             a, pa, qa = anchor
             quat_a, quat_s = _quaternion(qa), _quaternion(q)
-            base = self.last_stamp
             for m in range(first, n + 1):
-                t = base + m * period
+                t = origin + (m0 + m) * period
                 if m == n and abs(t - s) <= _EPS * period:
-                    self._feed(t, p, q)
+                    self._feed(m0 + m, p, q)
                     continue
                 alpha = (t - a) / (s - a)
                 position = pa + alpha * (p - pa)
                 quat = quat_a.slerp(alpha, quat_s)
-                self._feed(t, position, quat.coeffs())
+                self._feed(m0 + m, position, quat.coeffs())
                 self.interpolated += 1
         self._anchor = (s, p.copy(), np.array(q, dtype=float))
 
-    def _feed(self, t: float, position: np.ndarray, quaternion: np.ndarray) -> None:
+    def _feed(self, m: int, position: np.ndarray, quaternion: np.ndarray) -> None:
+        """Feed grid point ``m``."""
         self.forecaster.update(position, quaternion)
-        self.last_stamp = t
+        self._m = m
+        self.last_stamp = self._origin + m * self.period
         self.fed += 1
 
     def forecast(self, sample: BaseSample, now: float, horizon: int) -> StaticForecast:
