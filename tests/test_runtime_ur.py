@@ -267,6 +267,22 @@ def test_build_ur_runs_the_scenarios_controller_and_closes_the_loop(ur3, moving_
     assert end < 0.2 * start  # the arm went to the reference
 
 
+def test_build_ur_takes_more_stop_inputs_and_the_robots_stop_stops_it(ur3, moving_base):
+    from swell.runtime import StopFlag
+
+    clock = FakeClock()
+    fake = FakeUr(clock, ur3.home)
+    rig = build_ur(moving_base, "h", LevelBase(clock), method="pid", clock=clock,
+                   rtde=(fake, fake))  # fmt: skip
+    flag = StopFlag()
+    runtime = rig.runtime(stop_inputs=[flag])
+    assert runtime.stop_inputs == (rig.arm, flag) and runtime.warmup_ticks == 0  # no forecaster
+    fake.protective = True
+    summary = runtime.run(0.1)
+    assert summary.safety["stopped"] == "stop_request: the UR is protective-stopped"
+    assert "speedJ" not in _names(fake.calls)
+
+
 def test_build_ur_refuses_what_a_ur_cannot_run(ur3, moving_base):
     from dataclasses import replace
 

@@ -221,13 +221,15 @@ class UrRig:
     clock: Clock
 
     def runtime(self, safety: SafetyConfig | None = None, **options) -> Runtime:
-        """The runtime (``options``: ``Runtime``'s), its stop inputs the arm's own stops, the
-        scenario's warm-up filling the forecaster with the arm held."""
+        """The runtime (``options``: ``Runtime``'s), its stop inputs the arm's own stops and any
+        given (``stop_inputs``: a stop topic's ``StopFlag``), the scenario's warm-up filling the
+        forecaster with the arm held."""
         stage = SafetyStage(self.robot, self.scenario.dt, False, safety)
         options.setdefault("warmup", self.scenario.warmup if self.forecaster else 0.0)
+        stop_inputs = (self.arm, *options.pop("stop_inputs", ()))
         return Runtime(
             self.controller, self.arm, self.base, self.reference, stage, self.forecaster,
-            self.clock, stop_inputs=(self.arm,), **options,
+            self.clock, stop_inputs=stop_inputs, **options,
         )  # fmt: skip
 
     def close(self) -> None:
