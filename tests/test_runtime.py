@@ -14,121 +14,26 @@ from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
-import pinocchio as pin
 import pytest
 
-from swell.control.acceleration import BaseMotionMeasurement
-from swell.control.base import Command, Diagnostics, Reference
+from runtime_fakes import FakeArm, FakeBase, FakeController, P, make_runtime
+from swell.control.base import Command
 from swell.robots import load
 from swell.runtime import (
-    BaseSample,
     DeadlineGrid,
     FakeClock,
     JointState,
     LogHistogram,
-    Runtime,
-    SafetyConfig,
     SafetyStage,
 )
 from swell.runtime.stats import RELATIVE_WIDTH
 
 SRC = Path(__file__).resolve().parents[1] / "src"
-P = 0.01  # s, the period of the fake-part tests
 
 
 @pytest.fixture(scope="module")
 def robot():
     return load("sawyer")
-
-
-class FakeController:
-    """Returns ``velocity`` (or ``torque``) after spending ``cost`` s of fake clock; raises
-    ``error`` on tick ``fail_at``."""
-
-    horizon = 0
-
-    def __init__(self, robot, clock, cost=0.0, velocity=None, torque=None, fail_at=None):
-        self.dt = P
-        self.clock = clock
-        self.cost = cost
-        self.costs: dict[int, float] = {}
-        self.velocity_limit = robot.velocity_limit
-        self.effort_limit = robot.effort_limit
-        self.diagnostics = Diagnostics()
-        self.v = np.zeros(robot.nv) if velocity is None else np.asarray(velocity, float)
-        self.tau = torque
-        self.fail_at = fail_at
-        self.calls = 0
-        self.starts: list[float] = []
-
-    def reset(self) -> None:
-        self.calls = 0
-        self.starts = []
-
-    def step(self, arm, base, forecast, reference) -> Command:
-        self.starts.append(self.clock.now())
-        k = self.calls
-        self.calls += 1
-        self.clock.advance(self.costs.get(k, self.cost))
-        if self.fail_at is not None and k >= self.fail_at:
-            raise ZeroDivisionError("boom")
-        return Command(joint_velocity=self.v.copy(), joint_torque=self.tau)
-
-
-class FakeArm:
-    """Fresh joint states at each read (``freeze_after``: the stamp stops moving after that
-    many reads; ``bad``: read index -> a function changing the message)."""
-
-    def __init__(self, robot, clock, torque_level=False, q=None, freeze_after=None, bad=None):
-        self.robot, self.clock = robot, clock
-        self.joint_names = tuple(robot.joint_names)
-        self.torque_level = torque_level
-        self.q = robot.neutral() if q is None else np.asarray(q, float)
-        self.freeze_after = freeze_after
-        self.bad = bad or {}
-        self.reads = 0
-        self.sent: list[Command] = []
-        self.stamp = None
-
-    def read(self) -> JointState:
-        i = self.reads
-        self.reads += 1
-        if self.freeze_after is None or i < self.freeze_after:
-            self.stamp = self.clock.now()
-        msg = JointState(self.stamp, self.joint_names, self.q.copy(), np.zeros(self.robot.nv))
-        if i in self.bad:
-            msg = self.bad[i](msg)
-        return msg
-
-    def send(self, command: Command) -> None:
-        self.sent.append(command)
-
-
-class FakeBase:
-    def __init__(self, clock, freeze_after=None):
-        self.clock = clock
-        self.freeze_after = freeze_after
-        self.reads = 0
-        self.stamp = None
-
-    def read(self) -> BaseSample:
-        if self.freeze_after is None or self.reads < self.freeze_after:
-            self.stamp = self.clock.now()
-        self.reads += 1
-        return BaseSample(self.stamp, BaseMotionMeasurement(pin.SE3.Identity(), np.zeros(6)))
-
-
-class FixedReference:
-    def reference(self, tau, horizon, period) -> Reference:
-        return Reference(np.zeros((horizon + 1, 3)), np.tile(np.eye(3), (horizon + 1, 1, 1)))
-
-
-def make_runtime(robot, clock, controller=None, arm=None, base=None, torque=False, **safety):
-    controller = controller or FakeController(robot, clock)
-    arm = arm or FakeArm(robot, clock, torque_level=torque)
-    base = base or FakeBase(clock)
-    stage = SafetyStage(robot, P, torque, SafetyConfig(**safety) if safety else None)
-    return Runtime(controller, arm, base, FixedReference(), stage, clock=clock), controller, arm
 
 
 # ---------------------------------------------------------------- deadlines
@@ -155,6 +60,28 @@ def test_an_overrun_is_counted_and_the_grid_kept(robot):
     grid = np.concatenate((np.arange(6), np.arange(8, 20))) * P
     np.testing.assert_allclose(starts, grid, atol=1e-9)
     assert summary.stats["ticks"] == 18
+    assert summary.stats["overrun_causes"] == {"long_tick": 1, "late_start": 0}
+
+
+def test_an_overrun_from_a_late_wake_up_is_told_apart(robot):
+    clock = FakeClock(wake_delay=0.6 * P)  # the scheduler wakes the loop 0.6 periods late
+    controller = FakeController(robot, clock, cost=0.5 * P)
+    runtime, _, _ = make_runtime(robot, clock, controller, stale_base=1.0, stale_arm=1.0)
+    stats = runtime.run(20 * P).stats
+    assert stats["overruns"] > 0
+    assert stats["overrun_causes"] == {"long_tick": 0, "late_start": stats["overruns"]}
+    assert stats["work_us"]["max"] == pytest.approx(0.5 * P * 1e6)
+
+
+@pytest.mark.parametrize(("slow", "ticks", "skipped"), [(19, 20, 0), (17, 18, 2)])
+def test_grid_points_past_the_end_are_not_skipped(robot, slow, ticks, skipped):
+    clock = FakeClock()
+    controller = FakeController(robot, clock, cost=0.1 * P)
+    controller.costs = {slow: 3.5 * P}  # overruns past the run's end (20 periods)
+    runtime, _, _ = make_runtime(robot, clock, controller, stale_base=1.0, stale_arm=1.0)
+    stats = runtime.run(20 * P).stats
+    assert (stats["ticks"], stats["overruns"], stats["skipped"]) == (ticks, 1, skipped)
+    assert stats["ticks"] + stats["skipped"] == 20  # every grid point of the run, once
 
 
 def test_grid_advance_rules():
@@ -340,12 +267,17 @@ def test_bad_arm_messages_are_refused(robot, bad, words, caplog):
         assert stage.accept_arm(bad(later)) is good  # refused: the last good one stays
     assert stage.counts["bad_arm_message"] == 1
     assert words in caplog.text
+    assert stage.stopped.startswith("bad_arm_message") and words in stage.stopped
 
 
 def test_bad_arm_messages_that_persist_end_in_a_stop(robot):
+    """Without the stop on a bad message, refusals that persist end in a stale-data stop."""
     clock = FakeClock()
     bad = {i: _nan for i in range(4, 100)}
-    runtime, _, arm = make_runtime(robot, clock, arm=FakeArm(robot, clock, bad=bad), stale_arm=0.03)
+    runtime, _, arm = make_runtime(
+        robot, clock, arm=FakeArm(robot, clock, bad=bad), stale_arm=0.03,
+        stop_on_bad_message=False,
+    )  # fmt: skip
     summary = runtime.run(20 * P)
     _stopped_with(summary, "stale_arm", arm, robot)
     assert summary.safety["counts"]["bad_arm_message"] > 5
