@@ -337,3 +337,22 @@ def test_an_mjcf_table_with_speed_limits_for_its_unlimited_joints(tmp_path):
     assert robot.joint_names == ["j1", "j2"]
     np.testing.assert_array_equal(robot.velocity_limit, [1.5, 2.5])
     np.testing.assert_array_equal(robot.joint_positions(robot.home), [0.0, 0.5])
+
+
+def test_the_runtime_runs_an_arm_with_continuous_joints_as_the_offline_loop(tmp_path):
+    """``swell serve --sim`` on the Jaco: joint states carry joint positions (angles, as ROS
+    sends them), the controller gets the configuration back; on a fake clock the runtime is
+    the offline loop tick for tick."""
+    from swell.runtime import FakeClock
+    from swell.runtime.sim import build_sim, choose_method
+    from swell.sim.study import ScenarioRunner
+
+    path = write_scenario(tmp_path, "jaco", JACO_TABLE, [0.1, -0.4, 0.35], [-0.1, -0.4, 0.35])
+    scenario = load_scenario(path).with_duration(1.0)
+    offline = ScenarioRunner(scenario).run(choose_method(scenario, "peec")).log
+    rig = build_sim(scenario, FakeClock(), method="peec", seconds=1.0)
+    summary = rig.runtime().run(1.0)
+    assert summary.stats["ticks"] == 100 and summary.safety["stopped"] is None
+    np.testing.assert_allclose(
+        rig.world.errors[:100], offline.position_error_norm[:100], rtol=0, atol=1e-12
+    )

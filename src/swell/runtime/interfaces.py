@@ -42,7 +42,8 @@ class JointState:
     Attributes:
         stamp: measurement time (runtime clock, s).
         names: joint names, in the order of the arrays.
-        q, dq: positions and velocities.
+        q, dq: joint positions (``nv``: a continuous joint as its angle, as ROS sends it) and
+            velocities.
         effort: measured joint torques (N m), or None.
         arrival: when the runtime received it (runtime clock, s), or None (at ``read``).
     """

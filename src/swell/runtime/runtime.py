@@ -71,6 +71,8 @@ import threading
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
+import numpy as np
+
 from swell.control.base import ArmState, Command, Controller
 from swell.errors import InvalidArgumentError
 from swell.runtime.clock import Clock, DeadlineGrid, MonotonicClock
@@ -187,6 +189,10 @@ class Runtime:
         self.reference = reference
         self.safety = safety
         self.forecaster = forecaster
+        # JointState.q holds joint positions (nv: a continuous joint's angle), as on the wire;
+        # the controller takes Pinocchio's configuration (nq: its cos and sin)
+        robot = safety.robot
+        self._configuration = robot.configuration if robot.nq != robot.nv else np.asarray
         self.clock = clock or MonotonicClock()
         if not (warmup >= 0 and math.isfinite(warmup)):
             raise InvalidArgumentError(f"warmup must be >= 0 s, got {warmup}", "warmup")
@@ -320,7 +326,9 @@ class Runtime:
                 spare = copy.deepcopy(self.forecaster)
                 forecast = spare.forecast(base, self.clock.now(), self.horizon)
             reference = self.reference.reference(0.0, self.horizon, self.period)
-            self.controller.step(ArmState(arm.q, arm.dq), base.measurement, forecast, reference)
+            self.controller.step(
+                ArmState(self._configuration(arm.q), arm.dq), base.measurement, forecast, reference
+            )
         except Exception as exc:  # noqa: BLE001 - logged with type and message; the first tick
             # makes the same calls, and the safety stage then records a failure and stops the arm
             logger.warning("priming the controller raised %s: %s", type(exc).__name__, exc)
@@ -423,7 +431,7 @@ class Runtime:
         try:
             reference = self.reference.reference(tau, self.horizon, self.period)
             command = self.controller.step(
-                ArmState(arm.q, arm.dq), base.measurement, forecast, reference
+                ArmState(self._configuration(arm.q), arm.dq), base.measurement, forecast, reference
             )
         except Exception as exc:  # noqa: BLE001 - recorded (type, message) by the safety stage,
             # which stops the arm: whatever the controller does, the arm comes to a stop

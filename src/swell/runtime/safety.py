@@ -415,6 +415,7 @@ class SafetyStage:
             base = BaseState(m.T_world_base.rotation, twist, np.zeros(6) if acc is None else acc)
         q = np.clip(np.asarray(self.arm.q, dtype=float), robot.lower, robot.upper)
         zero = np.zeros(self.nv)
+        q = robot.configuration(q) if robot.nq != robot.nv else q  # joint positions -> q
         split = torque_split(robot, q, zero, zero, base, self.gravity_world)
         tau = split.gravity + split.base
         if not np.isfinite(tau).all():

@@ -154,7 +154,9 @@ class SimArm:
         k = world.sync()
         plant = world.plant
         effort = None if world.applied_torque is None else world.applied_torque.copy()
-        return JointState(world.stamp(k), self.joint_names, plant.q.copy(), plant.dq.copy(), effort)
+        q = world.robot.joint_positions(plant.q)  # joint positions (nv), as on the wire
+        q = q.copy() if q is plant.q else q
+        return JointState(world.stamp(k), self.joint_names, q, plant.dq.copy(), effort)
 
     def send(self, command: Command) -> None:
         self.world.send(command)
