@@ -6,6 +6,8 @@
   and the other files hold the methods that finished;
 - ``timeseries.npz``: every method's ``RunLog.arrays()``, keys ``METHOD/signal``
   (``pid/t``, ``peec_L10/position_error``, ``wln_tuned/tau_applied``...);
+- ``robot.json``: which robot ran (``swell.report.view_run.robot_description``), what the 3-D
+  view (``swell view RUN_DIR``) needs besides the time series to redraw the arm;
 - ``report.md`` and the PNG figures (``swell.report.markdown.write_report``).
 """
 
@@ -17,6 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from swell.report.markdown import write_report
+from swell.report.view_run import ROBOT_FILE, robot_description
 from swell.sim.result import ScenarioResult, without_timings
 
 
@@ -50,17 +53,26 @@ def write_timeseries(result: ScenarioResult, path: Path) -> Path:
     return path
 
 
-def write_run(result: ScenarioResult, out_dir: Path) -> dict[str, Path]:
-    """``metrics.json``, ``timeseries.npz``, ``report.md`` and the figures in ``out_dir``.
+def write_robot(result: ScenarioResult, path: Path) -> Path:
+    """``robot.json``: ``robot_description(result.robot)``."""
+    path = Path(path)
+    path.write_text(json.dumps(robot_description(result.robot), indent=2) + "\n")
+    return path
 
-    Returns ``{"metrics": ..., "timeseries": ..., "report": ..., FIGURE: ...}`` in that order
-    (the figures that apply, as ``write_report`` returns them).
+
+def write_run(result: ScenarioResult, out_dir: Path) -> dict[str, Path]:
+    """``metrics.json``, ``timeseries.npz``, ``robot.json``, ``report.md`` and the figures in
+    ``out_dir``.
+
+    Returns ``{"metrics": ..., "timeseries": ..., "robot": ..., "report": ..., FIGURE: ...}`` in
+    that order (the figures that apply, as ``write_report`` returns them).
     """
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     files = {
         "metrics": write_metrics(result, out_dir / "metrics.json"),
         "timeseries": write_timeseries(result, out_dir / "timeseries.npz"),
+        "robot": write_robot(result, out_dir / ROBOT_FILE),
     }
     files.update(write_report(result, out_dir))
     return files

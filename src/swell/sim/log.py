@@ -528,10 +528,11 @@ class RunLog:
 
         Keys: ``t``, ``q``, ``dq``, ``dq_command``, ``velocity_limit`` (nv,), ``position_error``,
         ``angle_error``, ``ee_position``, ``step_time``, ``saturated``, ``fallback``; the torque
-        series of ``torque_arrays`` for a torque-level run; ``base_position`` (n, 3) and
-        ``base_rotation`` (n, 3, 3), world frame, when the base motion was logged. The one export
-        of a log: ``save_npz`` writes it, and so does the report's ``timeseries.npz``. A summary
-        log has none (``InvalidArgumentError``).
+        series of ``torque_arrays`` for a torque-level run; ``base_position`` (n, 3),
+        ``base_rotation`` (n, 3, 3) and ``reference_position`` (n, 3), world frame, when the
+        base motion and the task were logged (what the 3-D view, ``swell.report.view``, draws).
+        The one export of a log: ``save_npz`` writes it, and so does the report's
+        ``timeseries.npz``. A summary log has none (``InvalidArgumentError``).
         """
         self._series()
         n = self.n
@@ -553,6 +554,8 @@ class RunLog:
             out["base_position"] = self.base_positions[:n]
         if self.base_rotations is not None:
             out["base_rotation"] = self.base_rotations[:n]
+        if self.reference_positions is not None:
+            out["reference_position"] = self.reference_positions[:n]
         return out
 
     def save_npz(self, path: str | Path) -> Path:
