@@ -42,10 +42,15 @@ FORCE_HELP = "clear an earlier run's results folder first (without it, one is re
 
 
 def run_and_report(
-    scenario_name: str, out: Path | None, duration: float | None, force: bool = False
+    scenario_name: str,
+    out: Path | None,
+    duration: float | None,
+    force: bool = False,
+    view: bool = False,
 ) -> int:
-    """Load, run with a progress bar, print the tables, write the files; the exit status
-    (``EXIT_FAILED`` if a method failed, ``EXIT_INTERRUPTED`` on Ctrl-C, else 0). The output
+    """Load, run with a progress bar, print the tables, write the files (and with ``view`` the
+    3-D view, ``swell.cli.view.show_run``); the exit status (``EXIT_FAILED`` if a method failed,
+    ``EXIT_INTERRUPTED`` on Ctrl-C, else 0). The output
     folder (``out``, default ``runs/NAME``) is checked before anything runs: a file, or an earlier
     run's folder without ``force``, is refused (``swell.cli.common.check_output_folder``); with
     ``force`` it is cleared just before the files are written."""
@@ -55,6 +60,10 @@ def run_and_report(
     from swell.sim.study import run_scenario
 
     out_console = console()
+    if view:  # the viewer's extra missing: say so before the run, not after
+        from swell.report.view import require_rerun
+
+        require_rerun()
     scenario = load_scenario(scenario_name)
     if duration is not None:
         scenario = scenario_with_duration(scenario, duration, out_console)
@@ -91,6 +100,10 @@ def run_and_report(
     out_console.print(f"wrote {len(files)} files to {out_dir}/ in {elapsed:.1f} s:", markup=False)
     for key, path in files.items():
         out_console.print(f"  {key:<18} {path}", markup=False)
+    if view and result.methods:
+        from swell.cli.view import show_run
+
+        show_run(out_dir, out_console)
     for name, failure in result.failures.items():
         out_console.print(f"[red]FAILED[/] {escape(name)}: {escape(failure.describe())}")
     if result.interrupted:
@@ -127,10 +140,13 @@ def register(app: typer.Typer) -> None:
             None, "--duration", help="controlled time (s): shorter (a quick look) or longer"
         ),
         force: bool = typer.Option(False, "--force", help=FORCE_HELP),
+        view: bool = typer.Option(
+            False, "--view", help="then write the 3-D view (view.rrd) and open it: swell view"
+        ),
     ) -> None:
         """Run a scenario: progress bar, results table, metrics.json, time series, report, plots."""
         try:
-            code = run_and_report(scenario, out, duration, force)
+            code = run_and_report(scenario, out, duration, force, view)
         except KeyboardInterrupt:  # while loading the scenario
             code = _interrupted("before the run started: nothing written")
         _exit(code)
