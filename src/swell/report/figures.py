@@ -32,11 +32,17 @@ from swell.report.faults import faults_figure
 from swell.report.plotting import (
     COLORS,
     STYLES,
+    dof_panels,
+    left_out_note,
+    legend_below,
+    legend_height,
     mark_divergence,
     method_colors,
     overview_methods,
+    plotted_dofs,
     run_time,
     save_figure,
+    set_error_scale,
 )
 from swell.report.tables import axis_label, display_name, is_diverged
 from swell.report.torque_figures import joint_torques_and_positions, torque_over_time
@@ -45,121 +51,117 @@ from swell.sim.result import MethodResult, ScenarioResult, Sweep
 from swell.spatial import rotation_to_rpy
 
 
-# ---------------------------------------------------------------- helpers
-def joint_unit(robot: Robot, j: int) -> str:
-    """``rad/s`` for a revolute joint, ``m/s`` for a prismatic one."""
-    short = robot.model.joints[j + 1].shortname()
-    prismatic = "Prismatic" in short or short.startswith("JointModelP")
-    return "m/s" if prismatic else "rad/s"
-
-
 # ---------------------------------------------------------------- error over time
 def error_over_time(result: ScenarioResult, path: Path) -> Path | None:
     """Position error norm (mm) and angle error (deg) against time, one line per method.
 
-    Like Figs. 4.6 and 4.8. Sweep entries (names with ``@``) are left out; if every method is a
-    sweep entry the figure is skipped (None). A diverged run ends with a red X.
+    Like Figs. 4.6 and 4.8. Each panel's y axis is logarithmic when the methods differ by orders
+    of magnitude (``wants_log_scale``: medians more than ``LOG_RATIO`` apart), so PID's tens of
+    mm do not flatten PEEC's tenths onto zero; the legend sits under the axes, off the data.
+    Sweep entries (names with ``@``) are left out; if every method is a sweep entry the figure
+    is skipped (None). A diverged run ends with a red X.
     """
     methods = [m for m in overview_methods(result) if m.log.n > 0]
     if not methods:
         return None
     colors = method_colors(result)
-    fig = Figure(figsize=(9, 6))
-    fig.subplots_adjust(left=0.09, right=0.97, top=0.92, bottom=0.09, hspace=0.08)
+    errors = {m.name: m.log.position_error_norm * 1000.0 for m in methods}
+    angles = {m.name: np.degrees(m.log.angle_error[: m.log.n]) for m in methods}
+    legend_in = legend_height(len(methods))
+    height = 6.0 + legend_in
+    fig = Figure(figsize=(9, height))
+    fig.subplots_adjust(
+        left=0.09, right=0.97, top=1 - 0.5 / height, bottom=(0.5 + legend_in) / height,
+        hspace=0.08,
+    )  # fmt: skip
     ax_p, ax_a = fig.subplots(2, 1, sharex=True)
     for m in methods:
         t = run_time(m)
-        err = m.log.position_error_norm * 1000.0
-        ang = np.degrees(m.log.angle_error[: m.log.n])
         label = display_name(m) + (" (diverged)" if is_diverged(m) else "")
-        ax_p.plot(t, err, color=colors[m.name], lw=1.0, label=label)
-        ax_a.plot(t, ang, color=colors[m.name], lw=1.0, label=label)
-        mark_divergence(ax_p, m, err)
-        mark_divergence(ax_a, m, ang)
-    ax_p.set_ylabel("position error norm (mm)")
-    ax_a.set_ylabel("angle error (deg)")
+        ax_p.plot(t, errors[m.name], color=colors[m.name], lw=1.0, label=label)
+        ax_a.plot(t, angles[m.name], color=colors[m.name], lw=1.0, label=label)
+        mark_divergence(ax_p, m, errors[m.name])
+        mark_divergence(ax_a, m, angles[m.name])
+    for ax, series, what in (
+        (ax_p, errors, "position error norm (mm)"),
+        (ax_a, angles, "angle error (deg)"),
+    ):
+        log = set_error_scale(ax, list(series.values()))
+        ax.set_ylabel(what + (", log" if log else ""))
+        ax.grid(True, which="major", alpha=0.3)
     ax_a.set_xlabel("time (s)")
-    for ax in (ax_p, ax_a):
-        ax.grid(True, alpha=0.3)
-        ax.set_ylim(bottom=0.0)
-    ax_p.legend(loc="upper right", fontsize="small")
+    handles, labels = ax_p.get_legend_handles_labels()
+    legend_below(fig, handles, labels)
     fig.suptitle(f"{result.scenario}: end-effector tracking error")
     return save_figure(fig, path)
 
 
 # ---------------------------------------------------------------- joint speeds
-def limit_groups(methods: Sequence[MethodResult]) -> list[tuple[np.ndarray, list[MethodResult]]]:
-    """Methods grouped by the joint speed limits they ran with, largest group first."""
-    groups: list[tuple[np.ndarray, list[MethodResult]]] = []
-    for m in methods:
-        limit = np.asarray(m.log.velocity_limit, dtype=float)
-        for known, members in groups:
-            if known.shape == limit.shape and np.allclose(known, limit):
-                members.append(m)
-                break
-        else:
-            groups.append((limit, [m]))
-    return sorted(groups, key=lambda g: -len(g[1]))
+def speed_ratio_peak(m: MethodResult) -> tuple[float, int]:
+    """The largest |commanded joint speed| / limit of a run, and the joint (index) where."""
+    n = m.log.n
+    limit = np.asarray(m.log.velocity_limit, dtype=float)
+    ratio = np.abs(m.log.dq_command[:n]) / np.where(np.isfinite(limit), limit, np.nan)
+    if n == 0 or not np.isfinite(ratio).any():
+        return float("nan"), -1
+    per_joint = np.nanmax(ratio, axis=0)
+    j = int(np.nanargmax(per_joint))
+    return float(per_joint[j]), j
 
 
 def joint_speeds(result: ScenarioResult, path: Path) -> Path | None:
-    """Commanded joint speed against time, one subplot per joint, with the +-limits dashed.
+    """Commanded joint speeds as small multiples, one panel per method (like Fig. 4.9).
 
-    Like Fig. 4.9. The limits are each log's ``velocity_limit`` (the caps the method ran with):
-    the limits most methods share in black, any other cap in the colour of the (first) method
-    that ran with it.
+    Each panel draws every joint's commanded speed over its limit (the ``velocity_limit`` the
+    method ran with, a scenario cap included), so the limits are the dashed lines at +-1 in
+    every panel and the scale is shared: how close each method drives each joint to its limit,
+    with the peak named in the panel's title. Joint colours are listed under the panels.
     """
     methods = [m for m in overview_methods(result) if m.log.n > 0]
     if not methods:
         return None
-    colors = method_colors(result)
     robot = result.robot
     nv = methods[0].log.dq_command.shape[1]
-    ncols = 1 if nv <= 3 else 2
-    nrows = int(np.ceil(nv / ncols))
-    groups = limit_groups(methods)
-    spare = nrows * ncols > nv  # an empty panel holds the legend
-    legend_in = 0.0 if spare else 0.25 * np.ceil((len(methods) + len(groups)) / 2) + 0.1
-    height = 1.9 * nrows + 1.0 + legend_in
-    fig = Figure(figsize=(5.5 * ncols, height))
-    fig.subplots_adjust(
-        left=0.1,
-        right=0.97,
-        top=1 - 0.55 / height,
-        bottom=(0.5 + legend_in) / height,
-        hspace=0.45,
-        wspace=0.25,
-    )
-    axes = np.atleast_1d(fig.subplots(nrows, ncols, sharex=True, squeeze=False)).ravel()
     names = robot.joint_names if len(robot.joint_names) == nv else [f"q{j + 1}" for j in range(nv)]
-    for j in range(nv):
-        ax = axes[j]
-        for m in methods:
-            ax.plot(run_time(m), m.log.dq_command[: m.log.n, j], color=colors[m.name], lw=0.9)
-        for g, (limit, members) in enumerate(groups):
-            color = "black" if g == 0 else colors[members[0].name]
-            if np.isfinite(limit[j]):
-                ax.axhline(limit[j], color=color, ls="--", lw=0.9)
-                ax.axhline(-limit[j], color=color, ls="--", lw=0.9)
-        unit = joint_unit(robot, j) if len(robot.joint_names) == nv else "rad/s"
-        ax.text(0.5, 1.02, names[j], transform=ax.transAxes, ha="center", va="bottom")
-        ax.set_ylabel(f"speed ({unit})")
+    joint_colors = [COLORS[j % len(COLORS)] for j in range(nv)]
+    ncols = 1 if len(methods) == 1 else 2
+    nrows = int(np.ceil(len(methods) / ncols))
+    legend_in = legend_height(nv + 1, ncols=min(nv + 1, 4))
+    height = 2.1 * nrows + 1.3 + legend_in
+    fig = Figure(figsize=(5.2 * ncols + 0.6, height))
+    fig.subplots_adjust(
+        left=0.08, right=0.98, top=1 - 0.95 / height, bottom=(0.45 + legend_in) / height,
+        hspace=0.5, wspace=0.12,
+    )  # fmt: skip
+    axes = fig.subplots(nrows, ncols, sharex=True, sharey=True, squeeze=False).ravel()
+    top = 1.05
+    for ax, m in zip(axes, methods, strict=False):
+        n = m.log.n
+        limit = np.asarray(m.log.velocity_limit, dtype=float)
+        ratio = m.log.dq_command[:n] / np.where(np.isfinite(limit), limit, np.nan)
+        for j in range(nv):
+            ax.plot(run_time(m), ratio[:, j], color=joint_colors[j], lw=0.8)
+        peak, where = speed_ratio_peak(m)
+        top = max(top, 1.05 * peak if np.isfinite(peak) else top)
+        for sign in (1.0, -1.0):
+            ax.axhline(sign, color="black", ls="--", lw=0.9)
+        capped = not np.allclose(limit, robot.velocity_limit[:nv]) if len(limit) == nv else False
+        peak_text = f"peak {peak:.0%} ({names[where]})" if where >= 0 else "no finite limit"
+        title = f"{display_name(m)}\n{peak_text}" + (", capped limits" if capped else "")
+        ax.set_title(title, fontsize="small")
         ax.grid(True, alpha=0.3)
-    for ax in axes[nv:]:
+    for ax in axes[len(methods) :]:
         ax.set_axis_off()
-    for ax in axes[max(nv - ncols, 0) : nv]:
+    axes[0].set_ylim(-top, top)
+    for row in range(nrows):
+        axes[row * ncols].set_ylabel("speed / limit")
+    for ax in axes[: len(methods)][-ncols:]:
         ax.set_xlabel("time (s)")
         ax.xaxis.set_tick_params(labelbottom=True)
-    handles = [Line2D([], [], color=colors[m.name], label=display_name(m)) for m in methods]
-    for g, (_, members) in enumerate(groups):
-        color = "black" if g == 0 else colors[members[0].name]
-        who = "" if len(groups) == 1 else ": " + ", ".join(m.name for m in members)
-        handles.append(Line2D([], [], color=color, ls="--", label=f"±limit{who}"))
-    if spare:
-        axes[nv].legend(handles=handles, loc="center", fontsize="small", frameon=False)
-    else:
-        fig.legend(handles=handles, loc="lower center", ncols=2, fontsize="small")
-    fig.suptitle(f"{result.scenario}: commanded joint speeds and limits")
+    handles = [Line2D([], [], color=joint_colors[j], label=names[j]) for j in range(nv)]
+    handles.append(Line2D([], [], color="black", ls="--", label="±limit"))
+    legend_below(fig, handles, [h.get_label() for h in handles], ncols=min(nv + 1, 4))
+    fig.suptitle(f"{result.scenario}: commanded joint speed over its limit, per method")
     return save_figure(fig, path)
 
 
@@ -174,7 +176,9 @@ def _longest_base_log(result: ScenarioResult) -> MethodResult | None:
 
 
 def base_motion(result: ScenarioResult, path: Path) -> Path | None:
-    """Base position (mm) and orientation (roll/pitch/yaw, deg) against time, like Fig. 4.5.
+    """Base position (mm) and orientation (roll/pitch/yaw, deg) against time, like Fig. 4.5:
+    one panel per DOF on its own scale (``swell.report.plotting.dof_panels``); a constant DOF
+    (a planar log's z) is left out and named in the title.
 
     Taken from the longest logged run (every method of a scenario sees the same base motion).
     """
@@ -183,23 +187,20 @@ def base_motion(result: ScenarioResult, path: Path) -> Path | None:
         return None
     pos = np.asarray(m.log.base_positions, dtype=float)
     n = len(pos)
-    t = m.log.t[:n]
-    fig = Figure(figsize=(9, 6))
-    fig.subplots_adjust(left=0.09, right=0.97, top=0.92, bottom=0.09, hspace=0.08)
-    ax_p, ax_r = fig.subplots(2, 1, sharex=True)
-    for i, axis in enumerate("xyz"):
-        ax_p.plot(t, pos[:, i] * 1000.0, lw=1.0, label=axis)
     if m.log.base_rotations is not None:
-        rpy = np.degrees(rotation_to_rpy(m.log.base_rotations[:n], unwrap=True))
-        for i, angle in enumerate(("roll", "pitch", "yaw")):
-            ax_r.plot(t, rpy[:, i], lw=1.0, label=angle)
-    ax_p.set_ylabel("base position (mm)")
-    ax_r.set_ylabel("base orientation (deg)")
-    ax_r.set_xlabel("time (s)")
-    for ax in (ax_p, ax_r):
-        ax.grid(True, alpha=0.3)
-        ax.legend(loc="upper right", fontsize="small", ncols=3)
-    fig.suptitle(f"{result.scenario}: base motion in the world frame")
+        rpy = rotation_to_rpy(np.asarray(m.log.base_rotations[:n]), unwrap=True)
+    else:
+        rpy = np.zeros((n, 3))
+    values = np.column_stack([pos, rpy])
+    kept, left_out = plotted_dofs(values)
+    rows = max(sum(j < 3 for j in kept), sum(j >= 3 for j in kept), 1)
+    height = 1.6 * rows + 1.1
+    fig = Figure(figsize=(10, height))
+    fig.subplots_adjust(left=0.08, right=0.98, top=1 - 0.6 / height, bottom=0.5 / height)
+    dof_panels(fig, m.log.t[:n], values, kept)
+    title = f"{result.scenario}: base motion in the world frame"
+    note = left_out_note(left_out)
+    fig.suptitle(title + (f"\n{note}" if note else ""), fontsize="medium")
     return save_figure(fig, path)
 
 
@@ -267,8 +268,8 @@ def arm_snapshots(result: ScenarioResult, path: Path, instants: int = 4) -> Path
     data = robot.model.createData()
     colors = method_colors(result)
     cmap = _instant_colors(instants)
-    fig = Figure(figsize=(6.0 * len(methods), 6.2))
-    fig.subplots_adjust(left=0.02, right=0.96, top=0.86, bottom=0.04, wspace=0.1)
+    fig = Figure(figsize=(6.0 * len(methods), 6.9))
+    fig.subplots_adjust(left=0.02, right=0.96, top=0.88, bottom=0.13, wspace=0.1)
     reach = 0.0
     for col, m in enumerate(methods, start=1):
         ax = fig.add_subplot(1, len(methods), col, projection="3d")
@@ -307,7 +308,14 @@ def arm_snapshots(result: ScenarioResult, path: Path, instants: int = 4) -> Path
         if is_diverged(m):
             subtitle += ", DIVERGED"
         ax.set_title(f"{display_name(m)}\n{subtitle}", fontsize="medium")
-        ax.legend(loc="upper left", fontsize="x-small")
+        fig.legend(  # under its panel, off the arm
+            *ax.get_legend_handles_labels(),
+            loc="lower center",
+            bbox_to_anchor=((col - 0.5) / len(methods), 0.01),
+            ncols=3,
+            fontsize="x-small",
+            frameon=False,
+        )
     fig.suptitle(f"{result.scenario}: arm in the world frame (base triad: x red, y green, z blue)")
     return save_figure(fig, path)
 

@@ -10,7 +10,7 @@ from matplotlib.figure import Figure
 from rich.markup import escape
 from rich.table import Table
 
-from swell.report.plotting import save_figure
+from swell.report.plotting import dof_panels, left_out_note, plotted_dofs, save_figure
 
 if TYPE_CHECKING:
     from swell.motion import BaseTrajectory
@@ -45,20 +45,20 @@ def motion_summary_table(trajectory: BaseTrajectory, title: str) -> Table:
 
 
 def plot_motion(trajectory: BaseTrajectory, path: Path) -> Path:
-    """Position (mm) and orientation (deg) against time in two panels (like Fig. 4.5), as PNG."""
-    t = trajectory.t
-    fig = Figure(figsize=(9, 5.5))
-    ax_p, ax_o = fig.subplots(2, 1, sharex=True)
-    for j, name in enumerate(("x", "y", "z")):
-        ax_p.plot(t, 1000.0 * trajectory.position[:, j], lw=0.9, label=name)
-    for j, name in enumerate(("roll", "pitch", "yaw")):
-        ax_o.plot(t, np.degrees(trajectory.euler[:, j]), lw=0.9, label=name)
-    ax_p.set_ylabel("position (mm)")
-    ax_o.set_ylabel("orientation (deg)")
-    ax_o.set_xlabel("time (s)")
-    for ax in (ax_p, ax_o):
-        ax.grid(alpha=0.3)
-        ax.legend(loc="upper right", ncol=3, fontsize=8)
-    fig.suptitle(str(trajectory.metadata.get("source", "base motion")), fontsize=9)
-    fig.tight_layout()
+    """Each measured DOF against time on its own axis scale (like Fig. 4.5, one panel per DOF:
+    positions in mm on the left, roll/pitch/yaw in deg on the right), as PNG.
+
+    DOFs the source does not measure (``metadata["measured_dofs"]``: a tank's planar pose log has
+    no z) and constant ones are left out, and the title says so (``plotted_dofs``).
+    """
+    values = np.column_stack([trajectory.position, trajectory.euler])
+    kept, left_out = plotted_dofs(values, trajectory.metadata.get("measured_dofs"))
+    rows = max(sum(j < 3 for j in kept), sum(j >= 3 for j in kept), 1)
+    fig = Figure(figsize=(10, 1.6 * rows + 1.2))
+    fig.subplots_adjust(left=0.08, right=0.98, top=1 - 0.7 / (1.6 * rows + 1.2), bottom=0.1)
+    dof_panels(fig, trajectory.t, values, kept)
+    title = str(trajectory.metadata.get("source", "base motion"))
+    if left_out:
+        title += "\n" + left_out_note(left_out)
+    fig.suptitle(title, fontsize=9)
     return save_figure(fig, path)
