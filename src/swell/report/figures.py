@@ -43,6 +43,7 @@ from swell.report.plotting import (
     run_time,
     save_figure,
     set_error_scale,
+    wants_log_scale,
 )
 from swell.report.tables import axis_label, display_name, is_diverged
 from swell.report.torque_figures import joint_torques_and_positions, torque_over_time
@@ -342,16 +343,18 @@ def sweep(result: ScenarioResult, path: Path) -> Path | None:
 
     Colour = method, line style = condition (solid for the first, e.g. no noise; dashed for the
     second, e.g. noise). Diverged points get a red X at the top of the axes, annotated. The y axis
-    is logarithmic if the finite values span more than 20x.
+    is logarithmic if the finite values span more than 20x or the lines differ by orders of
+    magnitude (``wants_log_scale``); the legend sits right of the axes.
     """
     sw = result.sweep
     if sw is None or not sw.values:
         return None
     x = np.asarray(sw.values, dtype=float)
     conditions = _conditions(sw)
-    fig = Figure(figsize=(8, 5))
-    fig.subplots_adjust(left=0.1, right=0.97, top=0.92, bottom=0.11)
+    fig = Figure(figsize=(10.5, 5))
+    fig.subplots_adjust(left=0.08, right=0.7, top=0.92, bottom=0.11)
     ax = fig.subplots()
+    lines: list[np.ndarray] = []
     finite: list[float] = []
     for i, (method, conds) in enumerate(sw.series.items()):
         color = COLORS[i % len(COLORS)]
@@ -363,6 +366,7 @@ def sweep(result: ScenarioResult, path: Path) -> Path | None:
             label = f"{method} ({cond})" if cond else method
             ax.plot(x, y, style, marker="o", ms=4, color=color, label=label)
             finite += [v for v in y if np.isfinite(v) and v > 0]
+            lines.append(y)
     diverged = [
         (method, cond, v)
         for method, conds in sw.diverged.items()
@@ -391,7 +395,7 @@ def sweep(result: ScenarioResult, path: Path) -> Path | None:
             fontsize="x-small",
         )
     ax.set_xticks(x)
-    if finite and max(finite) / min(finite) > 20.0:
+    if finite and (max(finite) / min(finite) > 20.0 or wants_log_scale(lines)):
         ax.set_yscale("log")
     elif finite:
         ax.set_ylim(bottom=0.0, top=max(finite) * 1.25)
@@ -402,7 +406,9 @@ def sweep(result: ScenarioResult, path: Path) -> Path | None:
     if diverged:
         handles.append(Line2D([], [], ls="", marker="x", color="red", mew=2.5))
         labels.append("diverged")
-    ax.legend(handles, labels, fontsize="small", loc="best")
+    ax.legend(  # right of the axes, off the data
+        handles, labels, fontsize="small", loc="upper left", bbox_to_anchor=(1.01, 1.0)
+    )
     fig.suptitle(f"{result.scenario}: mean position error against {axis_label(sw.parameter)}")
     return save_figure(fig, path)
 

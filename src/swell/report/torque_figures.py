@@ -16,6 +16,8 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from swell.report.plotting import (
+    legend_below,
+    legend_height,
     mark_divergence,
     method_colors,
     overview_methods,
@@ -39,8 +41,12 @@ def torque_over_time(result: ScenarioResult, path: Path) -> Path | None:
     if not methods:
         return None
     colors = method_colors(result)
-    fig = Figure(figsize=(9, 4.5))
-    fig.subplots_adjust(left=0.09, right=0.97, top=0.9, bottom=0.12)
+    legend_in = legend_height(len(methods))
+    height = 4.5 + legend_in
+    fig = Figure(figsize=(9, height))
+    fig.subplots_adjust(
+        left=0.09, right=0.97, top=1 - 0.45 / height, bottom=(0.55 + legend_in) / height
+    )
     ax = fig.subplots()
     for m in methods:
         total = np.abs(m.log.tau_applied[: m.log.n]).sum(axis=1)
@@ -49,9 +55,8 @@ def torque_over_time(result: ScenarioResult, path: Path) -> Path | None:
         mark_divergence(ax, m, total)
     ax.set_xlabel("time (s)")
     ax.set_ylabel("sum of |joint torque| (N m)")
-    ax.grid(True, alpha=0.3)
-    ax.set_ylim(bottom=0.0)
-    ax.legend(loc="lower left", fontsize="small", ncol=2, framealpha=0.9)
+    ax.grid(True, alpha=0.3)  # the y axis spans the data: the methods differ by a few N m
+    legend_below(fig, *ax.get_legend_handles_labels())
     fig.suptitle(f"{result.scenario}: joint torque (Table 5.2's quantity)")
     return save_figure(fig, path)
 
@@ -67,10 +72,16 @@ def joint_torques_and_positions(result: ScenarioResult, path: Path) -> Path | No
         return None
     colors = method_colors(result)
     nv = methods[0].log.tau_applied.shape[1]
-    height = 1.7 * nv + 1.6
+    legend_in = legend_height(len(methods), ncols=3)
+    height = 1.7 * nv + 1.4 + legend_in
     fig = Figure(figsize=(11, height))
     fig.subplots_adjust(
-        left=0.08, right=0.98, top=1 - 0.5 / height, bottom=1.0 / height, hspace=0.15, wspace=0.18
+        left=0.08,
+        right=0.98,
+        top=1 - 0.8 / height,
+        bottom=(0.55 + legend_in) / height,
+        hspace=0.15,
+        wspace=0.18,
     )
     axes = fig.subplots(nv, 2, sharex=True, squeeze=False)
     for m in methods:
@@ -97,6 +108,6 @@ def joint_torques_and_positions(result: ScenarioResult, path: Path) -> Path | No
     axes[0, 1].set_title("joint position and its limits")
     axes[-1, 0].set_xlabel("time (s)")
     axes[-1, 1].set_xlabel("time (s)")
-    handles, labels = axes[0, 0].get_legend_handles_labels()
-    fig.legend(handles, labels, loc="lower center", fontsize="small", ncol=3, frameon=False)
+    legend_below(fig, *axes[0, 0].get_legend_handles_labels(), ncols=3)
+    fig.suptitle(f"{result.scenario}: joint torques and positions against their limits")
     return save_figure(fig, path)
