@@ -120,6 +120,7 @@ def test_the_run_writes_robot_json_and_the_reference(viewed_run, sawyer):
 def test_every_method_has_its_arm_base_trail_and_reference_at_every_frame(viewed_run, sawyer):
     out, _, saved = viewed_run
     entities = read_recording(saved)
+    assert len(RrdReader(saved).blueprints()) == 1  # the layout: a 3-D panel per method
     series = np.load(out / "timeseries.npz")
     for method in ("pid", "peec"):
         t = series[f"{method}/t"]
