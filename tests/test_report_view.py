@@ -177,6 +177,38 @@ def test_the_arm_frames_in_the_recording_match_forward_kinematics(viewed_run, sa
         np.testing.assert_allclose(T_world_ee.translation, series["peec/ee_position"][k], atol=1e-5)
 
 
+def test_the_capsules_drawn_join_the_arm_s_joints_in_the_world(viewed_run, sawyer):
+    """Each capsule as Rerun draws it (from its origin along +z, placed by its static transform
+    in its joint's frame) ends at joint origins that forward kinematics puts in the world."""
+    out, recording, _ = viewed_run
+    entities = read_recording(recording)
+    series = np.load(out / "timeseries.npz")
+    row = len(entities["/world/pid/base"]["timed"]["time"]) // 2
+    k = frame_ticks(series["pid/t"], 30.0)[row]
+    T_world_base = pin.SE3(series["pid/base_rotation"][k], series["pid/base_position"][k])
+    q = series["pid/q"][k]
+    names = list(sawyer.model.names)
+    origins = [(T_world_base * sawyer.fk(q, frame=n)).translation for n in names[1:]]
+    origins += [T_world_base.translation, (T_world_base * sawyer.fk(q)).translation]
+    checked = 0
+    for path, entity in entities.items():
+        static = entity["static"]
+        if not path.startswith("/world/pid/base/links/") or "Capsules3D:lengths" not in static:
+            continue
+        joint = path.split("/")[5]
+        T_joint = timed_pose(entities[f"/world/pid/base/links/{joint}"], row)
+        xyzw = np.array(static["Transform3D:quaternion"][0], dtype=float).ravel()
+        place = np.array(static["Transform3D:translation"][0], dtype=float).ravel()
+        T_shape = pin.SE3(pin.Quaternion(xyzw).normalized().toRotationMatrix(), place)
+        length = float(np.ravel(static["Capsules3D:lengths"][0])[0])
+        start = np.array(static["Capsules3D:translations"][0], dtype=float).ravel()
+        for end in (start, start + [0.0, 0.0, length]):
+            point = (T_world_base * T_joint * T_shape).act(end)
+            assert min(np.linalg.norm(point - o) for o in origins) < 1e-5, path
+        checked += 1
+    assert checked == len(link_capsules(sawyer))
+
+
 def test_link_capsules_join_the_joint_origins(sawyer):
     q = sawyer.random_configuration(np.random.default_rng(1))
     poses = frame_poses(sawyer, q[None])
@@ -260,3 +292,28 @@ def test_frame_ticks_sample_the_run_at_the_rate_and_keep_the_last_tick():
     assert frame_ticks(t, 1000.0).tolist() == list(range(101))  # never more than the ticks
     with pytest.raises(SwellError, match="rate"):
         frame_ticks(t, 0.0)
+    assert issubclass(InvalidArgumentError, SwellError)
+
+
+def test_with_a_display_the_view_opens_and_with_save_it_does_not(viewed_run, monkeypatch):
+    import swell.report.view as view
+
+    out, _, _ = viewed_run
+    opened = []
+    monkeypatch.setattr(view, "has_display", lambda: True)
+    monkeypatch.setattr(view, "open_viewer", opened.append)
+    result = CliRunner().invoke(app, ["view", str(out), "--rate", "5"])
+    assert result.exit_code == 0, result.output
+    assert opened == [out / "view.rrd"] and "opened it in the Rerun viewer" in result.output
+    result = CliRunner().invoke(app, ["view", str(out), "--save", str(out / "s.rrd")])
+    assert result.exit_code == 0 and opened == [out / "view.rrd"]  # --save: written only
+    assert "open it with: rerun" in result.output
+
+
+def test_a_bad_rate_or_trail_is_refused(viewed_run, tmp_path):
+    out, _, _ = viewed_run
+    for option in ("--rate", "--trail"):
+        args = ["view", str(out), option, "-1", "--save", str(tmp_path / "x.rrd")]
+        result = CliRunner().invoke(app, args)
+        assert result.exit_code == 2 and option in result.output
+        assert not (tmp_path / "x.rrd").exists()

@@ -73,8 +73,12 @@ def register(app: typer.Typer) -> None:
         save: Path | None = typer.Option(
             None, "--save", help="write the recording (.rrd) here and do not open a viewer"
         ),
-        rate: float = typer.Option(30.0, "--rate", help="frames per second of run time"),
-        trail: float = typer.Option(3.0, "--trail", help="seconds of end-effector trail"),
+        rate: float | None = typer.Option(
+            None, "--rate", help="frames per second of run time (default 30)"
+        ),
+        trail: float | None = typer.Option(
+            None, "--trail", help="seconds of end-effector trail (default 3)"
+        ),
         method: list[str] | None = typer.Option(
             None, "--method", help="a method to show (repeat for more; default: all)"
         ),
@@ -83,5 +87,5 @@ def register(app: typer.Typer) -> None:
         ),
     ) -> None:
         """The arm on its moving base, the reference and the end-effector trail, for each
-        method, scrubbable in time (a Rerun recording; needs `pip install 'swell[view]'`)."""
+        method, scrubbable in time (a Rerun recording; needs swell's optional `view` extra)."""
         show_run(run_dir, console(), save, rate, trail, method or None, robot)

@@ -43,7 +43,7 @@ from types import ModuleType
 
 import numpy as np
 
-from swell.errors import SwellError
+from swell.errors import InvalidArgumentError, SwellError
 from swell.report.plotting import COLORS
 from swell.report.view_run import MethodMotion, RunMotion
 from swell.report.view_scene import Shape, arm_shapes, frame_poses, quaternions_xyzw
@@ -87,7 +87,9 @@ def frame_ticks(t: np.ndarray, rate: float) -> np.ndarray:
     if len(t) == 0:
         return np.zeros(0, dtype=int)
     if not (np.isfinite(rate) and rate > 0):
-        raise SwellError(f"view rate must be > 0 frames per second, got {rate}")
+        raise InvalidArgumentError(
+            f"--rate: the view's rate must be > 0 frames per second, got {rate}", "rate"
+        )
     wanted = np.arange(t[0], t[-1] + 1e-12, 1.0 / rate)
     ticks = np.searchsorted(t, wanted - 1e-9)
     return np.unique(np.append(ticks[ticks < len(t)], len(t) - 1))
@@ -101,6 +103,9 @@ def write_view(
 ) -> Path:
     """Write the recording of ``run`` (module docstring) to ``path``; the path."""
     rr = require_rerun()
+    if not (np.isfinite(trail) and trail >= 0):
+        raise InvalidArgumentError(f"--trail: must be >= 0 s, got {trail}", "trail")
+    frame_ticks(np.zeros(1), rate)  # a bad rate refused before the file is opened
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     rec = rr.RecordingStream(APPLICATION_ID, recording_id=f"{run.scenario}:{run.run_dir}")
