@@ -5,7 +5,9 @@
 - ``markdown_tables(result)``: the same numbers as Markdown tables;
 - ``write_report(result, out_dir)``: the figures and ``report.md``, returning their paths;
 - ``write_run(result, out_dir)``: everything ``swell run`` writes: ``metrics.json``,
-  ``timeseries.npz``, ``report.md`` and the figures;
+  ``timeseries.npz``, ``robot.json``, ``report.md`` and the figures;
+- ``swell.report.view.write_view(load_run_motion(run_dir), path)``: the 3-D view of a run folder
+  (a Rerun recording, the optional ``view`` extra; ``swell view``);
 - ``write_sweep(result, out_dir, metric)`` (``swell.report.sweep``): the files of a parameter
   sweep, ``sweep_console_table(result, metric)`` its terminal table.
 """
