@@ -121,6 +121,8 @@ def test_every_method_has_its_arm_base_trail_and_reference_at_every_frame(viewed
     out, _, saved = viewed_run
     entities = read_recording(saved)
     assert len(RrdReader(saved).blueprints()) == 1  # the layout: a 3-D panel per method
+    text = entities["/run"]["static"]["TextDocument:text"][0][0]
+    assert "robot sawyer, drawn as capsules" in text and "pid (50 ticks)" in text
     series = np.load(out / "timeseries.npz")
     for method in ("pid", "peec"):
         t = series[f"{method}/t"]
@@ -248,6 +250,8 @@ def test_a_ur3_run_draws_its_urdf_meshes(ur3, tmp_path):
         p: e for p, e in read_recording(path).items() if "Mesh3D:vertex_positions" in e["static"]
     }
     assert len(meshes) == 7
+    text = read_recording(path)["/run"]["static"]["TextDocument:text"][0][0]
+    assert "drawn as visual geometry of ur3_robot.urdf" in text
     wrist = meshes["/world/pid/base/links/wrist_3_joint/wrist_3_link_0_6"]["static"]
     assert len(wrist["Mesh3D:vertex_positions"][0]) == len(shapes[6].vertices)
 

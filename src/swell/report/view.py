@@ -108,16 +108,33 @@ def write_view(
     frame_ticks(np.zeros(1), rate)  # a bad rate refused before the file is opened
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
+    shapes, drawn_as = arm_shapes(run.robot)
     rec = rr.RecordingStream(APPLICATION_ID, recording_id=f"{run.scenario}:{run.run_dir}")
     rec.save(str(path), default_blueprint=_blueprint(rr, run))
-    shapes, _ = arm_shapes(run.robot)
-    rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
-    _log_reference(rr, rec, run, rate)
-    for i, motion in enumerate(run.methods.values()):
-        _log_method(rr, rec, run, motion, shapes, COLORS[i % len(COLORS)], rate, trail)
-    rec.flush()
+    try:
+        rec.log("run", rr.TextDocument(_description(run, drawn_as, rate)), static=True)
+        rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+        _log_reference(rr, rec, run, rate)
+        for i, motion in enumerate(run.methods.values()):
+            _log_method(rr, rec, run, motion, shapes, COLORS[i % len(COLORS)], rate, trail)
+        rec.flush()
+    except BaseException:  # no half-written recording left behind
+        rec.disconnect()
+        path.unlink(missing_ok=True)
+        raise
     rec.disconnect()
     return path
+
+
+def _description(run: RunMotion, drawn_as: str, rate: float) -> str:
+    """The ``run`` entity's text: what the recording shows and where it came from."""
+    methods = ", ".join(f"{name} ({m.n} ticks)" for name, m in run.methods.items())
+    return (
+        f"scenario {run.scenario} from {run.run_dir}\n"
+        f"robot {run.robot.name}, drawn as {drawn_as}\n"
+        f"methods: {methods}\n"
+        f"{rate:g} frames per second of run time; world frame right-handed, z up"
+    )
 
 
 def _times(rr, t: np.ndarray):
