@@ -425,6 +425,54 @@ def test_each_dof_gets_its_own_axis_scale():
         assert high - low < 2.0 * np.ptp(data)  # ... not squashed flat by an offset or a 0
 
 
+def _scaled(m: MethodResult, name: str, factor: float) -> MethodResult:
+    """``m`` under another name with its position and angle errors times ``factor``."""
+    log = copy.copy(m.log)
+    log.position_error = m.log.position_error * factor
+    log.angle_error = m.log.angle_error * factor
+    log.name = name
+    return MethodResult(name, log, m.metrics)
+
+
+def test_error_over_time_picks_log_axes_when_methods_are_orders_apart(result):
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    from swell.report.figures import error_over_time_figure
+
+    pid = result.methods["pid"]
+    apart = {"pid": pid, "better": _scaled(pid, "better", 1e-3)}
+    fig = error_over_time_figure(dataclasses.replace(result, methods=apart, sweep=None))
+    position, angle = fig.axes
+    assert position.get_yscale() == angle.get_yscale() == "log"
+    assert position.get_ylabel() == "position error norm (mm), log"
+    assert fig.legends and not position.get_legend()  # one legend, outside the axes
+    renderer = FigureCanvasAgg(fig).get_renderer()
+    legend_top = fig.legends[0].get_window_extent(renderer).y1
+    assert legend_top < angle.get_tightbbox(renderer).y0  # under the axes and their labels
+    close = {"pid": pid, "similar": _scaled(pid, "similar", 0.5)}
+    fig = error_over_time_figure(dataclasses.replace(result, methods=close, sweep=None))
+    assert [ax.get_yscale() for ax in fig.axes] == ["linear", "linear"]
+    assert fig.axes[0].get_ylim()[0] == 0.0
+
+
+def test_motion_figure_of_a_planar_log_leaves_out_z():
+    from swell.motion import BaseTrajectory
+    from swell.report.motion import motion_figure
+
+    values = _tank_like()
+    t = np.arange(len(values)) * 0.1
+    measured = {"measured_dofs": ["x", "y", "roll", "pitch", "yaw"], "source": "tank"}
+    traj = BaseTrajectory.from_poses(
+        t, values[:, :3], values[:, 3:], orientation_format="rpy", metadata=measured
+    )
+    fig = motion_figure(traj)
+    labels = [ax.get_ylabel() for ax in fig.axes]
+    assert labels == ["x (mm)", "y (mm)", "roll (deg)", "pitch (deg)", "yaw (deg)"]
+    assert "not drawn: z (not measured)" in fig.texts[0].get_text()
+    x_low, x_high = fig.axes[0].get_ylim()
+    assert x_low > 3000.0  # x on its own scale, not from a z at 0
+
+
 def test_plot_motion_of_a_planar_log_writes_a_png(tmp_path):
     from swell.motion import BaseTrajectory
     from swell.report.motion import plot_motion

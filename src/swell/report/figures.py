@@ -54,6 +54,12 @@ from swell.spatial import rotation_to_rpy
 
 # ---------------------------------------------------------------- error over time
 def error_over_time(result: ScenarioResult, path: Path) -> Path | None:
+    """``error_over_time_figure`` written to ``path`` (None when it does not apply)."""
+    fig = error_over_time_figure(result)
+    return None if fig is None else save_figure(fig, path)
+
+
+def error_over_time_figure(result: ScenarioResult) -> Figure | None:
     """Position error norm (mm) and angle error (deg) against time, one line per method.
 
     Like Figs. 4.6 and 4.8. Each panel's y axis is logarithmic when the methods differ by orders
@@ -94,7 +100,7 @@ def error_over_time(result: ScenarioResult, path: Path) -> Path | None:
     handles, labels = ax_p.get_legend_handles_labels()
     legend_below(fig, handles, labels)
     fig.suptitle(f"{result.scenario}: end-effector tracking error")
-    return save_figure(fig, path)
+    return fig
 
 
 # ---------------------------------------------------------------- joint speeds

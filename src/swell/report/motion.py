@@ -45,8 +45,13 @@ def motion_summary_table(trajectory: BaseTrajectory, title: str) -> Table:
 
 
 def plot_motion(trajectory: BaseTrajectory, path: Path) -> Path:
+    """``motion_figure(trajectory)`` written to ``path`` as PNG."""
+    return save_figure(motion_figure(trajectory), path)
+
+
+def motion_figure(trajectory: BaseTrajectory) -> Figure:
     """Each measured DOF against time on its own axis scale (like Fig. 4.5, one panel per DOF:
-    positions in mm on the left, roll/pitch/yaw in deg on the right), as PNG.
+    positions in mm on the left, roll/pitch/yaw in deg on the right).
 
     DOFs the source does not measure (``metadata["measured_dofs"]``: a tank's planar pose log has
     no z) and constant ones are left out, and the title says so (``plotted_dofs``).
@@ -61,4 +66,4 @@ def plot_motion(trajectory: BaseTrajectory, path: Path) -> Path:
     if left_out:
         title += "\n" + left_out_note(left_out)
     fig.suptitle(title, fontsize=9)
-    return save_figure(fig, path)
+    return fig
