@@ -243,13 +243,18 @@ def test_arm_points_are_in_the_world_frame(sawyer):
     assert joints.shape == (sawyer.model.njoints, 3)
 
 
-def test_joint_speed_limits_drawn_per_cap(result):
-    from swell.report.figures import limit_groups
+def test_joint_speed_panels_are_per_method_with_the_peak_over_its_own_limit(result, tmp_path):
+    from swell.report.figures import speed_ratio_peak
 
-    groups = limit_groups(list(result.methods.values()))
-    assert len(groups) == 2
-    assert [m.name for m in groups[1][1]] == ["peec_constrained"]
-    assert np.allclose(groups[1][0], CAP)
+    capped = result.methods["peec_constrained"]
+    peak, joint = speed_ratio_peak(capped)
+    ratio = np.abs(capped.log.dq_command[: capped.log.n]) / CAP  # its own 10 RPM cap
+    assert peak == pytest.approx(ratio.max()) and joint == int(ratio.max(axis=0).argmax())
+    robot_ratio = np.abs(capped.log.dq_command[: capped.log.n]) / result.robot.velocity_limit
+    assert peak > robot_ratio.max()  # over the cap it ran with, not the robot's wider limit
+    image = _png(joint_speeds(result, tmp_path / "j.png"))
+    rows = np.ceil(len([m for m in result.methods if "@" not in m]) / 2)
+    assert image.shape[0] >= 2.1 * rows * 120  # one panel per method, two per row
 
 
 def test_figure_functions_leave_no_pyplot_figures(result, tmp_path):
@@ -305,8 +310,10 @@ def test_write_run_writes_metrics_timeseries_report_and_figures(result, tmp_path
     import json
 
     files = write_run(result, tmp_path)
-    assert list(files)[:3] == ["metrics", "timeseries", "report"]
-    assert set(files) == {"metrics", "timeseries", "report"} | FIGURES | {"sweep"}
+    assert list(files)[:4] == ["metrics", "timeseries", "robot", "report"]
+    assert set(files) == {"metrics", "timeseries", "robot", "report"} | FIGURES | {"sweep"}
+    robot = json.loads(files["robot"].read_text())
+    assert robot["name"] == "sawyer" and robot["joint_names"] == result.robot.joint_names
     assert json.loads(files["metrics"].read_text()) == json.loads(
         json.dumps(result.metrics_document())
     )
@@ -322,7 +329,10 @@ def test_run_log_arrays_are_trimmed_and_save_npz_writes_them(result, tmp_path):
     arrays = log.arrays()
     for key in ("t", "q", "dq", "dq_command", "position_error", "angle_error", "ee_position"):
         assert len(arrays[key]) == log.n < len(log.t), key
-    for key in ("step_time", "saturated", "fallback", "base_position", "base_rotation"):
+    for key in (
+        "step_time", "saturated", "fallback", "base_position", "base_rotation",
+        "reference_position",
+    ):  # fmt: skip
         assert len(arrays[key]) == log.n, key
     assert arrays["velocity_limit"].shape == (7,)
     assert "tau_applied" not in arrays  # a kinematic run
@@ -338,3 +348,55 @@ def test_percentages_near_a_full_improvement_keep_the_digits_that_tell_methods_a
     assert fmt_percent(-0.95) == "-95.0%"
     assert fmt_percent(-6.9718) == "-697%"
     assert fmt_percent(None) == "n/a"
+
+
+# ---------------------------------------------------------------- figure decisions
+def _scaled(m: MethodResult, name: str, factor: float) -> MethodResult:
+    """``m`` under another name with its position and angle errors times ``factor``."""
+    log = copy.copy(m.log)
+    log.position_error = m.log.position_error * factor
+    log.angle_error = m.log.angle_error * factor
+    log.name = name
+    return MethodResult(name, log, m.metrics)
+
+
+def test_error_over_time_picks_log_axes_when_methods_are_orders_apart(result):
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    from swell.report.figures import error_over_time_figure
+
+    pid = result.methods["pid"]
+    apart = {"pid": pid, "better": _scaled(pid, "better", 1e-3)}
+    fig = error_over_time_figure(dataclasses.replace(result, methods=apart, sweep=None))
+    position, angle = fig.axes
+    assert position.get_yscale() == angle.get_yscale() == "log"
+    assert position.get_ylabel() == "position error norm (mm), log"
+    assert fig.legends and not position.get_legend()  # one legend, outside the axes
+    renderer = FigureCanvasAgg(fig).get_renderer()
+    legend_top = fig.legends[0].get_window_extent(renderer).y1
+    assert legend_top < angle.get_tightbbox(renderer).y0  # under the axes and their labels
+    close = {"pid": pid, "similar": _scaled(pid, "similar", 0.5)}
+    fig = error_over_time_figure(dataclasses.replace(result, methods=close, sweep=None))
+    assert [ax.get_yscale() for ax in fig.axes] == ["linear", "linear"]
+    assert fig.axes[0].get_ylim()[0] == 0.0
+
+
+def test_the_console_table_prints_bracketed_names_literally(result):
+    """Scenario and method names are the user's: rich must not read ``[bold]`` in them."""
+    import copy
+    from io import StringIO
+
+    from rich.console import Console
+
+    from swell.report.tables import console_table
+
+    result = copy.deepcopy(result)
+    result.scenario = "x[bold]y"
+    result.methods = {f"m[{k}]": m for k, m in result.methods.items()}
+    for key, method in result.methods.items():
+        method.name = key
+    out = StringIO()
+    Console(file=out, width=200).print(console_table(result))
+    text = out.getvalue()
+    assert "x[bold]y" in text
+    assert all(name in text for name in result.methods)

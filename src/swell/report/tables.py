@@ -13,6 +13,7 @@ from collections.abc import Sequence
 from typing import Any
 
 from rich import box
+from rich.markup import escape
 from rich.table import Table
 
 from swell.sim.result import MethodResult, ScenarioResult, Sweep
@@ -166,7 +167,7 @@ def _rich_table(title: str) -> Table:
 
 def _method_cell(method: MethodResult) -> str:
     tag = status_tag(method)
-    return method.name + (f" [bold]{tag}[/bold]" if tag else "")
+    return escape(method.name) + (f" [bold]{escape(tag)}[/bold]" if tag else "")
 
 
 def console_table(result: ScenarioResult) -> Table:
@@ -180,7 +181,7 @@ def console_table(result: ScenarioResult) -> Table:
     Each part fits an 80-column terminal.
     """
     outer = Table.grid(padding=(0, 0, 1, 0))
-    outer.title = f"{result.scenario}: results (improvements against {result.baseline})"
+    outer.title = escape(f"{result.scenario}: results (improvements against {result.baseline})")
     outer.title_justify = "left"
     outer.title_style = "bold"
     outer.add_column()
@@ -217,7 +218,7 @@ def console_table(result: ScenarioResult) -> Table:
             style="red" if is_diverged(method) else None,
         )
         if is_diverged(method):
-            reasons.append(f"[red]DIVERGED {name}: {divergence_reason(method)}[/red]")
+            reasons.append(f"[red]{escape(f'DIVERGED {name}: {divergence_reason(method)}')}[/red]")
     outer.add_row(limits)
     notes = reasons + [
         "[dim]impr. = reduction of the mean against the baseline; |qd|/limit = largest commanded "
