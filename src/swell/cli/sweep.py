@@ -45,6 +45,9 @@ def check_scheduler(address: str, timeout: float = CONNECT_TIMEOUT) -> None:
     traceback after the client's own 20 s."""
     import asyncio
 
+    from swell._extras import require
+
+    require("distributed", extra="sweep", feature="swell sweep --scheduler")
     from distributed.comm import connect, parse_address, parse_host_port
     from distributed.comm.registry import get_backend
 

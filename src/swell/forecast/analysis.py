@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from swell._extras import require
 from swell.errors import InvalidArgumentError
 
 __all__ = [
@@ -68,6 +69,7 @@ def autocorrelation_matrix(y: np.ndarray, nlags: int) -> np.ndarray:
 
 def acf(y: np.ndarray, nlags: int) -> np.ndarray:
     """Autocorrelation vector rho_1..rho_nlags (Eq. 3.8), via statsmodels."""
+    require("statsmodels", extra="analysis", feature="swell.forecast.analysis.acf")
     from statsmodels.tsa.stattools import acf as sm_acf
 
     return sm_acf(_series(y, nlags), nlags=nlags, fft=True)[1:]
@@ -75,6 +77,7 @@ def acf(y: np.ndarray, nlags: int) -> np.ndarray:
 
 def pacf(y: np.ndarray, nlags: int) -> np.ndarray:
     """Partial autocorrelations tau_1..tau_nlags (Eq. 3.9, Yule-Walker), via statsmodels."""
+    require("statsmodels", extra="analysis", feature="swell.forecast.analysis.pacf")
     from statsmodels.tsa.stattools import pacf as sm_pacf
 
     y = _series(y, nlags)
@@ -127,6 +130,7 @@ class StationarityReport:
 
 def stationarity(y: np.ndarray, nlags: int = 50) -> StationarityReport:
     """Positive-definiteness check of Eqs. 3.6-3.7 plus ADF and KPSS tests (statsmodels)."""
+    require("statsmodels", extra="analysis", feature="swell.forecast.analysis.stationarity")
     from statsmodels.tools.sm_exceptions import InterpolationWarning
     from statsmodels.tsa.stattools import adfuller, kpss
 

@@ -41,6 +41,7 @@ import numpy as np
 if TYPE_CHECKING:
     from sklearn.gaussian_process.kernels import Kernel
 
+from swell._extras import require
 from swell.errors import InvalidArgumentError, NotReadyError
 from swell.forecast.base import (
     RandomWalkWarmup,
@@ -165,6 +166,7 @@ class GaussianProcess:
         nan_policy: str = "raise",
         max_iter: int = 60,
     ) -> None:
+        require("sklearn", extra="gp", feature="the Gaussian-process forecaster (gp:...)")
         if kernel not in KERNELS:
             raise InvalidArgumentError(
                 f"unknown GP kernel {kernel!r}; known: {KERNELS}", name="kernel"

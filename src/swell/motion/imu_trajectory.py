@@ -96,6 +96,9 @@ def estimate_attitude(
     where the accelerometer is disturbed by the platform's own acceleration. Returns the
     quaternions and a report for metadata (filter, gains, initial attitude, final bias estimate).
     """
+    from swell._extras import require
+
+    require("ahrs", extra="imu", feature="attitude from an IMU log")
     from ahrs.filters import Complementary, Madgwick, Mahony  # imported lazily: slow import
 
     fs = imu.rate

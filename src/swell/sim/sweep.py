@@ -507,6 +507,10 @@ def _run_dask(
     import contextlib
     import logging
 
+    from swell._extras import require
+
+    feature = "swell sweep on worker processes or a Dask cluster (--workers 1 needs neither)"
+    require("distributed", extra="sweep", feature=feature)
     from distributed import Client, LocalCluster, as_completed
 
     with contextlib.ExitStack() as stack:

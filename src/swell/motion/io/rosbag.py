@@ -54,6 +54,9 @@ def read_rosbag(
     unit quaternions, gyro rates, |specific force|; ``limits`` overrides the limits of
     :mod:`~swell.motion.io.plausibility`).
     """
+    from swell._extras import require
+
+    require("rosbags", extra="ros", feature="reading ROS bags")
     from rosbags.highlevel import AnyReader, AnyReaderError
     from rosbags.rosbag1 import ReaderError as Bag1ReaderError
     from rosbags.rosbag2 import ReaderError as Bag2ReaderError
