@@ -20,6 +20,7 @@ hooks:
 
 exclude_docs: |
   figures/**/*.md
+  figures/**/*.npz
   figures/**/key.txt
 
 validation:

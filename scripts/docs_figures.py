@@ -5,11 +5,11 @@
 
 Each run is ``swell run NAME --duration D`` (``Scenario.with_duration``) written with
 ``swell.report.write_run`` into ``docs/figures/NAME/`` (gitignored, never committed), plus two
-snippets the family pages include: ``results.md`` (the run report's Results section) and
+snippets the family pages include: ``results.md`` (the run report's result sections) and
 ``run.md`` (what was run and the command that reproduces it). A run is redone when its key
-changes: the scenario file, the duration and every source file of swell, so the figures always
-show what the code does now. ``make docs`` calls this before ``mkdocs build --strict``; a page
-whose figure or snippet is missing fails that build.
+changes: the scenario file, the duration, every source file of swell and this script, so the
+figures always show what the code does now. ``make docs`` calls this before
+``mkdocs build --strict``; a page whose figure or snippet is missing fails that build.
 """
 
 from __future__ import annotations
@@ -43,10 +43,12 @@ RUNS = (
 
 
 def run_key(run: DocsRun, scenario_text: str) -> str:
-    """The hash that decides whether a run is current: scenario text, duration, swell's code."""
+    """The hash that decides whether a run is current: scenario text, duration, swell's code
+    and this script."""
     digest = hashlib.sha256()
     digest.update(f"{run.scenario} {run.duration!r}\n".encode())
     digest.update(scenario_text.encode())
+    digest.update(Path(__file__).read_bytes())  # this script: what the snippets say
     for path in sorted(SOURCE.rglob("*")):
         if path.is_file() and path.suffix in (".py", ".toml", ".urdf"):
             digest.update(path.relative_to(SOURCE).as_posix().encode())
