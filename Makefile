@@ -1,35 +1,57 @@
 # The two set-up commands (see README): `make demo` and `make test`.
-# Each creates .venv if it is absent, installs swell (editable) with what it needs, then runs.
+# Each creates .venv if it is absent, installs swell (editable) with what it needs, then runs:
+# `make demo` the core only, `make test` the core with the test extras and every optional
+# feature (`all`), `make docs` the core with the docs extra.
 PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
+TEST_STAMP := $(VENV)/.installed-test
+DOCS_STAMP := $(VENV)/.installed-docs
 
-.PHONY: demo test lint format install bench clean
+.PHONY: demo test lint format install docs wheel-check bench clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
 
 $(STAMP): $(BIN)/python pyproject.toml
-	$(BIN)/pip install --quiet -e ".[test]"
+	$(BIN)/pip install --quiet -e .
 	touch $(STAMP)
+
+$(TEST_STAMP): $(BIN)/python pyproject.toml
+	$(BIN)/pip install --quiet -e ".[test,all]"
+	touch $(TEST_STAMP)
 
 install: $(STAMP)
 
 demo: $(STAMP)
 	$(BIN)/swell demo
 
-lint: $(STAMP)
+lint: $(TEST_STAMP)
 	$(BIN)/ruff check src tests benchmarks
 	$(BIN)/ruff format --check src tests benchmarks
 
 test: lint
 	MPLBACKEND=Agg $(BIN)/python -m pytest -n 2 tests
 
-format: $(STAMP)
+format: $(TEST_STAMP)
 	$(BIN)/ruff format src tests benchmarks
 	$(BIN)/ruff check --fix src tests benchmarks
+
+# The documentation site (mkdocs.yml): the figure runs (docs/figures/, redone only when the code
+# or a scenario changed), then a strict build into site/; both are gitignored.
+$(DOCS_STAMP): $(BIN)/python pyproject.toml
+	$(BIN)/pip install --quiet -e ".[docs]"
+	touch $(DOCS_STAMP)
+
+docs: $(DOCS_STAMP)
+	MPLBACKEND=Agg $(BIN)/python scripts/docs_figures.py
+	$(BIN)/mkdocs build --strict --site-dir site
+
+# The wheel, installed in a clean virtual environment outside the repository (.ci/run runs it).
+wheel-check: $(BIN)/python
+	PYTHON=$(BIN)/python scripts/check_wheel.sh
 
 # Benchmarks (issue 15): each script times swell's step beside its floor and peers, interleaved
 # in one process, and prints the ratios first; tables and JSON go to $(BENCH_OUT) (gitignored).
@@ -38,8 +60,8 @@ BENCH_OUT ?= bench
 BENCH_STAMP := $(VENV)/.installed-bench
 BENCHMARKS := robot_step control_step torque_step forecast_step estimator_step
 
-$(BENCH_STAMP): $(STAMP)
-	$(BIN)/pip install --quiet -e ".[test,bench]"
+$(BENCH_STAMP): $(TEST_STAMP)
+	$(BIN)/pip install --quiet -e ".[test,all,bench]"
 	touch $(BENCH_STAMP)
 
 bench: $(BENCH_STAMP)
@@ -51,4 +73,4 @@ bench: $(BENCH_STAMP)
 	done
 
 clean:
-	rm -rf $(VENV) build *.egg-info src/*.egg-info
+	rm -rf $(VENV) build site docs/figures *.egg-info src/*.egg-info
