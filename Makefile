@@ -40,14 +40,15 @@ format: $(TEST_STAMP)
 	$(BIN)/ruff check --fix src tests benchmarks
 
 # The documentation site (mkdocs.yml): the figure runs (docs/figures/, redone only when the code
-# or a scenario changed), then a strict build into site/; both are gitignored.
+# or a scenario changed), then a strict build into site/; both are gitignored. (The variable
+# silences mkdocs-material's banner about its end of life in 2027; it is not a build warning.)
 $(DOCS_STAMP): $(BIN)/python pyproject.toml
 	$(BIN)/pip install --quiet -e ".[docs]"
 	touch $(DOCS_STAMP)
 
 docs: $(DOCS_STAMP)
 	MPLBACKEND=Agg $(BIN)/python scripts/docs_figures.py
-	$(BIN)/mkdocs build --strict --site-dir site
+	NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict --site-dir site
 
 # The wheel, installed in a clean virtual environment outside the repository (.ci/run runs it).
 wheel-check: $(BIN)/python

@@ -38,7 +38,7 @@ RUNS = (
     DocsRun("ch4_unconstrained", 8.0),
     DocsRun("ch5_pjtm", 8.0),
     DocsRun("ch6_heavy_lifting", 10.0),
-    DocsRun("ch4_faults", 15.0),
+    DocsRun("ch4_faults", 30.0),  # whole: its scripted faults reach to 25 s
 )
 
 
@@ -79,12 +79,21 @@ def results_section(report_md: str) -> str:
 
 def run_note(run: DocsRun, full_duration: float, elapsed: float) -> str:
     """The ``run.md`` snippet: what ran, for how long, and the command that reproduces it."""
+    if run.duration < full_duration:
+        what = (
+            f"`{run.scenario}` shortened from {full_duration:g} s to {run.duration:g} s "
+            "(tuning runs at most as long)"
+        )
+        command = f"swell run {run.scenario} --duration {run.duration:g}"
+    else:
+        what, command = (
+            f"the whole {full_duration:g} s of `{run.scenario}`",
+            f"swell run {run.scenario}",
+        )
     return (
-        f"From `{run.scenario}` shortened from {full_duration:g} s to {run.duration:g} s "
-        f"(tuning runs at most as long), built with these pages by `scripts/docs_figures.py` "
-        f"in {elapsed:.0f} s. The same run: `swell run {run.scenario} --duration "
-        f"{run.duration:g}`. Short runs show the method, not its figures of record, which are "
-        "in `RESULTS.md` with the commands that produced them.\n"
+        f"From {what}, built with these pages by `scripts/docs_figures.py` in {elapsed:.0f} s. "
+        f"The same run: `{command}`. The figures of record are in `RESULTS.md`, with the "
+        "commands that produced them.\n"
     )
 
 
