@@ -209,6 +209,9 @@ def test_pyproject_declares_the_extras_the_code_asks_for():
     for module, extra in OPTIONAL.items():
         listed = {_distribution_name(r) for r in EXTRAS[extra]}
         providers = {d.lower() for d in provides.get(module, [])}
+        assert providers, (
+            f"{module!r} is not installed: the suite needs pip install -e '.[test,all]'"
+        )
         assert providers & listed, f"extra {extra!r} ({listed}) does not install {module!r}"
         assert not providers & core, f"{module!r} is optional but a core dependency too"
     (everything,) = EXTRAS["all"]
