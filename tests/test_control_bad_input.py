@@ -10,6 +10,8 @@ the torque-level safe command and the last-resort guard on a non-finite result.
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -272,10 +274,17 @@ def test_peec_says_when_it_rejected_a_forecast():
 
 
 def test_a_non_finite_result_gives_the_safe_command(monkeypatch):
-    """The last guard: a result that came out non-finite on valid input (here a kernel made to
+    """The last guard: a result that came out non-finite on valid input (here gains made NaN,
+    which the fast path hands to the general one, and a kernel of the general path made to
     return NaN) is answered with the safe command, counted as such but not as an invalid
     input."""
     peec = PEEC(ROBOT, JointResolver(ROBOT, DT), L, constrained=False)
+    gains = peec.gains
+    monkeypatch.setattr(peec, "gains", replace(gains, k0=np.full(6, np.nan)))
+    cmd = peec.step(*_inputs(_scene(L + 1)))
+    np.testing.assert_array_equal(cmd.joint_velocity, np.zeros(ROBOT.nv))
+    assert cmd.status == "hold: non-finite result" and cmd.fallback
+    monkeypatch.setattr(peec, "gains", gains)
     real = peec_module._peec_kernels.horizon_step
 
     def broken(*args):
@@ -283,11 +292,12 @@ def test_a_non_finite_result_gives_the_safe_command(monkeypatch):
         return errors, np.full(6, np.nan), deviation, trace
 
     monkeypatch.setattr(peec_module._peec_kernels, "horizon_step", broken)
+    monkeypatch.setattr(peec._fast, "step", lambda *args: None)  # the general path only
     cmd = peec.step(*_inputs(_scene(L + 1)))
     np.testing.assert_array_equal(cmd.joint_velocity, np.zeros(ROBOT.nv))
     assert cmd.status == "hold: non-finite result" and cmd.fallback
     d = peec.diagnostics
-    assert (d.invalid_inputs, d.safe_commands) == (0, 1)
+    assert (d.invalid_inputs, d.safe_commands) == (0, 2)
 
 
 def test_a_non_finite_torque_gives_the_safe_command_and_nan_acceleration_still_raises(

@@ -79,7 +79,7 @@ def test_damped_steps_are_counted(sawyer):
 
 
 def test_peec_counts_qp_solves_failures_and_rejected_forecasts(sawyer, monkeypatch):
-    import qpsolvers
+    import daqp
 
     cap = np.full(7, 0.05)
     peec = PEEC(sawyer, JointResolver(sawyer, DT, velocity_limit=cap), 5, 1.0, 0.1)
@@ -96,7 +96,7 @@ def test_peec_counts_qp_solves_failures_and_rejected_forecasts(sawyer, monkeypat
     arm, _, _ = tick(sawyer, q)
     peec.step(arm, base, forecast, ref)  # the cap binds: one QP
     assert peec.diagnostics.qp_solves == 1 and peec.diagnostics.qp_failures == 0
-    monkeypatch.setattr(qpsolvers, "solve_qp", lambda *a, **k: None)
+    monkeypatch.setattr(daqp, "solve", lambda *a, **k: (None, None, -1, {}))  # DAQP fails
     peec.step(arm, base, forecast, ref)
     broken = StaticForecast(np.full((L, 3), np.nan), forecast.rotations)
     peec.step(arm, base, broken, ref)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import logging
 
+import daqp
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -127,10 +128,28 @@ def test_commands_never_exceed_joint_speed_limits(sawyer, seed, spread, limit, c
     assert np.all(cmd.joint_velocity >= lo - 1e-9) and np.all(cmd.joint_velocity <= hi + 1e-9)
 
 
-def test_qp_failure_falls_back_to_scaled_solution_and_is_counted(sawyer, monkeypatch, caplog):
+def _break_solver(monkeypatch, solver: str, broken) -> None:
+    """Make the QP of ``solver`` fail: daqp is called directly (``daqp.solve``, whose failure
+    is an exit flag <= 0 or an exception), any other solver through ``qpsolvers.solve_qp``."""
+    if solver == "daqp":
+
+        def failing(*args, **kwargs):
+            out = broken(*args, **kwargs)
+            return (None, None, -1, {}) if out is None else out
+
+        monkeypatch.setattr(daqp, "solve", failing)
+    else:
+        monkeypatch.setattr(qpsolvers, "solve_qp", broken)
+
+
+@pytest.mark.parametrize("solver", ["daqp", "clarabel"])
+def test_qp_failure_falls_back_to_scaled_solution_and_is_counted(
+    sawyer, monkeypatch, caplog, solver
+):
     limit = np.full(7, 0.2)
-    peec = PEEC(sawyer, JointResolver(sawyer, DT, velocity_limit=limit), 10, 1.0, 0.1)
-    monkeypatch.setattr(qpsolvers, "solve_qp", lambda *a, **k: None)
+    resolver = JointResolver(sawyer, DT, velocity_limit=limit)
+    peec = PEEC(sawyer, resolver, 10, 1.0, 0.1, solver=solver)
+    _break_solver(monkeypatch, solver, lambda *a, **k: None)
     arm, base, forecast, ref = _scene(sawyer, 4, spread=0.3)
     with caplog.at_level(logging.WARNING, logger="swell.control.peec"):
         cmd = peec.step(arm, base, forecast, ref)
@@ -141,12 +160,13 @@ def test_qp_failure_falls_back_to_scaled_solution_and_is_counted(sawyer, monkeyp
     assert sum("QP failed" in r.message for r in caplog.records) == 1  # logged once, then counted
 
 
-def test_qp_solver_exception_is_a_failure_not_a_crash(sawyer, monkeypatch):
+@pytest.mark.parametrize("solver", ["daqp", "clarabel"])
+def test_qp_solver_exception_is_a_failure_not_a_crash(sawyer, monkeypatch, solver):
     def boom(*args, **kwargs):
         raise RuntimeError("solver crashed")
 
-    peec = PEEC(sawyer, JointResolver(sawyer, DT), 10)
-    monkeypatch.setattr(qpsolvers, "solve_qp", boom)
+    peec = PEEC(sawyer, JointResolver(sawyer, DT), 10, solver=solver)
+    _break_solver(monkeypatch, solver, boom)
     cmd = peec.step(*_scene(sawyer, 5))
     assert cmd.fallback and peec.diagnostics.qp_failures == 1
 

@@ -13,6 +13,14 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from swell.control.validation import (
+    _OK,
+    MAX_POSITION,
+    ROTATION_TOLERANCE,
+    _poses_fault,
+    _tick_fault,
+)
+
 
 @njit(cache=True, nogil=True)
 def _quaternion_vector(R: np.ndarray, out: np.ndarray) -> float:
@@ -74,9 +82,24 @@ def horizon_step(
     L = K.shape[0]
     errors = np.empty((L, 6))
     target = np.empty(6)
-    vec = np.empty(3)
-    R_d = np.empty((3, 3))
-    R_e = np.empty((3, 3))
+    max_dev, min_trace = horizon_into(
+        fc_pos, fc_rot, ref_pos, ref_rot, p_ee, R_ee, p_meas, R_meas, K, k0, twist_now,
+        rotation_vector, errors, target, np.empty((7, 3)),
+    )  # fmt: skip
+    return errors, target, max_dev, min_trace
+
+
+@njit(cache=True, nogil=True)
+def horizon_into(
+    fc_pos, fc_rot, ref_pos, ref_rot, p_ee, R_ee, p_meas, R_meas, K, k0, twist_now,
+    rotation_vector, errors, target, scratch,
+):  # fmt: skip
+    """``horizon_step`` into given buffers: ``errors`` (L, 6), ``target`` (6,) and ``scratch``
+    (7, 3); returns (largest position deviation, smallest trace)."""
+    L = K.shape[0]
+    vec = scratch[0, :3]
+    R_d = scratch[1:4, :3]
+    R_e = scratch[4:7, :3]
     max_dev = 0.0
     min_trace = 3.0
     for i in range(L):
@@ -126,7 +149,7 @@ def horizon_step(
         for i in range(L):
             acc += K[i, d] * errors[i, d]
         target[d] = acc
-    return errors, target, max_dev, min_trace
+    return max_dev, min_trace
 
 
 @njit(cache=True, nogil=True)
@@ -140,24 +163,99 @@ def resolve_first_action(
     dt: float,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, bool]:
     """J^+ = J^T (J J^T)^-1, the joint speed box of ``JointResolver.bounds`` and qd = J^+ x*,
-    with whether qd lies in the box: the default resolver (W = I, no damping) in one call."""
+    with whether qd lies in the box: the default resolver (W = I, no damping) in one call.
+    J^+ by the Cholesky factor of J J^T (``pinv_by_cholesky``, as ``peec_tick``), by LU when
+    J J^T is not positive definite."""
     m, n = jac.shape
-    gram = jac @ jac.T
-    pinv = np.linalg.solve(gram, jac).T
+    C = np.zeros((6, 6))
+    pinv = np.empty((n, 6))
+    if m == 6 and gram_cholesky(jac, C):
+        pinv_by_cholesky(jac, C, pinv)
+    else:
+        pinv = np.linalg.solve(jac @ jac.T, jac).T
     lo = np.empty(n)
     hi = np.empty(n)
-    dq = pinv @ target
+    dq = np.empty(n)
+    inside = speed_box(pinv, target, q, lower, upper, velocity_limit, dt, lo, hi, dq)
+    return pinv, lo, hi, dq, inside
+
+
+@njit(cache=True, nogil=True)
+def twist_of(jac: np.ndarray, dq: np.ndarray) -> np.ndarray:
+    """J qd, summed in joint order (the end-effector twist u0 of Eq. 4.23, as ``peec_tick``)."""
+    out = np.empty(jac.shape[0])
+    matvec_into(jac, dq, out)
+    return out
+
+
+@njit(cache=True, nogil=True)
+def matvec_into(A: np.ndarray, x: np.ndarray, out: np.ndarray) -> None:
+    for i in range(A.shape[0]):
+        acc = 0.0
+        for j in range(A.shape[1]):
+            acc += A[i, j] * x[j]
+        out[i] = acc
+
+
+@njit(cache=True, nogil=True)
+def gram_cholesky(jac: np.ndarray, C: np.ndarray) -> bool:
+    """The lower Cholesky factor C of J J^T (6 x 6) into ``C``; False if J J^T is not
+    positive definite (then C is incomplete). sqrt(det(J J^T)) = prod(C_ii)."""
+    n = jac.shape[1]
+    for i in range(6):
+        for j in range(i + 1):
+            acc = 0.0
+            for m in range(n):
+                acc += jac[i, m] * jac[j, m]
+            for m in range(j):
+                acc -= C[i, m] * C[j, m]
+            if i == j:
+                if not acc > 0.0:
+                    return False
+                C[i, i] = np.sqrt(acc)
+            else:
+                C[i, j] = acc / C[j, j]
+    return True
+
+
+@njit(cache=True, nogil=True)
+def pinv_by_cholesky(jac: np.ndarray, C: np.ndarray, pinv: np.ndarray) -> None:
+    """J^+ = J^T (J J^T)^-1 into ``pinv`` (n x 6) from C of ``gram_cholesky``: row j of J^+
+    solves (J J^T) y = J[:, j] (J J^T is symmetric), two triangular solves."""
+    n = jac.shape[1]
+    for j in range(n):
+        y = pinv[j]
+        for i in range(6):
+            acc = jac[i, j]
+            for m in range(i):
+                acc -= C[i, m] * y[m]
+            y[i] = acc / C[i, i]
+        for i in range(5, -1, -1):
+            acc = y[i]
+            for m in range(i + 1, 6):
+                acc -= C[m, i] * y[m]
+            y[i] = acc / C[i, i]
+
+
+@njit(cache=True, nogil=True)
+def speed_box(pinv, target, q, lower, upper, velocity_limit, dt, lo, hi, dq) -> bool:
+    """The joint speed box of ``JointResolver.bounds`` (Eqs. 4.29-4.31, widened to hold 0)
+    into ``lo``, ``hi`` and qd = J^+ x* into ``dq``; returns whether qd lies in the box."""
     inside = True
-    for i in range(n):
+    for i in range(q.shape[0]):
         a = (lower[i] - q[i]) / dt
         b = (upper[i] - q[i]) / dt
         lo_i = -velocity_limit[i] if -velocity_limit[i] > a else a
         hi_i = velocity_limit[i] if velocity_limit[i] < b else b
         lo[i] = lo_i if lo_i < 0.0 else 0.0
         hi[i] = hi_i if hi_i > 0.0 else 0.0
-        if not (lo[i] <= dq[i] <= hi[i]):
+        acc = 0.0
+        for d in range(6):
+            acc += pinv[i, d] * target[d]
+        dq[i] = acc
+        if not (lo[i] <= acc <= hi[i]):
             inside = False
-    return pinv, lo, hi, dq, inside
+    return inside
 
 
 @njit(cache=True, nogil=True)
@@ -212,3 +310,132 @@ def weighted_gains(
             K[i, d] = dt * G[i, d] * cumulative
         k0[d] = r[0] * Q[0, d]
         S[d] = 1.0 / r[0]
+
+
+# what ``peec_tick`` found: the command is in the workspace / the QP is set up / use the general
+# path (a bad input, a rejected forecast, damping, a shape it does not handle)
+TICK_DONE, TICK_QP, TICK_GENERAL = 0, 1, 2
+
+
+@njit(cache=True, nogil=True)
+def scale_into_box(dq: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> float:
+    """``swell.control.redundancy.scale_to_limits`` in place: dq scaled uniformly into
+    [lo, hi] (a box containing 0), returning the factor s in [0, 1] (1: inside already)."""
+    n = dq.shape[0]
+    inside = True
+    for i in range(n):
+        if not (dq[i] <= hi[i] and dq[i] >= lo[i]):
+            inside = False
+    if inside:
+        return 1.0
+    factor = 1.0
+    for i in range(n):
+        if dq[i] > hi[i]:
+            r = (hi[i] if hi[i] > 0.0 else 0.0) / dq[i]
+            factor = r if r < factor else factor
+    for i in range(n):
+        if dq[i] < lo[i]:
+            r = (lo[i] if lo[i] < 0.0 else 0.0) / dq[i]
+            factor = r if r < factor else factor
+    factor = factor if factor > 0.0 else 0.0
+    for i in range(n):
+        dq[i] *= factor
+    return factor
+
+
+@njit(cache=True, nogil=True)
+def _finite(x: np.ndarray) -> bool:
+    for i in range(x.shape[0]):
+        if not np.isfinite(x[i]):
+            return False
+    return True
+
+
+@njit(cache=True, nogil=True)
+def peec_tick(
+    q, dq, q_bounds, p_meas, R_meas, twist, acc, ref_p, ref_R, ref_twist, ref_acc,
+    fc_pos, fc_rot, T_ee, jac, K, k0, limits, params, work, errors, scratch, qp_A, qp_b,
+):  # fmt: skip
+    """One PEEC tick of the default configuration in one call (``PEEC.step``'s arithmetic):
+    the value checks of ``validation._tick_fault`` and ``forecast_fault``, the errors over the
+    horizon and the first action (``horizon_step``), the forecast's plausibility, the
+    manipulability sqrt(det(J J^T)) (damping engages below ``params[3]``), J^+ = J^T (J J^T)^-1
+    by Cholesky, the joint speed box (Eqs. 4.29-4.31) and qd = J^+ x*.
+
+    Inputs as ``PEEC.step`` has them (``T_ee`` the 4x4 T_base_ee, ``jac`` its 6 x n Jacobian);
+    ``limits`` (3, n) is lower, upper, velocity limit; ``params`` dt, max position deviation,
+    smallest trace of R_meas^T R_i, manipulability threshold, rotation vector (1) or quaternion
+    (0) errors, constrained (1) or not (0). Results go into ``work`` (rows: 0 target x*,
+    1 J x*... see ``PeecWorkspace``) and, when the QP must run, its constraint rows into
+    ``qp_A`` (2n x 6: J^+ over -J^+) and ``qp_b`` (hi over -lo), the same QP that
+    ``PEEC.solve_constrained`` poses.
+
+    Returns ``TICK_DONE`` (row 2 of ``work`` holds qd, row 5 [0] the scale), ``TICK_QP`` or
+    ``TICK_GENERAL`` (the tick needs what only the general path does: a fault to describe, a
+    rejected forecast, damping, a shape to check). No array is allocated.
+    """
+    n = q.shape[0]
+    L = K.shape[0]
+    if (
+        dq.shape[0] != n
+        or jac.shape[0] != 6
+        or jac.shape[1] != n
+        or ref_p.shape[0] < L + 1
+        or ref_p.shape[1] != 3
+        or ref_R.shape[0] < L + 1
+        or ref_R.shape[1] != 3
+        or ref_R.shape[2] != 3
+        or fc_pos.shape[0] < L
+        or fc_pos.shape[1] != 3
+        or fc_rot.shape[0] < L
+        or fc_rot.shape[1] != 3
+        or fc_rot.shape[2] != 3
+        or p_meas.shape[0] != 3
+        or R_meas.shape[0] != 3
+        or R_meas.shape[1] != 3
+        or ref_twist.shape[0] != 6
+        or (twist.shape[0] != 0 and twist.shape[0] != 6)
+        or (acc.shape[0] != 0 and acc.shape[0] != 6)
+        or (ref_acc.shape[0] != 0 and ref_acc.shape[0] != 6)
+    ):
+        return TICK_GENERAL
+    where, _, _ = _tick_fault(
+        q, q_bounds, dq, p_meas, R_meas, twist, acc, ref_p, ref_R, L + 1, ref_twist, ref_acc
+    )
+    if where != _OK:
+        return TICK_GENERAL
+    kind, _ = _poses_fault(fc_pos, fc_rot, L, MAX_POSITION, ROTATION_TOLERANCE)
+    if kind != _OK:
+        return TICK_GENERAL
+    target = work[0, :6]
+    twist_now = work[1, :6]
+    matvec_into(jac, dq, twist_now)
+    max_dev, min_trace = horizon_into(
+        fc_pos, fc_rot, ref_p[1 : L + 1], ref_R[1 : L + 1], T_ee[:3, 3], T_ee[:3, :3], p_meas,
+        R_meas, K, k0, twist_now, params[4] > 0.5, errors, target, scratch,
+    )  # fmt: skip
+    if not (max_dev <= params[1] and min_trace >= params[2]):
+        return TICK_GENERAL  # rejected: the general path holds the measured pose
+    C = work[6:12, :6]
+    if not gram_cholesky(jac, C):
+        return TICK_GENERAL  # singular: damping (general path)
+    w = 1.0
+    for i in range(6):
+        w *= C[i, i]
+    threshold = params[3]
+    if threshold > 0.0 and not w >= threshold * (1.0 + 1e-9):
+        return TICK_GENERAL  # at or near the damping threshold: the general path decides
+    pinv = work[12 : 12 + n, :6]
+    pinv_by_cholesky(jac, C, pinv)
+    lo, hi, dq_out = work[3, :n], work[4, :n], work[2, :n]
+    inside = speed_box(pinv, target, q, limits[0], limits[1], limits[2], params[0], lo, hi, dq_out)
+    if not inside and params[5] > 0.5:
+        for i in range(n):
+            for d in range(6):
+                qp_A[i, d] = pinv[i, d]
+                qp_A[n + i, d] = -pinv[i, d]
+            qp_b[i] = hi[i]
+            qp_b[n + i] = -lo[i]
+        return TICK_QP
+    work[5, 0] = 1.0 if inside else scale_into_box(dq_out, lo, hi)
+    return TICK_DONE if _finite(dq_out) and _finite(target) else TICK_GENERAL

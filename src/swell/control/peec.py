@@ -50,7 +50,6 @@ tests check the kernels against. Ticks damped near a singularity count in ``damp
 from __future__ import annotations
 
 import logging
-from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
@@ -58,6 +57,7 @@ import qpsolvers
 from qpsolvers.exceptions import QPError
 
 from swell.control import _peec_kernels
+from swell.control._peec_fast import NO_BOUND, PeecFastPath, pose_and_jacobian, solve_daqp
 from swell.control.base import (
     ArmState,
     BaseForecast,
@@ -68,6 +68,7 @@ from swell.control.base import (
     Reference,
     StaticForecast,
 )
+from swell.control.horizon_gains import HorizonGains, _weights, closed_form, horizon_matrices
 from swell.control.horizon_weighting import VarianceWeighting
 from swell.control.redundancy import null_space_projector, scale_into_capacity, scale_to_limits
 from swell.control.resolve import JointResolver, VelocityLimits
@@ -84,83 +85,11 @@ from swell.robots.model import Robot
 from swell.spatial import quaternion_error_vector
 
 logger = logging.getLogger(__name__)
-
-
-def _weights(value: float | np.ndarray, horizon: int, name: str) -> np.ndarray:
-    """A weight given as a scalar, 6 per-DOF values, or 6L diagonal values, as an (L, 6) array."""
-    arr = np.asarray(value, dtype=float)
-    if arr.ndim == 0:
-        out = np.full((horizon, 6), float(arr))
-    elif arr.shape == (6,):
-        out = np.tile(arr, (horizon, 1))
-    elif arr.shape in ((6 * horizon,), (horizon, 6)):
-        out = arr.reshape(horizon, 6).copy()
-    else:
-        raise InvalidArgumentError(
-            f"{name} must be a scalar, 6 per-DOF weights or {6 * horizon} diagonal weights "
-            f"(horizon {horizon}); got shape {arr.shape}. Full (non-diagonal) weight matrices "
-            "are not supported.",
-            name=name,
-        )
-    if not np.all(np.isfinite(out)):
-        raise InvalidArgumentError(f"{name} contains NaN or inf", name=name)
-    return out
+__all__ = ["PEEC", "HorizonGains", "closed_form", "horizon_errors", "horizon_matrices"]
 
 
 def _within(dq: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> bool:
     return bool((dq <= hi).all() and (dq >= lo).all())
-
-
-def horizon_matrices(horizon: int, dt: float) -> tuple[np.ndarray, np.ndarray]:
-    """Dense A (Eq. 4.18) and B (Eq. 4.22), each 6L x 6L (for reference and tests)."""
-    ones = np.tril(np.ones((horizon, horizon)))
-    diff = np.eye(horizon) - np.eye(horizon, k=-1)
-    return dt * np.kron(ones, np.eye(6)), np.kron(diff, np.eye(6))
-
-
-def closed_form(
-    errors: np.ndarray, u0: np.ndarray, G: np.ndarray, Q: np.ndarray, dt: float
-) -> np.ndarray:
-    """u* = (A^T G A + B^T Q B)^-1 (A^T G e + B^T Q u0) (Eq. 4.33), dense, 6L-vector.
-
-    ``errors`` is (L, 6) (or the stacked 6L-vector e), ``u0`` the 6L-vector of Eq. 4.23 (or the
-    6-vector of the current twist), G and Q are 6L x 6L matrices.
-    """
-    e = np.asarray(errors, dtype=float).reshape(-1)
-    horizon = e.size // 6
-    u0 = np.asarray(u0, dtype=float).reshape(-1)
-    if u0.size == 6:
-        u0 = np.concatenate([u0, np.zeros(6 * (horizon - 1))])
-    A, B = horizon_matrices(horizon, dt)
-    hessian = A.T @ G @ A + B.T @ Q @ B
-    return np.linalg.solve(hessian, A.T @ G @ e + B.T @ Q @ u0)
-
-
-@dataclass(frozen=True)
-class HorizonGains:
-    """Precomputed per-DOF gains of the structured solution (see module docstring)."""
-
-    K: np.ndarray  # (L, 6)
-    k0: np.ndarray  # (6,)
-    S: np.ndarray  # (6,) diagonal of the reduced Hessian
-
-    @classmethod
-    def build(cls, horizon: int, dt: float, G: np.ndarray, Q: np.ndarray) -> HorizonGains:
-        """The gains for (L, 6) weights G and Q, one DOF at a time: the Hessian
-        H_d = dt^2 T^T diag(G_d) T + D^T diag(Q_d) D and the first row r_d of its inverse (H_d
-        is symmetric), from which K, k0 and S follow (module docstring)."""
-        ones = np.tril(np.ones((horizon, horizon)))
-        diff = np.eye(horizon) - np.eye(horizon, k=-1)
-        K = np.empty((horizon, 6))
-        k0 = np.empty(6)
-        S = np.empty(6)
-        for d in range(6):
-            hessian = dt**2 * ones.T @ (G[:, d, None] * ones) + diff.T @ (Q[:, d, None] * diff)
-            r = np.linalg.solve(hessian, np.eye(horizon)[:, 0])  # first row of H^-1 (symmetric)
-            K[:, d] = dt * G[:, d] * (ones @ r)
-            k0[d] = r[0] * Q[0, d]
-            S[d] = 1.0 / r[0]
-        return cls(K, k0, S)
 
 
 ORIENTATION_ERRORS = ("rotation_vector", "quaternion")
@@ -279,11 +208,13 @@ class PEEC(VelocityLimits):
         self.variance_weighting = variance_weighting
         self.diagnostics = Diagnostics()
         self._guard = InputGuard(robot)
+        self._fast = PeecFastPath(self)
 
     def reset(self) -> None:
         self.resolver.reset()
         self.diagnostics.reset()
         self._guard.reset()
+        self._fast = PeecFastPath(self)  # reads the settings afresh
 
     def _forecast_plausible(self, max_deviation: float, min_trace: float) -> bool:
         """Is a forecast within ``max_forecast_deviation`` of the measured pose? ``max_deviation``
@@ -395,6 +326,11 @@ class PEEC(VelocityLimits):
         self.diagnostics.qp_solves += 1
         S = self.gains.S if gains is None else gains.S
         P = self._P if gains is None or gains is self.gains else np.diag(S)
+        if self.solver == "daqp":  # the same problem, without qpsolvers' conversions
+            n = pinv.shape[0]
+            A, upper = np.vstack((pinv, -pinv)), np.concatenate((hi, -lo))
+            sense = np.zeros(2 * n, dtype=np.intc)
+            return solve_daqp(P, -S * target, A, upper, np.full(2 * n, NO_BOUND), sense)
         try:
             return qpsolvers.solve_qp(
                 P,
@@ -414,7 +350,16 @@ class PEEC(VelocityLimits):
         self, arm: ArmState, base: BaseMeasurement, forecast: ForecastInput, reference: Reference
     ) -> Command:
         """One control tick: errors over the horizon, first action, joint velocities (the
-        safe command on bad input, see the module docstring)."""
+        safe command on bad input, see the module docstring). The default configuration runs
+        its fast path (``swell.control._peec_fast``), every other tick the general one."""
+        command = self._fast.step(arm, base, forecast, reference)
+        return self._step_general(arm, base, forecast, reference) if command is None else command
+
+    def _step_general(
+        self, arm: ArmState, base: BaseMeasurement, forecast: ForecastInput, reference: Reference
+    ) -> Command:
+        """``step`` for every configuration and input, in numpy, Pinocchio and the kernels of
+        ``_peec_kernels`` one piece at a time: what the fast path is checked against."""
         self._check_inputs(forecast, reference)
         checked = self._guard.check(arm, base, reference, self.horizon + 1)
         check_forecast_shape(forecast, self.horizon, "PEEC")
@@ -422,9 +367,14 @@ class PEEC(VelocityLimits):
             return self._safe(checked.fault)
         robot = self.robot
         q, dq = checked.q, checked.dq
-        T_base_ee, jac = robot.pose_and_jacobian_checked(q, robot.ee_frame_id)
+        T_base_ee, jac = pose_and_jacobian(robot, q)
         _, target, gains, rejected = self._errors_and_first_action(
-            T_base_ee, jac @ dq, forecast, checked.p, checked.R, checked.reference
+            T_base_ee,
+            _peec_kernels.twist_of(jac, dq),
+            forecast,
+            checked.p,
+            checked.R,
+            checked.reference,
         )
         resolver = self.resolver
         lam2 = resolver.lambda_squared(jac)  # > 0: damped least squares near a singularity

@@ -1,0 +1,234 @@
+"""PEEC's fast path: the default configuration's tick in one Pinocchio call, one compiled kernel
+and, when a limit binds, one call of DAQP.
+
+``PEEC.step`` hands each tick here first. ``PeecFastPath.step`` returns the command, or None
+when the tick needs what only the general path (``PEEC._step_general``) does, which then runs
+the tick from the start, as if the fast path had not been tried: a bad input (its fault
+described, the safe command counted), a rejected forecast, damping near a singularity, a
+variance-weighted horizon, a joint-limit weighting or a null-space task, a solver other than
+daqp, an input of another type or shape (the general path raises or converts). Nothing the
+fast path does before returning None changes the controller's state.
+
+Per tick (module docstring of ``swell.control.peec`` for the math):
+
+1. ``computeFrameJacobian``: forward kinematics along the end-effector's chain and its
+   LOCAL_WORLD_ALIGNED Jacobian in one pass (it also places the end-effector frame, read
+   through a live reference to ``data.oMf[ee]``);
+2. ``_peec_kernels.peec_tick``: every value check, the errors over the horizon, the first
+   action, the manipulability, J^+ and the joint speed box, into preallocated buffers;
+3. if qd = J^+ x* leaves the box and PEEC is constrained: the reduced QP, solved by
+   ``daqp.solve`` on preallocated arrays (the very problem ``PEEC.solve_constrained`` gives
+   qpsolvers, which stays the path for any other solver), then qd = J^+ x scaled into the box
+   (``_peec_kernels.scale_into_box``).
+
+Only the command's own arrays (qd and the twist, which the caller keeps) and the Jacobian
+Pinocchio returns are allocated per tick. The tests check the fast path against the general
+one (``tests/test_control_peec_fast.py``) and against the steps recorded before it existed
+(``tests/test_speed_equivalence.py``).
+"""
+
+from __future__ import annotations
+
+import logging
+from typing import TYPE_CHECKING
+
+import daqp
+import numpy as np
+import pinocchio as pin
+from numba.core.errors import TypingError
+
+from swell.control import _peec_kernels
+from swell.control.base import Command
+
+if TYPE_CHECKING:
+    from swell.control.peec import PEEC
+
+logger = logging.getLogger("swell.control.peec")
+
+_LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+_QP_ERRORS = (ValueError, RuntimeError, ArithmeticError, np.linalg.LinAlgError)
+_NONE = np.empty(0)  # a missing twist or acceleration (writable: the kernel's signature)
+NO_BOUND = -1e30
+"""The lower bound daqp takes as none (what qpsolvers passes for one-sided constraints)."""
+
+
+def solve_daqp(
+    P: np.ndarray,
+    f: np.ndarray,
+    A: np.ndarray,
+    upper: np.ndarray,
+    lower: np.ndarray,
+    sense: np.ndarray,
+) -> np.ndarray | None:
+    """min 1/2 x^T P x + f^T x s.t. A x <= upper (``lower`` all ``NO_BOUND``), by DAQP called
+    directly: the problem ``qpsolvers.solve_qp(P, f, A, upper, solver="daqp")`` hands DAQP,
+    without its per-call conversions. ``sense`` (zeros, int) marks every row an inequality.
+    Returns x, or None if DAQP finds no solution or raises."""
+    sense[:] = 0  # DAQP reads it as a warm-start active set: start cold, as qpsolvers does
+    try:
+        x, _, exitflag, _ = daqp.solve(P, f, A, upper, lower, sense)
+    except _QP_ERRORS as exc:
+        logger.debug("QP solver daqp raised %s", exc)
+        return None
+    return x if exitflag > 0 else None
+
+
+def pose_and_jacobian(robot, q: np.ndarray) -> tuple[pin.SE3, np.ndarray]:
+    """(T_base_ee, J) from one ``computeFrameJacobian`` (the fast path's Pinocchio call)."""
+    fid = robot.ee_frame_id
+    jac = pin.computeFrameJacobian(robot.model, robot.data, q, fid, _LWA)
+    return robot.data.oMf[fid].copy(), jac
+
+
+class PeecFastPath:
+    """The preallocated buffers of one PEEC and its fast tick (module docstring)."""
+
+    def __init__(self, peec: PEEC) -> None:
+        robot = peec.robot
+        n = robot.nv
+        self.peec = peec
+        self.n = n
+        width = max(n, 6)
+        self.work = np.zeros((12 + n, width))
+        self.errors = np.zeros((peec.horizon, 6))
+        self.scratch = np.zeros((7, 3))
+        self.qp_A = np.zeros((2 * n, 6))
+        self.qp_b = np.zeros(2 * n)
+        self.qp_lower = np.full(2 * n, NO_BOUND)
+        self.qp_sense = np.zeros(2 * n, dtype=np.intc)
+        self.qp_f = np.zeros(6)
+        self.params = np.zeros(6)
+        self.limits = np.zeros((3, n))
+        self.q_bounds = peec._guard.q_bounds.copy()  # writable: one compiled form of the kernel
+        self._data = None
+        self._T_ee = None
+
+    def _refresh(self) -> None:
+        """The limits and settings the kernel reads, from the controller as it is now."""
+        peec, robot, resolver = self.peec, self.peec.robot, self.peec.resolver
+        self.limits[0], self.limits[1] = robot.lower, robot.upper
+        self.limits[2] = resolver.velocity_limit
+        max_dp, max_angle = peec.max_forecast_deviation
+        self.params[:] = (
+            peec.dt,
+            max_dp,
+            1.0 + 2.0 * np.cos(max_angle),
+            resolver.damping.threshold,
+            peec.orientation_error == "rotation_vector",
+            peec.constrained,
+        )
+        self._data = robot.data
+        self._T_ee = robot.data.oMf[robot.ee_frame_id]  # a live reference into the data
+
+    def step(self, arm, base, forecast, reference) -> Command | None:
+        """The command of this tick, or None for the general path (module docstring)."""
+        peec = self.peec
+        resolver, robot = peec.resolver, peec.robot
+        if (
+            resolver.weighting is not None
+            or resolver.null_space_task is not None
+            or peec.solver != "daqp"
+            or (
+                peec.variance_weighting is not None
+                and getattr(forecast, "variance", None) is not None
+            )
+            or forecast is None
+        ):
+            return None
+        if self._data is not robot.data:
+            self._refresh()
+        q, dq = arm.q, arm.dq
+        T = base.T_world_base
+        positions, rotations = reference.positions, reference.rotations
+        fc_pos, fc_rot = forecast.positions, forecast.rotations
+        if not (
+            type(q) is type(dq) is type(positions) is type(rotations) is np.ndarray
+            and type(fc_pos) is type(fc_rot) is np.ndarray
+        ):
+            return None  # the general path converts or raises
+        twist = base.twist_world
+        acc = getattr(base, "acceleration_world", None)
+        ref_acc = getattr(reference, "acceleration_world", None)
+        try:
+            jac = pin.computeFrameJacobian(robot.model, robot.data, q, robot.ee_frame_id, _LWA)
+            code = _peec_kernels.peec_tick(
+                q,
+                dq,
+                self.q_bounds,
+                T.translation,
+                T.rotation,
+                _NONE if twist is None else twist,
+                _NONE if acc is None else acc,
+                positions,
+                rotations,
+                reference.twist_world,
+                _NONE if ref_acc is None else ref_acc,
+                fc_pos,
+                fc_rot,
+                self._T_ee.homogeneous,
+                jac,
+                peec.gains.K,
+                peec.gains.k0,
+                self.limits,
+                self.params,
+                self.work,
+                self.errors,
+                self.scratch,
+                self.qp_A,
+                self.qp_b,
+            )
+        except (TypeError, AttributeError, ValueError, TypingError):
+            return None  # another type or shape: the general path converts or raises
+        if code == _peec_kernels.TICK_GENERAL:
+            return None
+        work, n = self.work, self.n
+        target = work[0, :6].copy()
+        if code == _peec_kernels.TICK_DONE:
+            scale = float(work[5, 0])
+            saturated = scale < 1.0 - 1e-6
+            return Command(
+                joint_velocity=work[2, :n].copy(),
+                ee_twist_base=target,
+                saturated=saturated,
+                scale=scale,
+                status="scaled" if saturated else "ok",
+            )
+        return self._constrained(target)
+
+    def _constrained(self, target: np.ndarray) -> Command:
+        """The reduced QP of this tick (set up by the kernel), then qd scaled into the box."""
+        peec, work, n = self.peec, self.work, self.n
+        peec.diagnostics.qp_solves += 1
+        S = peec.gains.S
+        np.multiply(S, target, out=self.qp_f)
+        np.negative(self.qp_f, out=self.qp_f)
+        solution = solve_daqp(
+            peec._P, self.qp_f, self.qp_A, self.qp_b, self.qp_lower, self.qp_sense
+        )
+        pinv, lo, hi = work[12 : 12 + n, :6], work[3, :n], work[4, :n]
+        notes = []
+        if solution is None or not np.isfinite(solution).all():
+            peec.diagnostics.qp_failures += 1
+            failures = peec.diagnostics.qp_failures
+            notes.append("qp_failed: using the scaled unconstrained solution")
+            log = logger.warning if failures == 1 else logger.debug
+            log("PEEC QP failed (%d so far); using the scaled unconstrained solution", failures)
+            ee_twist = target
+            joint_velocity = work[2, :n].copy()
+        else:
+            ee_twist = solution
+            joint_velocity = pinv @ solution
+        scale = _peec_kernels.scale_into_box(joint_velocity, lo, hi)
+        saturated = scale < 1.0 - 1e-6
+        if saturated and not notes:
+            notes.append("scaled")
+        if not (np.isfinite(joint_velocity).all() and np.isfinite(ee_twist).all()):
+            return peec._safe("non-finite result", invalid_input=False)
+        return Command(
+            joint_velocity=joint_velocity,
+            ee_twist_base=ee_twist,
+            saturated=saturated,
+            scale=scale,
+            fallback=bool(notes),
+            status="; ".join(notes) if notes else "ok",
+        )
