@@ -154,7 +154,7 @@ def test_the_kernel_agrees_with_the_numpy_pieces(sawyer):
             continue
         checked += 1
         T, jac = sawyer.pose_and_jacobian(arm.q)
-        pinv = fast.work[12:19, :6]
+        pinv = fast.work[_peec_kernels.ROW_PINV : _peec_kernels.ROW_PINV + 7, :6]
         np.testing.assert_allclose(pinv, damped_pseudoinverse(jac, 0.0), atol=1e-10)
         lo, hi = joint_velocity_bounds(arm.q, sawyer.lower, sawyer.upper, np.full(7, 0.3), DT)
         np.testing.assert_allclose(fast.work[3, :7], np.minimum(lo, 0.0), atol=1e-12)

@@ -89,7 +89,7 @@ class PeecFastPath:
         self.peec = peec
         self.n = n
         width = max(n, 6)
-        self.work = np.zeros((12 + n, width))
+        self.work = np.zeros((_peec_kernels.ROW_PINV + n, width))
         self.errors = np.zeros((peec.horizon, 6))
         self.scratch = np.zeros((7, 3))
         self.qp_A = np.zeros((2 * n, 6))
@@ -169,6 +169,7 @@ class PeecFastPath:
                 jac,
                 peec.gains.K,
                 peec.gains.k0,
+                peec.gains.S,
                 self.limits,
                 self.params,
                 self.work,
@@ -182,12 +183,12 @@ class PeecFastPath:
         if code == _peec_kernels.TICK_GENERAL:
             return None
         work, n = self.work, self.n
-        target = work[0, :6].copy()
+        target = work[_peec_kernels.ROW_TARGET, :6].copy()
         if code == _peec_kernels.TICK_DONE:
-            scale = float(work[5, 0])
+            scale = float(work[_peec_kernels.ROW_SCALE, 0])
             saturated = scale < 1.0 - 1e-6
             return Command(
-                joint_velocity=work[2, :n].copy(),
+                joint_velocity=work[_peec_kernels.ROW_DQ, :n].copy(),
                 ee_twist_base=target,
                 saturated=saturated,
                 scale=scale,
@@ -197,38 +198,49 @@ class PeecFastPath:
 
     def _constrained(self, target: np.ndarray) -> Command:
         """The reduced QP of this tick (set up by the kernel), then qd scaled into the box."""
-        peec, work, n = self.peec, self.work, self.n
+        peec, work = self.peec, self.work
         peec.diagnostics.qp_solves += 1
-        S = peec.gains.S
-        np.multiply(S, target, out=self.qp_f)
-        np.negative(self.qp_f, out=self.qp_f)
         solution = solve_daqp(
-            peec._P, self.qp_f, self.qp_A, self.qp_b, self.qp_lower, self.qp_sense
+            peec._P,
+            work[_peec_kernels.ROW_QP_F, :6],
+            self.qp_A,
+            self.qp_b,
+            self.qp_lower,
+            self.qp_sense,
         )
-        pinv, lo, hi = work[12 : 12 + n, :6], work[3, :n], work[4, :n]
-        notes = []
-        if solution is None or not np.isfinite(solution).all():
-            peec.diagnostics.qp_failures += 1
-            failures = peec.diagnostics.qp_failures
-            notes.append("qp_failed: using the scaled unconstrained solution")
-            log = logger.warning if failures == 1 else logger.debug
-            log("PEEC QP failed (%d so far); using the scaled unconstrained solution", failures)
-            ee_twist = target
-            joint_velocity = work[2, :n].copy()
-        else:
-            ee_twist = solution
-            joint_velocity = pinv @ solution
+        if solution is not None:
+            scale = _peec_kernels.qp_finish(solution, work)
+            if scale >= 0.0:
+                saturated = scale < 1.0 - 1e-6
+                return Command(
+                    joint_velocity=work[_peec_kernels.ROW_DQ, : self.n].copy(),
+                    ee_twist_base=solution,
+                    saturated=saturated,
+                    scale=scale,
+                    status="scaled" if saturated else "ok",
+                )
+            if np.isfinite(solution).all():  # a finite x gave a non-finite qd
+                return peec._safe("non-finite result", invalid_input=False)
+        return self._qp_failed(target)
+
+    def _qp_failed(self, target: np.ndarray) -> Command:
+        """The documented fallback when the QP fails: the unconstrained qd scaled into the box,
+        counted and logged as ``PEEC.step`` does."""
+        peec, work, n = self.peec, self.work, self.n
+        peec.diagnostics.qp_failures += 1
+        failures = peec.diagnostics.qp_failures
+        log = logger.warning if failures == 1 else logger.debug
+        log("PEEC QP failed (%d so far); using the scaled unconstrained solution", failures)
+        joint_velocity = work[_peec_kernels.ROW_DQ, :n].copy()
+        lo, hi = work[_peec_kernels.ROW_LO, :n], work[_peec_kernels.ROW_HI, :n]
         scale = _peec_kernels.scale_into_box(joint_velocity, lo, hi)
-        saturated = scale < 1.0 - 1e-6
-        if saturated and not notes:
-            notes.append("scaled")
-        if not (np.isfinite(joint_velocity).all() and np.isfinite(ee_twist).all()):
+        if not (np.isfinite(joint_velocity).all() and np.isfinite(target).all()):
             return peec._safe("non-finite result", invalid_input=False)
         return Command(
             joint_velocity=joint_velocity,
-            ee_twist_base=ee_twist,
-            saturated=saturated,
+            ee_twist_base=target,
+            saturated=scale < 1.0 - 1e-6,
             scale=scale,
-            fallback=bool(notes),
-            status="; ".join(notes) if notes else "ok",
+            fallback=True,
+            status="qp_failed: using the scaled unconstrained solution",
         )

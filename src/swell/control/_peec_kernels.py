@@ -181,10 +181,11 @@ def resolve_first_action(
 
 
 @njit(cache=True, nogil=True)
-def twist_of(jac: np.ndarray, dq: np.ndarray) -> np.ndarray:
-    """J qd, summed in joint order (the end-effector twist u0 of Eq. 4.23, as ``peec_tick``)."""
-    out = np.empty(jac.shape[0])
-    matvec_into(jac, dq, out)
+def matvec(A: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """A x summed in column order, as ``peec_tick`` sums J qd (u0 of Eq. 4.23) and J^+ x: the
+    general path's products, so that both paths round alike."""
+    out = np.empty(A.shape[0])
+    matvec_into(A, x, out)
     return out
 
 
@@ -315,6 +316,9 @@ def weighted_gains(
 # what ``peec_tick`` found: the command is in the workspace / the QP is set up / use the general
 # path (a bad input, a rejected forecast, damping, a shape it does not handle)
 TICK_DONE, TICK_QP, TICK_GENERAL = 0, 1, 2
+# rows of ``peec_tick``'s workspace (12 + 7 + n rows, max(n, 6) wide)
+ROW_TARGET, ROW_TWIST, ROW_DQ, ROW_LO, ROW_HI, ROW_SCALE, ROW_QP_F, ROW_C = 0, 1, 2, 3, 4, 5, 6, 7
+ROW_PINV = ROW_C + 6
 
 
 @njit(cache=True, nogil=True)
@@ -354,7 +358,7 @@ def _finite(x: np.ndarray) -> bool:
 @njit(cache=True, nogil=True)
 def peec_tick(
     q, dq, q_bounds, p_meas, R_meas, twist, acc, ref_p, ref_R, ref_twist, ref_acc,
-    fc_pos, fc_rot, T_ee, jac, K, k0, limits, params, work, errors, scratch, qp_A, qp_b,
+    fc_pos, fc_rot, T_ee, jac, K, k0, S, limits, params, work, errors, scratch, qp_A, qp_b,
 ):  # fmt: skip
     """One PEEC tick of the default configuration in one call (``PEEC.step``'s arithmetic):
     the value checks of ``validation._tick_fault`` and ``forecast_fault``, the errors over the
@@ -407,8 +411,8 @@ def peec_tick(
     kind, _ = _poses_fault(fc_pos, fc_rot, L, MAX_POSITION, ROTATION_TOLERANCE)
     if kind != _OK:
         return TICK_GENERAL
-    target = work[0, :6]
-    twist_now = work[1, :6]
+    target = work[ROW_TARGET, :6]
+    twist_now = work[ROW_TWIST, :6]
     matvec_into(jac, dq, twist_now)
     max_dev, min_trace = horizon_into(
         fc_pos, fc_rot, ref_p[1 : L + 1], ref_R[1 : L + 1], T_ee[:3, 3], T_ee[:3, :3], p_meas,
@@ -416,7 +420,7 @@ def peec_tick(
     )  # fmt: skip
     if not (max_dev <= params[1] and min_trace >= params[2]):
         return TICK_GENERAL  # rejected: the general path holds the measured pose
-    C = work[6:12, :6]
+    C = work[ROW_C : ROW_C + 6, :6]
     if not gram_cholesky(jac, C):
         return TICK_GENERAL  # singular: damping (general path)
     w = 1.0
@@ -425,9 +429,9 @@ def peec_tick(
     threshold = params[3]
     if threshold > 0.0 and not w >= threshold * (1.0 + 1e-9):
         return TICK_GENERAL  # at or near the damping threshold: the general path decides
-    pinv = work[12 : 12 + n, :6]
+    pinv = work[ROW_PINV : ROW_PINV + n, :6]
     pinv_by_cholesky(jac, C, pinv)
-    lo, hi, dq_out = work[3, :n], work[4, :n], work[2, :n]
+    lo, hi, dq_out = work[ROW_LO, :n], work[ROW_HI, :n], work[ROW_DQ, :n]
     inside = speed_box(pinv, target, q, limits[0], limits[1], limits[2], params[0], lo, hi, dq_out)
     if not inside and params[5] > 0.5:
         for i in range(n):
@@ -436,6 +440,21 @@ def peec_tick(
                 qp_A[n + i, d] = -pinv[i, d]
             qp_b[i] = hi[i]
             qp_b[n + i] = -lo[i]
+        for d in range(6):  # the reduced QP's linear term: S = diag(S), minimum at x*
+            work[ROW_QP_F, d] = -S[d] * target[d]
         return TICK_QP
-    work[5, 0] = 1.0 if inside else scale_into_box(dq_out, lo, hi)
+    work[ROW_SCALE, 0] = 1.0 if inside else scale_into_box(dq_out, lo, hi)
     return TICK_DONE if _finite(dq_out) and _finite(target) else TICK_GENERAL
+
+
+@njit(cache=True, nogil=True)
+def qp_finish(x: np.ndarray, work: np.ndarray) -> float:
+    """After the QP: qd = J^+ x into the workspace's qd row, scaled into the box; returns the
+    scale (``scale_into_box``), or -1 if x or qd is not finite (the caller's fallback)."""
+    n = work.shape[0] - ROW_PINV
+    if not _finite(x):
+        return -1.0
+    dq = work[ROW_DQ, :n]
+    matvec_into(work[ROW_PINV : ROW_PINV + n, :6], x, dq)
+    scale = scale_into_box(dq, work[ROW_LO, :n], work[ROW_HI, :n])
+    return scale if _finite(dq) else -1.0

@@ -370,7 +370,7 @@ class PEEC(VelocityLimits):
         T_base_ee, jac = pose_and_jacobian(robot, q)
         _, target, gains, rejected = self._errors_and_first_action(
             T_base_ee,
-            _peec_kernels.twist_of(jac, dq),
+            _peec_kernels.matvec(jac, dq),
             forecast,
             checked.p,
             checked.R,
@@ -412,7 +412,7 @@ class PEEC(VelocityLimits):
                     )
                 else:
                     ee_twist = solution
-                    joint_velocity = pinv @ ee_twist
+                    joint_velocity = _peec_kernels.matvec(pinv, ee_twist)
             # a QP solution is within the box up to solver tolerance; scaling catches the rest
             # and is the limit handling of the unconstrained variant (Section 4.3.1)
             joint_velocity, scale = scale_to_limits(joint_velocity, lo, hi)
