@@ -26,7 +26,7 @@ from swell.control import (
 )
 from swell.control._peec_fast import solve_daqp
 from swell.control.peec import horizon_errors
-from swell.control.redundancy import damped_pseudoinverse, joint_velocity_bounds, scale_to_limits
+from swell.control.redundancy import joint_velocity_bounds, scale_to_limits
 from swell.robots import load
 
 DT = 0.01
@@ -140,9 +140,9 @@ def test_the_fast_path_hands_over_what_it_does_not_do(sawyer):
 
 
 def test_the_kernel_agrees_with_the_numpy_pieces(sawyer):
-    """``peec_tick``'s J^+, box and qd against ``damped_pseudoinverse`` (lambda = 0),
-    ``joint_velocity_bounds`` and numpy; its scaling against ``scale_to_limits``; the QP that
-    ``solve_daqp`` solves against qpsolvers."""
+    """``peec_tick``'s box against ``joint_velocity_bounds``, its errors and first action
+    against ``horizon_errors`` and ``first_action_unconstrained``; its scaling against
+    ``scale_to_limits``; the QP that ``solve_daqp`` solves against qpsolvers."""
     rng = np.random.default_rng(11)
     peec, _ = _pair(sawyer, True, np.full(7, 0.3))
     fast = peec._fast
@@ -154,20 +154,21 @@ def test_the_kernel_agrees_with_the_numpy_pieces(sawyer):
             continue
         checked += 1
         T, jac = sawyer.pose_and_jacobian(arm.q)
-        pinv = fast.work[_peec_kernels.ROW_PINV : _peec_kernels.ROW_PINV + 7, :6]
-        np.testing.assert_allclose(pinv, damped_pseudoinverse(jac, 0.0), atol=1e-10)
         lo, hi = joint_velocity_bounds(arm.q, sawyer.lower, sawyer.upper, np.full(7, 0.3), DT)
-        np.testing.assert_allclose(fast.work[3, :7], np.minimum(lo, 0.0), atol=1e-12)
-        np.testing.assert_allclose(fast.work[4, :7], np.maximum(hi, 0.0), atol=1e-12)
+        box_lo, box_hi = fast.work[_peec_kernels.ROW_LO, :7], fast.work[_peec_kernels.ROW_HI, :7]
+        np.testing.assert_allclose(box_lo, np.minimum(lo, 0.0), atol=1e-12)
+        np.testing.assert_allclose(box_hi, np.maximum(hi, 0.0), atol=1e-12)
         errors = fast.errors
         np.testing.assert_allclose(errors, horizon_errors(T, forecast, reference, L), atol=1e-10)
         np.testing.assert_allclose(
-            fast.work[0, :6], peec.first_action_unconstrained(errors, jac @ arm.dq), atol=1e-12
+            fast.work[_peec_kernels.ROW_TARGET, :6],
+            peec.first_action_unconstrained(errors, jac @ arm.dq),
+            atol=1e-12,
         )
         dq = rng.normal(size=7)
         scaled = dq.copy()
-        factor = _peec_kernels.scale_into_box(scaled, fast.work[3, :7], fast.work[4, :7])
-        expected, expected_factor = scale_to_limits(dq, fast.work[3, :7], fast.work[4, :7])
+        factor = _peec_kernels.scale_into_box(scaled, box_lo, box_hi)
+        expected, expected_factor = scale_to_limits(dq, box_lo, box_hi)
         np.testing.assert_array_equal(scaled, expected)
         assert factor == expected_factor
     assert checked > 30

@@ -11,9 +11,12 @@ fast path does before returning None changes the controller's state.
 
 Per tick (module docstring of ``swell.control.peec`` for the math):
 
-1. ``computeFrameJacobian``: forward kinematics along the end-effector's chain and its
-   LOCAL_WORLD_ALIGNED Jacobian in one pass (it also places the end-effector frame, read
-   through a live reference to ``data.oMf[ee]``);
+1. the kinematic floor's calls: ``computeJointJacobians`` (forward kinematics and the joint
+   Jacobians in one pass), ``updateFramePlacement`` of the end-effector alone (read through a
+   live reference to ``data.oMf[ee]``) and its LOCAL_WORLD_ALIGNED ``getFrameJacobian``
+   (``computeFrameJacobian`` does all of it in one call and is about 0.3 us faster, but its
+   Jacobian differs from the general path's in the last bit, which a closed loop grows into
+   the 1e-9 relative change that ``tests/test_fingerprint.py`` notices);
 2. ``_peec_kernels.peec_tick``: every value check, the errors over the horizon, the first
    action, the manipulability, J^+ and the joint speed box, into preallocated buffers;
 3. if qd = J^+ x* leaves the box and PEEC is constrained: the reduced QP, solved by
@@ -21,9 +24,10 @@ Per tick (module docstring of ``swell.control.peec`` for the math):
    qpsolvers, which stays the path for any other solver), then qd = J^+ x scaled into the box
    (``_peec_kernels.scale_into_box``).
 
-Only the command's own arrays (qd and the twist, which the caller keeps) and the Jacobian
-Pinocchio returns are allocated per tick. The tests check the fast path against the general
-one (``tests/test_control_peec_fast.py``) and against the steps recorded before it existed
+Per tick the Python objects allocated are the command and its arrays (which the caller
+keeps), the Jacobian Pinocchio returns and J^+ (and the QP's solution). The tests
+check the fast path against the general one (``tests/test_control_peec_fast.py``) and
+against the steps recorded before it existed
 (``tests/test_speed_equivalence.py``).
 """
 
@@ -73,13 +77,6 @@ def solve_daqp(
     return x if exitflag > 0 else None
 
 
-def pose_and_jacobian(robot, q: np.ndarray) -> tuple[pin.SE3, np.ndarray]:
-    """(T_base_ee, J) from one ``computeFrameJacobian`` (the fast path's Pinocchio call)."""
-    fid = robot.ee_frame_id
-    jac = pin.computeFrameJacobian(robot.model, robot.data, q, fid, _LWA)
-    return robot.data.oMf[fid].copy(), jac
-
-
 class PeecFastPath:
     """The preallocated buffers of one PEEC and its fast tick (module docstring)."""
 
@@ -89,7 +86,7 @@ class PeecFastPath:
         self.peec = peec
         self.n = n
         width = max(n, 6)
-        self.work = np.zeros((_peec_kernels.ROW_PINV + n, width))
+        self.work = np.zeros((_peec_kernels.WORK_ROWS, width))
         self.errors = np.zeros((peec.horizon, 6))
         self.scratch = np.zeros((7, 3))
         self.qp_A = np.zeros((2 * n, 6))
@@ -150,8 +147,11 @@ class PeecFastPath:
         acc = getattr(base, "acceleration_world", None)
         ref_acc = getattr(reference, "acceleration_world", None)
         try:
-            jac = pin.computeFrameJacobian(robot.model, robot.data, q, robot.ee_frame_id, _LWA)
-            code = _peec_kernels.peec_tick(
+            model, data, fid = robot.model, robot.data, robot.ee_frame_id
+            pin.computeJointJacobians(model, data, q)
+            pin.updateFramePlacement(model, data, fid)
+            jac = pin.getFrameJacobian(model, data, fid, _LWA)
+            code, pinv = _peec_kernels.peec_tick(
                 q,
                 dq,
                 self.q_bounds,
@@ -194,11 +194,12 @@ class PeecFastPath:
                 scale=scale,
                 status="scaled" if saturated else "ok",
             )
-        return self._constrained(target)
+        return self._constrained(target, pinv)
 
-    def _constrained(self, target: np.ndarray) -> Command:
-        """The reduced QP of this tick (set up by the kernel), then qd scaled into the box."""
-        peec, work = self.peec, self.work
+    def _constrained(self, target: np.ndarray, pinv: np.ndarray) -> Command:
+        """The reduced QP of this tick (set up by the kernel), then qd = J^+ x scaled into the
+        box, as ``PEEC._step_general`` does."""
+        peec, work, n = self.peec, self.work, self.n
         peec.diagnostics.qp_solves += 1
         solution = solve_daqp(
             peec._P,
@@ -208,20 +209,21 @@ class PeecFastPath:
             self.qp_lower,
             self.qp_sense,
         )
-        if solution is not None:
-            scale = _peec_kernels.qp_finish(solution, work)
-            if scale >= 0.0:
-                saturated = scale < 1.0 - 1e-6
-                return Command(
-                    joint_velocity=work[_peec_kernels.ROW_DQ, : self.n].copy(),
-                    ee_twist_base=solution,
-                    saturated=saturated,
-                    scale=scale,
-                    status="scaled" if saturated else "ok",
-                )
-            if np.isfinite(solution).all():  # a finite x gave a non-finite qd
-                return peec._safe("non-finite result", invalid_input=False)
-        return self._qp_failed(target)
+        if solution is None or not np.isfinite(solution).all():
+            return self._qp_failed(target)
+        joint_velocity = pinv @ solution
+        lo, hi = work[_peec_kernels.ROW_LO, :n], work[_peec_kernels.ROW_HI, :n]
+        scale = _peec_kernels.scale_into_box(joint_velocity, lo, hi)
+        if not np.isfinite(joint_velocity).all():
+            return peec._safe("non-finite result", invalid_input=False)
+        saturated = scale < 1.0 - 1e-6
+        return Command(
+            joint_velocity=joint_velocity,
+            ee_twist_base=solution,
+            saturated=saturated,
+            scale=scale,
+            status="scaled" if saturated else "ok",
+        )
 
     def _qp_failed(self, target: np.ndarray) -> Command:
         """The documented fallback when the QP fails: the unconstrained qd scaled into the box,

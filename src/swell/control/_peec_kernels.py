@@ -163,85 +163,41 @@ def resolve_first_action(
     dt: float,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, bool]:
     """J^+ = J^T (J J^T)^-1, the joint speed box of ``JointResolver.bounds`` and qd = J^+ x*,
-    with whether qd lies in the box: the default resolver (W = I, no damping) in one call.
-    J^+ by the Cholesky factor of J J^T (``pinv_by_cholesky``, as ``peec_tick``), by LU when
-    J J^T is not positive definite."""
-    m, n = jac.shape
-    C = np.zeros((6, 6))
-    pinv = np.empty((n, 6))
-    if m == 6 and gram_cholesky(jac, C):
-        pinv_by_cholesky(jac, C, pinv)
-    else:
-        pinv = np.linalg.solve(jac @ jac.T, jac).T
+    with whether qd lies in the box: the default resolver (W = I, no damping) in one call."""
+    n = jac.shape[1]
+    pinv = np.linalg.solve(jac @ jac.T, jac).T
     lo = np.empty(n)
     hi = np.empty(n)
-    dq = np.empty(n)
-    inside = speed_box(pinv, target, q, lower, upper, velocity_limit, dt, lo, hi, dq)
+    dq = pinv @ target
+    inside = speed_box(dq, q, lower, upper, velocity_limit, dt, lo, hi)
     return pinv, lo, hi, dq, inside
 
 
 @njit(cache=True, nogil=True)
-def matvec(A: np.ndarray, x: np.ndarray) -> np.ndarray:
-    """A x summed in column order, as ``peec_tick`` sums J qd (u0 of Eq. 4.23) and J^+ x: the
-    general path's products, so that both paths round alike."""
-    out = np.empty(A.shape[0])
-    matvec_into(A, x, out)
-    return out
-
-
-@njit(cache=True, nogil=True)
-def matvec_into(A: np.ndarray, x: np.ndarray, out: np.ndarray) -> None:
-    for i in range(A.shape[0]):
-        acc = 0.0
-        for j in range(A.shape[1]):
-            acc += A[i, j] * x[j]
-        out[i] = acc
-
-
-@njit(cache=True, nogil=True)
-def gram_cholesky(jac: np.ndarray, C: np.ndarray) -> bool:
-    """The lower Cholesky factor C of J J^T (6 x 6) into ``C``; False if J J^T is not
-    positive definite (then C is incomplete). sqrt(det(J J^T)) = prod(C_ii)."""
-    n = jac.shape[1]
+def manipulability_of_gram(gram: np.ndarray, C: np.ndarray) -> float:
+    """sqrt(det(J J^T)) = prod(C_ii) from the Cholesky factor C of ``gram`` = J J^T (6 x 6,
+    written into ``C``); -1 if ``gram`` is not positive definite."""
     for i in range(6):
         for j in range(i + 1):
-            acc = 0.0
-            for m in range(n):
-                acc += jac[i, m] * jac[j, m]
+            acc = gram[i, j]
             for m in range(j):
                 acc -= C[i, m] * C[j, m]
             if i == j:
                 if not acc > 0.0:
-                    return False
+                    return -1.0
                 C[i, i] = np.sqrt(acc)
             else:
                 C[i, j] = acc / C[j, j]
-    return True
+    w = 1.0
+    for i in range(6):
+        w *= C[i, i]
+    return w
 
 
 @njit(cache=True, nogil=True)
-def pinv_by_cholesky(jac: np.ndarray, C: np.ndarray, pinv: np.ndarray) -> None:
-    """J^+ = J^T (J J^T)^-1 into ``pinv`` (n x 6) from C of ``gram_cholesky``: row j of J^+
-    solves (J J^T) y = J[:, j] (J J^T is symmetric), two triangular solves."""
-    n = jac.shape[1]
-    for j in range(n):
-        y = pinv[j]
-        for i in range(6):
-            acc = jac[i, j]
-            for m in range(i):
-                acc -= C[i, m] * y[m]
-            y[i] = acc / C[i, i]
-        for i in range(5, -1, -1):
-            acc = y[i]
-            for m in range(i + 1, 6):
-                acc -= C[m, i] * y[m]
-            y[i] = acc / C[i, i]
-
-
-@njit(cache=True, nogil=True)
-def speed_box(pinv, target, q, lower, upper, velocity_limit, dt, lo, hi, dq) -> bool:
+def speed_box(dq, q, lower, upper, velocity_limit, dt, lo, hi) -> bool:
     """The joint speed box of ``JointResolver.bounds`` (Eqs. 4.29-4.31, widened to hold 0)
-    into ``lo``, ``hi`` and qd = J^+ x* into ``dq``; returns whether qd lies in the box."""
+    into ``lo`` and ``hi``; returns whether ``dq`` lies in it."""
     inside = True
     for i in range(q.shape[0]):
         a = (lower[i] - q[i]) / dt
@@ -250,11 +206,7 @@ def speed_box(pinv, target, q, lower, upper, velocity_limit, dt, lo, hi, dq) -> 
         hi_i = velocity_limit[i] if velocity_limit[i] < b else b
         lo[i] = lo_i if lo_i < 0.0 else 0.0
         hi[i] = hi_i if hi_i > 0.0 else 0.0
-        acc = 0.0
-        for d in range(6):
-            acc += pinv[i, d] * target[d]
-        dq[i] = acc
-        if not (lo[i] <= acc <= hi[i]):
+        if not (lo[i] <= dq[i] <= hi[i]):
             inside = False
     return inside
 
@@ -316,9 +268,9 @@ def weighted_gains(
 # what ``peec_tick`` found: the command is in the workspace / the QP is set up / use the general
 # path (a bad input, a rejected forecast, damping, a shape it does not handle)
 TICK_DONE, TICK_QP, TICK_GENERAL = 0, 1, 2
-# rows of ``peec_tick``'s workspace (12 + 7 + n rows, max(n, 6) wide)
-ROW_TARGET, ROW_TWIST, ROW_DQ, ROW_LO, ROW_HI, ROW_SCALE, ROW_QP_F, ROW_C = 0, 1, 2, 3, 4, 5, 6, 7
-ROW_PINV = ROW_C + 6
+# rows of ``peec_tick``'s workspace (13 rows, max(n, 6) wide)
+ROW_TARGET, ROW_DQ, ROW_LO, ROW_HI, ROW_SCALE, ROW_QP_F, ROW_C = 0, 1, 2, 3, 4, 5, 6
+WORK_ROWS = ROW_C + 6
 
 
 @njit(cache=True, nogil=True)
@@ -362,21 +314,24 @@ def peec_tick(
 ):  # fmt: skip
     """One PEEC tick of the default configuration in one call (``PEEC.step``'s arithmetic):
     the value checks of ``validation._tick_fault`` and ``forecast_fault``, the errors over the
-    horizon and the first action (``horizon_step``), the forecast's plausibility, the
-    manipulability sqrt(det(J J^T)) (damping engages below ``params[3]``), J^+ = J^T (J J^T)^-1
-    by Cholesky, the joint speed box (Eqs. 4.29-4.31) and qd = J^+ x*.
+    horizon and the first action (``horizon_into``, Eqs. 4.11-4.16 and 4.33), the forecast's
+    plausibility, the manipulability sqrt(det(J J^T)) (damping engages below ``params[3]``),
+    J^+ = J^T (J J^T)^-1, the joint speed box (Eqs. 4.29-4.31) and qd = J^+ x*. J^+ and qd are
+    computed as ``resolve_first_action`` computes them (the same LAPACK and BLAS calls), so the
+    fast path's numbers are the general path's, bit for bit.
 
     Inputs as ``PEEC.step`` has them (``T_ee`` the 4x4 T_base_ee, ``jac`` its 6 x n Jacobian);
-    ``limits`` (3, n) is lower, upper, velocity limit; ``params`` dt, max position deviation,
-    smallest trace of R_meas^T R_i, manipulability threshold, rotation vector (1) or quaternion
-    (0) errors, constrained (1) or not (0). Results go into ``work`` (rows: 0 target x*,
-    1 J x*... see ``PeecWorkspace``) and, when the QP must run, its constraint rows into
-    ``qp_A`` (2n x 6: J^+ over -J^+) and ``qp_b`` (hi over -lo), the same QP that
-    ``PEEC.solve_constrained`` poses.
+    ``limits`` (3, n) is lower, upper, velocity limit; ``params`` dt, max
+    position deviation, smallest trace of R_meas^T R_i, manipulability threshold, rotation
+    vector (1) or quaternion (0) errors, constrained (1) or not (0). Results go into ``work``
+    (rows ``ROW_*``: x*, qd, the box, the scale, the QP's linear term -S x*) and, when the QP
+    must run, its constraint rows into ``qp_A`` (2n x 6: J^+ over -J^+) and ``qp_b`` (hi over
+    -lo): the QP that ``PEEC.solve_constrained`` poses.
 
-    Returns ``TICK_DONE`` (row 2 of ``work`` holds qd, row 5 [0] the scale), ``TICK_QP`` or
+    Returns (code, J^+): ``TICK_DONE`` (qd and its scale in ``work``), ``TICK_QP`` or
     ``TICK_GENERAL`` (the tick needs what only the general path does: a fault to describe, a
-    rejected forecast, damping, a shape to check). No array is allocated.
+    rejected forecast, damping, a shape to check; J^+ is then empty). Besides J^+, only
+    LAPACK's and BLAS's own temporaries are allocated (in compiled code, no Python objects).
     """
     n = q.shape[0]
     L = K.shape[0]
@@ -402,37 +357,32 @@ def peec_tick(
         or (acc.shape[0] != 0 and acc.shape[0] != 6)
         or (ref_acc.shape[0] != 0 and ref_acc.shape[0] != 6)
     ):
-        return TICK_GENERAL
+        return TICK_GENERAL, np.empty((0, 6))
     where, _, _ = _tick_fault(
         q, q_bounds, dq, p_meas, R_meas, twist, acc, ref_p, ref_R, L + 1, ref_twist, ref_acc
     )
     if where != _OK:
-        return TICK_GENERAL
+        return TICK_GENERAL, np.empty((0, 6))
     kind, _ = _poses_fault(fc_pos, fc_rot, L, MAX_POSITION, ROTATION_TOLERANCE)
     if kind != _OK:
-        return TICK_GENERAL
+        return TICK_GENERAL, np.empty((0, 6))
     target = work[ROW_TARGET, :6]
-    twist_now = work[ROW_TWIST, :6]
-    matvec_into(jac, dq, twist_now)
+    twist_now = jac @ dq  # BLAS, as numpy's jac @ dq in the general path (the same bits)
     max_dev, min_trace = horizon_into(
         fc_pos, fc_rot, ref_p[1 : L + 1], ref_R[1 : L + 1], T_ee[:3, 3], T_ee[:3, :3], p_meas,
         R_meas, K, k0, twist_now, params[4] > 0.5, errors, target, scratch,
     )  # fmt: skip
     if not (max_dev <= params[1] and min_trace >= params[2]):
-        return TICK_GENERAL  # rejected: the general path holds the measured pose
-    C = work[ROW_C : ROW_C + 6, :6]
-    if not gram_cholesky(jac, C):
-        return TICK_GENERAL  # singular: damping (general path)
-    w = 1.0
-    for i in range(6):
-        w *= C[i, i]
+        return TICK_GENERAL, np.empty((0, 6))  # rejected: the general path holds the measured pose
+    gram = jac @ jac.T
+    w = manipulability_of_gram(gram, work[ROW_C : ROW_C + 6, :6])
     threshold = params[3]
-    if threshold > 0.0 and not w >= threshold * (1.0 + 1e-9):
-        return TICK_GENERAL  # at or near the damping threshold: the general path decides
-    pinv = work[ROW_PINV : ROW_PINV + n, :6]
-    pinv_by_cholesky(jac, C, pinv)
+    if w < 0.0 or (threshold > 0.0 and not w >= threshold * (1.0 + 1e-9)):
+        return TICK_GENERAL, np.empty((0, 6))  # at or near the damping threshold: general path
+    pinv = np.linalg.solve(gram, jac).T  # as resolve_first_action: the same numbers
     lo, hi, dq_out = work[ROW_LO, :n], work[ROW_HI, :n], work[ROW_DQ, :n]
-    inside = speed_box(pinv, target, q, limits[0], limits[1], limits[2], params[0], lo, hi, dq_out)
+    dq_out[:] = pinv @ target
+    inside = speed_box(dq_out, q, limits[0], limits[1], limits[2], params[0], lo, hi)
     if not inside and params[5] > 0.5:
         for i in range(n):
             for d in range(6):
@@ -442,19 +392,7 @@ def peec_tick(
             qp_b[n + i] = -lo[i]
         for d in range(6):  # the reduced QP's linear term: S = diag(S), minimum at x*
             work[ROW_QP_F, d] = -S[d] * target[d]
-        return TICK_QP
+        return TICK_QP, pinv
     work[ROW_SCALE, 0] = 1.0 if inside else scale_into_box(dq_out, lo, hi)
-    return TICK_DONE if _finite(dq_out) and _finite(target) else TICK_GENERAL
-
-
-@njit(cache=True, nogil=True)
-def qp_finish(x: np.ndarray, work: np.ndarray) -> float:
-    """After the QP: qd = J^+ x into the workspace's qd row, scaled into the box; returns the
-    scale (``scale_into_box``), or -1 if x or qd is not finite (the caller's fallback)."""
-    n = work.shape[0] - ROW_PINV
-    if not _finite(x):
-        return -1.0
-    dq = work[ROW_DQ, :n]
-    matvec_into(work[ROW_PINV : ROW_PINV + n, :6], x, dq)
-    scale = scale_into_box(dq, work[ROW_LO, :n], work[ROW_HI, :n])
-    return scale if _finite(dq) else -1.0
+    code = TICK_DONE if _finite(dq_out) and _finite(target) else TICK_GENERAL
+    return code, pinv

@@ -57,7 +57,7 @@ import qpsolvers
 from qpsolvers.exceptions import QPError
 
 from swell.control import _peec_kernels
-from swell.control._peec_fast import NO_BOUND, PeecFastPath, pose_and_jacobian, solve_daqp
+from swell.control._peec_fast import NO_BOUND, PeecFastPath, solve_daqp
 from swell.control.base import (
     ArmState,
     BaseForecast,
@@ -367,10 +367,10 @@ class PEEC(VelocityLimits):
             return self._safe(checked.fault)
         robot = self.robot
         q, dq = checked.q, checked.dq
-        T_base_ee, jac = pose_and_jacobian(robot, q)
+        T_base_ee, jac = robot.pose_and_jacobian_checked(q, robot.ee_frame_id)
         _, target, gains, rejected = self._errors_and_first_action(
             T_base_ee,
-            _peec_kernels.matvec(jac, dq),
+            jac @ dq,
             forecast,
             checked.p,
             checked.R,
@@ -412,7 +412,7 @@ class PEEC(VelocityLimits):
                     )
                 else:
                     ee_twist = solution
-                    joint_velocity = _peec_kernels.matvec(pinv, ee_twist)
+                    joint_velocity = pinv @ ee_twist
             # a QP solution is within the box up to solver tolerance; scaling catches the rest
             # and is the limit handling of the unconstrained variant (Section 4.3.1)
             joint_velocity, scale = scale_to_limits(joint_velocity, lo, hi)

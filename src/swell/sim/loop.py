@@ -199,6 +199,19 @@ def forecast_source(
     )
 
 
+class _EndEffectorPose:
+    """T_base_ee(q) for the log, on its own ``pinocchio.Data`` (the controller's stays as its
+    step left it): one forward-kinematics pass and the end-effector's placement, the numbers
+    ``Robot.fk`` gives without its argument checks (q comes from the plant)."""
+
+    def __init__(self, robot: Robot) -> None:
+        self.model, self.data, self.fid = robot.model, robot.model.createData(), robot.ee_frame_id
+
+    def __call__(self, q: np.ndarray) -> pin.SE3:
+        pin.forwardKinematics(self.model, self.data, q)
+        return pin.updateFramePlacement(self.model, self.data, self.fid)
+
+
 def run_closed_loop(
     robot: Robot,
     controller: Controller,
@@ -273,6 +286,7 @@ def run_closed_loop(
     log.q0 = np.asarray(q0, dtype=float).copy()
     log.lower, log.upper = robot.lower.copy(), robot.upper.copy()
     diagnostics = controller.diagnostics
+    true_fk = _EndEffectorPose(robot)
     kept: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []  # base and reference, logged
     lo = 0  # the tick of row 0 of ``ticks``
     stopped = False
@@ -319,7 +333,7 @@ def run_closed_loop(
                 break
             elapsed = time.perf_counter() - start
 
-            T_world_ee = true_poses[i] * robot.fk(arm.q)
+            T_world_ee = true_poses[i] * true_fk(arm.q)
             log.record(k, arm, command, elapsed, T_world_ee, ref_pos[i], ref_rot[i])
             if not log.healthy(k, config.divergence_threshold):
                 stopped = True
