@@ -284,13 +284,14 @@ def realtime_factor(runs: int = 3) -> dict:
     short = LoopConfig(dt=DT, duration=0.5, warmup=2.0)
     first = PEEC(robot, JointResolver(robot, DT), HORIZON)
     run_closed_loop(robot, first, base, line, short, factory)
-    factors, breakdowns = [], []
+    factors, cpu_factors, breakdowns = [], [], []
     for _ in range(runs):
         peec = PEEC(robot, JointResolver(robot, DT), HORIZON, 1.0, 1e-3)
-        start = time.perf_counter()
+        start, cpu = time.perf_counter(), time.process_time()
         log = run_closed_loop(robot, peec, base, line, config, factory)
         wall = time.perf_counter() - start
         factors.append(60.0 / wall)
+        cpu_factors.append(60.0 / (time.process_time() - cpu))
         step = float(log.step_time[: log.n].sum())
         breakdowns.append(
             {
@@ -302,6 +303,10 @@ def realtime_factor(runs: int = 3) -> dict:
         "simulated_s": 60.0,
         "realtime_factors": factors,
         "realtime_factor_median": float(np.median(factors)),
+        # the same runs against the CPU time this process got: on a machine shared with other
+        # work the wall time also counts the time the process waited for a core
+        "cpu_realtime_factors": cpu_factors,
+        "cpu_realtime_factor_median": float(np.median(cpu_factors)),
         "median_run_per_tick": breakdowns[int(np.argsort(factors)[len(factors) // 2])],
     }
 
@@ -347,6 +352,11 @@ def main() -> None:
     report.target(
         "60 s kinematic run (PEEC L=10 + ARMA), x real time",
         rt["realtime_factor_median"],
+        at_least=100.0,
+    )
+    report.target(
+        "60 s kinematic run, x real time in CPU time (what a machine to itself gives)",
+        rt["cpu_realtime_factor_median"],
         at_least=100.0,
     )
     report.finish(args.json)

@@ -93,6 +93,7 @@ class Run:
     plant_s: float = 0.0  # wall time in TorquePlant.step
     step_s: float = 0.0  # wall time in the controller's step (the loop's own log)
     wall_s: float = 0.0
+    cpu_s: float = 0.0  # CPU time of the process over the run
     ticks: int = 0
 
     def per_tick(self) -> dict[str, float]:
@@ -129,9 +130,10 @@ def closed_loop(make, ticks: int, wrench=None, substeps: int = 10, sea: str = "s
 
     TorquePlant.step = recording
     try:
-        start = time.perf_counter()
+        start, cpu = time.perf_counter(), time.process_time()
         log = run_closed_loop(robot, recorder, base, line, config, name="bench")
         run.wall_s = time.perf_counter() - start
+        run.cpu_s = time.process_time() - cpu
     finally:
         TorquePlant.step = untimed
     if log.n < ticks:
@@ -187,12 +189,15 @@ def realtime_factor(runs: int = 3) -> dict:
     closed_loop(make, 150, substeps=3, sea=SEA_60S)  # first-call costs, once per process
     done = [closed_loop(make, 6000, substeps=3, sea=SEA_60S) for _ in range(runs)]
     factors = [6000 * DT / run.wall_s for run in done]
+    cpu_factors = [6000 * DT / run.cpu_s for run in done]
     middle = done[int(np.argsort(factors)[len(factors) // 2])]
     return {
         "controller": f"pjtm_L30, RK4 3 substeps, {SEA_60S}, perfect forecast",
         "simulated_s": 60.0,
         "realtime_factors": factors,
         "realtime_factor_median": float(np.median(factors)),
+        "cpu_realtime_factors": cpu_factors,  # against the CPU time the process got
+        "cpu_realtime_factor_median": float(np.median(cpu_factors)),
         "median_run_per_tick": middle.per_tick(),
     }
 
@@ -237,6 +242,11 @@ def main() -> None:
     report.target(
         "60 s torque-level run (PJTM L=30, RK4 x3), x real time",
         rt["realtime_factor_median"],
+        at_least=50.0,
+    )
+    report.target(
+        "60 s torque-level run, x real time in CPU time",
+        rt["cpu_realtime_factor_median"],
         at_least=50.0,
     )
     report.finish(args.json)
