@@ -70,6 +70,7 @@ import logging
 
 import numpy as np
 
+from swell.control import _torque_kernels
 from swell.control.acceleration import (
     PDGains,
     TorqueTerms,
@@ -99,6 +100,7 @@ from swell.robots.model import Robot
 from swell.robots.validation import check_nonnegative, check_period, check_vector
 
 logger = logging.getLogger(__name__)
+_NO_EXTERNAL = np.empty(0)  # no external wrench torque (``_torque_kernels.command_terms``)
 GAMMA_EFF_MAX_STEP = 0.5  # energy-modulated damping: gamma_eff dt at most this (module docstring)
 _ZERO6 = np.zeros(6)
 _ZERO6.setflags(write=False)
@@ -312,18 +314,24 @@ class TorqueController:
         clipped to the effort limits (and reported). A non-finite qdd raises
         ``FloatingPointError``; a torque or predicted velocity non-finite anyway gives the safe
         command (module docstring)."""
-        if not np.isfinite(ddq).all():
+        tau, joint_velocity, over, flags = _torque_kernels.command_terms(
+            terms.mass,
+            ddq,
+            terms.bias,
+            terms.gravity,
+            _NO_EXTERNAL if external is None else external,
+            terms.dq,
+            self.dt,
+            self.effort_limit,
+        )
+        if flags & _torque_kernels.QDD_NONFINITE:
             raise FloatingPointError(
                 f"{type(self).__name__} produced a non-finite joint acceleration {ddq}"
             )
         diagnostics = self.diagnostics
         diagnostics.joint_acceleration = ddq
-        tau = terms.mass @ ddq + terms.bias + terms.gravity
-        if external is not None:
-            tau = tau + external
         diagnostics.torque_demand = tau
-        over = np.abs(tau) > self.effort_limit
-        saturated = bool(over.any())
+        saturated = bool(flags & _torque_kernels.OVER_LIMIT)
         if saturated:
             diagnostics.torque_clips += 1
             log = logger.warning if diagnostics.torque_clips == 1 else logger.debug
@@ -335,8 +343,7 @@ class TorqueController:
             )
             tau = np.clip(tau, -self.effort_limit, self.effort_limit)
             notes.insert(0, f"torque_clipped: joints {np.flatnonzero(over).tolist()}")
-        joint_velocity = terms.dq + self.dt * ddq
-        if not (is_finite(tau) and is_finite(joint_velocity)):
+        if flags & _torque_kernels.RESULT_NONFINITE:
             return self._safe(checked, "non-finite result", invalid_input=False)
         if lam2 > 0:
             diagnostics.damped_steps += 1
