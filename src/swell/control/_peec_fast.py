@@ -43,6 +43,7 @@ from numba.core.errors import TypingError
 
 from swell.control import _peec_kernels
 from swell.control.base import Command
+from swell.control.validation import is_finite
 
 if TYPE_CHECKING:
     from swell.control.peec import PEEC
@@ -209,12 +210,12 @@ class PeecFastPath:
             self.qp_lower,
             self.qp_sense,
         )
-        if solution is None or not np.isfinite(solution).all():
+        if solution is None or not is_finite(solution):
             return self._qp_failed(target)
         joint_velocity = pinv @ solution
         lo, hi = work[_peec_kernels.ROW_LO, :n], work[_peec_kernels.ROW_HI, :n]
         scale = _peec_kernels.scale_into_box(joint_velocity, lo, hi)
-        if not np.isfinite(joint_velocity).all():
+        if not is_finite(joint_velocity):
             return peec._safe("non-finite result", invalid_input=False)
         saturated = scale < 1.0 - 1e-6
         return Command(
