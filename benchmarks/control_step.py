@@ -27,7 +27,9 @@ Timed round-robin on each recorded tick (``timing.interleave``):
   and the solve timed, their inputs computed beforehand.
 
 Also the wall time of a 60 s Sawyer run at 100 Hz (PEEC L = 10, ARMA forecaster) against its
-simulated time, three runs after a 0.5 s one that loads the compiled kernels.
+simulated time, three runs after a 0.5 s one that loads the compiled kernels, and the same runs
+against the CPU time the process got (on a shared machine the wall time also counts the time
+spent waiting for a core; the CPU-time factor is what a machine to itself would give).
 
 Targets (issue 15, ratios in one run): PEEC L = 10 constrained at most 4x the kinematic floor and
 at least 5x faster than pink's one-step IK; the 60 s run at least 100x faster than real time.

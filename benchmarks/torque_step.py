@@ -28,7 +28,7 @@ evaluations run): the same calls differ about 3x between the two.
 
 Also the wall time of a 60 s torque-level run (PJTM L = 30, 3 substeps as shipped, on
 `antarctic_auv`: on `spir` the task diverges after about 50 s) against its simulated time, three
-runs.
+runs (wall time, and against the CPU time the process got, as in ``control_step.py``).
 
 Targets (issue 15, ratios in one run): WLN at most 8x the dynamic floor, PJTM L = 30 at most 10x,
 EJTM at most 12x, the plant's work per 10 ms tick at most 15x its floor; the 60 s run at least
