@@ -356,3 +356,11 @@ def test_the_runtime_runs_an_arm_with_continuous_joints_as_the_offline_loop(tmp_
     np.testing.assert_allclose(
         rig.world.errors[:100], offline.position_error_norm[:100], rtol=0, atol=1e-12
     )
+
+
+def test_peec_on_continuous_joints_takes_the_general_path(jaco):
+    """PEEC's compiled fast path compares q with the limits entry by entry; with continuous
+    joints q holds cos and sin, so those ticks must go to the general path."""
+    from swell.control import PEEC, JointResolver
+
+    assert not PEEC(jaco, JointResolver(jaco, 0.01), 5)._fast.enabled

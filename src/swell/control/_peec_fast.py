@@ -6,8 +6,9 @@ when the tick needs what only the general path (``PEEC._step_general``) does, wh
 the tick from the start, as if the fast path had not been tried: a bad input (its fault
 described, the safe command counted), a rejected forecast, damping near a singularity, a
 variance-weighted horizon, a joint-limit weighting or a null-space task, a solver other than
-daqp, an input of another type or shape (the general path raises or converts). Nothing the
-fast path does before returning None changes the controller's state.
+daqp, a robot with continuous joints, an input of another type or shape (the general path
+raises or converts). Nothing the fast path does before returning None changes the controller's
+state.
 
 Per tick (module docstring of ``swell.control.peec`` for the math):
 
@@ -98,6 +99,10 @@ class PeecFastPath:
         self.params = np.zeros(6)
         self.limits = np.zeros((3, n))
         self.q_bounds = peec._guard.q_bounds.copy()  # writable: one compiled form of the kernel
+        # the kernel compares q with the joint limits entry by entry: a robot with continuous
+        # joints (q holds their cos and sin, nq != nv) takes the general path, which compares
+        # joint positions (Robot.joint_positions)
+        self.enabled = peec.robot.nq == peec.robot.nv
         self._data = None
         self._T_ee = None
 
@@ -123,7 +128,8 @@ class PeecFastPath:
         peec = self.peec
         resolver, robot = peec.resolver, peec.robot
         if (
-            resolver.weighting is not None
+            not self.enabled
+            or resolver.weighting is not None
             or resolver.null_space_task is not None
             or peec.solver != "daqp"
             or (
