@@ -1,17 +1,20 @@
-"""``swell serve SCENARIO --sim``: run a scenario's controller in real time through the runtime
-(``swell.runtime``), against swell's own simulator (``swell.runtime.sim``).
+"""``swell serve SCENARIO``: run a scenario's controller in real time through the runtime
+(``swell.runtime``), against swell's own simulator (``--sim``, the default:
+``swell.runtime.sim``) or a robot over ROS 2 (``--ros2``: ``swell.runtime.ros2``; joint states
+and base pose in, commands out to a ros2_control forward velocity or effort controller; the
+other end may be ``swell simnode SCENARIO``).
 
 Prints a summary (ticks, overruns, jitter and latency percentiles, data ages, safety events,
 the tracking error) and, with ``--stats FILE``, writes it as JSON (``RunSummary.as_dict``: at
 least ``ticks``, ``overruns``, ``skipped``, ``jitter_us`` and ``latency_us`` {p50, p99, max},
 ``data_age_ms``, ``safety`` counts; plus the scenario, method, rate and the simulation's
-tracking error).
+tracking error; with ``--ros2``, the arm's and base's message counts instead: the true tracking
+error is known only to the robot's side).
 
 Exit status: 0 when the run completed; 130 when Ctrl-C stopped it (cleanly, at a tick
 boundary: the summary is printed and the stats written); 2 for a usage error.
 
-Not yet: ``--record DIR`` (ROS 2 recording) and interfaces to a real arm (ROS 2, UR); ``--sim``
-is the only mode.
+Not yet: ``--record DIR`` (ROS 2 recording), the UR interface.
 """
 
 from __future__ import annotations
@@ -22,6 +25,7 @@ from pathlib import Path
 import typer
 from rich.markup import escape
 
+from swell.cli import ros2_options as ro
 from swell.cli.common import SCENARIO_HELP, check_seconds, console, fail, reports_errors
 
 EXIT_INTERRUPTED = 130  # Ctrl-C (128 + SIGINT), as `swell run`
@@ -31,6 +35,32 @@ def _ms(summary: dict, scale: str = "us") -> str:
     if summary["p50"] is None:
         return "none"
     return f"p50 {summary['p50']:.1f}  p99 {summary['p99']:.1f}  max {summary['max']:.1f} {scale}"
+
+
+def _print_summary(out, summary, result: dict) -> None:
+    """The timing and safety part of a run's summary."""
+    ticks = result["ticks"]
+    out.print(f"ended: {summary.ended}; {ticks} ticks in {summary.seconds:.2f} s", markup=False)
+    out.print(
+        f"overruns: {result['overruns']} ({100 * result['overrun_fraction']:.2f}%), skipped "
+        f"grid points: {result['skipped']}",
+        markup=False,
+    )
+    out.print(f"jitter:   {_ms(result['jitter_us'])}", markup=False)
+    out.print(f"latency:  {_ms(result['latency_us'])}", markup=False)
+    for part in ("base", "arm"):
+        out.print(f"{part} age: {_ms(result['data_age_ms'][part], 'ms')}", markup=False)
+    events = {k: v for k, v in result["safety"].items() if v}
+    out.print(f"safety:   {events or 'no events'}", markup=False)
+    for kind, message in result["safety_first"].items():
+        out.print(f"  {kind}: {message}", markup=False)
+
+
+def _write_stats(out, stats: Path | None, result: dict) -> None:
+    if stats is not None:
+        stats.parent.mkdir(parents=True, exist_ok=True)
+        stats.write_text(json.dumps(result, indent=2) + "\n")
+        out.print(f"wrote {stats}", markup=False)
 
 
 def serve_sim(scenario_name: str, seconds: float, rate: float | None, method: str | None,
@@ -61,30 +91,52 @@ def serve_sim(scenario_name: str, seconds: float, rate: float | None, method: st
             "ticks_held": rig.world.ticks_held,
         },
     )
-    ticks = result["ticks"]
-    out.print(f"ended: {summary.ended}; {ticks} ticks in {summary.seconds:.2f} s", markup=False)
-    out.print(
-        f"overruns: {result['overruns']} ({100 * result['overrun_fraction']:.2f}%), skipped "
-        f"grid points: {result['skipped']}",
-        markup=False,
-    )
-    out.print(f"jitter:   {_ms(result['jitter_us'])}", markup=False)
-    out.print(f"latency:  {_ms(result['latency_us'])}", markup=False)
-    for part in ("base", "arm"):
-        out.print(f"{part} age: {_ms(result['data_age_ms'][part], 'ms')}", markup=False)
-    events = {k: v for k, v in result["safety"].items() if v}
-    out.print(f"safety:   {events or 'no events'}", markup=False)
-    for kind, message in result["safety_first"].items():
-        out.print(f"  {kind}: {message}", markup=False)
+    _print_summary(out, summary, result)
     out.print(
         f"tracking: mean position error {result['sim']['mean_position_error_mm']:.3f} mm "
         f"(after the first {rig.scenario.skip:g} s)",
         markup=False,
     )
-    if stats is not None:
-        stats.parent.mkdir(parents=True, exist_ok=True)
-        stats.write_text(json.dumps(result, indent=2) + "\n")
-        out.print(f"wrote {stats}", markup=False)
+    _write_stats(out, stats, result)
+    return EXIT_INTERRUPTED if summary.ended == "stopped: SIGINT" else 0
+
+
+def serve_ros2(scenario_name: str, seconds: float, rate: float | None, method: str | None,
+               stats: Path | None, config, timeout: float) -> int:  # fmt: skip
+    """Build the ROS 2 rig, warm up on the live base stream, run in real time, print and write
+    the summary; the exit status."""
+    from swell.runtime.clock import MonotonicClock
+    from swell.runtime.ros2.rig import build_ros2
+    from swell.runtime.ros2.transport import DdsNode
+    from swell.sim.scenario import load_scenario
+
+    out = console()
+    clock = MonotonicClock()
+    scenario = load_scenario(scenario_name)
+    with DdsNode(config.domain, clock) as node:
+        rig = build_ros2(scenario, node, config, clock, method=method, rate=rate,
+                         seconds=seconds, timeout=timeout)  # fmt: skip
+        hz = rig.scenario.rate
+        out.print(
+            f"{rig.scenario.name}: {rig.method.name} at {hz:g} Hz for {seconds:g} s over ROS 2 "
+            f"(DDS domain {config.domain}; {config.joint_topic}, {config.base_topic} in; "
+            f"{rig.arm.writer.topic.name.removeprefix('rt')} out); warming up on "
+            f"{rig.warmup_steps} base samples",
+            markup=False,
+        )
+        rig.warm_up(timeout)
+        summary = rig.runtime().run(seconds)
+        result = summary.as_dict()
+        result.update(
+            scenario=rig.scenario.name,
+            method=rig.method.name,
+            rate_hz=hz,
+            ros2={"arm": rig.arm.report(), "base": rig.base.report(), "domain": config.domain},
+        )
+    _print_summary(out, summary, result)
+    out.print(f"ros2:     arm {result['ros2']['arm']}, base {result['ros2']['base']}",
+              markup=False)  # fmt: skip
+    _write_stats(out, stats, result)
     return EXIT_INTERRUPTED if summary.ended == "stopped: SIGINT" else 0
 
 
@@ -96,7 +148,7 @@ def register(app: typer.Typer) -> None:
     def serve(
         scenario: str = typer.Argument(..., help=SCENARIO_HELP),
         sim: bool = typer.Option(
-            True, "--sim/--no-sim", help="against swell's simulator (the only mode so far)"
+            True, "--sim/--no-sim", help="against swell's simulator (the default)"
         ),
         seconds: float = typer.Option(10.0, "--seconds", help="run time (s)"),
         rate: float | None = typer.Option(
@@ -106,13 +158,39 @@ def register(app: typer.Typer) -> None:
         method: str | None = typer.Option(
             None, "--method", help="the method to run; default: the first predictive one"
         ),
+        # ---- ROS 2 (--ros2)
+        ros2: bool = typer.Option(
+            False, "--ros2", help="against a robot over ROS 2 (DDS) instead of the simulator"
+        ),
+        timeout: float = typer.Option(
+            30.0,
+            "--timeout",
+            help="--ros2: s to wait for the robot's topics, and for each warm-up sample",
+        ),
+        domain: int | None = ro.domain_option(),
+        base_topic: str = ro.base_topic_option(),
+        imu_topic: str | None = ro.imu_topic_option(
+            "--ros2: sensor_msgs/Imu at the base, fused with the poses by the estimator"
+        ),
+        joint_topic: str = ro.joint_topic_option(),
+        command_topic: str | None = ro.command_topic_option(),
+        world_frame: str = ro.world_frame_option(),
+        base_frame: str = ro.base_frame_option(),
+        qos: str = ro.qos_option(),
+        command_qos: str = ro.command_qos_option(),
     ) -> None:
         """Run a scenario's controller in real time through the runtime, against the
-        simulator: fixed rate, safety at the output stage, timing stats. Not yet: --record DIR
-        (ROS 2 recording) and real arms (ROS 2, UR)."""
-        if not sim:
-            fail("only --sim exists so far: the ROS 2 and UR interfaces are not written yet")
+        simulator (--sim) or a robot over ROS 2 (--ros2): fixed rate, safety at the output
+        stage, timing stats. Not yet: --record DIR (ROS 2 recording), UR arms."""
         check_seconds(seconds, "--seconds")
-        code = serve_sim(scenario, seconds, rate, method, stats)
+        if ros2:
+            check_seconds(timeout, "--timeout")
+            config = ro.ros2_config(domain, base_topic, imu_topic, joint_topic, command_topic,
+                                    world_frame, base_frame, qos, command_qos)  # fmt: skip
+            code = serve_ros2(scenario, seconds, rate, method, stats, config, timeout)
+        elif not sim:
+            fail("choose --sim (the simulator) or --ros2 (a robot over ROS 2)")
+        else:
+            code = serve_sim(scenario, seconds, rate, method, stats)
         if code:
             raise typer.Exit(code)

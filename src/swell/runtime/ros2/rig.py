@@ -1,0 +1,187 @@
+"""A scenario's controller against a robot over ROS 2 (``swell serve SCENARIO --ros2``).
+
+``build_ros2`` builds what ``swell.runtime.sim.build_sim`` builds for the simulator, less the
+simulated world: the scenario's controller for one method, its reference sampled on the grid,
+its online forecaster; and connects the arm (``Ros2Arm``) and the base (``Ros2BaseSource``)
+over DDS.
+
+Warm-up. Offline, the forecaster is fed the scenario's ``warmup`` of measured base poses
+before control starts (n_w = warmup / dt samples). Live, ``Ros2Rig.warm_up`` does the same with
+the first n_w base samples that arrive, then waits for one more base sample and a joint state
+before the run starts: the run's first tick then computes on fresh data, with the forecaster
+fed what the offline loop feeds it. (Against swell's simulator node, which publishes the
+warm-up and then waits for the first command, this puts the two processes in step:
+``swell.runtime.ros2.simnode``.)
+
+Compiling first. The forecaster's first fit and forecast and the controller's first step
+compile or cache code (numba, the QP's setup) and hold the interpreter for up to seconds on a
+loaded machine. During the warm-up the DDS listener could not run meanwhile and the reader's
+history (keep-last, a few samples) would overflow: warm-up samples lost, gaps in the
+forecaster's window; after it, the first tick would start on data that long old. So before it
+subscribes, ``build_ros2`` runs a copy of the forecaster on the scenario's own base motion and
+one controller step at the scenario's start, then resets the controller (``_compile``), as the
+runtime's priming does off the clock.
+
+A scenario whose forecast is ``perfect`` (the true future base motion) cannot run live.
+"""
+
+from __future__ import annotations
+
+import copy
+import logging
+import math
+import time
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from swell.control.base import Controller
+from swell.errors import InvalidArgumentError, ScenarioError
+from swell.runtime.forecasting import OnlineForecaster
+from swell.runtime.ros2.adapters import Ros2Arm, Ros2BaseSource
+from swell.runtime.ros2.config import Ros2Config
+from swell.runtime.ros2.transport import DdsNode, NoDataError
+from swell.runtime.runtime import Runtime
+from swell.runtime.safety import SafetyConfig, SafetyStage
+from swell.runtime.sim import SampledReference, choose_method
+from swell.sim.scenario import MethodSpec, Scenario
+
+logger = logging.getLogger(__name__)
+
+
+@dataclass
+class Ros2Rig:
+    """Everything a ROS 2 run needs; ``warm_up``, then ``runtime``."""
+
+    scenario: Scenario
+    method: MethodSpec
+    controller: Controller
+    arm: Ros2Arm
+    base: Ros2BaseSource
+    reference: SampledReference
+    forecaster: OnlineForecaster | None
+    clock: object
+    robot: object
+    warmup_steps: int
+
+    def warm_up(self, timeout: float = 30.0) -> int:
+        """Feed the forecaster the first ``warmup_steps`` base samples, then wait for a newer
+        one and a joint state (module docstring); the samples fed. ``NoDataError`` if that takes
+        longer than ``timeout`` s (per sample)."""
+        fed, last = 0, -math.inf
+        deadline = time.monotonic() + timeout
+        while True:
+            sample = self.base.read()
+            if sample is not None and sample.stamp > last:
+                deadline = time.monotonic() + timeout
+                if fed == self.warmup_steps and self.arm.read() is not None:
+                    return fed
+                if fed < self.warmup_steps:
+                    if self.forecaster is not None:
+                        self.forecaster.observe(sample)
+                    last = sample.stamp
+                    fed += 1
+            if time.monotonic() > deadline:
+                what = "base sample" if sample is None or fed < self.warmup_steps else "data"
+                raise NoDataError(
+                    f"warm-up: no new {what} within {timeout:g} s after {fed} of "
+                    f"{self.warmup_steps} base samples (base topic "
+                    f"{self.base.poses.topic}, joint topic {self.arm.states.topic}; is the "
+                    "robot publishing, on this DDS domain?)"
+                )
+            time.sleep(2e-4)
+
+    def runtime(self, safety: SafetyConfig | None = None) -> Runtime:
+        """The runtime on this rig, with ``safety`` (default: ``SafetyConfig``'s bounds, raised
+        to 5 periods where that is longer)."""
+        dt = self.scenario.dt
+        if safety is None:
+            safety = SafetyConfig(max(SafetyConfig.stale_base, 5 * dt),
+                                  max(SafetyConfig.stale_arm, 5 * dt))  # fmt: skip
+        stage = SafetyStage(self.robot, dt, self.arm.torque_level, safety)
+        return Runtime(
+            self.controller, self.arm, self.base, self.reference, stage, self.forecaster,
+            self.clock,
+        )  # fmt: skip
+
+
+def build_ros2(
+    scenario: Scenario,
+    node: DdsNode,
+    config: Ros2Config,
+    clock,
+    method: str | None = None,
+    rate: float | None = None,
+    seconds: float | None = None,
+    timeout: float = 30.0,
+) -> Ros2Rig:
+    """The rig of ``scenario``'s ``method`` (``choose_method``) at ``rate`` Hz (default: the
+    scenario's) for ``seconds`` of run time (the reference's span; default: its duration),
+    its arm and base on ``node`` as ``config`` says; waits up to ``timeout`` s for the robot's
+    topics to appear (``Ros2Arm.connect``)."""
+    from swell.sim.controllers import make_controller
+    from swell.sim.loop import sample_reference
+    from swell.sim.study import ScenarioRunner
+
+    if rate is not None:
+        if not (rate > 0 and math.isfinite(rate)):
+            raise InvalidArgumentError(f"rate must be > 0 Hz, got {rate}", "rate")
+        scenario = replace(scenario, rate=float(rate))
+    if seconds is not None:
+        scenario = scenario.with_duration(float(seconds))
+    spec = choose_method(scenario, method)
+    runner = ScenarioRunner(scenario)
+    robot = runner.robot
+    controller = make_controller(robot, scenario, spec)
+    loop = runner.loop_config(spec, scenario.duration)
+    dt, horizon = loop.dt, int(controller.horizon)
+    forecaster = None
+    if horizon > 0:
+        if scenario.forecast_model == "perfect":
+            raise ScenarioError(
+                f"{scenario.name!r} forecasts the base perfectly (the true future motion), "
+                "which a live run does not know: choose an online forecast model",
+                "forecast.model",
+            )
+        forecaster = OnlineForecaster(runner.forecaster(), dt)
+    ref = sample_reference(runner.reference, loop.steps + 1 + horizon + 1, dt)
+    reference = SampledReference(*ref, dt)
+    _compile(controller, forecaster, reference, runner, int(loop.warmup_steps), dt)
+    base = Ros2BaseSource.connect(node, config)
+    arm = Ros2Arm.connect(node, config, robot.joint_names, spec.torque_level, timeout,
+                          base.readers)  # fmt: skip
+    return Ros2Rig(
+        scenario, spec, controller, arm, base, reference, forecaster, clock,
+        robot, int(loop.warmup_steps),
+    )  # fmt: skip
+
+
+def _compile(controller, forecaster, reference, runner, samples: int, dt: float) -> None:
+    """Run a copy of ``forecaster`` on ``samples`` + 1 poses of the scenario's base motion and
+    forecast once, and step ``controller`` once at the scenario's start (then reset it), so
+    their code is compiled before any DDS sample arrives (module docstring)."""
+    from swell.control.acceleration import BaseMotionMeasurement
+    from swell.control.base import ArmState
+    from swell.runtime.interfaces import BaseSample
+    from swell.sim.loop import initial_configuration
+
+    base, robot, horizon = runner.base, runner.robot, int(controller.horizon)
+    try:
+        sample, forecast = None, None
+        spare = copy.deepcopy(forecaster)
+        for i in range(max(samples, 1) + 1):
+            sample = BaseSample(i * dt, BaseMotionMeasurement(base.pose(base.t[0] + i * dt)))
+            if spare is not None:
+                spare.observe(sample)
+        if spare is not None:
+            forecast = spare.forecast(sample, sample.stamp, horizon)
+        T_world_base = sample.measurement.T_world_base
+        ref = reference.reference(0.0, horizon, dt)
+        q = initial_configuration(robot, T_world_base, ref.positions[0], ref.rotations[0])
+        zero = np.zeros(robot.nv)
+        controller.step(ArmState(q, zero), sample.measurement, forecast, ref)
+    except Exception as exc:  # noqa: BLE001 - only a warm-up of the code: the run's own
+        # calls raise again if something is wrong, and the safety stage stops the arm
+        logger.debug("compiling the controller and forecaster raised %s: %s",
+                     type(exc).__name__, exc)  # fmt: skip
+    controller.reset()
