@@ -65,7 +65,26 @@ class _Refusals:
         log("%s: refused a message on %s (%s, %d so far): %s", self.who, topic, kind, n, why)
 
 
-class Ros2Arm:
+class _ReadCounts:
+    """Reads, and repeats: reads that found the same sample (number) as the read before (at
+    one read per tick: the ticks whose data came late, or not at all); from ``start`` on."""
+
+    reads = 0
+    repeats = 0
+    _last_read: int | None = None
+
+    def start(self, t0: float) -> None:
+        """The run starts (the runtime calls this): the read counts start from zero."""
+        self.reads, self.repeats, self._last_read = 0, 0, None
+
+    def _count(self, number: int | None) -> None:
+        self.reads += 1
+        if self._last_read is not None and number == self._last_read:
+            self.repeats += 1
+        self._last_read = number
+
+
+class Ros2Arm(_ReadCounts):
     """The arm over ROS 2: ``sensor_msgs/JointState`` in, ``std_msgs/Float64MultiArray`` out
     (module docstring).
 
@@ -108,6 +127,7 @@ class Ros2Arm:
 
     def read(self) -> JointState | None:
         newest = self.states.newest
+        self._count(None if newest is None else newest.number)
         if newest is not None and newest.number != self._seen:
             self._seen = newest.number
             self._state = joint_state_from_message(
@@ -120,11 +140,15 @@ class Ros2Arm:
         self.sent += 1
 
     def report(self) -> dict:
+        """Counts: samples received and undecodable, refusals by kind, commands sent, reads and
+        repeats (reads with no new sample: at one read per tick, the ticks the data came
+        late or not at all)."""
         return {"received": self.states.received, "undecodable": self.states.undecodable,
-                "refused": dict(self.refusals.counts), "sent": self.sent}  # fmt: skip
+                "refused": dict(self.refusals.counts), "sent": self.sent, "reads": self.reads,
+                "repeats": self.repeats}  # fmt: skip
 
 
-class Ros2BaseSource:
+class Ros2BaseSource(_ReadCounts):
     """The base over ROS 2: ``geometry_msgs/PoseStamped``, and optionally ``sensor_msgs/Imu``
     through the base state estimator (module docstring).
 
@@ -179,6 +203,7 @@ class Ros2BaseSource:
         if self.imu is not None:
             return self._read_fused()
         newest = self.poses.newest
+        self._count(None if newest is None else newest.number)
         if newest is not None and newest.number != self._seen:
             self._seen = newest.number
             sample = self._pose(newest)
@@ -208,6 +233,7 @@ class Ros2BaseSource:
             else:
                 self._feed_fix(received)
         fused = self.estimator.counters.imu_samples
+        self._count(fused)
         if fused == self._seen:
             return self._sample
         try:
@@ -253,8 +279,10 @@ class Ros2BaseSource:
             self.refusals("fix", self.poses.topic, str(exc))
 
     def report(self) -> dict:
+        """As ``Ros2Arm.report`` (no commands), and the IMU's and estimator's counts."""
         out = {"received": self.poses.received, "undecodable": self.poses.undecodable,
-               "refused": dict(self.refusals.counts)}  # fmt: skip
+               "refused": dict(self.refusals.counts), "reads": self.reads,
+               "repeats": self.repeats}  # fmt: skip
         if self.imu is not None:
             out["imu_received"] = self.imu.received
             out["estimator"] = dataclasses.asdict(self.estimator.counters)

@@ -18,16 +18,21 @@ Timeline, on the simulation's grid against the wall clock (period dt = 1 / rate)
    forecaster before control starts);
 3. *tick 0*: the state at the start of control is published, and the world waits for the first
    command (a controller that started after its own warm-up);
-4. *control*: tick k (k >= 1) at r + (k - 1/2) dt, r the first command's arrival: the plant is
-   stepped from k - 1 to k with the newest command received (``SimWorld.sync``), and the state
-   at k is published, stamped with tick k's time.
+4. *control*: tick k (k >= 1) at r + (k - ``lead``) dt, r the first command's arrival: the plant
+   is stepped from k - 1 to k with the newest command received (``SimWorld.sync``), and the
+   state at k is published, stamped with tick k's time.
 
-Why half a period. A controller that starts its clock when the first data arrives and answers
-within c < dt / 2 then reads the state of tick k at its own tick k and its command for tick k
-arrives before the world's tick k + 1: the loop is the offline loop, tick for tick (each step
-driven by the command computed from the state at its start), whatever the phase the two
-processes would otherwise have. A command that arrives late leaves the plant running one more
-step on the held command (counted: ``ticks_held``), as a real arm would.
+Why a lead. The controller started its clock on tick 0's data and answered it c0 later (at r),
+so its tick k is near r - c0 + k dt. The world's tick k then comes lead dt - c0 before the
+controller's: its state arrives in time for the controller's tick k, whose command arrives
+before the world's tick k + 1 if the controller answers within (1 - lead) dt. Then the loop
+is the offline loop, tick for tick (each step driven by the command computed from the state at
+its start), whatever phase the two processes would otherwise have. The lead (default 0.3)
+keeps the data's age at the controller's tick, about lead dt - c0, under half a period, so an
+online forecaster that rounds the age to whole periods (``swell.runtime.forecasting``) sees
+age 0, as offline. A state published late (a descheduled process) is read a tick late, and a
+command that arrives late leaves the plant running one more step on the held command
+(``ticks_held``), as a real arm would: then the run departs from the offline one.
 
 Only scenarios that sense the base by pose (``[sensor] kind = "pose"``, no scripted faults) are
 served: the warm-up republishes the sensor's measurements, which only the pose sensor can give
@@ -40,7 +45,7 @@ from __future__ import annotations
 import logging
 import math
 
-from swell.errors import ScenarioError
+from swell.errors import InvalidArgumentError, ScenarioError
 from swell.runtime.clock import Clock
 from swell.runtime.interfaces import JointState
 from swell.runtime.ros2 import messages as msg
@@ -69,9 +74,15 @@ class SimNode:
         config: topics, frame ids, QoS; poses are published in ``world_frame``, the IMU in
             ``base_frame``.
         imu: publish an ideal IMU on ``config.imu_topic`` too.
+        lead: the fraction of a period the world's ticks precede the controller's (module
+            docstring), in (0, 1).
     """
 
-    def __init__(self, rig: SimRig, node: DdsNode, config: Ros2Config, imu: bool = False) -> None:
+    def __init__(
+        self, rig: SimRig, node: DdsNode, config: Ros2Config, imu: bool = False, lead: float = 0.3
+    ) -> None:
+        if not 0 < lead < 1:
+            raise InvalidArgumentError(f"lead must be in (0, 1) periods, got {lead}", "lead")
         world = rig.world
         if type(world.sensing) is not BaseSensor:
             raise ScenarioError(
@@ -95,6 +106,7 @@ class SimNode:
             config.commands(torque), msg.Float64MultiArray, config.qos
         )
         self.warmup_steps = int(world.first)
+        self.lead = float(lead)
         self.published = 0
         self.commands_applied = 0
         self.commands_refused = 0
@@ -179,7 +191,7 @@ class SimNode:
         )  # fmt: skip
         first = self.commands.newest.arrival
         self.first_command_wait = first - waited_from
-        t0 = first - 0.5 * dt
+        t0 = first - self.lead * dt
         self.rig.base.start(t0)  # step 4: the grid from the first command on
         self._take_command()
         for k in range(1, world.steps + 1):
