@@ -21,7 +21,8 @@ from swell.cli.common import SCENARIO_HELP, check_seconds, console, reports_erro
 
 
 def run_simnode(scenario_name: str, seconds: float, rate: float | None, method: str | None,
-                config, imu: bool, timeout: float, out_json: Path | None) -> dict:  # fmt: skip
+                config, imu: bool, timeout: float, out_json: Path | None,
+                lead: float = 0.4) -> dict:  # fmt: skip
     """Build the simulated rig, serve it over ROS 2 until its run ends; the report."""
     from swell.runtime.clock import MonotonicClock
     from swell.runtime.ros2.simnode import SimNode
@@ -34,7 +35,7 @@ def run_simnode(scenario_name: str, seconds: float, rate: float | None, method: 
     rig = build_sim(load_scenario(scenario_name), clock, method=method, rate=rate,
                     seconds=seconds)  # fmt: skip
     with DdsNode(config.domain, clock) as node:
-        sim = SimNode(rig, node, config, imu=imu)
+        sim = SimNode(rig, node, config, imu=imu, lead=lead)
         out.print(
             f"{rig.scenario.name}: simulating {rig.method.name}'s arm at {rig.scenario.rate:g} "
             f"Hz for {seconds:g} s on DDS domain {config.domain}; waiting for a controller on "
@@ -76,6 +77,9 @@ def register(app: typer.Typer) -> None:
         timeout: float = typer.Option(
             30.0, "--timeout", help="s to wait for a controller to appear, and to answer"
         ),
+        lead: float = typer.Option(
+            0.4, "--lead", help="periods the simulator's ticks precede the controller's, (0, 1)"
+        ),
         domain: int | None = ro.domain_option(),
         base_topic: str = ro.base_topic_option(),
         imu_topic: str | None = ro.imu_topic_option("also publish an ideal IMU here"),
@@ -93,4 +97,4 @@ def register(app: typer.Typer) -> None:
         config = ro.ros2_config(domain, base_topic, imu_topic, joint_topic, command_topic,
                                 world_frame, base_frame, qos, command_qos)  # fmt: skip
         run_simnode(scenario, seconds, rate, method, config, imu_topic is not None, timeout,
-                    json_out)  # fmt: skip
+                    json_out, lead)  # fmt: skip

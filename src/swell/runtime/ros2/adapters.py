@@ -17,7 +17,10 @@ neither new nor refused for the safety stage), so refusals that persist end in i
 stop.
 
 Base from pose and IMU. With a pose topic only, a sample is the newest pose (twist and
-acceleration not known: controllers that need them raise, and the safety stage stops the arm).
+acceleration not known: controllers that need them raise, and the safety stage stops the arm);
+every pose received is decoded, and the last ``HISTORY`` are kept for ``since``: a forecaster
+that must see every sample (``swell.runtime.ros2.rig.CatchUpForecaster``) gets the ones that
+arrived between two ticks, or late for one.
 With an IMU topic too, every IMU sample and pose fix is fed in arrival order to the base state
 estimator (``swell.estimate.ImuFusion``, IMU at the base origin with the base frame's axes) and
 a sample is its estimate at the newest IMU sample: pose, twist and acceleration.
@@ -25,6 +28,7 @@ a sample is its estimate at the newest IMU sample: pose, twist and acceleration.
 
 from __future__ import annotations
 
+import collections
 import dataclasses
 import logging
 
@@ -49,6 +53,9 @@ logger = logging.getLogger(__name__)
 
 IMU_QUEUE = 4096
 """IMU samples kept between two reads (4 s at 1 kHz): the runtime drains them every tick."""
+HISTORY = 64
+"""Decoded base samples kept for ``Ros2BaseSource.since`` (and pose samples queued between two
+reads)."""
 
 
 class _Refusals:
@@ -179,6 +186,7 @@ class Ros2BaseSource(_ReadCounts):
         self.readers: tuple = ()  # the DDS readers (``connect``)
         self._seen = 0  # the newest pose decoded, or IMU samples fused
         self._sample: BaseSample | None = None
+        self._recent: collections.deque[BaseSample] = collections.deque(maxlen=HISTORY)
         self._newest_arrival: float | None = None
 
     @classmethod
@@ -186,7 +194,8 @@ class Ros2BaseSource(_ReadCounts):
         """Subscribe to ``config.base_topic`` (and ``config.imu_topic``, fused by ``estimator``,
         default ``ImuFusion()``)."""
         if config.imu_topic is None:
-            poses, reader = node.subscribe(config.base_topic, msg.PoseStamped, config.qos)
+            poses, reader = node.subscribe(config.base_topic, msg.PoseStamped, config.qos,
+                                           HISTORY)  # fmt: skip
             source = cls(poses, config.world_frame)
             source.readers = (reader,)
             return source
@@ -204,12 +213,21 @@ class Ros2BaseSource(_ReadCounts):
             return self._read_fused()
         newest = self.poses.newest
         self._count(None if newest is None else newest.number)
-        if newest is not None and newest.number != self._seen:
-            self._seen = newest.number
-            sample = self._pose(newest)
+        if newest is None or newest.number == self._seen:
+            return self._sample
+        self._seen = newest.number
+        queued = self.poses.drain() if self.poses.queue is not None else [newest]
+        for received in queued:
+            sample = self._pose(received)
             if sample is not None:  # refused: the last good sample stays the newest
+                self._recent.append(sample)
                 self._sample = sample
         return self._sample
+
+    def since(self, stamp: float) -> list[BaseSample]:
+        """The decoded samples (of the last ``HISTORY``, up to the newest read) stamped after
+        ``stamp``, in arrival order; none with the IMU (the estimator's samples are not kept)."""
+        return [sample for sample in self._recent if sample.stamp > stamp]
 
     def _pose(self, received: Received) -> BaseSample | None:
         pose = received.message

@@ -73,9 +73,11 @@ class QosProfile:
         try:
             value = int(depth)
         except ValueError:
+            value = 0  # refused below
+        if value < 1:
             raise InvalidArgumentError(
-                f"{option}: the depth in {text!r} is not an integer", option
-            ) from None
+                f"{option}: the depth in {text!r} is not an integer >= 1", option
+            )
         return cls(name, value)
 
     def __str__(self) -> str:

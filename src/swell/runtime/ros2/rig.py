@@ -49,6 +49,40 @@ from swell.sim.scenario import MethodSpec, Scenario
 logger = logging.getLogger(__name__)
 
 
+class CatchUpForecaster(OnlineForecaster):
+    """An ``OnlineForecaster`` that is fed, before each sample, the samples the base source
+    received since the last one it was fed (``Ros2BaseSource.since``).
+
+    Why. The runtime feeds its forecaster the newest base sample once per tick. A sample that
+    arrives late for its tick is then never fed (the next tick's newest is the one after), and
+    the forecaster, which assumes one sample per period, sees its window shifted by a gap. Over
+    a network that happens; fed every sample, the forecaster's data is what was measured."""
+
+    def __init__(self, forecaster, period: float, base: Ros2BaseSource | None = None) -> None:
+        super().__init__(forecaster, period)
+        self.base = base
+        self.caught_up = 0  # samples fed that were not a tick's newest
+
+    def __deepcopy__(self, memo) -> CatchUpForecaster:
+        """A copy of the forecaster that reads the same base source (not a copy of it)."""
+        base, self.base = self.base, None
+        try:
+            twin = copy.copy(self)
+            twin.__dict__ = copy.deepcopy(self.__dict__, memo)
+        finally:
+            self.base = base
+        twin.base = base
+        return twin
+
+    def observe(self, sample) -> None:
+        if self.base is not None:
+            for missed in self.base.since(self.last_stamp):
+                if missed.stamp < sample.stamp:
+                    super().observe(missed)
+                    self.caught_up += 1
+        super().observe(sample)
+
+
 @dataclass
 class Ros2Rig:
     """Everything a ROS 2 run needs; ``warm_up``, then ``runtime``."""
@@ -59,30 +93,36 @@ class Ros2Rig:
     arm: Ros2Arm
     base: Ros2BaseSource
     reference: SampledReference
-    forecaster: OnlineForecaster | None
+    forecaster: CatchUpForecaster | None
     clock: object
     robot: object
     warmup_steps: int
 
     def warm_up(self, timeout: float = 30.0) -> int:
-        """Feed the forecaster the first ``warmup_steps`` base samples, then wait for a newer
-        one and a joint state (module docstring); the samples fed. ``NoDataError`` if that takes
-        longer than ``timeout`` s (per sample)."""
+        """Feed the forecaster the first ``warmup_steps`` base samples, in order, then wait
+        for a newer one and a joint state (module docstring); the samples fed. ``NoDataError``
+        if no new sample comes for ``timeout`` s."""
         fed, last = 0, -math.inf
         deadline = time.monotonic() + timeout
         while True:
-            sample = self.base.read()
-            if sample is not None and sample.stamp > last:
+            newest = self.base.read()
+            fresh = (
+                []
+                if newest is None
+                else self.base.since(last) or ([newest] if newest.stamp > last else [])
+            )
+            for sample in fresh:
                 deadline = time.monotonic() + timeout
-                if fed == self.warmup_steps and self.arm.read() is not None:
-                    return fed
-                if fed < self.warmup_steps:
-                    if self.forecaster is not None:
-                        self.forecaster.observe(sample)
-                    last = sample.stamp
-                    fed += 1
+                if fed == self.warmup_steps:
+                    if self.arm.read() is not None:
+                        return fed
+                    break
+                if self.forecaster is not None:
+                    self.forecaster.observe(sample)
+                last = sample.stamp
+                fed += 1
             if time.monotonic() > deadline:
-                what = "base sample" if sample is None or fed < self.warmup_steps else "data"
+                what = "base sample" if fed < self.warmup_steps else "data"
                 raise NoDataError(
                     f"warm-up: no new {what} within {timeout:g} s after {fed} of "
                     f"{self.warmup_steps} base samples (base topic "
@@ -143,11 +183,13 @@ def build_ros2(
                 "which a live run does not know: choose an online forecast model",
                 "forecast.model",
             )
-        forecaster = OnlineForecaster(runner.forecaster(), dt)
+        forecaster = CatchUpForecaster(runner.forecaster(), dt)
     ref = sample_reference(runner.reference, loop.steps + 1 + horizon + 1, dt)
     reference = SampledReference(*ref, dt)
     _compile(controller, forecaster, reference, runner, int(loop.warmup_steps), dt)
     base = Ros2BaseSource.connect(node, config)
+    if forecaster is not None:
+        forecaster.base = base
     arm = Ros2Arm.connect(node, config, robot.joint_names, spec.torque_level, timeout,
                           base.readers)  # fmt: skip
     return Ros2Rig(

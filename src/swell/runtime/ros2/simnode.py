@@ -27,12 +27,14 @@ so its tick k is near r - c0 + k dt. The world's tick k then comes lead dt - c0 
 controller's: its state arrives in time for the controller's tick k, whose command arrives
 before the world's tick k + 1 if the controller answers within (1 - lead) dt. Then the loop
 is the offline loop, tick for tick (each step driven by the command computed from the state at
-its start), whatever phase the two processes would otherwise have. The lead (default 0.3)
-keeps the data's age at the controller's tick, about lead dt - c0, under half a period, so an
-online forecaster that rounds the age to whole periods (``swell.runtime.forecasting``) sees
-age 0, as offline. A state published late (a descheduled process) is read a tick late, and a
-command that arrives late leaves the plant running one more step on the held command
-(``ticks_held``), as a real arm would: then the run departs from the offline one.
+its start), whatever phase the two processes would otherwise have. The lead (default 0.4)
+balances the two margins, about lead dt - c0 for a state and (1 - lead) dt for a command,
+while keeping the data's age at the controller's tick, about lead dt - c0, under half a
+period, so an online forecaster that rounds the age to whole periods
+(``swell.runtime.forecasting``) sees age 0, as offline. A state published late (a descheduled
+process) is read a tick late, and a command that arrives late leaves the plant running one more
+step on the held command (``ticks_held``), as a real arm would: then the run departs from the
+offline one.
 
 Only scenarios that sense the base by pose (``[sensor] kind = "pose"``, no scripted faults) are
 served: the warm-up republishes the sensor's measurements, which only the pose sensor can give
@@ -79,7 +81,7 @@ class SimNode:
     """
 
     def __init__(
-        self, rig: SimRig, node: DdsNode, config: Ros2Config, imu: bool = False, lead: float = 0.3
+        self, rig: SimRig, node: DdsNode, config: Ros2Config, imu: bool = False, lead: float = 0.4
     ) -> None:
         if not 0 < lead < 1:
             raise InvalidArgumentError(f"lead must be in (0, 1) periods, got {lead}", "lead")
@@ -194,7 +196,7 @@ class SimNode:
         t0 = first - self.lead * dt
         self.rig.base.start(t0)  # step 4: the grid from the first command on
         self._take_command()
-        for k in range(1, world.steps + 1):
+        for k in range(1, world.steps):  # the ticks a runtime runs in `seconds`: 0 .. steps - 1
             clock.sleep_until(t0 + k * dt)
             self._take_command()
             self._publish_state()

@@ -1,0 +1,564 @@
+"""ROS 2 without ROS (``swell.runtime.ros2``): the messages' bytes against rosbags' ROS 2 CDR,
+conversions both ways (poses and quaternions, stamps, joint states reordered by name, commands),
+the adapters passing bad messages through to the safety stage or refusing them with a log line,
+DDS in one process, and the two-process loopback (``swell simnode`` and ``swell serve --ros2``)
+against the offline run of the same scenario."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from swell.control.base import Command
+from swell.errors import InvalidArgumentError, SwellError
+from swell.runtime import FakeClock, SafetyConfig, SafetyStage
+from swell.runtime.ros2.config import QosProfile, Ros2Config, dds_topic, topic_name
+
+SRC = Path(__file__).resolve().parents[1] / "src"
+LOOPBACK_ONLY = (
+    "<CycloneDDS><Domain><General><Interfaces><NetworkInterface name='lo'/></Interfaces>"
+    "<AllowMulticast>false</AllowMulticast></General><Discovery><Peers>"
+    "<Peer address='127.0.0.1'/></Peers><ParticipantIndex>auto</ParticipantIndex>"
+    "<MaxAutoParticipantIndex>30</MaxAutoParticipantIndex></Discovery></Domain></CycloneDDS>"
+)
+
+
+def _domain() -> int:
+    """A DDS domain of its own for each test run (no crosstalk with other runs here)."""
+    return 100 + os.getpid() % 100
+
+
+@pytest.fixture(scope="module")
+def ros():
+    """The ROS 2 modules (skipped without cyclonedds), DDS confined to the loopback."""
+    pytest.importorskip("cyclonedds")
+    os.environ.setdefault("CYCLONEDDS_URI", LOOPBACK_ONLY)
+    from swell.runtime.ros2 import adapters, convert, messages, transport
+
+    return messages, convert, adapters, transport
+
+
+@pytest.fixture(scope="module")
+def typestore():
+    rosbags = pytest.importorskip("rosbags.typesys")
+    return rosbags.get_typestore(rosbags.Stores.ROS2_HUMBLE)
+
+
+# ---------------------------------------------------------------- configuration (no DDS)
+def test_qos_profiles_parse_and_refuse():
+    assert QosProfile.parse("reliable") == QosProfile("reliable", 10)
+    assert QosProfile.parse("best-effort:1") == QosProfile("best_effort", 1)
+    for bad in ("sometimes", "reliable:0", "reliable:x"):
+        with pytest.raises(InvalidArgumentError, match="--qos"):
+            QosProfile.parse(bad, "--qos")
+
+
+def test_topic_names_follow_the_ros_rules():
+    assert topic_name("joint_states") == "/joint_states"
+    assert dds_topic("/forward_velocity_controller/commands") == (
+        "rt/forward_velocity_controller/commands"
+    )
+    for bad in ("/a//b", "/9lives", "/a/", "/a-b"):
+        with pytest.raises(InvalidArgumentError, match="not a ROS 2 topic name"):
+            topic_name(bad)
+
+
+def test_config_defaults_and_checks():
+    config = Ros2Config()
+    assert config.commands(False) == "/forward_velocity_controller/commands"
+    assert config.commands(True) == "/forward_effort_controller/commands"
+    with pytest.raises(InvalidArgumentError, match="domain"):
+        Ros2Config(domain=233)
+    with pytest.raises(InvalidArgumentError, match="IMU alone"):
+        Ros2Config(base_topic=None, imu_topic="/imu")
+
+
+def test_a_missing_binding_names_the_extra(monkeypatch):
+    from swell.runtime.ros2 import _extra
+
+    monkeypatch.setitem(sys.modules, "cyclonedds", None)  # import raises ImportError
+    with pytest.raises(SwellError, match=r"pip install 'swell\[ros\]'"):
+        _extra.require_cyclonedds()
+
+
+def test_importing_swell_does_not_import_the_binding():
+    code = "import sys, swell, swell.runtime, swell.runtime.ros2, swell.cli; " \
+        "print('cyclonedds' in sys.modules)"  # fmt: skip
+    env = {**os.environ, "PYTHONPATH": str(SRC)}
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "False"
+
+
+# ---------------------------------------------------------------- the wire format
+def test_messages_are_the_bytes_ros2_puts_on_the_wire(ros, typestore):
+    """Each struct's CDR equals rosbags' serialization of the same ROS 2 message, and its
+    type name is the rosidl DDS name."""
+    m = ros[0]
+    T = typestore.types
+    stamp, header = m.Time(1765000000, 123456789), None
+    header = T["std_msgs/msg/Header"](T["builtin_interfaces/msg/Time"](1765000000, 123456789), "w")
+    q = T["geometry_msgs/msg/Quaternion"](0.1, -0.2, 0.3, 0.927)
+    v = T["geometry_msgs/msg/Vector3"]
+    ours = {
+        "geometry_msgs/msg/PoseStamped": m.PoseStamped(
+            m.Header(stamp, "w"),
+            m.Pose(m.Point(1.0, 2.0, 3.0), m.Quaternion(0.1, -0.2, 0.3, 0.927)),
+        ),
+        "sensor_msgs/msg/Imu": m.Imu(
+            m.Header(stamp, "w"),
+            m.Quaternion(0.1, -0.2, 0.3, 0.927),
+            [0.5] * 9,
+            m.Vector3(0.1, 0.2, 0.3),
+            [-1.0] + [0.0] * 8,
+            m.Vector3(0.0, 0.0, 9.8),
+            [0.25] * 9,
+        ),  # fmt: skip
+        "sensor_msgs/msg/JointState": m.JointState(
+            m.Header(stamp, "w"), ["j1", "joint_two"], [0.5, -1.5], [0.25, 0.0], []
+        ),
+        "std_msgs/msg/Float64MultiArray": m.Float64MultiArray(
+            m.MultiArrayLayout([m.MultiArrayDimension("joints", 3, 3)], 0), [1.0, -2.0, 3.5]
+        ),
+    }
+    theirs = {
+        "geometry_msgs/msg/PoseStamped": T["geometry_msgs/msg/PoseStamped"](
+            header, T["geometry_msgs/msg/Pose"](T["geometry_msgs/msg/Point"](1.0, 2.0, 3.0), q)
+        ),
+        "sensor_msgs/msg/Imu": T["sensor_msgs/msg/Imu"](
+            header,
+            q,
+            np.full(9, 0.5),
+            v(0.1, 0.2, 0.3),
+            np.array([-1.0] + [0.0] * 8),
+            v(0.0, 0.0, 9.8),
+            np.full(9, 0.25),
+        ),  # fmt: skip
+        "sensor_msgs/msg/JointState": T["sensor_msgs/msg/JointState"](
+            header,
+            ["j1", "joint_two"],
+            np.array([0.5, -1.5]),
+            np.array([0.25, 0.0]),
+            np.array([]),
+        ),  # fmt: skip
+        "std_msgs/msg/Float64MultiArray": T["std_msgs/msg/Float64MultiArray"](
+            T["std_msgs/msg/MultiArrayLayout"](
+                [T["std_msgs/msg/MultiArrayDimension"]("joints", 3, 3)], 0
+            ),
+            np.array([1.0, -2.0, 3.5]),
+        ),
+    }
+    for name, message in ours.items():
+        assert message.serialize() == bytes(typestore.serialize_cdr(theirs[name], name)), name
+        assert type(message).deserialize(message.serialize()) == message
+        package, _, short = name.split("/")
+        assert type(message).__idl_typename__ == f"{package}::msg::dds_::{short}_"
+        assert m.ROS_TYPE_NAMES[type(message)] == name
+
+
+# ---------------------------------------------------------------- conversions
+def test_stamps_round_trip(ros):
+    c = ros[1]
+    for t in (0.0, 1.5, -0.25, 1765000000.123456789, 2.9999999999):
+        stamp = c.seconds_to_time(t)
+        assert 0 <= stamp.nanosec < 1_000_000_000
+        assert c.time_to_seconds(stamp) == pytest.approx(t, abs=1e-9 * max(1.0, abs(t)))
+    assert c.seconds_to_time(2.9999999999) == ros[0].Time(3, 0)  # the carry
+    with pytest.raises(c.UndecodableMessage):
+        c.seconds_to_time(float("nan"))
+
+
+def test_pose_round_trip_and_the_quaternion(ros):
+    m, c = ros[0], ros[1]
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        T = pin.SE3.Random()
+        msg = c.pose_from_base(T, c.seconds_to_time(12.0), "world")
+        assert msg.header.frame_id == "world" and msg.pose.orientation.w >= 0
+        sample = c.base_sample_from_pose(msg, 4.0, arrival=4.01)
+        assert (sample.stamp, sample.arrival) == (4.0, 4.01)
+        got = sample.measurement.T_world_base
+        np.testing.assert_allclose(got.homogeneous, T.homogeneous, atol=1e-12)
+        # -q is the same rotation: kept as given (a forecaster sees the sender's sign)
+        o = msg.pose.orientation
+        msg.pose.orientation = m.Quaternion(-o.x, -o.y, -o.z, -o.w)
+        flipped = c.base_sample_from_pose(msg, 4.0)
+        np.testing.assert_allclose(flipped.measurement.T_world_base.rotation, T.rotation,
+                                   atol=1e-12)  # fmt: skip
+        np.testing.assert_allclose(flipped.attitude(), [-o.x, -o.y, -o.z, -o.w], atol=1e-15)
+    # a float32-rounded quaternion is normalised; a non-rotation is undecodable
+    q = rng.normal(size=4)
+    q = (q / np.linalg.norm(q) * (1 + 5e-4)).tolist()
+    sample = c.base_sample_from_pose(m.PoseStamped(pose=m.Pose(orientation=m.Quaternion(*q))), 0.0)
+    assert np.linalg.norm(sample.attitude()) == pytest.approx(1.0, abs=1e-15)
+    for bad in ((0.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 2.0)):
+        with pytest.raises(c.UndecodableMessage, match="not a rotation"):
+            c.base_sample_from_pose(m.PoseStamped(pose=m.Pose(orientation=m.Quaternion(*bad))), 0)
+
+
+def test_a_nan_pose_reaches_the_safety_stage_which_refuses_it(ros, sawyer, caplog):
+    m, c = ros[0], ros[1]
+    good = c.base_sample_from_pose(c.pose_from_base(pin.SE3.Identity(), m.Time(), "w"), 1.0)
+    nan = m.PoseStamped(pose=m.Pose(m.Point(0.0, float("nan"), 0.0)))
+    stage = SafetyStage(sawyer, 0.01, False)
+    assert stage.accept_base(good) is good
+    with caplog.at_level("WARNING", logger="swell.runtime.safety"):
+        assert stage.accept_base(c.base_sample_from_pose(nan, 1.01)) is good
+    assert "non-finite pose" in caplog.text
+
+
+def test_imu_from_a_measurement_and_back(ros):
+    from swell.control.acceleration import BaseMotionMeasurement
+    from swell.gravity import STANDARD_GRAVITY
+
+    m, c = ros[0], ros[1]
+    T = pin.SE3.Random()
+    twist, acc = np.array([0.1, 0.2, 0.3, -0.4, 0.5, 0.6]), np.array([1.0, -2.0, 0.5, 0, 0, 0])
+    imu = c.imu_from_measurement(BaseMotionMeasurement(T, twist, acc), m.Time(5, 0), "base_link")
+    sample = c.imu_sample_from_imu(imu, 5.0)
+    np.testing.assert_allclose(T.rotation @ sample.angular_velocity, twist[3:], atol=1e-12)
+    np.testing.assert_allclose(T.rotation @ sample.specific_force + STANDARD_GRAVITY, acc[:3],
+                               atol=1e-12)  # fmt: skip
+    imu.angular_velocity_covariance[0] = -1.0
+    with pytest.raises(c.UndecodableMessage, match="no angular_velocity"):
+        c.imu_sample_from_imu(imu, 5.0)
+
+
+def _joint_message(m, names, q, dq=None, effort=()):
+    dq = [0.0] * len(names) if dq is None else dq
+    return m.JointState(m.Header(), list(names), list(q), list(dq), list(effort))
+
+
+def test_joint_states_are_reordered_by_name(ros, sawyer):
+    m, c = ros[0], ros[1]
+    names = tuple(sawyer.joint_names)
+    q = np.arange(len(names)) * 0.1
+    order = np.random.default_rng(0).permutation(len(names))
+    shuffled = [names[i] for i in order] + ["gripper_finger"]  # a joint the arm does not have
+    msg = _joint_message(m, shuffled, [*q[order], 9.0], [*(-q[order]), 9.0], [*(2 * q[order]), 9])
+    state = c.joint_state_from_message(msg, names, 3.0, 3.001)
+    assert state.names == names and (state.stamp, state.arrival) == (3.0, 3.001)
+    np.testing.assert_array_equal(state.q, q)
+    np.testing.assert_array_equal(state.dq, -q)
+    np.testing.assert_array_equal(state.effort, 2 * q)
+    back = c.message_from_joint_state(state, m.Time(3, 0))
+    assert tuple(back.name) == names and back.position == list(q) and back.effort == list(2 * q)
+    assert c.joint_state_from_message(_joint_message(m, names, q), names, 0.0).effort is None
+
+
+@pytest.mark.parametrize(
+    "edit, words",
+    [
+        (lambda n, q: (n[:-1], q[:-1]), "names 6 joints"),  # a joint missing
+        (lambda n, q: ((*n[:-1], n[0]), q), "is named"),  # a name twice
+        (lambda n, q: ((*n[:-1], "elbow"), q), "is named 'elbow'"),  # a wrong name
+        (lambda n, q: (n, q[:-1]), "q has shape (6,)"),  # arrays shorter than the names
+        (lambda n, q: (n, [np.nan, *q[1:]]), "non-finite q[0]"),
+    ],
+)
+def test_bad_joint_states_pass_through_to_the_safety_stage(ros, sawyer, edit, words, caplog):
+    """What cannot be reordered is passed on as received, and the safety stage says why it
+    refuses it."""
+    m, c = ros[0], ros[1]
+    names = tuple(sawyer.joint_names)
+    q = list(sawyer.neutral())
+    stage = SafetyStage(sawyer, 0.01, False)
+    good = c.joint_state_from_message(_joint_message(m, names, q), names, 1.0)
+    assert stage.accept_arm(good) is good
+    bad_names, bad_q = edit(names, q)
+    msg = _joint_message(m, bad_names, bad_q, [0.0] * len(bad_names))
+    with caplog.at_level("WARNING", logger="swell.runtime.safety"):
+        assert stage.accept_arm(c.joint_state_from_message(msg, names, 1.01)) is good
+    assert stage.counts["bad_arm_message"] == 1
+    assert words in caplog.text
+
+
+def test_commands_to_float64_multi_array_and_back(ros):
+    c = ros[1]
+    v, tau = np.array([0.1, -0.2, 0.3]), np.array([5.0, -6.0, 7.0])
+    msg = c.command_message(Command(joint_velocity=v), torque_level=False)
+    assert msg.data == v.tolist() and msg.layout.dim == []
+    np.testing.assert_array_equal(c.command_from_message(msg, False, 3).joint_velocity, v)
+    msg = c.command_message(Command(joint_velocity=v, joint_torque=tau), torque_level=True)
+    assert msg.data == tau.tolist()
+    np.testing.assert_array_equal(c.command_from_message(msg, True, 3).joint_torque, tau)
+    with pytest.raises(c.UndecodableMessage, match="3 values for an arm of 7"):
+        c.command_from_message(msg, True, 7)
+    with pytest.raises(c.UndecodableMessage, match="no joint_torque"):
+        c.command_message(Command(joint_velocity=v), torque_level=True)
+
+
+# ---------------------------------------------------------------- the adapters (no DDS)
+P = 0.01  # s, the period of the scripted-stream tests
+
+
+class ScriptedStream:
+    """A ``Subscription`` whose newest sample is message k = floor(now / P) of ``script``,
+    stamped ``stamp(k)``: a robot publishing once per period."""
+
+    def __init__(self, clock, topic, script, stamp=lambda k: k * P):
+        self.clock, self.topic, self.script, self.stamp = clock, topic, script, stamp
+        self.queue, self.received, self.undecodable = None, 0, 0
+
+    @property
+    def newest(self):
+        from swell.runtime.ros2.transport import Received
+
+        k = int(self.clock.now() / P + 1e-9)
+        self.received = k + 1
+        return Received(self.script(k), self.stamp(k), k * P, k + 1)
+
+
+class Writer:
+    def __init__(self):
+        self.written = []
+
+    def write(self, message):
+        self.written.append(message)
+
+
+class HoldStill:
+    """A velocity controller that commands ``v`` at every tick."""
+
+    horizon, dt = 0, P
+
+    def __init__(self, robot, v=0.05):
+        from swell.control.base import Diagnostics
+
+        self.v = np.full(robot.nv, v)
+        self.diagnostics = Diagnostics()
+
+    def reset(self):
+        pass
+
+    def step(self, arm, base, forecast, reference):
+        return Command(joint_velocity=self.v.copy())
+
+
+class Still:
+    def reference(self, tau, horizon, period):
+        from swell.control.base import Reference
+
+        return Reference(np.zeros((horizon + 1, 3)), np.tile(np.eye(3), (horizon + 1, 1, 1)))
+
+
+def _run(ros, robot, arm_script, pose_script, arm_stamp=lambda k: k * P, seconds=0.3):
+    """A runtime on a fake clock with a ``Ros2Arm`` and a ``Ros2BaseSource`` on scripted
+    streams; (summary, the Float64MultiArray commands written, arm, base)."""
+    from swell.runtime import Runtime
+
+    adapters = ros[2]
+    clock = FakeClock()
+    writer = Writer()
+    names = tuple(robot.joint_names)
+    arm = adapters.Ros2Arm(ScriptedStream(clock, "/joint_states", arm_script, arm_stamp),
+                           writer, names, torque_level=False)  # fmt: skip
+    base = adapters.Ros2BaseSource(ScriptedStream(clock, "/base_pose", pose_script), "world")
+    stage = SafetyStage(robot, P, False, SafetyConfig(0.03, 0.03))
+    runtime = Runtime(HoldStill(robot), arm, base, Still(), stage, clock=clock)
+    return runtime.run(seconds), writer.written, arm, base
+
+
+def _scripts(ros, robot):
+    m, c = ros[0], ros[1]
+    names, q = list(robot.joint_names), list(robot.neutral())
+    joints = lambda k: _joint_message(m, names, q)  # noqa: E731
+    pose = lambda k: c.pose_from_base(pin.SE3.Identity(), m.Time(), "world")  # noqa: E731
+    return joints, pose
+
+
+def test_good_streams_run_and_send_float64_multi_arrays(ros, sawyer):
+    joints, pose = _scripts(ros, sawyer)
+    summary, written, arm, base = _run(ros, sawyer, joints, pose)
+    assert summary.safety["stopped"] is None and summary.stats["ticks"] == 30
+    assert all(len(w.data) == sawyer.nv for w in written)
+    np.testing.assert_allclose(written[-2].data, 0.05)  # the last tick's; then the final hold
+    assert written[-1].data == [0.0] * sawyer.nv
+    assert arm.report()["repeats"] == 0 and base.report()["repeats"] == 0
+
+
+def test_stamps_that_go_backwards_are_refused_and_stop_the_arm(ros, sawyer, caplog):
+    """The adapter passes the stamps on as received; the safety stage refuses the reordered
+    stream, logs it, and its stale-data watchdog brings the arm to a stop."""
+    joints, pose = _scripts(ros, sawyer)
+    stamp = lambda k: k * P if k < 10 else (20 - k) * P  # noqa: E731 - backwards from k = 10
+    with caplog.at_level("WARNING"):
+        summary, written, _, _ = _run(ros, sawyer, joints, pose, arm_stamp=stamp)
+    assert summary.safety["counts"]["bad_arm_message"] > 5
+    assert "stamp goes backwards" in caplog.text
+    assert summary.safety["stopped"].startswith("stale_arm")
+    assert all(w.data == [0.0] * sawyer.nv for w in written[-5:])
+
+
+def test_wrong_joint_names_are_refused_and_stop_the_arm(ros, sawyer, caplog):
+    m = ros[0]
+    joints, pose = _scripts(ros, sawyer)
+    names, q = list(sawyer.joint_names), list(sawyer.neutral())
+    renamed = ["right_j9", *names[1:]]
+    script = lambda k: joints(k) if k < 10 else _joint_message(m, renamed, q)  # noqa: E731
+    with caplog.at_level("WARNING"):
+        summary, written, _, _ = _run(ros, sawyer, script, pose)
+    assert "joint 0 is named 'right_j9'" in caplog.text
+    assert summary.safety["stopped"].startswith("stale_arm")
+    assert written[-1].data == [0.0] * sawyer.nv
+
+
+def test_undecodable_poses_and_wrong_frames_are_refused_with_a_log_line(ros, sawyer, caplog):
+    m = ros[0]
+    joints, pose = _scripts(ros, sawyer)
+
+    def script(k):
+        msg = pose(k)
+        if k >= 10:
+            msg.pose.orientation = m.Quaternion(0.0, 0.0, 0.0, 0.0)
+        if k == 5:
+            msg.header.frame_id = "odom"
+        return msg
+
+    with caplog.at_level("WARNING", logger="swell.runtime.ros2.adapters"):
+        summary, _, _, base = _run(ros, sawyer, joints, script)
+    assert "pose in frame 'odom', expected 'world'" in caplog.text
+    assert "not a rotation" in caplog.text
+    assert base.report()["refused"]["undecodable"] > 5
+    assert summary.safety["stopped"].startswith("stale_base")
+
+
+def test_pose_and_imu_are_fused_by_the_estimator(ros):
+    """A still base: IMU at 200 Hz reading gravity's reaction, pose fixes at 20 Hz; the
+    sample is the estimator's, with pose, twist and acceleration."""
+    from swell.estimate import ImuFusion
+    from swell.gravity import STANDARD_GRAVITY
+    from swell.runtime.ros2.transport import Received, Subscription, TimeBase
+
+    m, c, adapters = ros[0], ros[1], ros[2]
+    clock = FakeClock()
+    poses = Subscription("/base_pose", TimeBase(clock), queue=100)
+    imu = Subscription("/imu", TimeBase(clock), queue=100)
+    base = adapters.Ros2BaseSource(poses, "world", imu, ImuFusion(), "base_link")
+    T = pin.SE3(pin.rpy.rpyToMatrix(0.1, -0.05, 0.3), np.array([1.0, 2.0, 0.5]))
+    f = T.rotation.T @ -STANDARD_GRAVITY
+    for i in range(200):  # 1 s
+        t = i * 0.005
+        msg = m.Imu(m.Header(frame_id="base_link"), angular_velocity=m.Vector3(),
+                    linear_acceleration=m.Vector3(*map(float, f)))  # fmt: skip
+        imu.queue.append(Received(msg, t, t, i + 1))
+        if i % 10 == 0:
+            fix = c.pose_from_base(T, m.Time(), "world")
+            poses.queue.append(Received(fix, t, t, i // 10 + 1))
+        if i % 2 == 0:
+            sample = base.read()  # at t = 0, 0.01, ..., 0.99
+    assert sample is not None
+    m_ = sample.measurement
+    np.testing.assert_allclose(m_.T_world_base.translation, T.translation, atol=1e-3)
+    np.testing.assert_allclose(m_.T_world_base.rotation, T.rotation, atol=1e-3)
+    np.testing.assert_allclose(m_.twist_world, 0.0, atol=1e-2)
+    assert m_.acceleration_world is not None and sample.stamp == pytest.approx(0.99)
+
+
+# ---------------------------------------------------------------- DDS in one process
+def test_dds_round_trip_in_one_process(ros, sawyer):
+    """A JointState published with a ROS stamp arrives reordered, its stamp on the runtime
+    clock; a command goes out as a Float64MultiArray on the velocity controller's topic."""
+    from swell.runtime.clock import MonotonicClock
+
+    m, c, adapters, transport = ros
+    clock = MonotonicClock()
+    config = Ros2Config(domain=_domain(), joint_topic="/it/joint_states", base_topic="/it/pose")
+    names = tuple(sawyer.joint_names)
+    with transport.DdsNode(config.domain, clock) as node:
+        robot_side = node.publisher(config.joint_topic, m.JointState, QosProfile("reliable", 10))
+        commands, _ = node.subscribe(config.commands(False), m.Float64MultiArray,
+                                     QosProfile("reliable", 10))  # fmt: skip
+        arm = adapters.Ros2Arm.connect(node, config, names, False, timeout=20, peers=())
+        node.wait_for(lambda: bool(robot_side.get_matched_subscriptions()), 20, "match")
+        now = clock.now()
+        stamp = c.seconds_to_time(node.time_base.to_ros(now - 0.02))  # measured 20 ms ago
+        msg = _joint_message(m, names[::-1], np.arange(7.0)[::-1])
+        msg.header.stamp = stamp
+        robot_side.write(msg)
+        node.wait_for(lambda: arm.read() is not None, 10, "a joint state")
+        state = arm.read()
+        np.testing.assert_array_equal(state.q, np.arange(7.0))
+        assert state.stamp == pytest.approx(now - 0.02, abs=2e-3)
+        assert state.arrival >= now
+        node.wait_for(lambda: bool(arm.writer.get_matched_subscriptions()), 20, "match")
+        arm.send(Command(joint_velocity=np.full(7, 0.25)))
+        node.wait_for(lambda: commands.newest is not None, 10, "a command")
+        assert commands.newest.message.data == [0.25] * 7
+
+
+# ---------------------------------------------------------------- two processes
+LOOP = dict(scenario="ch4_unconstrained", method="peec_L10", rate=50.0, seconds=3.0)
+
+
+def _offline(delay_steps: int) -> float:
+    """The mean tracking error (mm) of the in-process simulated runtime on a fake clock, which
+    is the offline loop tick for tick (``tests/test_runtime.py``), with the plant's command
+    delayed ``delay_steps`` periods."""
+    from dataclasses import replace
+
+    from swell.runtime.sim import build_sim
+    from swell.sim.scenario import load_scenario
+
+    scenario = replace(load_scenario(LOOP["scenario"]), plant_delay_steps=delay_steps)
+    rig = build_sim(scenario, FakeClock(), method=LOOP["method"], rate=LOOP["rate"],
+                    seconds=LOOP["seconds"])  # fmt: skip
+    rig.runtime().run(LOOP["seconds"])
+    return 1e3 * rig.world.mean_error(rig.scenario.skip)
+
+
+@pytest.mark.slow
+def test_two_processes_close_the_loop_like_the_offline_run(ros, tmp_path):
+    """``swell simnode`` publishes the simulated base pose and joint states and applies the
+    commands; ``swell serve --ros2`` runs PEEC on them and publishes the commands, over the
+    loopback interface on a domain of its own.
+
+    Tolerance. When every state reached the controller before its tick and every command
+    reached the simulator before the next (no repeated read on the controller's side, no tick
+    on a held command on the simulator's), the run is the offline run tick for tick: the
+    mean error agrees to 1e-6 relative (doubles cross the wire exactly; only the stamps went
+    through other clocks). On this shared 2-core machine a process is sometimes descheduled
+    for longer than the margins (about 0.4 period for a state, 0.6 for a command: the
+    simulator's lead); each such tick is a tick of delay (the forecaster still gets every
+    sample: ``CatchUpForecaster``). Bound: the departure from the offline error is at most the
+    departure a one-period command delay at every tick causes (offline, delay_steps = 1).
+    Measured here at 50 Hz for 3 s: offline 0.0988 mm, delayed 1.49 mm; loopback 0.0988 mm
+    with no late tick, 0.12-0.16 mm with 3-4 (an arm that does not move: about 40 mm)."""
+    env = {**os.environ, "PYTHONPATH": str(SRC), "MPLBACKEND": "Agg",
+           "CYCLONEDDS_URI": LOOPBACK_ONLY}  # fmt: skip
+    cli = [sys.executable, "-c", "from swell.cli import main; main()"]
+    common = [LOOP["scenario"], "--method", LOOP["method"], "--rate", str(LOOP["rate"]),
+              "--seconds", str(LOOP["seconds"]), "--domain", str(_domain()),
+              "--timeout", "240"]  # fmt: skip
+    sim_json, stats = tmp_path / "sim.json", tmp_path / "serve.json"
+    sim = subprocess.Popen([*cli, "simnode", *common, "--json", str(sim_json)], env=env,
+                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)  # fmt: skip
+    try:
+        serve = subprocess.run([*cli, "serve", *common, "--ros2", "--stats", str(stats)],
+                               env=env, capture_output=True, text=True, timeout=600)  # fmt: skip
+        sim_out, sim_err = sim.communicate(timeout=300)
+    finally:
+        if sim.poll() is None:
+            sim.kill()
+    assert serve.returncode == 0, serve.stdout + serve.stderr
+    assert sim.returncode == 0, sim_out + sim_err
+    report, result = json.loads(sim_json.read_text()), json.loads(stats.read_text())
+    ticks = int(LOOP["rate"] * LOOP["seconds"])
+    assert report["grid_ticks"] == ticks - 1 and report["commands_refused"] == 0  # 0 .. ticks-1
+    assert report["commands_applied"] >= 0.9 * ticks  # the loop closed
+    assert result["safety"]["stale_arm"] == 0 and result["safety"]["bad_arm_message"] == 0
+    ros2 = result["ros2"]
+    late = report["ticks_held"] + ros2["arm"]["repeats"] + ros2["base"]["repeats"]
+    loopback, offline, delayed = report["mean_position_error_mm"], _offline(0), _offline(1)
+    print(f"loopback {loopback:.4f} mm, offline {offline:.4f} mm, delayed {delayed:.4f} mm, "
+          f"late ticks {late}")  # fmt: skip
+    if late == 0:
+        assert loopback == pytest.approx(offline, rel=1e-6)
+    assert abs(loopback - offline) <= delayed - offline
