@@ -1,7 +1,6 @@
 """ROS 2 without ROS (``swell.runtime.ros2``): the messages' bytes against rosbags' ROS 2 CDR,
 conversions both ways (poses and quaternions, stamps, joint states reordered by name, commands),
-the adapters passing bad messages through to the safety stage or refusing them with a log line,
-DDS in one process, and the two-process loopback (``swell simnode`` and ``swell serve --ros2``)
+and the two-process loopback (``swell simnode`` and ``swell serve --ros2``)
 against the offline run of the same scenario."""
 
 from __future__ import annotations
@@ -16,33 +15,18 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+from ros2_support import LOOPBACK_ONLY, domain, joint_message, ros_modules
 from swell.control.base import Command
 from swell.errors import InvalidArgumentError, SwellError
-from swell.runtime import FakeClock, SafetyConfig, SafetyStage
+from swell.runtime import FakeClock, SafetyStage
 from swell.runtime.ros2.config import QosProfile, Ros2Config, dds_topic, topic_name
 
 SRC = Path(__file__).resolve().parents[1] / "src"
-LOOPBACK_ONLY = (
-    "<CycloneDDS><Domain><General><Interfaces><NetworkInterface name='lo'/></Interfaces>"
-    "<AllowMulticast>false</AllowMulticast></General><Discovery><Peers>"
-    "<Peer address='127.0.0.1'/></Peers><ParticipantIndex>auto</ParticipantIndex>"
-    "<MaxAutoParticipantIndex>30</MaxAutoParticipantIndex></Discovery></Domain></CycloneDDS>"
-)
-
-
-def _domain() -> int:
-    """A DDS domain of its own for each test run (no crosstalk with other runs here)."""
-    return 100 + os.getpid() % 100
 
 
 @pytest.fixture(scope="module")
 def ros():
-    """The ROS 2 modules (skipped without cyclonedds), DDS confined to the loopback."""
-    pytest.importorskip("cyclonedds")
-    os.environ.setdefault("CYCLONEDDS_URI", LOOPBACK_ONLY)
-    from swell.runtime.ros2 import adapters, convert, messages, transport
-
-    return messages, convert, adapters, transport
+    return ros_modules()
 
 
 @pytest.fixture(scope="module")
@@ -231,18 +215,13 @@ def test_imu_from_a_measurement_and_back(ros):
         c.imu_sample_from_imu(imu, 5.0)
 
 
-def _joint_message(m, names, q, dq=None, effort=()):
-    dq = [0.0] * len(names) if dq is None else dq
-    return m.JointState(m.Header(), list(names), list(q), list(dq), list(effort))
-
-
 def test_joint_states_are_reordered_by_name(ros, sawyer):
     m, c = ros[0], ros[1]
     names = tuple(sawyer.joint_names)
     q = np.arange(len(names)) * 0.1
     order = np.random.default_rng(0).permutation(len(names))
     shuffled = [names[i] for i in order] + ["gripper_finger"]  # a joint the arm does not have
-    msg = _joint_message(m, shuffled, [*q[order], 9.0], [*(-q[order]), 9.0], [*(2 * q[order]), 9])
+    msg = joint_message(m, shuffled, [*q[order], 9.0], [*(-q[order]), 9.0], [*(2 * q[order]), 9])
     state = c.joint_state_from_message(msg, names, 3.0, 3.001)
     assert state.names == names and (state.stamp, state.arrival) == (3.0, 3.001)
     np.testing.assert_array_equal(state.q, q)
@@ -250,7 +229,7 @@ def test_joint_states_are_reordered_by_name(ros, sawyer):
     np.testing.assert_array_equal(state.effort, 2 * q)
     back = c.message_from_joint_state(state, m.Time(3, 0))
     assert tuple(back.name) == names and back.position == list(q) and back.effort == list(2 * q)
-    assert c.joint_state_from_message(_joint_message(m, names, q), names, 0.0).effort is None
+    assert c.joint_state_from_message(joint_message(m, names, q), names, 0.0).effort is None
 
 
 @pytest.mark.parametrize(
@@ -270,10 +249,10 @@ def test_bad_joint_states_pass_through_to_the_safety_stage(ros, sawyer, edit, wo
     names = tuple(sawyer.joint_names)
     q = list(sawyer.neutral())
     stage = SafetyStage(sawyer, 0.01, False)
-    good = c.joint_state_from_message(_joint_message(m, names, q), names, 1.0)
+    good = c.joint_state_from_message(joint_message(m, names, q), names, 1.0)
     assert stage.accept_arm(good) is good
     bad_names, bad_q = edit(names, q)
-    msg = _joint_message(m, bad_names, bad_q, [0.0] * len(bad_names))
+    msg = joint_message(m, bad_names, bad_q, [0.0] * len(bad_names))
     with caplog.at_level("WARNING", logger="swell.runtime.safety"):
         assert stage.accept_arm(c.joint_state_from_message(msg, names, 1.01)) is good
     assert stage.counts["bad_arm_message"] == 1
@@ -293,205 +272,6 @@ def test_commands_to_float64_multi_array_and_back(ros):
         c.command_from_message(msg, True, 7)
     with pytest.raises(c.UndecodableMessage, match="no joint_torque"):
         c.command_message(Command(joint_velocity=v), torque_level=True)
-
-
-# ---------------------------------------------------------------- the adapters (no DDS)
-P = 0.01  # s, the period of the scripted-stream tests
-
-
-class ScriptedStream:
-    """A ``Subscription`` whose newest sample is message k = floor(now / P) of ``script``,
-    stamped ``stamp(k)``: a robot publishing once per period."""
-
-    def __init__(self, clock, topic, script, stamp=lambda k: k * P):
-        self.clock, self.topic, self.script, self.stamp = clock, topic, script, stamp
-        self.queue, self.received, self.undecodable = None, 0, 0
-
-    @property
-    def newest(self):
-        from swell.runtime.ros2.transport import Received
-
-        k = int(self.clock.now() / P + 1e-9)
-        self.received = k + 1
-        return Received(self.script(k), self.stamp(k), k * P, k + 1)
-
-
-class Writer:
-    def __init__(self):
-        self.written = []
-
-    def write(self, message):
-        self.written.append(message)
-
-
-class HoldStill:
-    """A velocity controller that commands ``v`` at every tick."""
-
-    horizon, dt = 0, P
-
-    def __init__(self, robot, v=0.05):
-        from swell.control.base import Diagnostics
-
-        self.v = np.full(robot.nv, v)
-        self.diagnostics = Diagnostics()
-
-    def reset(self):
-        pass
-
-    def step(self, arm, base, forecast, reference):
-        return Command(joint_velocity=self.v.copy())
-
-
-class Still:
-    def reference(self, tau, horizon, period):
-        from swell.control.base import Reference
-
-        return Reference(np.zeros((horizon + 1, 3)), np.tile(np.eye(3), (horizon + 1, 1, 1)))
-
-
-def _run(ros, robot, arm_script, pose_script, arm_stamp=lambda k: k * P, seconds=0.3):
-    """A runtime on a fake clock with a ``Ros2Arm`` and a ``Ros2BaseSource`` on scripted
-    streams; (summary, the Float64MultiArray commands written, arm, base)."""
-    from swell.runtime import Runtime
-
-    adapters = ros[2]
-    clock = FakeClock()
-    writer = Writer()
-    names = tuple(robot.joint_names)
-    arm = adapters.Ros2Arm(ScriptedStream(clock, "/joint_states", arm_script, arm_stamp),
-                           writer, names, torque_level=False)  # fmt: skip
-    base = adapters.Ros2BaseSource(ScriptedStream(clock, "/base_pose", pose_script), "world")
-    stage = SafetyStage(robot, P, False, SafetyConfig(0.03, 0.03))
-    runtime = Runtime(HoldStill(robot), arm, base, Still(), stage, clock=clock)
-    return runtime.run(seconds), writer.written, arm, base
-
-
-def _scripts(ros, robot):
-    m, c = ros[0], ros[1]
-    names, q = list(robot.joint_names), list(robot.neutral())
-    joints = lambda k: _joint_message(m, names, q)  # noqa: E731
-    pose = lambda k: c.pose_from_base(pin.SE3.Identity(), m.Time(), "world")  # noqa: E731
-    return joints, pose
-
-
-def test_good_streams_run_and_send_float64_multi_arrays(ros, sawyer):
-    joints, pose = _scripts(ros, sawyer)
-    summary, written, arm, base = _run(ros, sawyer, joints, pose)
-    assert summary.safety["stopped"] is None and summary.stats["ticks"] == 30
-    assert all(len(w.data) == sawyer.nv for w in written)
-    np.testing.assert_allclose(written[-2].data, 0.05)  # the last tick's; then the final hold
-    assert written[-1].data == [0.0] * sawyer.nv
-    assert arm.report()["repeats"] == 0 and base.report()["repeats"] == 0
-
-
-def test_stamps_that_go_backwards_are_refused_and_stop_the_arm(ros, sawyer, caplog):
-    """The adapter passes the stamps on as received; the safety stage refuses the reordered
-    stream, logs it, and its stale-data watchdog brings the arm to a stop."""
-    joints, pose = _scripts(ros, sawyer)
-    stamp = lambda k: k * P if k < 10 else (20 - k) * P  # noqa: E731 - backwards from k = 10
-    with caplog.at_level("WARNING"):
-        summary, written, _, _ = _run(ros, sawyer, joints, pose, arm_stamp=stamp)
-    assert summary.safety["counts"]["bad_arm_message"] > 5
-    assert "stamp goes backwards" in caplog.text
-    assert summary.safety["stopped"].startswith("stale_arm")
-    assert all(w.data == [0.0] * sawyer.nv for w in written[-5:])
-
-
-def test_wrong_joint_names_are_refused_and_stop_the_arm(ros, sawyer, caplog):
-    m = ros[0]
-    joints, pose = _scripts(ros, sawyer)
-    names, q = list(sawyer.joint_names), list(sawyer.neutral())
-    renamed = ["right_j9", *names[1:]]
-    script = lambda k: joints(k) if k < 10 else _joint_message(m, renamed, q)  # noqa: E731
-    with caplog.at_level("WARNING"):
-        summary, written, _, _ = _run(ros, sawyer, script, pose)
-    assert "joint 0 is named 'right_j9'" in caplog.text
-    assert summary.safety["stopped"].startswith("stale_arm")
-    assert written[-1].data == [0.0] * sawyer.nv
-
-
-def test_undecodable_poses_and_wrong_frames_are_refused_with_a_log_line(ros, sawyer, caplog):
-    m = ros[0]
-    joints, pose = _scripts(ros, sawyer)
-
-    def script(k):
-        msg = pose(k)
-        if k >= 10:
-            msg.pose.orientation = m.Quaternion(0.0, 0.0, 0.0, 0.0)
-        if k == 5:
-            msg.header.frame_id = "odom"
-        return msg
-
-    with caplog.at_level("WARNING", logger="swell.runtime.ros2.adapters"):
-        summary, _, _, base = _run(ros, sawyer, joints, script)
-    assert "pose in frame 'odom', expected 'world'" in caplog.text
-    assert "not a rotation" in caplog.text
-    assert base.report()["refused"]["undecodable"] > 5
-    assert summary.safety["stopped"].startswith("stale_base")
-
-
-def test_pose_and_imu_are_fused_by_the_estimator(ros):
-    """A still base: IMU at 200 Hz reading gravity's reaction, pose fixes at 20 Hz; the
-    sample is the estimator's, with pose, twist and acceleration."""
-    from swell.estimate import ImuFusion
-    from swell.gravity import STANDARD_GRAVITY
-    from swell.runtime.ros2.transport import Received, Subscription, TimeBase
-
-    m, c, adapters = ros[0], ros[1], ros[2]
-    clock = FakeClock()
-    poses = Subscription("/base_pose", TimeBase(clock), queue=100)
-    imu = Subscription("/imu", TimeBase(clock), queue=100)
-    base = adapters.Ros2BaseSource(poses, "world", imu, ImuFusion(), "base_link")
-    T = pin.SE3(pin.rpy.rpyToMatrix(0.1, -0.05, 0.3), np.array([1.0, 2.0, 0.5]))
-    f = T.rotation.T @ -STANDARD_GRAVITY
-    for i in range(200):  # 1 s
-        t = i * 0.005
-        msg = m.Imu(m.Header(frame_id="base_link"), angular_velocity=m.Vector3(),
-                    linear_acceleration=m.Vector3(*map(float, f)))  # fmt: skip
-        imu.queue.append(Received(msg, t, t, i + 1))
-        if i % 10 == 0:
-            fix = c.pose_from_base(T, m.Time(), "world")
-            poses.queue.append(Received(fix, t, t, i // 10 + 1))
-        if i % 2 == 0:
-            sample = base.read()  # at t = 0, 0.01, ..., 0.99
-    assert sample is not None
-    m_ = sample.measurement
-    np.testing.assert_allclose(m_.T_world_base.translation, T.translation, atol=1e-3)
-    np.testing.assert_allclose(m_.T_world_base.rotation, T.rotation, atol=1e-3)
-    np.testing.assert_allclose(m_.twist_world, 0.0, atol=1e-2)
-    assert m_.acceleration_world is not None and sample.stamp == pytest.approx(0.99)
-
-
-# ---------------------------------------------------------------- DDS in one process
-def test_dds_round_trip_in_one_process(ros, sawyer):
-    """A JointState published with a ROS stamp arrives reordered, its stamp on the runtime
-    clock; a command goes out as a Float64MultiArray on the velocity controller's topic."""
-    from swell.runtime.clock import MonotonicClock
-
-    m, c, adapters, transport = ros
-    clock = MonotonicClock()
-    config = Ros2Config(domain=_domain(), joint_topic="/it/joint_states", base_topic="/it/pose")
-    names = tuple(sawyer.joint_names)
-    with transport.DdsNode(config.domain, clock) as node:
-        robot_side = node.publisher(config.joint_topic, m.JointState, QosProfile("reliable", 10))
-        commands, _ = node.subscribe(config.commands(False), m.Float64MultiArray,
-                                     QosProfile("reliable", 10))  # fmt: skip
-        arm = adapters.Ros2Arm.connect(node, config, names, False, timeout=20, peers=())
-        node.wait_for(lambda: bool(robot_side.get_matched_subscriptions()), 20, "match")
-        now = clock.now()
-        stamp = c.seconds_to_time(node.time_base.to_ros(now - 0.02))  # measured 20 ms ago
-        msg = _joint_message(m, names[::-1], np.arange(7.0)[::-1])
-        msg.header.stamp = stamp
-        robot_side.write(msg)
-        node.wait_for(lambda: arm.read() is not None, 10, "a joint state")
-        state = arm.read()
-        np.testing.assert_array_equal(state.q, np.arange(7.0))
-        assert state.stamp == pytest.approx(now - 0.02, abs=2e-3)
-        assert state.arrival >= now
-        node.wait_for(lambda: bool(arm.writer.get_matched_subscriptions()), 20, "match")
-        arm.send(Command(joint_velocity=np.full(7, 0.25)))
-        node.wait_for(lambda: commands.newest is not None, 10, "a command")
-        assert commands.newest.message.data == [0.25] * 7
 
 
 # ---------------------------------------------------------------- two processes
@@ -535,7 +315,7 @@ def test_two_processes_close_the_loop_like_the_offline_run(ros, tmp_path):
            "CYCLONEDDS_URI": LOOPBACK_ONLY}  # fmt: skip
     cli = [sys.executable, "-c", "from swell.cli import main; main()"]
     common = [LOOP["scenario"], "--method", LOOP["method"], "--rate", str(LOOP["rate"]),
-              "--seconds", str(LOOP["seconds"]), "--domain", str(_domain()),
+              "--seconds", str(LOOP["seconds"]), "--domain", str(domain()),
               "--timeout", "240"]  # fmt: skip
     sim_json, stats = tmp_path / "sim.json", tmp_path / "serve.json"
     sim = subprocess.Popen([*cli, "simnode", *common, "--json", str(sim_json)], env=env,
