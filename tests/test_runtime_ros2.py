@@ -81,6 +81,39 @@ def test_importing_swell_does_not_import_the_binding():
     assert out.stdout.strip() == "False"
 
 
+@pytest.mark.parametrize(
+    "args, words",
+    [
+        (["serve", "ch4_unconstrained", "--ros2", "--qos", "sometimes"], "--qos: 'sometimes'"),
+        (["serve", "ch4_unconstrained", "--ros2", "--base-topic", "/9x"], "not a ROS 2 topic"),
+        (["serve", "ch4_unconstrained", "--ros2", "--domain", "300"], "domain id"),
+        (["serve", "ch4_unconstrained", "--no-sim"], "choose --sim"),
+        (["simnode", "ch4_unconstrained", "--command-qos", "reliable:0"], "integer >= 1"),
+    ],
+)
+def test_cli_refuses_bad_ros2_options(args, words, monkeypatch):
+    from typer.testing import CliRunner
+
+    from swell.cli import app
+
+    monkeypatch.delenv("ROS_DOMAIN_ID", raising=False)
+    result = CliRunner().invoke(app, args)
+    assert result.exit_code == 2, result.output
+    assert words in result.output
+
+
+def test_the_simulator_node_refuses_a_scenario_it_cannot_replay(ros):
+    """An estimated base (IMU and fixes) cannot be re-measured for the warm-up."""
+    from swell.errors import ScenarioError
+    from swell.runtime.ros2.simnode import check_servable
+    from swell.sim.scenario import load_scenario
+
+    check_servable(load_scenario("ch4_unconstrained"))
+    for name, words in (("ch4_sensing", 'kind = "imu_fixes"'), ("ch4_faults", "faults")):
+        with pytest.raises(ScenarioError, match=words):
+            check_servable(load_scenario(name))
+
+
 # ---------------------------------------------------------------- the wire format
 def test_messages_are_the_bytes_ros2_puts_on_the_wire(ros, typestore):
     """Each struct's CDR equals rosbags' serialization of the same ROS 2 message, and its

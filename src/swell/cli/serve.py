@@ -121,7 +121,7 @@ def serve_ros2(scenario_name: str, seconds: float, rate: float | None, method: s
             f"{rig.scenario.name}: {rig.method.name} at {hz:g} Hz for {seconds:g} s over ROS 2 "
             f"(DDS domain {config.domain}; {config.joint_topic}, {config.base_topic} in; "
             f"{rig.arm.writer.topic.name.removeprefix('rt')} out); warming up on "
-            f"{rig.warmup_steps} base samples",
+            f"{rig.warmup_steps} base samples; joint order {', '.join(rig.arm.joint_names)}",
             markup=False,
         )
         rig.warm_up(timeout)

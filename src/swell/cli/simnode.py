@@ -25,15 +25,16 @@ def run_simnode(scenario_name: str, seconds: float, rate: float | None, method: 
                 lead: float = 0.4) -> dict:  # fmt: skip
     """Build the simulated rig, serve it over ROS 2 until its run ends; the report."""
     from swell.runtime.clock import MonotonicClock
-    from swell.runtime.ros2.simnode import SimNode
+    from swell.runtime.ros2.simnode import SimNode, check_servable
     from swell.runtime.ros2.transport import DdsNode
     from swell.runtime.sim import build_sim
     from swell.sim.scenario import load_scenario
 
     out = console()
     clock = MonotonicClock()
-    rig = build_sim(load_scenario(scenario_name), clock, method=method, rate=rate,
-                    seconds=seconds)  # fmt: skip
+    scenario = load_scenario(scenario_name)
+    check_servable(scenario)
+    rig = build_sim(scenario, clock, method=method, rate=rate, seconds=seconds)
     with DdsNode(config.domain, clock) as node:
         sim = SimNode(rig, node, config, imu=imu, lead=lead)
         out.print(

@@ -62,9 +62,25 @@ from swell.runtime.ros2.convert import (
 )
 from swell.runtime.ros2.transport import DdsNode
 from swell.runtime.sim import SimRig
+from swell.sim.scenario import Scenario
 from swell.sim.sensor import BaseSensor
 
 logger = logging.getLogger(__name__)
+
+
+def check_servable(scenario: Scenario) -> None:
+    """``ScenarioError`` unless ``scenario`` senses the base by pose without scripted faults
+    (module docstring): cheap, before the rig is built."""
+    sensor = scenario.sensor
+    kind = sensor.get("kind", "pose")
+    if kind != "pose" or sensor.get("faults"):
+        what = f'kind = "{kind}"' + (" with scripted faults" if sensor.get("faults") else "")
+        raise ScenarioError(
+            f"the simulator node serves scenarios that sense the base by pose ([sensor] kind = "
+            f'"pose", no faults): the warm-up re-publishes the measurements; {scenario.name!r} '
+            f"has {what}",
+            "sensor.kind",
+        )
 
 
 class SimNode:
