@@ -99,10 +99,12 @@ class Ros2Rig:
     warmup_steps: int
 
     def warm_up(self, timeout: float = 30.0) -> int:
-        """Feed the forecaster the first ``warmup_steps`` base samples, in order, then wait
-        for a newer one and a joint state (module docstring); the samples fed. ``NoDataError``
-        if no new sample comes for ``timeout`` s."""
-        fed, last = 0, -math.inf
+        """Feed the forecaster the base samples of the first ``warmup_steps`` pose messages, in
+        order, then wait for one more pose message and a joint state (module docstring); the
+        samples fed (fewer than the messages if some were refused, or, with an IMU, while the
+        estimator starts). ``NoDataError`` if no pose message comes for ``timeout`` s."""
+        n, fed, last, heard = self.warmup_steps, 0, -math.inf, 0
+        poses = self.base.poses
         deadline = time.monotonic() + timeout
         while True:
             newest = self.base.read()
@@ -112,22 +114,19 @@ class Ros2Rig:
                 else self.base.since(last) or ([newest] if newest.stamp > last else [])
             )
             for sample in fresh:
-                deadline = time.monotonic() + timeout
-                if fed == self.warmup_steps:
-                    if self.arm.read() is not None:
-                        return fed
-                    break
-                if self.forecaster is not None:
+                if fed < n and self.forecaster is not None:
                     self.forecaster.observe(sample)
-                last = sample.stamp
-                fed += 1
+                if fed < n:
+                    last, fed = sample.stamp, fed + 1
+            if poses.received > heard:
+                heard, deadline = poses.received, time.monotonic() + timeout
+            if heard > n and self.arm.read() is not None:
+                return fed
             if time.monotonic() > deadline:
-                what = "base sample" if fed < self.warmup_steps else "data"
                 raise NoDataError(
-                    f"warm-up: no new {what} within {timeout:g} s after {fed} of "
-                    f"{self.warmup_steps} base samples (base topic "
-                    f"{self.base.poses.topic}, joint topic {self.arm.states.topic}; is the "
-                    "robot publishing, on this DDS domain?)"
+                    f"warm-up: no pose message within {timeout:g} s after {heard} of the "
+                    f"{n + 1} the warm-up needs (base topic {poses.topic}, joint topic "
+                    f"{self.arm.states.topic}; is the robot publishing, on this DDS domain?)"
                 )
             time.sleep(2e-4)
 
@@ -212,7 +211,8 @@ def _compile(controller, forecaster, reference, runner, samples: int, dt: float)
         sample, forecast = None, None
         spare = copy.deepcopy(forecaster)
         for i in range(max(samples, 1) + 1):
-            sample = BaseSample(i * dt, BaseMotionMeasurement(base.pose(base.t[0] + i * dt)))
+            pose = base.pose(base.t[0] + i * dt)
+            sample = BaseSample(i * dt, BaseMotionMeasurement(pose, np.zeros(6), np.zeros(6)))
             if spare is not None:
                 spare.observe(sample)
         if spare is not None:
