@@ -6,10 +6,11 @@ its online forecaster; and connects the arm (``Ros2Arm``) and the base (``Ros2Ba
 over DDS.
 
 Warm-up. Offline, the forecaster is fed the scenario's ``warmup`` of measured base poses
-before control starts (n_w = warmup / dt samples). Live, ``Ros2Rig.warm_up`` does the same with
-the first n_w base samples that arrive, then waits for one more base sample and a joint state
-before the run starts: the run's first tick then computes on fresh data, with the forecaster
-fed what the offline loop feeds it. (Against swell's simulator node, which publishes the
+before control starts (n_w = warmup / dt samples). Live, ``Ros2Rig.warm_up`` feeds it the
+samples of the first n_w pose messages that arrive, then waits for one more pose message and a
+joint state before the run starts: the run's first tick then computes on fresh data, with the
+forecaster fed what the offline loop feeds it (with an IMU, the estimator's samples, from its
+start a few messages in). (Against swell's simulator node, which publishes the
 warm-up and then waits for the first command, this puts the two processes in step:
 ``swell.runtime.ros2.simnode``.)
 
