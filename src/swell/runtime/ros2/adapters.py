@@ -107,7 +107,6 @@ class Ros2Arm(_ReadCounts):
         self.writer = writer
         self.joint_names = tuple(joint_names)
         self.torque_level = bool(torque_level)
-        self.refusals = _Refusals("ros2 arm")
         self.sent = 0
         self._seen = 0  # the number of the newest sample decoded
         self._state: JointState | None = None
@@ -147,12 +146,11 @@ class Ros2Arm(_ReadCounts):
         self.sent += 1
 
     def report(self) -> dict:
-        """Counts: samples received and undecodable, refusals by kind, commands sent, reads and
-        repeats (reads with no new sample: at one read per tick, the ticks the data came
-        late or not at all)."""
+        """Counts: samples received and undecodable, commands sent, reads and repeats (reads
+        with no new sample: at one read per tick, the ticks the data came late or not at all).
+        Nothing is refused here: every joint state goes on to the safety stage."""
         return {"received": self.states.received, "undecodable": self.states.undecodable,
-                "refused": dict(self.refusals.counts), "sent": self.sent, "reads": self.reads,
-                "repeats": self.repeats}  # fmt: skip
+                "sent": self.sent, "reads": self.reads, "repeats": self.repeats}  # fmt: skip
 
 
 class Ros2BaseSource(_ReadCounts):
@@ -297,7 +295,8 @@ class Ros2BaseSource(_ReadCounts):
             self.refusals("fix", self.poses.topic, str(exc))
 
     def report(self) -> dict:
-        """As ``Ros2Arm.report`` (no commands), and the IMU's and estimator's counts."""
+        """As ``Ros2Arm.report`` (no commands), refusals by kind, and the IMU's and estimator's
+        counts."""
         out = {"received": self.poses.received, "undecodable": self.poses.undecodable,
                "refused": dict(self.refusals.counts), "reads": self.reads,
                "repeats": self.repeats}  # fmt: skip
