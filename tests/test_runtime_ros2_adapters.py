@@ -264,3 +264,33 @@ def test_the_forecaster_is_fed_every_sample_even_one_late_for_its_tick(ros):
     assert base.report()["repeats"] == 1  # tick 2 read sample 1 again
     twin = copy.deepcopy(forecaster)
     assert twin.base is base and twin.forecaster is not inner and twin.forecaster.fed == inner.fed
+
+
+def test_qos_matching_is_why_the_defaults_are_what_they_are(ros):
+    """A best-effort reader matches a reliable writer; a reliable reader does not match a
+    best-effort writer (so subscriptions default to best effort, publishers to reliable)."""
+    from swell.runtime.clock import MonotonicClock
+
+    m, transport = ros[0], ros[3]
+    with transport.DdsNode(domain(), MonotonicClock()) as node:
+        reliable = node.publisher("/qos/a", m.JointState, QosProfile("reliable", 10))
+        _, best_effort_reader = node.subscribe("/qos/a", m.JointState, QosProfile())
+        node.wait_for(lambda: bool(best_effort_reader.get_matched_publications()), 10, "match")
+        best_effort = node.publisher("/qos/b", m.JointState, QosProfile("best_effort", 5))
+        _, reliable_reader = node.subscribe("/qos/b", m.JointState, QosProfile("reliable", 10))
+        _, probe = node.subscribe("/qos/b", m.JointState, QosProfile())
+        node.wait_for(lambda: bool(probe.get_matched_publications()), 10, "match")
+        assert reliable.get_matched_subscriptions() and best_effort.get_matched_subscriptions()
+        assert not reliable_reader.get_matched_publications()
+
+
+def test_serve_without_a_robot_says_what_it_waited_for(ros):
+    from typer.testing import CliRunner
+
+    from swell.cli import app
+
+    args = ["serve", "ch4_unconstrained", "--ros2", "--seconds", "1", "--timeout", "0.5",
+            "--domain", str(domain()), "--joint-topic", "/nobody/joint_states"]  # fmt: skip
+    result = CliRunner().invoke(app, args)
+    assert result.exit_code == 2, result.output
+    assert "no publisher matched /nobody/joint_states and /base_pose" in result.output
