@@ -67,6 +67,11 @@ from swell.sim.sensor import BaseSensor
 
 logger = logging.getLogger(__name__)
 
+MIN_IMU_WARMUP = 10
+"""Warm-up ticks the simulator node needs before tick 0 when it publishes an IMU: the other
+end's estimator (``swell.estimate.ImuFusion``) gives its first estimate a few samples in, and
+the node then waits at tick 0 for a command computed from one."""
+
 
 def check_servable(scenario: Scenario) -> None:
     """``ScenarioError`` unless ``scenario`` senses the base by pose without scripted faults
@@ -111,6 +116,13 @@ class SimNode:
             )
         if imu and config.imu_topic is None:
             raise ScenarioError("an IMU needs an IMU topic", "imu_topic")
+        if imu and world.first < MIN_IMU_WARMUP:
+            raise ScenarioError(
+                f"with an IMU the controller's estimator needs a warm-up of at least "
+                f"{MIN_IMU_WARMUP} ticks before its first estimate; {rig.scenario.name!r} "
+                f"({rig.method.name}) has {world.first}: the two ends would wait on each other",
+                "warmup",
+            )
         self.rig, self.node, self.config = rig, node, config
         self.clock: Clock = rig.clock
         self.world = world
