@@ -34,6 +34,8 @@ OPTIONAL = {
     "rosbags": "ros",
     "ahrs": "imu",
     "statsmodels": "analysis",
+    "cyclonedds": "ros",
+    "rerun": "view",
 }
 
 
@@ -152,9 +154,15 @@ for name in OPTIONAL:
     sys.modules[name] = None  # as if not installed: importing it raises ModuleNotFoundError
 import swell
 assert not [m for m in OPTIONAL if sys.modules.get(m) is not None]
+from swell._extras import MissingExtraError
+gated = []  # modules that are a binding's own wrappers: they may refuse to import without it
 for info in pkgutil.walk_packages(swell.__path__, "swell."):
     if not info.name.endswith("__main__"):
-        importlib.import_module(info.name)
+        try:
+            importlib.import_module(info.name)
+        except MissingExtraError as exc:
+            gated.append(info.name + ":" + exc.extra)
+print(" ".join(gated))
 sys.argv = ["swell", "--version"]
 from swell.cli import main
 main()
@@ -172,7 +180,12 @@ def _python(code: str) -> subprocess.CompletedProcess:
 def test_every_module_imports_and_version_runs_without_the_optional_packages():
     done = _python(IMPORT_EVERYTHING.format(optional=sorted(OPTIONAL)))
     assert done.returncode == 0, done.stderr[-3000:]
-    assert done.stdout.strip() == f"swell {swell.__version__}"
+    gated, version = done.stdout.strip().split("\n")[-2:]
+    assert version == f"swell {swell.__version__}"
+    # only the DDS message and transport layers need their binding at import, and say which extra
+    for entry in gated.split():
+        module, extra = entry.split(":")
+        assert module.startswith("swell.runtime.ros2.") and extra == "ros", entry
 
 
 def test_import_swell_imports_no_optional_package():

@@ -7,7 +7,10 @@ optional extras (``pyproject.toml``, ``[project.optional-dependencies]``)::
     extra     package        feature
     sweep     distributed    swell sweep on worker processes or a Dask cluster
     gp        scikit-learn   the Gaussian-process forecaster (gp:matern, gp:rq, gp:prq)
-    ros       rosbags        reading ROS 1 / ROS 2 bags
+    ros       rosbags        reading ROS 1 / ROS 2 bags, recording and replay (swell serve --record)
+    ros       cyclonedds     ROS 2 I/O without a ROS installation (swell serve --ros2, simnode)
+    view      rerun-sdk      the 3-D view of a run (swell view, swell run --view)
+    ur        ur-rtde        UR arms over RTDE (swell.runtime.ur)
     imu       ahrs           attitude from IMU logs (ImuSeries.to_trajectory, imu-csv logs)
     analysis  statsmodels    ACF, PACF and stationarity tests (swell.forecast.analysis)
 

@@ -43,7 +43,8 @@ from types import ModuleType
 
 import numpy as np
 
-from swell.errors import InvalidArgumentError, SwellError
+from swell._extras import MissingExtraError, require
+from swell.errors import InvalidArgumentError
 from swell.report.plotting import COLORS
 from swell.report.view_run import MethodMotion, RunMotion
 from swell.report.view_scene import Shape, arm_shapes, frame_poses, quaternions_xyzw
@@ -55,24 +56,12 @@ DEFAULT_RATE = 30.0  # frames per second of run time
 DEFAULT_TRAIL = 3.0  # s of end-effector trail
 
 
-class ViewerMissingError(SwellError, ImportError):
-    """The 3-D view needs the optional ``rerun-sdk`` package (``pip install 'swell[view]'``)."""
-
-    def __init__(self) -> None:
-        super().__init__(
-            "the 3-D view needs the optional package 'rerun-sdk', which is not installed: "
-            "pip install 'swell[view]'",
-            name="rerun",
-        )
+ViewerMissingError = MissingExtraError  # the name this module has always raised
 
 
 def require_rerun() -> ModuleType:
-    """The ``rerun`` module; ``ViewerMissingError`` naming the extra if it is absent."""
-    try:
-        import rerun
-    except ModuleNotFoundError as exc:
-        raise ViewerMissingError() from exc
-    return rerun
+    """The ``rerun`` module; ``MissingExtraError`` naming the ``view`` extra if it is absent."""
+    return require("rerun", extra="view", feature="the 3-D view")
 
 
 def entity_name(name: str) -> str:
