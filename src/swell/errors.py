@@ -16,7 +16,8 @@ The subclasses that report bad input also derive from ``ValueError`` (and ``NotR
     ├── RobotModelError        a robot model cannot be loaded or used               (.robot)
     ├── UnreachableError       an end-effector pose is out of reach      (.what, .residual)
     ├── NotReadyError          an online model was asked before it has enough data
-    └── DivergedError          a closed loop or a tuning search went unstable
+    ├── DivergedError          a closed loop or a tuning search went unstable
+    └── RecordingError         a runtime recording cannot be written or replayed     (.path)
 
     KeyboardInterrupt
     └── RunInterrupted         Ctrl-C during a scenario run or a sweep          (.result)
@@ -34,6 +35,7 @@ __all__ = [
     "InvalidArgumentError",
     "MotionDataError",
     "NotReadyError",
+    "RecordingError",
     "RobotModelError",
     "RunInterrupted",
     "ScenarioError",
@@ -147,3 +149,15 @@ class RunInterrupted(KeyboardInterrupt):
     def __init__(self, message: str, result: object = None) -> None:
         super().__init__(message)
         self.result = result  # not in ``args``: a pickled copy (from a worker) carries no result
+
+
+class RecordingError(SwellError, ValueError):
+    """A runtime recording (``swell serve --record``) cannot be written, read or replayed.
+
+    Attributes:
+        path: the recording's directory, "" if not known.
+    """
+
+    def __init__(self, message: str, path: str = "") -> None:
+        super().__init__(message)
+        self.path = path

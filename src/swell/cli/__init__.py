@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import typer
 
-from swell.cli import forecast, motion, robots, run, serve, sweep
+from swell.cli import forecast, motion, replay, robots, run, serve, sweep
 
 app = typer.Typer(
     name="swell",
@@ -36,7 +36,7 @@ def _root(
     """swell: control of robot arms on moving platforms."""
 
 
-for _module in (robots, motion, forecast, run, sweep, serve):
+for _module in (robots, motion, forecast, run, sweep, serve, replay):
     _module.register(app)
 
 

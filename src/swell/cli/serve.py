@@ -10,8 +10,9 @@ tracking error).
 Exit status: 0 when the run completed; 130 when Ctrl-C stopped it (cleanly, at a tick
 boundary: the summary is printed and the stats written); 2 for a usage error.
 
-Not yet: ``--record DIR`` (ROS 2 recording) and interfaces to a real arm (ROS 2, UR); ``--sim``
-is the only mode.
+``--record DIR`` records the run (a ROS 2 bag, MCAP storage, ``swell.runtime.recording``;
+``swell replay DIR`` re-runs the controller on it). Not yet: interfaces to a real arm (ROS 2,
+UR); ``--sim`` is the only mode.
 """
 
 from __future__ import annotations
@@ -34,14 +35,16 @@ def _ms(summary: dict, scale: str = "us") -> str:
 
 
 def serve_sim(scenario_name: str, seconds: float, rate: float | None, method: str | None,
-              stats: Path | None) -> int:  # fmt: skip
+              stats: Path | None, record: Path | None = None) -> int:  # fmt: skip
     """Build the simulated rig, run it in real time, print and write the summary; the exit
     status."""
+    from swell.cli.recording import finish_recording, new_recorder, run_recorded, start_recording
     from swell.runtime.clock import MonotonicClock
     from swell.runtime.sim import build_sim
     from swell.sim.scenario import load_scenario
 
     out = console()
+    recorder = new_recorder(record)  # refuses an existing DIR before the build
     scenario = load_scenario(scenario_name)
     rig = build_sim(scenario, MonotonicClock(), method=method, rate=rate, seconds=seconds)
     hz = rig.scenario.rate
@@ -49,7 +52,9 @@ def serve_sim(scenario_name: str, seconds: float, rate: float | None, method: st
         f"[bold]{escape(rig.scenario.name)}[/]: {escape(rig.method.name)} at {hz:g} Hz for "
         f"{seconds:g} s against the simulator (Ctrl-C stops)"
     )
-    summary = rig.runtime().run(seconds)
+    runtime = rig.runtime()
+    start_recording(recorder, runtime, scenario_name, rig, seconds)
+    summary = run_recorded(runtime, seconds, recorder)
     result = summary.as_dict()
     result.update(
         scenario=rig.scenario.name,
@@ -85,6 +90,7 @@ def serve_sim(scenario_name: str, seconds: float, rate: float | None, method: st
         stats.parent.mkdir(parents=True, exist_ok=True)
         stats.write_text(json.dumps(result, indent=2) + "\n")
         out.print(f"wrote {stats}", markup=False)
+    finish_recording(recorder, result, out)
     return EXIT_INTERRUPTED if summary.ended == "stopped: SIGINT" else 0
 
 
@@ -106,13 +112,16 @@ def register(app: typer.Typer) -> None:
         method: str | None = typer.Option(
             None, "--method", help="the method to run; default: the first predictive one"
         ),
+        record: Path | None = typer.Option(
+            None, "--record", help="record the run into this new directory (ROS 2 bag, MCAP)"
+        ),
     ) -> None:
         """Run a scenario's controller in real time through the runtime, against the
-        simulator: fixed rate, safety at the output stage, timing stats. Not yet: --record DIR
-        (ROS 2 recording) and real arms (ROS 2, UR)."""
+        simulator: fixed rate, safety at the output stage, timing stats; --record DIR writes a
+        ROS 2 bag that `swell replay DIR` re-runs. Not yet: real arms (ROS 2, UR)."""
         if not sim:
             fail("only --sim exists so far: the ROS 2 and UR interfaces are not written yet")
         check_seconds(seconds, "--seconds")
-        code = serve_sim(scenario, seconds, rate, method, stats)
+        code = serve_sim(scenario, seconds, rate, method, stats, record)
         if code:
             raise typer.Exit(code)
