@@ -6,13 +6,16 @@ puts a recording decorator around the runtime's base source, arm interface, refe
 and controller (``runtime.py`` is not changed). Each decorator passes every call through and
 keeps a copy of what passed:
 
-- base source: each new base sample (a read returning the sample read before is not new), and
+- base source: each new base sample from the run's start (a read returning the sample read
+  before is not new; the runtime's priming read, off the clock before the run, is only in the
+  priming step's inputs: a source may restamp its data when the run starts, the simulator
+  does, and the topic would then hold a sample from another time line), and
   each IMU reading if the source offers them: a source with ``add_imu_listener(callback)``
   calls ``callback(reading)`` from any thread for every reading, where ``reading`` has
   ``stamp`` (runtime clock, s), ``angular_velocity`` (rad/s) and ``linear_acceleration``
   (specific force, m/s^2) in the base frame, and ``orientation`` (x, y, z, w) or None
   (``ImuReading`` is one);
-- arm interface: each new joint state; each command, after the arm has been sent it (so the
+- arm interface: each new joint state (from the run's start, likewise); each command, after the arm has been sent it (so the
   recording adds nothing to the input-to-command latency), with its status;
 - controller: each ``step``'s inputs (after the safety stage accepted them: what the
   controller saw) and output, and each ``reset``. The runtime's priming step (off the clock,
@@ -296,6 +299,12 @@ class Recorder:
         if n > self.stats.backlog_max:
             self.stats.backlog_max = n
         self._wake.set()
+
+    @property
+    def streaming(self) -> bool:
+        """Whether base samples and joint states go on their topics: from the run's start
+        (module docstring) while recording."""
+        return self.started and not self._closing and self._fatal is None
 
     @property
     def recording(self) -> bool:

@@ -53,7 +53,7 @@ class RecordingBase(_Decorator):
         recorder.tick_began()
         sample = self.inner.read()
         t = time.perf_counter()
-        if sample is not None and sample is not self._last and recorder.recording:
+        if sample is not None and sample is not self._last and recorder.streaming:
             last = self._last
             T = sample.measurement.T_world_base
             if last is None or sample.stamp != last.stamp or not _same_pose(T, last):
@@ -87,7 +87,7 @@ class RecordingArm(_Decorator):
         msg = self.inner.read()
         recorder = self.recorder
         t = time.perf_counter()
-        if msg is not None and msg is not self._last and recorder.recording:
+        if msg is not None and msg is not self._last and recorder.streaming:
             last = self._last
             if (
                 last is None

@@ -91,10 +91,11 @@ def read_rosbag(
             f"{path}: topic {topic!r} has {len(times)} message(s); need >= 2",
             source=f"{path}:{topic}",
         )
-    t_raw = np.asarray(times, dtype=float)
+    t_raw = np.asarray(times, dtype=np.int64)  # ns since the epoch
     vals = np.asarray(values, dtype=float)
     rows = np.arange(1, t_raw.size + 1)  # message numbers
-    t = t_raw - t_raw[0]
+    # from the first message in integer nanoseconds: epoch seconds as float64 keep only ~0.2 us
+    t = (t_raw - t_raw[0]).astype(float) * 1e-9
     policies: list[dict] = []
     source = f"{path}:{topic}"
     names = (
@@ -104,7 +105,7 @@ def read_rosbag(
     )
     if stamp == "header" and np.all(t_raw == t_raw[0]):
         raise MotionDataError(
-            f"{source}: every message has the same header stamp ({t_raw[0]:.6g} s): the "
+            f"{source}: every message has the same header stamp ({t_raw[0] * 1e-9:.6g} s): the "
             "messages are not stamped; pass stamp='bag' to use the bag's record times.",
             source=source,
         )
@@ -116,7 +117,7 @@ def read_rosbag(
         "topic": topic,
         "msgtype": msgtype,
         "stamp": stamp,
-        "t0_epoch_s": float(t_raw[0]),
+        "t0_epoch_s": int(t_raw[0]) * 1e-9,
         "note": "locations in errors are message numbers on the topic",
     }
     if msgtype == IMU_MSG:
@@ -153,9 +154,9 @@ def read_rosbag(
 
 def _read_topic(
     reader: object, path: Path, topic: str | None, stamp: str
-) -> tuple[str, str, list[float], list[list[float]], list[bool]]:
-    """The chosen topic's name, message type, times (s), values and per-message orientation flag
-    (Imu) from an open ``AnyReader``."""
+) -> tuple[str, str, list[int], list[list[float]], list[bool]]:
+    """The chosen topic's name, message type, times (ns since the epoch), values and
+    per-message orientation flag (Imu) from an open ``AnyReader``."""
     usable = [c for c in reader.connections if c.msgtype in (IMU_MSG, POSE_MSG)]
     if topic is None:
         topics = sorted({c.topic for c in usable})
@@ -193,7 +194,7 @@ def _read_topic(
             conn, bag_time, raw = item
             msg = reader.deserialize(raw, conn.msgtype)
             st = msg.header.stamp
-            times.append(st.sec + st.nanosec * 1e-9 if stamp == "header" else bag_time * 1e-9)
+            times.append(st.sec * 1_000_000_000 + st.nanosec if stamp == "header" else bag_time)
             if msgtype == IMU_MSG:
                 o, w, a = msg.orientation, msg.angular_velocity, msg.linear_acceleration
                 has_orientation.append(float(msg.orientation_covariance[0]) != -1.0)
