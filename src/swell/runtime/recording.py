@@ -15,8 +15,9 @@ keeps a copy of what passed:
   ``stamp`` (runtime clock, s), ``angular_velocity`` (rad/s) and ``linear_acceleration``
   (specific force, m/s^2) in the base frame, and ``orientation`` (x, y, z, w) or None
   (``ImuReading`` is one);
-- arm interface: each new joint state (from the run's start, likewise); each command, after the arm has been sent it (so the
-  recording adds nothing to the input-to-command latency), with its status;
+- arm interface: each new joint state (from the run's start, likewise); each command, after
+  the arm has been sent it (so the recording adds nothing to the input-to-command latency),
+  with its status;
 - controller: each ``step``'s inputs (after the safety stage accepted them: what the
   controller saw) and output, and each ``reset``. The runtime's priming step (off the clock,
   before the run) is recorded too, so replay repeats the controller's life call for call.
