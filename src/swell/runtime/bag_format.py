@@ -103,8 +103,14 @@ CLASSES = {
 @lru_cache(maxsize=1)
 def typestore():
     """The rosbags typestore (ROS 2 Humble definitions; these messages are the same in later
-    distributions)."""
-    from rosbags.typesys import Stores, get_typestore
+    distributions). ``RecordingError`` naming the package if rosbags is not installed."""
+    try:
+        from rosbags.typesys import Stores, get_typestore
+    except ImportError:
+        raise RecordingError(
+            "recording and replay need the rosbags package: pip install rosbags (it comes with "
+            "swell's ros extra: pip install 'swell[ros]')"
+        ) from None
 
     return get_typestore(Stores.ROS2_HUMBLE)
 

@@ -210,9 +210,8 @@ class Recorder:
         self._thread.start()
 
     def _open_bag(self, has_imu: bool) -> None:
+        store = fmt.typestore()  # first: a clear error if rosbags is missing
         from rosbags.rosbag2 import StoragePlugin, Writer, WriterError
-
-        store = fmt.typestore()
         try:
             writer = Writer(self.directory, version=9, storage_plugin=StoragePlugin.MCAP)
             writer.open()
