@@ -24,26 +24,25 @@ keeps a copy of what passed:
 - reference source: the run time tau it was last asked for (it goes with the step).
 
 Not slowing the loop. On the loop's thread a decorator only copies arrays (``snapshot``) and
-appends to a queue: a few microseconds a tick (``RecordingStats`` measures it every tick, with
-the controller's own cost beside it). A writer thread serialises the messages (CDR, rosbags'
-typestore) and writes them, in the loop's idle time: woken when a tick has sent its command, it
-works until 3/4 of the period after that tick began, then waits for the next tick, so it holds
-the interpreter while the loop sleeps, not while the loop computes. At least one message is
-written per tick; if the queue still grows (a loop with no idle time),
-``RecordingStats.backlog_max`` says so, and ``close`` writes the rest.
+appends to a queue (``RecordingStats.hot_path`` measures it every tick, with the controller's
+own cost beside it). Encoding (CDR, rosbags' typestore) and writing happen in the loop's idle
+time, on the loop's own thread: the runtime's clock is decorated too (``RecordingClock``), and
+its ``sleep_until(deadline)`` first writes queued messages while the deadline is more than a
+quarter period away (``IDLE_MARGIN``; it starts no message later), then sleeps as before. A
+late tick thus shows as jitter, honestly measured, and nothing competes with the loop for the
+interpreter. Why not a writer thread: it was tried, and measured (500 Hz, loaded 2-core
+machine): a thread holding the interpreter's lock while the loop wakes, or preempted by the OS
+while holding it, stalled the loop; the controller and arm parts' p99 rose from under 0.5 ms to
+3-4 ms, even with a writer that worked only after the tick's command and a 0.1 ms switch
+interval. A loop with no idle time leaves the queue growing: past ``BACKLOG_LIMIT`` items
+messages are written whatever the loop is doing (memory stays bounded, the loop pays), and
+``RecordingStats.backlog_max`` says so.
 
-The interpreter's switch interval. A thread that wants the interpreter lock while another holds
-it waits up to ``sys.getswitchinterval()`` (5 ms by default) before it forces a switch: longer
-than a 500 Hz period. A message takes the writer 0.05-0.4 ms to encode, so a loop waking while
-the writer is mid-message could wait up to 5 ms. While recording, the switch interval is
-lowered to ``SWITCH_INTERVAL`` (0.1 ms), process-wide, and restored by ``close``. Measured
-(``benchmarks/recording_cost.py``, 500 Hz, loaded 2-core machine): with the default interval
-recorded runs overran about twice as often as plain ones; at 0.1 ms they overran no more than
-the plain runs (the machine's load dominated).
+Ending. ``close`` (or leaving the ``with`` block, also on an exception) writes what is queued
+and closes the bag (the MCAP footer and ``metadata.yaml``). Ctrl-C during a run stops it at a
+tick boundary (the runtime's handler), so the bag is closed after it; a second Ctrl-C during
+``close`` still closes the bag, leaving out what was not yet written.
 
-Ending. ``close`` (or leaving the ``with`` block, also on an exception or Ctrl-C) writes what
-is queued and closes the bag: the MCAP footer and ``metadata.yaml`` are written by the writer
-thread, which is not a daemon, so even a second Ctrl-C during ``close`` leaves a valid bag.
 ``DIR/swell.json`` holds what replay needs (the clock map, the arm, the metadata given: for
 ``swell serve``, the scenario's TOML text, method, rate and duration) and, after ``close``, the
 recording's figures and the run's summary.
@@ -55,8 +54,6 @@ import collections
 import datetime
 import json
 import logging
-import sys
-import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -72,10 +69,10 @@ logger = logging.getLogger(__name__)
 FORMAT = "swell-recording"
 VERSION = 1
 METADATA_FILE = "swell.json"
-IDLE_SHARE = 0.75
-"""The writer works until this fraction of the period after the tick began."""
-SWITCH_INTERVAL = 1e-4
-"""s: the interpreter's switch interval while recording (module docstring)."""
+IDLE_MARGIN = 0.25
+"""No message is started less than this fraction of the period before a deadline."""
+BACKLOG_LIMIT = 20_000
+"""Queued items beyond which messages are written whatever the loop is doing."""
 
 
 @dataclass(frozen=True)
@@ -102,6 +99,7 @@ class RecordingStats:
     Attributes:
         hot_path: per tick, the time the decorators spent on the loop's thread (s).
         controller: per step, the controller's own ``step`` time (s), the yardstick.
+        writing: per sleep of the loop, the time spent encoding and writing in it (s).
         backlog_max: the most messages waiting for the writer at once.
         messages: messages written, per topic.
         failed: messages that could not be encoded (``first_failure`` says why).
@@ -109,6 +107,7 @@ class RecordingStats:
 
     hot_path: LogHistogram
     controller: LogHistogram
+    writing: LogHistogram
     backlog_max: int = 0
     messages: dict | None = None
     failed: int = 0
@@ -122,6 +121,7 @@ class RecordingStats:
         return {
             "hot_path_us": hot,
             "controller_us": ctrl,
+            "writing_us": self.writing.summary(1e6),
             "hot_path_over_controller_p50": ratio,
             "backlog_max": self.backlog_max,
             "messages": dict(self.messages or {}),
@@ -153,17 +153,14 @@ class Recorder:
             )
         self.metadata = dict(metadata or {})
         self.command_topic = command_topic
-        self.stats = RecordingStats(LogHistogram(), LogHistogram())
+        self.stats = RecordingStats(LogHistogram(), LogHistogram(), LogHistogram())
         self._queue: collections.deque = collections.deque()
-        self._wake = threading.Event()
         self._closing = False
-        self._thread: threading.Thread | None = None
+        self._attached = False
         self._fatal: BaseException | None = None
         self._closed = False
         self._last_ns = 0  # the writer's: the newest bag time written
         self._tick_cost = 0.0
-        self._tick_start_wall = time.perf_counter()
-        self._budget_end = 0.0
         self.started = False
         self.steps = 0
         self.resets = 0
@@ -175,7 +172,7 @@ class Recorder:
         """Put the recording decorators around ``runtime``'s parts and open the bag (with
         ``metadata``, if given, as the controller's metadata). Call it once, before
         ``runtime.run``."""
-        if self._thread is not None:
+        if self._attached:
             raise InvalidArgumentError("this recorder is already attached: use a new one")
         if metadata is not None:
             self.metadata = dict(metadata)
@@ -194,6 +191,7 @@ class Recorder:
         from swell.runtime.recording_decorators import (
             RecordingArm,
             RecordingBase,
+            RecordingClock,
             RecordingController,
             RecordingReference,
         )
@@ -204,14 +202,13 @@ class Recorder:
         runtime.controller = RecordingController(runtime.controller, self)
         if has_imu:
             runtime.base.inner.add_imu_listener(self.imu)
-        self._switch_interval = sys.getswitchinterval()
-        sys.setswitchinterval(min(self._switch_interval, SWITCH_INTERVAL))
-        self._thread = threading.Thread(target=self._write_loop, name="swell-recorder")
-        self._thread.start()
+        runtime.clock = RecordingClock(runtime.clock, self)
+        self._attached = True
 
     def _open_bag(self, has_imu: bool) -> None:
         store = fmt.typestore()  # first: a clear error if rosbags is missing
         from rosbags.rosbag2 import StoragePlugin, Writer, WriterError
+
         try:
             writer = Writer(self.directory, version=9, storage_plugin=StoragePlugin.MCAP)
             writer.open()
@@ -287,18 +284,13 @@ class Recorder:
     def tick_cost(self, seconds: float) -> None:
         self._tick_cost += seconds
 
-    def tick_began(self) -> None:
-        self._tick_start_wall = time.perf_counter()
-
     def tick_ended(self) -> None:
-        """The tick has sent its command: account its cost, let the writer work."""
+        """The tick has sent its command: account its recording cost and the backlog."""
         self.stats.hot_path.add(self._tick_cost)
         self._tick_cost = 0.0
-        self._budget_end = self._tick_start_wall + IDLE_SHARE * self.period
         n = len(self._queue)
         if n > self.stats.backlog_max:
             self.stats.backlog_max = n
-        self._wake.set()
 
     @property
     def streaming(self) -> bool:
@@ -312,28 +304,27 @@ class Recorder:
         through)."""
         return not self._closing and self._fatal is None
 
-    # ------------------------------------------------------------------ the writer thread
-    def _write_loop(self) -> None:
+    # ------------------------------------------------------------------ writing (idle time)
+    def write_until(self, deadline: float) -> None:
+        """Write queued messages while ``deadline`` (runtime clock) is more than
+        ``IDLE_MARGIN`` periods away, or while the backlog is past ``BACKLOG_LIMIT``. A writing
+        failure stops the recording (kept, raised by ``close``), not the run."""
+        if not self.recording:
+            return
+        clock, queue = self.clock, self._queue
+        limit = deadline - IDLE_MARGIN * self.period
+        t0 = time.perf_counter()
         try:
-            while True:
-                self._wake.wait()
-                self._wake.clear()
-                closing, end, written = self._closing, self._budget_end, 0
-                while self._queue:
-                    if not closing and written and time.perf_counter() >= end:
-                        break
-                    self._write_item(*self._queue.popleft())
-                    written += 1
-                if closing and not self._queue:
-                    break
-        except BaseException as exc:  # noqa: BLE001 - kept and raised by close(): the loop
-            # must not die with the writer; the bag is closed below with what was written
+            while queue and (clock.now() < limit or len(queue) > BACKLOG_LIMIT):
+                self._write_item(*queue.popleft())
+        except Exception as exc:  # noqa: BLE001 - kept and raised by close(): a full disk must
+            # not stop the arm's loop; the bag is closed by close() with what was written
             self._fatal = exc
-            self._queue.clear()
-        try:
-            self._writer.close()
-        except Exception as exc:  # noqa: BLE001 - kept and raised by close()
-            self._fatal = self._fatal or exc
+            queue.clear()
+            logger.error(
+                "recording: writing failed (%s: %s); recording stopped", type(exc).__name__, exc
+            )
+        self.stats.writing.add(time.perf_counter() - t0)
 
     def _write_item(self, t: float, key: str, payload: tuple) -> None:
         """Write the message(s) of one queued item at bag time ``t`` (strictly after the last
@@ -382,17 +373,22 @@ class Recorder:
     def close(self, run: dict | None = None) -> dict:
         """Write what is queued, close the bag, add the recording's figures (and ``run``, the
         run's summary) to ``swell.json``; the figures (``RecordingStats.as_dict``).
-        ``RecordingError`` if the writer failed or messages could not be encoded (the bag
-        holds the rest and is valid)."""
-        if self._thread is None or self._closed:
+        ``RecordingError`` if writing failed or messages could not be encoded (the bag holds
+        the rest and is valid)."""
+        if not self._attached or self._closed:
             raise InvalidArgumentError("close() on a recorder that is not recording")
-        self._closed = True
-        self._closing = True
-        self._wake.set()
+        self._closed = self._closing = True  # nothing more is queued (IMU callbacks included)
         try:
-            self._thread.join()
+            while self._queue and self._fatal is None:
+                self._write_item(*self._queue.popleft())
+        except Exception as exc:  # noqa: BLE001 - reported below, after the bag is closed
+            self._fatal = exc
         finally:
-            sys.setswitchinterval(self._switch_interval)
+            self._queue.clear()
+            try:
+                self._writer.close()
+            except Exception as exc:  # noqa: BLE001 - reported below
+                self._fatal = self._fatal or exc
         figures = self.stats.as_dict()
         self._meta["recording"] = figures
         if run is not None:
@@ -400,7 +396,7 @@ class Recorder:
         self._save_metadata()
         if self._fatal is not None:
             raise RecordingError(
-                f"the recording's writer failed ({type(self._fatal).__name__}: {self._fatal}); "
+                f"writing the recording failed ({type(self._fatal).__name__}: {self._fatal}); "
                 f"{self.directory} holds what was written before",
                 str(self.directory),
             ) from self._fatal
@@ -418,7 +414,7 @@ class Recorder:
     def close_after_error(self) -> None:
         """Close after the run raised: as ``close``, a failure of the recording only logged
         (the run's error is the one to raise)."""
-        if self._thread is None or self._closed:
+        if not self._attached or self._closed:
             return
         try:
             self.close()
@@ -427,7 +423,7 @@ class Recorder:
 
     def __exit__(self, exc_type, exc, tb) -> None:
         if exc_type is None:
-            if self._thread is not None and not self._closed:
+            if self._attached and not self._closed:
                 self.close()
         else:
             self.close_after_error()

@@ -1,6 +1,7 @@
 """The recording decorators: a base source, arm interface, reference source and controller
 that pass every call through to the part they wrap and hand a copy of what passed to their
-``Recorder`` (``swell.runtime.recording``, whose docstring says what each records).
+``Recorder`` (``swell.runtime.recording``, whose docstring says what each records), and a clock
+that writes the recording while the loop sleeps.
 
 On the loop's thread, each only copies (``swell.runtime.bag_format.snapshot``) and queues; the
 time it takes is added to the tick's recording cost (``Recorder.tick_cost``).
@@ -50,7 +51,6 @@ class RecordingBase(_Decorator):
 
     def read(self) -> BaseSample | None:
         recorder = self.recorder
-        recorder.tick_began()
         sample = self.inner.read()
         t = time.perf_counter()
         if sample is not None and sample is not self._last and recorder.streaming:
@@ -175,3 +175,15 @@ class RecordingController(_Decorator):
             ]
             recorder.push("step", (inputs, [("step", step), (result[0], snap(result[1]))]))
         recorder.tick_cost(time.perf_counter() - t1)
+
+
+class RecordingClock(_Decorator):
+    """The runtime's clock; ``sleep_until`` first lets the recorder write in the idle time
+    before the deadline (``Recorder.write_until``)."""
+
+    def now(self) -> float:
+        return self.inner.now()
+
+    def sleep_until(self, t: float) -> None:
+        self.recorder.write_until(t)
+        self.inner.sleep_until(t)

@@ -118,6 +118,7 @@ def read_recording(directory: str | Path) -> Recording:
     meta = _read_metadata(directory)
     store = fmt.typestore()  # first: a clear error if rosbags is missing
     from rosbags.rosbag2 import Reader
+
     topics = meta["topics"]
     by_topic: dict[str, list] = {topics[k]: [] for k in ("input", "output", "command", "status")}
     try:
