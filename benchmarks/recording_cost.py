@@ -5,8 +5,9 @@ recording.
 
 For each run: ticks, overruns, jitter and latency p99, the controller part's p50 and, with a
 recording, the decorators' cost on the loop's thread per tick (p50, p99) beside the
-controller's own step time (p50), their ratio, the writer's largest backlog, and the bag's
-size. The machine is shared and noisy: compare the runs of one invocation with each other.
+controller's own step time (p50), their ratio, the time spent writing in the loop's sleeps
+(p50, p99), the largest backlog, and the bag's size. The machine is shared and noisy: compare
+the runs of one invocation with each other.
 
     PYTHONPATH=src python benchmarks/recording_cost.py --json recording_cost.json
 """
@@ -55,6 +56,8 @@ def one_run(args, directory: Path | None) -> dict:
             hot_path_p99_us=figures["hot_path_us"]["p99"],
             controller_step_p50_us=figures["controller_us"]["p50"],
             hot_path_over_controller_p50=figures["hot_path_over_controller_p50"],
+            writing_in_sleep_p50_us=figures["writing_us"]["p50"],
+            writing_in_sleep_p99_us=figures["writing_us"]["p99"],
             backlog_max=figures["backlog_max"],
             bag_bytes=sum(p.stat().st_size for p in directory.iterdir()),
         )

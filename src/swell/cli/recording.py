@@ -61,7 +61,7 @@ def finish_recording(recorder, result: dict, out: Console) -> None:
         out.print(
             f"  recording cost on the loop: p50 {hot['p50']:.1f} us, p99 {hot['p99']:.1f} us a "
             f"tick ({figures['hot_path_over_controller_p50']:.2f} x the controller's p50 "
-            f"{ctrl['p50']:.1f} us); writer backlog max {figures['backlog_max']}",
+            f"{ctrl['p50']:.1f} us); backlog max {figures['backlog_max']}",
             markup=False,
         )
     out.print(f"  replay it: swell replay {recorder.directory}", markup=False)

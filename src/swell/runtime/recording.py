@@ -100,7 +100,7 @@ class RecordingStats:
         hot_path: per tick, the time the decorators spent on the loop's thread (s).
         controller: per step, the controller's own ``step`` time (s), the yardstick.
         writing: per sleep of the loop, the time spent encoding and writing in it (s).
-        backlog_max: the most messages waiting for the writer at once.
+        backlog_max: the most messages queued at once (at the end of a tick).
         messages: messages written, per topic.
         failed: messages that could not be encoded (``first_failure`` says why).
     """
@@ -159,7 +159,7 @@ class Recorder:
         self._attached = False
         self._fatal: BaseException | None = None
         self._closed = False
-        self._last_ns = 0  # the writer's: the newest bag time written
+        self._last_ns = 0  # the newest bag time written
         self._tick_cost = 0.0
         self.started = False
         self.steps = 0
@@ -262,7 +262,7 @@ class Recorder:
     # ------------------------------------------------------------------ the hot path
     def push(self, key: str, payload: tuple) -> None:
         """Queue what becomes one or two messages (``key``: what it is), timed now (the
-        runtime clock; the writer makes it a bag time). Any thread (a deque's append is
+        runtime clock; made a bag time when written). Any thread (a deque's append is
         atomic)."""
         self._queue.append((self.clock.now(), key, payload))
 
@@ -300,7 +300,7 @@ class Recorder:
 
     @property
     def recording(self) -> bool:
-        """False once closed or after the writer failed (the decorators then only pass calls
+        """False once closed or after writing failed (the decorators then only pass calls
         through)."""
         return not self._closing and self._fatal is None
 
