@@ -147,14 +147,36 @@ def snapshot(value: object) -> object:
         return copier(value)
     cls = type(value)
     if CLASSES.get(cls.__name__) is cls:
-        names = _field_names(cls)
-        _COPIERS[cls] = lambda v: (cls, tuple([snapshot(getattr(v, n)) for n in names]))
+        _COPIERS[cls] = _object_copier(cls)
         return _COPIERS[cls](value)
     if isinstance(value, np.bool_ | np.integer | np.floating):
         return value.item()
     if isinstance(value, np.ndarray):  # a subclass
         return np.array(value, dtype=float)
     return _Unsupported(cls.__qualname__)
+
+
+def _object_copier(cls: type):
+    """The copier of a class of ``CLASSES``: its fields' values in order, arrays and plain
+    values handled inline (the common case, on the loop), the rest by ``snapshot``."""
+    names = _field_names(cls)
+    plain = (type(None), bool, int, float, str)
+    ndarray, float64 = np.ndarray, np.float64
+
+    def copy(value):
+        parts = []
+        for name in names:
+            x = getattr(value, name)
+            kind = type(x)
+            if kind is ndarray and x.dtype == float64:
+                parts.append(x.copy())
+            elif kind in plain:
+                parts.append(x)
+            else:
+                parts.append(snapshot(x))
+        return (cls, tuple(parts))
+
+    return copy
 
 
 def _keep(value: object) -> object:

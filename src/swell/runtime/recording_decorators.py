@@ -63,6 +63,13 @@ class RecordingBase(_Decorator):
         return sample
 
 
+def _floats(x) -> np.ndarray:
+    """A float64 copy of ``x`` (the common case, a float64 array, by its fastest path)."""
+    if type(x) is np.ndarray and x.dtype == np.float64:
+        return x.copy()
+    return np.array(x, dtype=float)
+
+
 def _same_pose(T, last: BaseSample) -> bool:
     L = last.measurement.T_world_base
     return np.array_equal(T.translation, L.translation) and np.array_equal(T.rotation, L.rotation)
@@ -95,14 +102,14 @@ class RecordingArm(_Decorator):
                 or not np.array_equal(msg.q, last.q)
                 or not np.array_equal(msg.dq, last.dq)
             ):
-                effort = None if msg.effort is None else np.array(msg.effort, dtype=float)
+                effort = None if msg.effort is None else _floats(msg.effort)
                 recorder.push(
                     "joints",
                     (
                         msg.stamp,
                         tuple(msg.names),
-                        np.array(msg.q, dtype=float),
-                        np.array(msg.dq, dtype=float),
+                        _floats(msg.q),
+                        _floats(msg.dq),
                         effort,
                     ),
                 )
@@ -118,7 +125,7 @@ class RecordingArm(_Decorator):
         if recorder.recording:
             values = command.joint_torque if recorder.torque_level else command.joint_velocity
             status = (str(command.status), bool(command.fallback), bool(command.saturated), step)
-            recorder.push("sent", (np.array(values, dtype=float), status))
+            recorder.push("sent", (_floats(values), status))
         recorder.tick_cost(time.perf_counter() - t)
         recorder.tick_ended()
 
