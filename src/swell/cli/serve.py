@@ -14,12 +14,15 @@ error is known only to the robot's side).
 Exit status: 0 when the run completed; 130 when Ctrl-C stopped it (cleanly, at a tick
 boundary: the summary is printed and the stats written); 2 for a usage error.
 
-Not yet: ``--record DIR`` (ROS 2 recording), the UR interface.
+``--record DIR`` (with ``--sim``) records the run: a ROS 2 bag, MCAP storage
+(``swell.runtime.recording``); ``swell replay DIR`` re-runs the controller on it. UR arms:
+``swell.runtime.ur.build_ur`` from Python (no CLI flag yet).
 """
 
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 
 import typer
@@ -64,14 +67,16 @@ def _write_stats(out, stats: Path | None, result: dict) -> None:
 
 
 def serve_sim(scenario_name: str, seconds: float, rate: float | None, method: str | None,
-              stats: Path | None) -> int:  # fmt: skip
+              stats: Path | None, record: Path | None = None, safety=None) -> int:  # fmt: skip
     """Build the simulated rig, run it in real time, print and write the summary; the exit
     status."""
+    from swell.cli.recording import finish_recording, new_recorder, run_recorded, start_recording
     from swell.runtime.clock import MonotonicClock
     from swell.runtime.sim import build_sim
     from swell.sim.scenario import load_scenario
 
     out = console()
+    recorder = new_recorder(record)  # refuses an existing DIR before the build
     scenario = load_scenario(scenario_name)
     rig = build_sim(scenario, MonotonicClock(), method=method, rate=rate, seconds=seconds)
     hz = rig.scenario.rate
@@ -79,7 +84,9 @@ def serve_sim(scenario_name: str, seconds: float, rate: float | None, method: st
         f"[bold]{escape(rig.scenario.name)}[/]: {escape(rig.method.name)} at {hz:g} Hz for "
         f"{seconds:g} s against the simulator (Ctrl-C stops)"
     )
-    summary = rig.runtime().run(seconds)
+    runtime = rig.runtime(safety)
+    start_recording(recorder, runtime, scenario_name, rig, seconds)
+    summary = run_recorded(runtime, seconds, recorder)
     result = summary.as_dict()
     result.update(
         scenario=rig.scenario.name,
@@ -98,11 +105,12 @@ def serve_sim(scenario_name: str, seconds: float, rate: float | None, method: st
         markup=False,
     )
     _write_stats(out, stats, result)
+    finish_recording(recorder, result, out)
     return EXIT_INTERRUPTED if summary.ended == "stopped: SIGINT" else 0
 
 
 def serve_ros2(scenario_name: str, seconds: float, rate: float | None, method: str | None,
-               stats: Path | None, config, timeout: float) -> int:  # fmt: skip
+               stats: Path | None, config, timeout: float, safety=None) -> int:  # fmt: skip
     """Build the ROS 2 rig, warm up on the live base stream, run in real time, print and write
     the summary; the exit status."""
     from swell.runtime.clock import MonotonicClock
@@ -125,7 +133,7 @@ def serve_ros2(scenario_name: str, seconds: float, rate: float | None, method: s
             markup=False,
         )
         rig.warm_up(timeout)
-        summary = rig.runtime().run(seconds)
+        summary = rig.runtime(safety).run(seconds)
         result = summary.as_dict()
         result.update(
             scenario=rig.scenario.name,
@@ -178,19 +186,38 @@ def register(app: typer.Typer) -> None:
         base_frame: str = ro.base_frame_option(),
         qos: str = ro.qos_option(),
         command_qos: str = ro.command_qos_option(),
+        record: Path | None = typer.Option(
+            None, "--record", help="--sim: record the run into this new directory (ROS 2 bag, MCAP)"
+        ),
+        stale_ms: float | None = typer.Option(
+            None,
+            "--stale-ms",
+            help="stop the arm when base or arm data is older than this (ms); default 100 ms for "
+            "the base, 50 ms for the arm (at least 5 periods over ROS 2)",
+        ),
     ) -> None:
         """Run a scenario's controller in real time through the runtime, against the
         simulator (--sim) or a robot over ROS 2 (--ros2): fixed rate, safety at the output
-        stage, timing stats. Not yet: --record DIR (ROS 2 recording), UR arms."""
+        stage, timing stats; --record DIR writes a ROS 2 bag that `swell replay DIR` re-runs."""
         check_seconds(seconds, "--seconds")
+        if ros2 and record is not None:
+            fail("--record works with --sim only so far")
+        safety = None
+        if stale_ms is not None:
+            from swell.runtime.safety import SafetyConfig
+
+            if not (math.isfinite(stale_ms) and stale_ms > 0):
+                fail(f"--stale-ms must be a positive number of milliseconds, got {stale_ms!r}")
+
+            safety = SafetyConfig(stale_ms / 1e3, stale_ms / 1e3)
         if ros2:
             check_seconds(timeout, "--timeout")
             config = ro.ros2_config(domain, base_topic, imu_topic, joint_topic, command_topic,
                                     world_frame, base_frame, qos, command_qos)  # fmt: skip
-            code = serve_ros2(scenario, seconds, rate, method, stats, config, timeout)
+            code = serve_ros2(scenario, seconds, rate, method, stats, config, timeout, safety)
         elif not sim:
             fail("choose --sim (the simulator) or --ros2 (a robot over ROS 2)")
         else:
-            code = serve_sim(scenario, seconds, rate, method, stats)
+            code = serve_sim(scenario, seconds, rate, method, stats, record, safety)
         if code:
             raise typer.Exit(code)
