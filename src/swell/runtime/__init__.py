@@ -10,9 +10,11 @@ stage, swappable parts.
 - ``runtime``: the ``Runtime`` that composes them;
 - ``sim``: a simulated arm and base built from a scenario (``swell serve --sim``);
 - ``estimated_source``: the base state estimator live, as a base source;
-- ``ur``: Universal Robots arms through ``ur_rtde`` (the ``ur`` extra; not tested on a robot).
-
-ROS 2 interfaces, recording and replay are not here yet.
+- ``ur``: Universal Robots arms through ``ur_rtde`` (the ``ur`` extra; not tested on a robot);
+- ``ros2``: ROS 2 I/O over DDS without a ROS installation (the ``ros`` extra: Cyclone DDS), and
+  the simulator as a ROS 2 robot (``swell simnode``);
+- ``recording``, ``recording_decorators``, ``bag_format``: a run recorded as a ROS 2 bag (MCAP)
+  (``swell serve --record``); ``replay``: the controller re-run on a recording (``swell replay``).
 """
 
 from swell.runtime.clock import Clock, DeadlineGrid, FakeClock, MonotonicClock
