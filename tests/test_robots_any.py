@@ -344,7 +344,8 @@ def test_the_runtime_runs_an_arm_with_continuous_joints_as_the_offline_loop(tmp_
     sends them), the controller gets the configuration back; on a fake clock the runtime is
     the offline loop tick for tick."""
     from swell.runtime import FakeClock
-    from swell.runtime.sim import build_sim, choose_method
+    from swell.runtime.scenario_method import choose_method
+    from swell.runtime.sim import build_sim
     from swell.sim.study import ScenarioRunner
 
     path = write_scenario(tmp_path, "jaco", JACO_TABLE, [0.1, -0.4, 0.35], [-0.1, -0.4, 0.35])

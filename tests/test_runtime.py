@@ -347,7 +347,7 @@ def test_cli_serve_sim_short_run(tmp_path):
 @pytest.fixture(scope="module")
 def offline():
     """The offline loop's run of ch4_unconstrained's peec_L10 for 2 s."""
-    from swell.runtime.sim import choose_method
+    from swell.runtime.scenario_method import choose_method
     from swell.sim.scenario import load_scenario
     from swell.sim.study import ScenarioRunner
 

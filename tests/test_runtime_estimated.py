@@ -103,7 +103,7 @@ def test_a_guard_drops_a_bad_imu_sample():
 @pytest.fixture(scope="module")
 def sensing_offline():
     """The offline loop's run of ch4_sensing's peec_L10 (estimator) for 2 s."""
-    from swell.runtime.sim import choose_method
+    from swell.runtime.scenario_method import choose_method
     from swell.sim.scenario import load_scenario
     from swell.sim.study import ScenarioRunner
 

@@ -29,7 +29,7 @@ from __future__ import annotations
 import json
 import math
 import tomllib
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -62,7 +62,7 @@ def scenario_metadata(name_or_path: str | Path, method: str, rate: float, second
 def build_controller(meta: dict, where: str = ""):
     """(controller, robot, scenario) from ``swell.json``'s ``controller`` entry."""
     from swell.robots import load
-    from swell.runtime.sim import choose_method
+    from swell.runtime.scenario_method import runtime_scenario
     from swell.sim.controllers import make_controller
     from swell.sim.scenario import parse_scenario
 
@@ -81,8 +81,7 @@ def build_controller(meta: dict, where: str = ""):
             f"({type(exc).__name__}: {exc})"
         ) from None
     scenario = parse_scenario(data, info.get("source", ""))
-    scenario = replace(scenario, rate=rate).with_duration(seconds)  # as build_sim does
-    spec = choose_method(scenario, method)
+    scenario, spec = runtime_scenario(scenario, method, rate, seconds)  # as build_sim does
     robot = load(scenario.robot)
     return make_controller(robot, scenario, spec), robot, scenario
 

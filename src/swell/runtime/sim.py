@@ -33,20 +33,21 @@ past its end the world stops advancing, its data goes stale, and the watchdog st
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
 
 from swell.control.acceleration import AccelerationReference
 from swell.control.base import Command, Controller, StaticForecast
-from swell.errors import InvalidArgumentError, ScenarioError
+from swell.errors import InvalidArgumentError
 from swell.estimate import ImuFusion
 from swell.runtime.estimated_source import EstimatedBaseSource
 from swell.runtime.forecasting import OnlineForecaster
 from swell.runtime.interfaces import BaseSample, JointState
 from swell.runtime.runtime import Runtime
 from swell.runtime.safety import SafetyConfig, SafetyStage
+from swell.runtime.scenario_method import runtime_scenario
 from swell.sim.controllers import make_controller
 from swell.sim.loop import _rows, initial_configuration, sample_reference, sample_ticks
 from swell.sim.plant import PlantSetup
@@ -55,22 +56,6 @@ from swell.sim.sensing import EstimatedSensing, build_sensing, fusion_config
 
 _EPS = 1e-6  # of a period: a read at a deadline (to rounding) is on that tick
 _EPS_S = 1e-9  # s, tolerance of time comparisons on the sensor streams
-
-
-def choose_method(scenario: Scenario, name: str | None = None) -> MethodSpec:
-    """The method ``name``, else the scenario's first predictive method (horizon > 0), else its
-    first."""
-    methods = scenario.methods
-    if name is not None:
-        for method in methods:
-            if method.name == name:
-                return method
-        known = ", ".join(m.name for m in methods)
-        raise ScenarioError(f"no method {name!r} in {scenario.name!r}; it has: {known}", "methods")
-    for method in methods:
-        if method.horizon > 0:
-            return method
-    return methods[0]
 
 
 class SimWorld:
@@ -327,13 +312,7 @@ def build_sim(
     ``clock`` (the runtime's)."""
     from swell.sim.study import ScenarioRunner
 
-    if rate is not None:
-        if not (rate > 0 and math.isfinite(rate)):
-            raise InvalidArgumentError(f"rate must be > 0 Hz, got {rate}", "rate")
-        scenario = replace(scenario, rate=float(rate))
-    if seconds is not None:
-        scenario = scenario.with_duration(float(seconds))
-    spec = choose_method(scenario, method)
+    scenario, spec = runtime_scenario(scenario, method, rate, seconds)
     runner = ScenarioRunner(scenario)
     robot = runner.robot
     controller = make_controller(robot, scenario, spec)

@@ -246,26 +246,21 @@ def build_ur(
     rtde: tuple | None = None,
     **arm_options,
 ) -> UrRig:
-    """``scenario``'s ``method`` (``swell.runtime.sim.choose_method``) on the UR at ``host``,
-    at ``rate`` Hz (default: the scenario's), the base motion from ``base`` (a pose stream or
-    the estimator; a UR knows nothing of its base). The reference is the scenario's, in the
-    world frame, from the run's start. ``rtde``: (control, receive) interfaces to use instead
+    """``scenario``'s ``method`` (``swell.runtime.scenario_method.choose_method``) on the UR at
+    ``host``, at ``rate`` Hz (default: the scenario's), the base motion from ``base`` (a pose
+    stream or the estimator; a UR knows nothing of its base). The reference is the scenario's,
+    in the world frame, from the run's start. ``rtde``: (control, receive) interfaces to use instead
     of connecting (tests, URSim wrappers); ``arm_options`` go to ``UrArm``.
 
     Raises ``ScenarioError`` if the scenario's robot is not a 6-joint UR model, the method
     works at torque level, or the forecast is the simulator's perfect one."""
-    from swell.runtime.sim import SampledReference, choose_method
+    from swell.runtime.scenario_method import runtime_scenario
+    from swell.runtime.sim import SampledReference
     from swell.sim.controllers import make_controller
     from swell.sim.loop import sample_reference
     from swell.sim.study import ScenarioRunner
 
-    if rate is not None:
-        if not (rate > 0 and math.isfinite(rate)):
-            raise InvalidArgumentError(f"rate must be > 0 Hz, got {rate}", "rate")
-        from dataclasses import replace
-
-        scenario = replace(scenario, rate=float(rate))
-    spec = choose_method(scenario, method)
+    scenario, spec = runtime_scenario(scenario, method, rate)
     runner = ScenarioRunner(scenario)
     robot = runner.robot
     if not (robot.name.startswith("ur") and robot.nv == 6):

@@ -32,19 +32,20 @@ import copy
 import logging
 import math
 import time
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 
 from swell.control.base import Controller
-from swell.errors import InvalidArgumentError, ScenarioError
+from swell.errors import ScenarioError
 from swell.runtime.forecasting import OnlineForecaster
 from swell.runtime.ros2.adapters import Ros2Arm, Ros2BaseSource
 from swell.runtime.ros2.config import Ros2Config
 from swell.runtime.ros2.transport import DdsNode, NoDataError
 from swell.runtime.runtime import Runtime
 from swell.runtime.safety import SafetyConfig, SafetyStage
-from swell.runtime.sim import SampledReference, choose_method
+from swell.runtime.scenario_method import runtime_scenario
+from swell.runtime.sim import SampledReference
 from swell.sim.scenario import MethodSpec, Scenario
 
 logger = logging.getLogger(__name__)
@@ -163,13 +164,7 @@ def build_ros2(
     from swell.sim.loop import sample_reference
     from swell.sim.study import ScenarioRunner
 
-    if rate is not None:
-        if not (rate > 0 and math.isfinite(rate)):
-            raise InvalidArgumentError(f"rate must be > 0 Hz, got {rate}", "rate")
-        scenario = replace(scenario, rate=float(rate))
-    if seconds is not None:
-        scenario = scenario.with_duration(float(seconds))
-    spec = choose_method(scenario, method)
+    scenario, spec = runtime_scenario(scenario, method, rate, seconds)
     runner = ScenarioRunner(scenario)
     robot = runner.robot
     controller = make_controller(robot, scenario, spec)
