@@ -12,12 +12,12 @@ state.
 
 Per tick (module docstring of ``swell.control.peec`` for the math):
 
-1. the kinematic floor's calls: ``computeJointJacobians`` (forward kinematics and the joint
-   Jacobians in one pass), ``updateFramePlacement`` of the end-effector alone (read through a
-   live reference to ``data.oMf[ee]``) and its LOCAL_WORLD_ALIGNED ``getFrameJacobian``
-   (``computeFrameJacobian`` does all of it in one call and is about 0.3 us faster, but its
-   Jacobian differs from the general path's in the last bit, which a closed loop grows into
-   the 1e-9 relative change that ``tests/test_fingerprint.py`` notices);
+1. one Pinocchio call, ``computeFrameJacobian`` (LOCAL_WORLD_ALIGNED): forward kinematics
+   along the end-effector's chain, its placement (read through a live reference to
+   ``data.oMf[ee]``) and its frame Jacobian, as ``PEEC._step_general`` calls it (the two paths
+   stay bit-identical). It is about 40% cheaper than ``computeJointJacobians`` +
+   ``updateFramePlacement`` + ``getFrameJacobian``; its Jacobian differs from theirs in the
+   last bit (below 1e-15), well inside the 1e-12 of ``tests/test_speed_equivalence.py``;
 2. ``_peec_kernels.peec_tick``: every value check, the errors over the horizon, the first
    action, the manipulability, J^+ and the joint speed box, into preallocated buffers;
 3. if qd = J^+ x* leaves the box and PEEC is constrained: the reduced QP, solved by
@@ -155,9 +155,7 @@ class PeecFastPath:
         ref_acc = getattr(reference, "acceleration_world", None)
         try:
             model, data, fid = robot.model, robot.data, robot.ee_frame_id
-            pin.computeJointJacobians(model, data, q)
-            pin.updateFramePlacement(model, data, fid)
-            jac = pin.getFrameJacobian(model, data, fid, _LWA)
+            jac = pin.computeFrameJacobian(model, data, q, fid, _LWA)
             code, pinv = _peec_kernels.peec_tick(
                 q,
                 dq,

@@ -85,6 +85,7 @@ from swell.robots.model import Robot
 from swell.spatial import quaternion_error_vector
 
 logger = logging.getLogger(__name__)
+_LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 __all__ = ["PEEC", "HorizonGains", "closed_form", "horizon_errors", "horizon_matrices"]
 
 
@@ -367,7 +368,9 @@ class PEEC(VelocityLimits):
             return self._safe(checked.fault)
         robot = self.robot
         q, dq = checked.q, checked.dq
-        T_base_ee, jac = robot.pose_and_jacobian_checked(q, robot.ee_frame_id)
+        # one call: the ee's chain, its placement and Jacobian (what the fast path calls)
+        jac = pin.computeFrameJacobian(robot.model, robot.data, q, robot.ee_frame_id, _LWA)
+        T_base_ee = robot.data.oMf[robot.ee_frame_id].copy()
         _, target, gains, rejected = self._errors_and_first_action(
             T_base_ee,
             jac @ dq,
