@@ -54,6 +54,13 @@ logger = logging.getLogger("swell.control.peec")
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 _QP_ERRORS = (ValueError, RuntimeError, ArithmeticError, np.linalg.LinAlgError)
 _NONE = np.empty(0)  # a missing twist or acceleration (writable: the kernel's signature)
+_frame_jacobian = pin.computeFrameJacobian
+_peec_tick = _peec_kernels.peec_tick
+_TICK_DONE, _TICK_QP = _peec_kernels.TICK_DONE, _peec_kernels.TICK_QP
+_ROW_TARGET, _ROW_DQ = _peec_kernels.ROW_TARGET, _peec_kernels.ROW_DQ
+_ROW_LO, _ROW_HI = _peec_kernels.ROW_LO, _peec_kernels.ROW_HI
+_ROW_SCALE, _ROW_QP_F = _peec_kernels.ROW_SCALE, _peec_kernels.ROW_QP_F
+_SATURATED = 1.0 - 1e-6  # a scale below it marks the command saturated (as the general path)
 NO_BOUND = -1e30
 """The lower bound daqp takes as none (what qpsolvers passes for one-sided constraints)."""
 
@@ -128,7 +135,8 @@ class PeecFastPath:
         peec = self.peec
         resolver, robot = peec.resolver, peec.robot
         if (
-            not self.enabled
+            forecast is None
+            or not self.enabled
             or resolver.weighting is not None
             or resolver.null_space_task is not None
             or peec.solver != "daqp"
@@ -136,13 +144,12 @@ class PeecFastPath:
                 peec.variance_weighting is not None
                 and getattr(forecast, "variance", None) is not None
             )
-            or forecast is None
         ):
             return None
-        if self._data is not robot.data:
+        data = robot.data
+        if self._data is not data:
             self._refresh()
         q, dq = arm.q, arm.dq
-        T = base.T_world_base
         positions, rotations = reference.positions, reference.rotations
         fc_pos, fc_rot = forecast.positions, forecast.rotations
         if not (
@@ -153,15 +160,14 @@ class PeecFastPath:
         twist = base.twist_world
         acc = getattr(base, "acceleration_world", None)
         ref_acc = getattr(reference, "acceleration_world", None)
+        gains = peec.gains
         try:
-            model, data, fid = robot.model, robot.data, robot.ee_frame_id
-            jac = pin.computeFrameJacobian(model, data, q, fid, _LWA)
-            code, pinv = _peec_kernels.peec_tick(
+            jac = _frame_jacobian(robot.model, data, q, robot.ee_frame_id, _LWA)
+            code = _peec_tick(
                 q,
                 dq,
                 self.q_bounds,
-                T.translation,
-                T.rotation,
+                base.T_world_base.homogeneous,
                 _NONE if twist is None else twist,
                 _NONE if acc is None else acc,
                 positions,
@@ -172,9 +178,9 @@ class PeecFastPath:
                 fc_rot,
                 self._T_ee.homogeneous,
                 jac,
-                peec.gains.K,
-                peec.gains.k0,
-                peec.gains.S,
+                gains.K,
+                gains.k0,
+                gains.S,
                 self.limits,
                 self.params,
                 self.work,
@@ -185,50 +191,50 @@ class PeecFastPath:
             )
         except (TypeError, AttributeError, ValueError, TypingError):
             return None  # another type or shape: the general path converts or raises
-        if code == _peec_kernels.TICK_GENERAL:
-            return None
-        work, n = self.work, self.n
-        target = work[_peec_kernels.ROW_TARGET, :6].copy()
-        if code == _peec_kernels.TICK_DONE:
-            scale = float(work[_peec_kernels.ROW_SCALE, 0])
-            saturated = scale < 1.0 - 1e-6
+        if code == _TICK_DONE:
+            work = self.work
+            scale = float(work[_ROW_SCALE, 0])
+            saturated = scale < _SATURATED
+            # positional: Command(joint_velocity, joint_torque, joint_acceleration,
+            # ee_twist_base, saturated, scale, fallback, status)
             return Command(
-                joint_velocity=work[_peec_kernels.ROW_DQ, :n].copy(),
-                ee_twist_base=target,
-                saturated=saturated,
-                scale=scale,
-                status="scaled" if saturated else "ok",
+                work[_ROW_DQ, : self.n].copy(),
+                None,
+                None,
+                work[_ROW_TARGET, :6].copy(),
+                saturated,
+                scale,
+                False,
+                "scaled" if saturated else "ok",
             )
-        return self._constrained(target, pinv)
+        if code == _TICK_QP:
+            return self._constrained()
+        return None
 
-    def _constrained(self, target: np.ndarray, pinv: np.ndarray) -> Command:
-        """The reduced QP of this tick (set up by the kernel), then qd = J^+ x scaled into the
-        box, as ``PEEC._step_general`` does."""
+    def _constrained(self) -> Command:
+        """The reduced QP of this tick (set up by the kernel, J^+ in ``qp_A[:n]``), then
+        qd = J^+ x scaled into the box, as ``PEEC._step_general`` does."""
         peec, work, n = self.peec, self.work, self.n
         peec.diagnostics.qp_solves += 1
         solution = solve_daqp(
             peec._P,
-            work[_peec_kernels.ROW_QP_F, :6],
+            work[_ROW_QP_F, :6],
             self.qp_A,
             self.qp_b,
             self.qp_lower,
             self.qp_sense,
         )
         if solution is None or not is_finite(solution):
-            return self._qp_failed(target)
-        joint_velocity = pinv @ solution
-        lo, hi = work[_peec_kernels.ROW_LO, :n], work[_peec_kernels.ROW_HI, :n]
-        scale = _peec_kernels.scale_into_box(joint_velocity, lo, hi)
+            return self._qp_failed(work[_ROW_TARGET, :6].copy())
+        joint_velocity = self.qp_A[:n] @ solution  # J^+ x, as the general path's pinv @ x
+        scale = _peec_kernels.scale_into_box(joint_velocity, work[_ROW_LO, :n], work[_ROW_HI, :n])
         if not is_finite(joint_velocity):
             return peec._safe("non-finite result", invalid_input=False)
-        saturated = scale < 1.0 - 1e-6
+        saturated = scale < _SATURATED
         return Command(
-            joint_velocity=joint_velocity,
-            ee_twist_base=solution,
-            saturated=saturated,
-            scale=scale,
-            status="scaled" if saturated else "ok",
-        )
+            joint_velocity, None, None, solution, saturated, scale, False,
+            "scaled" if saturated else "ok",
+        )  # fmt: skip
 
     def _qp_failed(self, target: np.ndarray) -> Command:
         """The documented fallback when the QP fails: the unconstrained qd scaled into the box,

@@ -309,7 +309,7 @@ def _finite(x: np.ndarray) -> bool:
 
 @njit(cache=True, nogil=True)
 def peec_tick(
-    q, dq, q_bounds, p_meas, R_meas, twist, acc, ref_p, ref_R, ref_twist, ref_acc,
+    q, dq, q_bounds, T_meas, twist, acc, ref_p, ref_R, ref_twist, ref_acc,
     fc_pos, fc_rot, T_ee, jac, K, k0, S, limits, params, work, errors, scratch, qp_A, qp_b,
 ):  # fmt: skip
     """One PEEC tick of the default configuration in one call (``PEEC.step``'s arithmetic):
@@ -320,18 +320,20 @@ def peec_tick(
     computed as ``resolve_first_action`` computes them (the same LAPACK and BLAS calls), so the
     fast path's numbers are the general path's, bit for bit.
 
-    Inputs as ``PEEC.step`` has them (``T_ee`` the 4x4 T_base_ee, ``jac`` its 6 x n Jacobian);
+    Inputs as ``PEEC.step`` has them (``T_meas`` the 4x4 T_world_base measured, ``T_ee`` the
+    4x4 T_base_ee, ``jac`` its 6 x n Jacobian);
     ``limits`` (3, n) is lower, upper, velocity limit; ``params`` dt, max
     position deviation, smallest trace of R_meas^T R_i, manipulability threshold, rotation
     vector (1) or quaternion (0) errors, constrained (1) or not (0). Results go into ``work``
     (rows ``ROW_*``: x*, qd, the box, the scale, the QP's linear term -S x*) and, when the QP
-    must run, its constraint rows into ``qp_A`` (2n x 6: J^+ over -J^+) and ``qp_b`` (hi over
-    -lo): the QP that ``PEEC.solve_constrained`` poses.
+    must run, its constraint rows into ``qp_A`` (2n x 6: J^+ over -J^+, so ``qp_A[:n]`` is J^+,
+    C-ordered as the general path's) and ``qp_b`` (hi over -lo): the QP that
+    ``PEEC.solve_constrained`` poses.
 
-    Returns (code, J^+): ``TICK_DONE`` (qd and its scale in ``work``), ``TICK_QP`` or
+    Returns the code: ``TICK_DONE`` (qd and its scale in ``work``), ``TICK_QP`` or
     ``TICK_GENERAL`` (the tick needs what only the general path does: a fault to describe, a
-    rejected forecast, damping, a shape to check; J^+ is then empty). Besides J^+, only
-    LAPACK's and BLAS's own temporaries are allocated (in compiled code, no Python objects).
+    rejected forecast, damping, a shape to check). Only LAPACK's and BLAS's own temporaries are
+    allocated (in compiled code, no Python objects).
     """
     n = q.shape[0]
     L = K.shape[0]
@@ -349,23 +351,23 @@ def peec_tick(
         or fc_rot.shape[0] < L
         or fc_rot.shape[1] != 3
         or fc_rot.shape[2] != 3
-        or p_meas.shape[0] != 3
-        or R_meas.shape[0] != 3
-        or R_meas.shape[1] != 3
+        or T_meas.shape[0] != 4
+        or T_meas.shape[1] != 4
         or ref_twist.shape[0] != 6
         or (twist.shape[0] != 0 and twist.shape[0] != 6)
         or (acc.shape[0] != 0 and acc.shape[0] != 6)
         or (ref_acc.shape[0] != 0 and ref_acc.shape[0] != 6)
     ):
-        return TICK_GENERAL, np.empty((0, 6))
+        return TICK_GENERAL
+    p_meas, R_meas = T_meas[:3, 3], T_meas[:3, :3]
     where, _, _ = _tick_fault(
         q, q_bounds, dq, p_meas, R_meas, twist, acc, ref_p, ref_R, L + 1, ref_twist, ref_acc
     )
     if where != _OK:
-        return TICK_GENERAL, np.empty((0, 6))
+        return TICK_GENERAL
     kind, _ = _poses_fault(fc_pos, fc_rot, L, MAX_POSITION, ROTATION_TOLERANCE)
     if kind != _OK:
-        return TICK_GENERAL, np.empty((0, 6))
+        return TICK_GENERAL
     target = work[ROW_TARGET, :6]
     twist_now = jac @ dq  # BLAS, as numpy's jac @ dq in the general path (the same bits)
     max_dev, min_trace = horizon_into(
@@ -373,12 +375,12 @@ def peec_tick(
         R_meas, K, k0, twist_now, params[4] > 0.5, errors, target, scratch,
     )  # fmt: skip
     if not (max_dev <= params[1] and min_trace >= params[2]):
-        return TICK_GENERAL, np.empty((0, 6))  # rejected: the general path holds the measured pose
+        return TICK_GENERAL  # rejected: the general path holds the measured pose
     gram = jac @ jac.T
     w = manipulability_of_gram(gram, work[ROW_C : ROW_C + 6, :6])
     threshold = params[3]
     if w < 0.0 or (threshold > 0.0 and not w >= threshold * (1.0 + 1e-9)):
-        return TICK_GENERAL, np.empty((0, 6))  # at or near the damping threshold: general path
+        return TICK_GENERAL  # at or near the damping threshold: general path
     pinv = np.linalg.solve(gram, jac).T  # as resolve_first_action: the same numbers
     lo, hi, dq_out = work[ROW_LO, :n], work[ROW_HI, :n], work[ROW_DQ, :n]
     dq_out[:] = pinv @ target
@@ -392,7 +394,6 @@ def peec_tick(
             qp_b[n + i] = -lo[i]
         for d in range(6):  # the reduced QP's linear term: S = diag(S), minimum at x*
             work[ROW_QP_F, d] = -S[d] * target[d]
-        return TICK_QP, pinv
+        return TICK_QP
     work[ROW_SCALE, 0] = 1.0 if inside else scale_into_box(dq_out, lo, hi)
-    code = TICK_DONE if _finite(dq_out) and _finite(target) else TICK_GENERAL
-    return code, pinv
+    return TICK_DONE if _finite(dq_out) and _finite(target) else TICK_GENERAL
