@@ -70,7 +70,7 @@ import logging
 
 import numpy as np
 
-from swell.control import _torque_kernels
+from swell.control import _torque_kernels, _wln_kernel
 from swell.control.acceleration import (
     PDGains,
     TorqueTerms,
@@ -375,7 +375,20 @@ class WLN(TorqueController):
             return self._safe(checked, checked.fault)
         terms, notes = self._terms(checked)
         task = terms.task_error(desired_acceleration(terms, checked.reference, self.gains))
-        res, lam2 = self._resolution(terms.jacobian, terms.mass_inv)
         gamma = self.effective_gamma(terms)
-        ddq = wln_acceleration(res, task, terms.mass_inv, terms.bias, terms.dq, gamma)
+        damping = self.damping
+        if type(damping) is Damping:  # the damping, J_W^+ and Eq. 5.12 in one compiled call
+            ddq, lam2 = _wln_kernel.wln_qdd(
+                terms.jacobian,
+                terms.mass_inv,
+                task,
+                terms.bias,
+                terms.dq,
+                gamma,
+                damping.threshold,
+                damping.max_damping,
+            )
+        else:  # a Damping subclass: its own lambda^2
+            res, lam2 = self._resolution(terms.jacobian, terms.mass_inv)
+            ddq = wln_acceleration(res, task, terms.mass_inv, terms.bias, terms.dq, gamma)
         return self._command(checked, terms, ddq, notes, lam2)

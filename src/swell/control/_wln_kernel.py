@@ -1,0 +1,118 @@
+"""Compiled (numba) kernel for WLN's small-matrix arithmetic (Eq. 5.12), with its numpy form.
+
+One tick of ``WLN.step`` after Pinocchio's terms and the PD law, in one call instead of about
+fifteen numpy and LAPACK calls:
+
+1. the manipulability w = sqrt(det(J J^T)) = prod(L_ii), L the Cholesky factor of J J^T (as
+   ``swell.robots.model.manipulability``), and the damping lambda^2 = lambda_max^2 (1 - (w/w_0)^2)
+   for w < w_0, else 0 (``Damping.lambda_squared``);
+2. with A = M^-1: A J^T, G = J A J^T + lambda^2 I, Cholesky-factored (LU when G is not
+   positive definite, as ``WeightedPseudoinverse``);
+3. n0 = M^-1 (tau_c + tau_b) + gamma qd and qdd = J_W^+ (u + J n0) - n0, u = xdd - Jdot qd:
+   Eq. 5.12, qdd = J_W^+ u - N_W n0 with N_W = I - J_W^+ J (``wln.wln_acceleration``).
+
+``wln_qdd_numpy`` is the same in numpy and LAPACK (the pieces the general code is made of); the
+tests check that the two agree to 1e-12 (the kernel's own Cholesky loop and triangular solves
+round differently from LAPACK's in the last bits).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from swell.control.redundancy import Damping, WeightedPseudoinverse
+from swell.robots.model import manipulability
+
+
+@njit(cache=True, nogil=True)
+def _cholesky(a: np.ndarray, out: np.ndarray) -> bool:
+    """Lower Cholesky factor of the symmetric ``a`` into ``out``; False if not positive
+    definite."""
+    m = a.shape[0]
+    for j in range(m):
+        s = a[j, j]
+        for k in range(j):
+            s -= out[j, k] * out[j, k]
+        if not s > 0.0:
+            return False
+        d = np.sqrt(s)
+        out[j, j] = d
+        for i in range(j + 1, m):
+            s = a[i, j]
+            for k in range(j):
+                s -= out[i, k] * out[j, k]
+            out[i, j] = s / d
+        for i in range(j):
+            out[i, j] = 0.0
+    return True
+
+
+@njit(cache=True, nogil=True)
+def _cholesky_solve(factor: np.ndarray, rhs: np.ndarray) -> np.ndarray:
+    """G^-1 rhs from G's lower Cholesky factor: L y = rhs, then L^T x = y."""
+    m = rhs.shape[0]
+    x = rhs.copy()
+    for i in range(m):
+        s = x[i]
+        for k in range(i):
+            s -= factor[i, k] * x[k]
+        x[i] = s / factor[i, i]
+    for i in range(m - 1, -1, -1):
+        s = x[i]
+        for k in range(i + 1, m):
+            s -= factor[k, i] * x[k]
+        x[i] = s / factor[i, i]
+    return x
+
+
+@njit(cache=True, nogil=True)
+def wln_qdd(jac, mass_inv, task, torque, dq, gamma, threshold, max_damping):
+    """(qdd, lambda^2) of Eq. 5.12 (module docstring): ``jac`` J (m x n), ``mass_inv`` M^-1,
+    ``task`` xdd - Jdot qd, ``torque`` tau_c + tau_b, ``dq`` qd, ``gamma`` the damping of this
+    tick, ``threshold`` and ``max_damping`` w_0 and lambda_max (``Damping``; w_0 = 0: none)."""
+    m = jac.shape[0]
+    factor = np.zeros((m, m))
+    lam2 = 0.0
+    if threshold != 0.0:
+        gram0 = jac @ jac.T
+        if _cholesky(gram0, factor):
+            w = 1.0
+            for i in range(m):
+                w *= factor[i, i]
+        else:
+            w = np.sqrt(max(np.linalg.det(gram0), 0.0))
+        if w < threshold:
+            lam2 = max_damping**2 * (1.0 - (w / threshold) ** 2)
+    aj = mass_inv @ jac.T
+    gram = jac @ aj
+    if lam2:
+        for i in range(m):
+            gram[i, i] += lam2
+    n0 = mass_inv @ torque + gamma * dq
+    u = task + jac @ n0
+    if _cholesky(gram, factor):
+        y = _cholesky_solve(factor, u)
+    else:
+        y = np.linalg.solve(gram, u)
+    return aj @ y - n0, lam2
+
+
+def wln_qdd_numpy(
+    jac: np.ndarray,
+    mass_inv: np.ndarray,
+    task: np.ndarray,
+    torque: np.ndarray,
+    dq: np.ndarray,
+    gamma: float,
+    threshold: float,
+    max_damping: float,
+) -> tuple[np.ndarray, float]:
+    """``wln_qdd`` in numpy and LAPACK: ``Damping``, ``WeightedPseudoinverse`` and Eq. 5.12's
+    J_W^+ (u + J n0) - n0 (``wln.wln_acceleration``)."""
+    lam2 = 0.0
+    if threshold:
+        lam2 = Damping(threshold, max_damping).lambda_squared(manipulability(jac))
+    res = WeightedPseudoinverse(jac, mass_inv, lam2)
+    n0 = mass_inv @ torque + gamma * dq
+    return res.pinv(task + res.jac @ n0) - n0, lam2
