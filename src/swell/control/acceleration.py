@@ -45,6 +45,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
+from swell.control import _terms_kernels
 from swell.control.base import BaseMeasurement, Reference
 from swell.errors import RobotModelError
 from swell.gravity import STANDARD_GRAVITY
@@ -181,8 +182,15 @@ class _Workspace:
     """Per-robot buffers and indices of the per-tick terms (built once, reused every tick)."""
 
     def __init__(self, robot: Robot) -> None:
-        self.ff_model, self.ff_data = robot.free_flyer()
+        # a private copy of the free-flyer model, gravity off for good (the RNEA of
+        # _compute_terms wants tau_c + tau_b alone), with its own data: the plant's calls on the
+        # robot's shared free-flyer model neither see nor change it
+        ff_model, _ = robot.free_flyer()
+        self.ff_model = ff_model.copy()
+        self.ff_model.gravity.linear = np.zeros(3)
+        self.ff_data = self.ff_model.createData()
         self.fid = _ee_frame_in_free_flyer(robot)
+        self.gravity_base = np.zeros(3)
         nv = robot.nv
         # base at the origin with identity orientation: see _compute_terms
         self.q_ff = np.zeros(7 + robot.nq)
@@ -226,24 +234,19 @@ def _compute_terms(
     of the CRBA's M (an arm without virtual joints).
     """
     ff_model, ff_data, fid = ws.ff_model, ws.ff_data, ws.fid
-    # free-flyer velocity/acceleration in the base frame (BaseState.free_flyer_velocity)
-    rows = np.concatenate((twist_world, acceleration_world)).reshape(4, 3) @ R
-    rows[2] -= pin.skew(rows[1]) @ rows[0]
-    q_ff, v_ff, a_ff = ws.q_ff, ws.v_ff, ws.a_ff
-    q_ff[7:] = q
-    v_ff[:6] = rows[:2].reshape(6)
-    v_ff[6:] = dq
-    a_ff[:6] = rows[2:].reshape(6)
-
-    ff_model.gravity.linear = _ZERO3
-    bias = pin.rnea(ff_model, ff_data, q_ff, v_ff, a_ff)[6:].copy()
-    ff_model.gravity.linear = gravity_world
+    q_ff, v_ff, a_ff, gravity_base = ws.q_ff, ws.v_ff, ws.a_ff, ws.gravity_base
+    # the base's twist and acceleration in free-flyer form (BaseState.free_flyer_velocity), R^T g
+    _terms_kernels.free_flyer_inputs(
+        twist_world, acceleration_world, R, gravity_world, q, dq, q_ff, v_ff, a_ff, gravity_base
+    )
+    bias = pin.rnea(ff_model, ff_data, q_ff, v_ff, a_ff)[6:].copy()  # gravity off (_Workspace)
     pin.forwardKinematics(ff_model, ff_data, q_ff, v_ff, a_ff)
     pin.updateFramePlacement(ff_model, ff_data, fid)
-    acc = pin.getFrameClassicalAcceleration(ff_model, ff_data, fid, _LWA)
-    vel = pin.getFrameVelocity(ff_model, ff_data, fid, _LWA)
-    motion_base = np.concatenate((vel.linear, vel.angular, acc.linear, acc.angular))
-    motion_world = (motion_base.reshape(4, 3) @ R.T).reshape(12)
+    acc = pin.getFrameClassicalAcceleration(ff_model, ff_data, fid, _LWA).vector
+    vel = pin.getFrameVelocity(ff_model, ff_data, fid, _LWA).vector
+    R_ee, p_ee, motion_base, motion_world = _terms_kernels.world_pose_and_motion(
+        R, p_world_base, ff_data.oMf[fid].homogeneous, vel, acc
+    )
 
     model, data = robot.model, robot.data
     pin.computeJointJacobiansTimeVariation(model, data, q, dq)
@@ -256,10 +259,10 @@ def _compute_terms(
     else:
         pin.cholesky.decompose(model, data)
         mass_inv = pin.cholesky.computeMinv(model, data).copy()
-    model.gravity.linear = gravity_world @ R  # R^T g: gravity in the base frame
+    model.gravity.linear = gravity_base  # R^T g: gravity in the base frame
     gravity = pin.computeGeneralizedGravity(model, data, q).copy()
     return TorqueTerms(
-        T_world_ee=pin.SE3(R, p_world_base) * ff_data.oMf[fid],
+        T_world_ee=pin.SE3(R_ee, p_ee),
         ee_twist_world=motion_world[:6],
         drift_world=motion_world[6:],
         R_world_base=R,

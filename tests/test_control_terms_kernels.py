@@ -1,0 +1,51 @@
+"""The kernels around Pinocchio's calls in the torque terms (``_terms_kernels``) against their
+numpy forms, and the free-flyer inputs against ``BaseState.free_flyer_velocity``."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from swell.control import _terms_kernels as kernels
+from swell.robots.dynamics import BaseState
+
+
+def _rotation(rng) -> np.ndarray:
+    return pin.exp3(rng.normal(size=3))
+
+
+def test_free_flyer_inputs_agree_with_numpy_and_the_base_state():
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        twist, acc, R = rng.normal(size=6), rng.normal(size=6), _rotation(rng)
+        g = np.array([0.1, -0.2, -9.80665])
+        q, dq = rng.normal(size=7), rng.normal(size=7)
+        bufs = [np.zeros(14), np.zeros(13), np.zeros(13), np.zeros(3)]
+        want = [np.zeros(14), np.zeros(13), np.zeros(13), np.zeros(3)]
+        kernels.free_flyer_inputs(twist, acc, R, g, q, dq, *bufs)
+        kernels.free_flyer_inputs_numpy(twist, acc, R, g, q, dq, *want)
+        for got, expected in zip(bufs, want, strict=True):
+            np.testing.assert_allclose(got, expected, rtol=0, atol=1e-14)
+        np.testing.assert_array_equal(bufs[0][7:], q)
+        np.testing.assert_array_equal(bufs[1][6:], dq)
+        np.testing.assert_allclose(bufs[3], R.T @ g, atol=1e-14)
+        v_b, a_b = BaseState(R, twist, acc).free_flyer_velocity()
+        np.testing.assert_allclose(bufs[1][:6], v_b, atol=1e-13)
+        np.testing.assert_allclose(bufs[2][:6], a_b, atol=1e-13)
+
+
+def test_world_pose_and_motion_agree_with_numpy_and_se3():
+    rng = np.random.default_rng(1)
+    for _ in range(20):
+        R, p = _rotation(rng), rng.normal(size=3)
+        T_base_ee = pin.SE3(_rotation(rng), rng.normal(size=3))
+        vel, acc = rng.normal(size=6), rng.normal(size=6)
+        got = kernels.world_pose_and_motion(R, p, T_base_ee.homogeneous, vel, acc)
+        want = kernels.world_pose_and_motion_numpy(R, p, T_base_ee.homogeneous, vel, acc)
+        for a, b in zip(got, want, strict=True):
+            np.testing.assert_allclose(a, b, rtol=0, atol=1e-14)
+        T = pin.SE3(R, p) * T_base_ee
+        np.testing.assert_allclose(got[0], T.rotation, atol=1e-14)
+        np.testing.assert_allclose(got[1], T.translation, atol=1e-14)
+        np.testing.assert_allclose(got[3][:3], R @ vel[:3], atol=1e-14)
+        np.testing.assert_allclose(got[3][9:], R @ acc[3:], atol=1e-14)
