@@ -41,6 +41,7 @@ from __future__ import annotations
 import logging
 import weakref
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 import pinocchio as pin
@@ -89,6 +90,21 @@ class PDGains:
 
     def __post_init__(self) -> None:
         check_nonnegative_fields(self, "PD gain")
+
+    @cached_property
+    def stiffness(self) -> np.ndarray:
+        """(K_p, K_p, K_p, K_o, K_o, K_o), read-only (built once: the gains are frozen)."""
+        return _read_only(np.array((self.kp, self.kp, self.kp, self.ko, self.ko, self.ko)))
+
+    @cached_property
+    def damping(self) -> np.ndarray:
+        """(K_v, K_v, K_v, K_w, K_w, K_w), read-only."""
+        return _read_only(np.array((self.kv, self.kv, self.kv, self.kw, self.kw, self.kw)))
+
+
+def _read_only(x: np.ndarray) -> np.ndarray:
+    x.setflags(write=False)
+    return x
 
 
 def base_state_of(base: BaseMeasurement) -> tuple[BaseState, bool]:
@@ -326,11 +342,9 @@ def desired_acceleration(terms: TorqueTerms, reference: Reference, gains: PDGain
     rot_d = reference.rotations[0]
     error = np.concatenate((reference.positions[0] - T.translation, pin.log3(rot_d @ T.rotation.T)))
     acc_d = getattr(reference, "acceleration_world", None)
-    kp, ko, kv, kw = gains.kp, gains.ko, gains.kv, gains.kw
-    stiffness = np.array((kp, kp, kp, ko, ko, ko))
-    damping = np.array((kv, kv, kv, kw, kw, kw))
+    stiffness = gains.stiffness
     a_des = stiffness * error if acc_d is None else acc_d + stiffness * error
-    a_des += damping * (reference.twist_world - terms.ee_twist_world)
+    a_des += gains.damping * (reference.twist_world - terms.ee_twist_world)
     return a_des
 
 
