@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from swell.control._wln_kernel import wln_qdd, wln_qdd_numpy
+from swell.control._wln_kernel import wln_qdd, wln_qdd_numpy, wln_tick, wln_tick_numpy
 from swell.control.acceleration import torque_terms
 from swell.robots import load
 from swell.robots.dynamics import BaseState
@@ -58,3 +58,22 @@ def test_kernel_on_sawyer_terms():
     task = rng.normal(size=6)
     args = (terms.jacobian, terms.mass_inv, task, terms.bias, dq, 0.5, 1e-3, 0.1)
     np.testing.assert_allclose(wln_qdd(*args)[0], wln_qdd_numpy(*args)[0], rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_tick_agrees_with_numpy(seed):
+    """The whole tick after the PD law, clipping included (a low effort limit on one seed)."""
+    jac, mass_inv, _, bias, dq = _problem(seed)
+    rng = np.random.default_rng(100 + seed)
+    accel, drift, gravity = rng.normal(size=6), rng.normal(size=6), rng.normal(size=7)
+    R = np.linalg.qr(rng.normal(size=(3, 3)))[0]
+    mass = np.linalg.inv(mass_inv)
+    limit = np.full(7, 0.5 if seed == 0 else 1e3)
+    args = (accel, R, drift, jac, mass_inv, mass, bias, gravity, dq, 0.5, 1e-3, 0.1, 0.01, limit)
+    got, want = wln_tick(*args), wln_tick_numpy(*args)
+    for a, b in zip(got[:4], want[:4], strict=True):
+        np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12)
+    np.testing.assert_array_equal(got[4], want[4])
+    assert got[5] == want[5]
+    if seed == 0:
+        assert got[4].any()  # the clipping flag is exercised

@@ -11,6 +11,10 @@ fifteen numpy and LAPACK calls:
 3. n0 = M^-1 (tau_c + tau_b) + gamma qd and qdd = J_W^+ (u + J n0) - n0, u = xdd - Jdot qd:
    Eq. 5.12, qdd = J_W^+ u - N_W n0 with N_W = I - J_W^+ J (``wln.wln_acceleration``).
 
+``wln_tick`` is WLN's whole arithmetic after the PD law, in one call: u = R^T a_des - R^T a_drift
+(``TorqueTerms.task_error``), ``wln_qdd``, then the computed torque and its checks
+(``_torque_kernels.command_terms``, Eq. 5.8); ``wln_tick_numpy`` is its numpy form.
+
 ``wln_qdd_numpy`` is the same in numpy and LAPACK (the pieces the general code is made of); the
 tests check that the two agree to 1e-12 (the kernel's own Cholesky loop and triangular solves
 round differently from LAPACK's in the last bits).
@@ -21,6 +25,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from swell.control._torque_kernels import command_numpy, command_terms
 from swell.control.redundancy import Damping, WeightedPseudoinverse
 from swell.robots.model import manipulability
 
@@ -116,3 +121,41 @@ def wln_qdd_numpy(
     res = WeightedPseudoinverse(jac, mass_inv, lam2)
     n0 = mass_inv @ torque + gamma * dq
     return res.pinv(task + res.jac @ n0) - n0, lam2
+
+
+_NO_EXTERNAL = np.empty(0)
+
+
+@njit(cache=True, nogil=True)
+def wln_tick(
+    accel_world, R, drift_base, jac, mass_inv, mass, bias, gravity, dq, gamma, threshold,
+    max_damping, dt, effort_limit,
+):  # fmt: skip
+    """(qdd, lambda^2, tau, dq + dt qdd, over-limit mask, flags) of one WLN tick from the PD
+    law's world acceleration a_des (module docstring; ``flags`` as ``command_terms``)."""
+    task = np.empty(6)
+    for k in range(2):
+        for j in range(3):
+            task[3 * k + j] = (
+                accel_world[3 * k] * R[0, j]
+                + accel_world[3 * k + 1] * R[1, j]
+                + accel_world[3 * k + 2] * R[2, j]
+            ) - drift_base[3 * k + j]
+    ddq, lam2 = wln_qdd(jac, mass_inv, task, bias, dq, gamma, threshold, max_damping)
+    tau, predicted, over, flags = command_terms(
+        mass, ddq, bias, gravity, _NO_EXTERNAL, dq, dt, effort_limit
+    )
+    return ddq, lam2, tau, predicted, over, flags
+
+
+def wln_tick_numpy(
+    accel_world, R, drift_base, jac, mass_inv, mass, bias, gravity, dq, gamma, threshold,
+    max_damping, dt, effort_limit,
+):  # fmt: skip
+    """``wln_tick`` in numpy."""
+    task = (accel_world.reshape(2, 3) @ R).reshape(6) - drift_base
+    ddq, lam2 = wln_qdd_numpy(jac, mass_inv, task, bias, dq, gamma, threshold, max_damping)
+    tau, predicted, over, flags = command_numpy(
+        mass, ddq, bias, gravity, _NO_EXTERNAL, dq, dt, effort_limit
+    )
+    return ddq, lam2, tau, predicted, over, flags

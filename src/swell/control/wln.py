@@ -314,7 +314,7 @@ class TorqueController:
         clipped to the effort limits (and reported). A non-finite qdd raises
         ``FloatingPointError``; a torque or predicted velocity non-finite anyway gives the safe
         command (module docstring)."""
-        tau, joint_velocity, over, flags = _torque_kernels.command_terms(
+        result = _torque_kernels.command_terms(
             terms.mass,
             ddq,
             terms.bias,
@@ -324,6 +324,20 @@ class TorqueController:
             self.dt,
             self.effort_limit,
         )
+        return self._finish(checked, ddq, notes, lam2, *result)
+
+    def _finish(
+        self,
+        checked: InputCheck,
+        ddq: np.ndarray,
+        notes: list[str],
+        lam2: float,
+        tau: np.ndarray,
+        joint_velocity: np.ndarray,
+        over: np.ndarray,
+        flags: int,
+    ) -> Command:
+        """``_command`` after its kernel (``_torque_kernels.command_terms``' results)."""
         if flags & _torque_kernels.QDD_NONFINITE:
             raise FloatingPointError(
                 f"{type(self).__name__} produced a non-finite joint acceleration {ddq}"
@@ -374,21 +388,30 @@ class WLN(TorqueController):
         if checked.fault is not None:
             return self._safe(checked, checked.fault)
         terms, notes = self._terms(checked)
-        task = terms.task_error(desired_acceleration(terms, checked.reference, self.gains))
+        accel_world = desired_acceleration(terms, checked.reference, self.gains)
         gamma = self.effective_gamma(terms)
         damping = self.damping
-        if type(damping) is Damping:  # the damping, J_W^+ and Eq. 5.12 in one compiled call
-            ddq, lam2 = _wln_kernel.wln_qdd(
+        if type(damping) is Damping and terms.drift_base is not None:
+            # the task, the damping, J_W^+, Eq. 5.12 and the torque in one compiled call
+            ddq, lam2, *result = _wln_kernel.wln_tick(
+                accel_world,
+                terms.R_world_base,
+                terms.drift_base,
                 terms.jacobian,
                 terms.mass_inv,
-                task,
+                terms.mass,
                 terms.bias,
+                terms.gravity,
                 terms.dq,
                 gamma,
                 damping.threshold,
                 damping.max_damping,
+                self.dt,
+                self.effort_limit,
             )
-        else:  # a Damping subclass: its own lambda^2
-            res, lam2 = self._resolution(terms.jacobian, terms.mass_inv)
-            ddq = wln_acceleration(res, task, terms.mass_inv, terms.bias, terms.dq, gamma)
+            return self._finish(checked, ddq, notes, lam2, *result)
+        # a Damping subclass (its own lambda^2)
+        task = terms.task_error(accel_world)
+        res, lam2 = self._resolution(terms.jacobian, terms.mass_inv)
+        ddq = wln_acceleration(res, task, terms.mass_inv, terms.bias, terms.dq, gamma)
         return self._command(checked, terms, ddq, notes, lam2)
