@@ -72,12 +72,11 @@ def _cholesky_solve(factor: np.ndarray, rhs: np.ndarray) -> np.ndarray:
 
 
 @njit(cache=True, nogil=True)
-def wln_qdd(jac, mass_inv, task, torque, dq, gamma, threshold, max_damping):
-    """(qdd, lambda^2) of Eq. 5.12 (module docstring): ``jac`` J (m x n), ``mass_inv`` M^-1,
-    ``task`` xdd - Jdot qd, ``torque`` tau_c + tau_b, ``dq`` qd, ``gamma`` the damping of this
-    tick, ``threshold`` and ``max_damping`` w_0 and lambda_max (``Damping``; w_0 = 0: none)."""
+def resolution(jac, weight_inv, threshold, max_damping, factor):
+    """(A J^T, G, lambda^2, G positive definite) with A = ``weight_inv``: the damping of steps
+    1-2 of the module docstring, G's Cholesky factor into ``factor`` (m x m) when it is
+    positive definite (``WeightedPseudoinverse``)."""
     m = jac.shape[0]
-    factor = np.zeros((m, m))
     lam2 = 0.0
     if threshold != 0.0:
         gram0 = jac @ jac.T
@@ -89,18 +88,47 @@ def wln_qdd(jac, mass_inv, task, torque, dq, gamma, threshold, max_damping):
             w = np.sqrt(max(np.linalg.det(gram0), 0.0))
         if w < threshold:
             lam2 = max_damping**2 * (1.0 - (w / threshold) ** 2)
-    aj = mass_inv @ jac.T
+    aj = weight_inv @ jac.T
     gram = jac @ aj
     if lam2:
         for i in range(m):
             gram[i, i] += lam2
+    return aj, gram, lam2, _cholesky(gram, factor)
+
+
+@njit(cache=True, nogil=True)
+def solve(factor, gram, definite, rhs):
+    """G^-1 rhs: from the Cholesky factor, or by LU when G is not positive definite."""
+    if definite:
+        return _cholesky_solve(factor, rhs)
+    return np.linalg.solve(gram, rhs)
+
+
+@njit(cache=True, nogil=True)
+def wln_qdd(jac, mass_inv, task, torque, dq, gamma, threshold, max_damping):
+    """(qdd, lambda^2) of Eq. 5.12 (module docstring): ``jac`` J (m x n), ``mass_inv`` M^-1,
+    ``task`` xdd - Jdot qd, ``torque`` tau_c + tau_b, ``dq`` qd, ``gamma`` the damping of this
+    tick, ``threshold`` and ``max_damping`` w_0 and lambda_max (``Damping``; w_0 = 0: none)."""
+    m = jac.shape[0]
+    factor = np.zeros((m, m))
+    aj, gram, lam2, definite = resolution(jac, mass_inv, threshold, max_damping, factor)
     n0 = mass_inv @ torque + gamma * dq
-    u = task + jac @ n0
-    if _cholesky(gram, factor):
-        y = _cholesky_solve(factor, u)
-    else:
-        y = np.linalg.solve(gram, u)
+    y = solve(factor, gram, definite, task + jac @ n0)
     return aj @ y - n0, lam2
+
+
+@njit(cache=True, nogil=True)
+def task_from_world(accel_world, R, drift_base):
+    """u = blockdiag(R, R)^T a_des - R^T a_drift (``TorqueTerms.task_error``)."""
+    task = np.empty(6)
+    for k in range(2):
+        for j in range(3):
+            task[3 * k + j] = (
+                accel_world[3 * k] * R[0, j]
+                + accel_world[3 * k + 1] * R[1, j]
+                + accel_world[3 * k + 2] * R[2, j]
+            ) - drift_base[3 * k + j]
+    return task
 
 
 def wln_qdd_numpy(
@@ -133,14 +161,7 @@ def wln_tick(
 ):  # fmt: skip
     """(qdd, lambda^2, tau, dq + dt qdd, over-limit mask, flags) of one WLN tick from the PD
     law's world acceleration a_des (module docstring; ``flags`` as ``command_terms``)."""
-    task = np.empty(6)
-    for k in range(2):
-        for j in range(3):
-            task[3 * k + j] = (
-                accel_world[3 * k] * R[0, j]
-                + accel_world[3 * k + 1] * R[1, j]
-                + accel_world[3 * k + 2] * R[2, j]
-            ) - drift_base[3 * k + j]
+    task = task_from_world(accel_world, R, drift_base)
     ddq, lam2 = wln_qdd(jac, mass_inv, task, bias, dq, gamma, threshold, max_damping)
     tau, predicted, over, flags = command_terms(
         mass, ddq, bias, gravity, _NO_EXTERNAL, dq, dt, effort_limit

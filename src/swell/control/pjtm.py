@@ -71,6 +71,7 @@ import logging
 import numpy as np
 import pinocchio as pin
 
+from swell.control import _pjtm_kernel
 from swell.control.acceleration import PDGains, TorqueTerms, desired_acceleration
 from swell.control.base import (
     ArmState,
@@ -293,14 +294,42 @@ class PJTM(TorqueController):
         delta_g, terms, notes = self._predicted_terms(checked, forecast_values)
         dq = terms.dq
         q = checked.q
-        task = terms.task_error(desired_acceleration(terms, checked.reference, self.gains))
-        res, lam2 = self._resolution(terms.jacobian, terms.mass_inv)
+        accel_world = desired_acceleration(terms, checked.reference, self.gains)
         delta_tau_g = self._gravity_torque(q, delta_g)
         gamma = self.effective_gamma(terms)
+        mass_dot = mass_matrix_derivative(self.robot, q, dq)
+        damping = self.damping
+        if type(damping) is Damping and terms.drift_base is not None:
+            # Eqs. 5.14-5.16 and the torque in one compiled call (``_pjtm_kernel``)
+            first = self._dq_r is None
+            ddq, lam2, self._dq_r, *result = _pjtm_kernel.pjtm_tick(
+                accel_world,
+                terms.R_world_base,
+                terms.drift_base,
+                terms.jacobian,
+                terms.jacobian_dot,
+                terms.mass_inv,
+                terms.mass,
+                mass_dot,
+                terms.bias,
+                terms.gravity,
+                delta_tau_g,
+                dq,
+                dq if first else self._dq_r,
+                first,
+                gamma,
+                damping.threshold,
+                damping.max_damping,
+                self.dt,
+                self.effort_limit,
+            )
+            return self._finish(checked, ddq, notes, lam2, *result)
+        # a Damping subclass (its own lambda^2): the numpy pieces
+        task = terms.task_error(accel_world)
+        res, lam2 = self._resolution(terms.jacobian, terms.mass_inv)
         ddq_r = terms.mass_inv @ (delta_tau_g - terms.bias) - gamma * dq  # Eq. 5.15
         null_dq = res.null(dq)
         dq_r = null_dq if self._dq_r is None else self._dq_r
-        mass_dot = mass_matrix_derivative(self.robot, q, dq)
         ddq = resolve_acceleration(  # Eq. 5.14
             res, task, terms.jacobian_dot, terms.mass_inv, dq, dq_r, ddq_r, mass_dot=mass_dot
         )
