@@ -46,7 +46,7 @@ from functools import cached_property
 import numpy as np
 import pinocchio as pin
 
-from swell.control import _terms_kernels
+from swell.control import _pd_kernel, _terms_kernels
 from swell.control.base import BaseMeasurement, Reference
 from swell.errors import RobotModelError
 from swell.gravity import STANDARD_GRAVITY
@@ -58,6 +58,7 @@ logger = logging.getLogger(__name__)
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 _ZERO3 = np.zeros(3)
+_NO_ACC = np.empty(0)  # a reference without an acceleration (``_pd_kernel``)
 
 
 @dataclass
@@ -337,15 +338,25 @@ def mass_inverse(mass: np.ndarray, virtual: np.ndarray | None = None) -> np.ndar
 
 
 def desired_acceleration(terms: TorqueTerms, reference: Reference, gains: PDGains) -> np.ndarray:
-    """a_des of Eq. 5.20 (world frame, 6,): ``pd_acceleration`` without the task acceleration."""
-    T = terms.T_world_ee
-    rot_d = reference.rotations[0]
-    error = np.concatenate((reference.positions[0] - T.translation, pin.log3(rot_d @ T.rotation.T)))
+    """a_des of Eq. 5.20 (world frame, 6,): ``pd_acceleration`` without the task acceleration.
+
+    Computed by the compiled ``_pd_kernel.pd_acceleration``; an orientation error beyond 120
+    degrees (where ``pin.log3`` takes the axis from the diagonal) by its numpy form."""
     acc_d = getattr(reference, "acceleration_world", None)
-    stiffness = gains.stiffness
-    a_des = stiffness * error if acc_d is None else acc_d + stiffness * error
-    a_des += gains.damping * (reference.twist_world - terms.ee_twist_world)
-    return a_des
+    args = (
+        terms.T_world_ee.homogeneous,
+        reference.positions[0],
+        reference.rotations[0],
+        reference.twist_world,
+        _NO_ACC if acc_d is None else acc_d,
+        terms.ee_twist_world,
+        gains.stiffness,
+        gains.damping,
+    )
+    a_des = np.empty(6)
+    if _pd_kernel.pd_acceleration(*args, a_des):
+        return a_des
+    return _pd_kernel.pd_acceleration_numpy(*args)
 
 
 def pd_acceleration(
