@@ -321,8 +321,13 @@ def test_a_non_finite_torque_gives_the_safe_command_and_nan_acceleration_still_r
     assert np.isfinite(cmd.joint_torque).all() and np.isfinite(cmd.joint_velocity).all()
     d = wln.diagnostics
     assert (d.invalid_inputs, d.safe_commands) == (0, 1)
-    monkeypatch.setattr(wln_module, "_compute_terms", real)
-    monkeypatch.setattr(wln_module, "wln_acceleration", lambda *a: np.full(ROBOT.nv, np.nan))
+
+    def nan_bias(*args):  # tau_c + tau_b NaN: qdd (Eq. 5.12) comes out NaN
+        terms = real(*args)
+        terms.bias[:] = np.nan
+        return terms
+
+    monkeypatch.setattr(wln_module, "_compute_terms", nan_bias)
     with pytest.raises(FloatingPointError):
         wln.step(*inputs)
 
