@@ -26,7 +26,8 @@ Per tick (module docstring of ``swell.control.peec`` for the math):
    (``_peec_kernels.scale_into_box``).
 
 Per tick the Python objects allocated are the command and its arrays (which the caller
-keeps), the Jacobian Pinocchio returns and J^+ (and the QP's solution). The tests
+keeps), the Jacobian Pinocchio returns and, on a QP tick, the QP's solution and J^+ x (J^+
+itself stays in compiled code and ``qp_A``). The tests
 check the fast path against the general one (``tests/test_control_peec_fast.py``) and
 against the steps recorded before it existed
 (``tests/test_speed_equivalence.py``).

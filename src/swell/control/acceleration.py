@@ -248,7 +248,9 @@ def _compute_terms(
     the end-effector's pose, twist and drift in the base frame, rotated to the world once. tau_g
     for R^T g is the fixed-base generalized gravity (the same numbers as the difference of two
     free-flyer RNEAs, gravity entering linearly). M^-1 comes from Pinocchio's Cholesky factor
-    of the CRBA's M (an arm without virtual joints).
+    of the CRBA's M (an arm without virtual joints). The arithmetic around the calls runs in
+    the compiled ``_terms_kernels`` (their numpy forms beside them); the free-flyer model is the
+    workspace's private copy with gravity off.
     """
     ff_model, ff_data, fid = ws.ff_model, ws.ff_data, ws.fid
     q_ff, v_ff, a_ff, gravity_base = ws.q_ff, ws.v_ff, ws.a_ff, ws.gravity_base
