@@ -12,12 +12,12 @@ state.
 
 Per tick (module docstring of ``swell.control.peec`` for the math):
 
-1. the kinematic floor's calls: ``computeJointJacobians`` (forward kinematics and the joint
-   Jacobians in one pass), ``updateFramePlacement`` of the end-effector alone (read through a
-   live reference to ``data.oMf[ee]``) and its LOCAL_WORLD_ALIGNED ``getFrameJacobian``
-   (``computeFrameJacobian`` does all of it in one call and is about 0.3 us faster, but its
-   Jacobian differs from the general path's in the last bit, which a closed loop grows into
-   the 1e-9 relative change that ``tests/test_fingerprint.py`` notices);
+1. one Pinocchio call, ``computeFrameJacobian`` (LOCAL_WORLD_ALIGNED): forward kinematics
+   along the end-effector's chain, its placement (read through a live reference to
+   ``data.oMf[ee]``) and its frame Jacobian, as ``PEEC._step_general`` calls it (the two paths
+   stay bit-identical). It is about 40% cheaper than ``computeJointJacobians`` +
+   ``updateFramePlacement`` + ``getFrameJacobian``; its Jacobian differs from theirs in the
+   last bit (below 1e-15), well inside the 1e-12 of ``tests/test_speed_equivalence.py``;
 2. ``_peec_kernels.peec_tick``: every value check, the errors over the horizon, the first
    action, the manipulability, J^+ and the joint speed box, into preallocated buffers;
 3. if qd = J^+ x* leaves the box and PEEC is constrained: the reduced QP, solved by
@@ -26,7 +26,8 @@ Per tick (module docstring of ``swell.control.peec`` for the math):
    (``_peec_kernels.scale_into_box``).
 
 Per tick the Python objects allocated are the command and its arrays (which the caller
-keeps), the Jacobian Pinocchio returns and J^+ (and the QP's solution). The tests
+keeps), the Jacobian Pinocchio returns and, on a QP tick, the QP's solution and J^+ x (J^+
+itself stays in compiled code and ``qp_A``). The tests
 check the fast path against the general one (``tests/test_control_peec_fast.py``) and
 against the steps recorded before it existed
 (``tests/test_speed_equivalence.py``).
@@ -54,6 +55,13 @@ logger = logging.getLogger("swell.control.peec")
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 _QP_ERRORS = (ValueError, RuntimeError, ArithmeticError, np.linalg.LinAlgError)
 _NONE = np.empty(0)  # a missing twist or acceleration (writable: the kernel's signature)
+_frame_jacobian = pin.computeFrameJacobian
+_peec_tick = _peec_kernels.peec_tick
+_TICK_DONE, _TICK_QP = _peec_kernels.TICK_DONE, _peec_kernels.TICK_QP
+_ROW_TARGET, _ROW_DQ = _peec_kernels.ROW_TARGET, _peec_kernels.ROW_DQ
+_ROW_LO, _ROW_HI = _peec_kernels.ROW_LO, _peec_kernels.ROW_HI
+_ROW_SCALE, _ROW_QP_F = _peec_kernels.ROW_SCALE, _peec_kernels.ROW_QP_F
+_SATURATED = 1.0 - 1e-6  # a scale below it marks the command saturated (as the general path)
 NO_BOUND = -1e30
 """The lower bound daqp takes as none (what qpsolvers passes for one-sided constraints)."""
 
@@ -128,7 +136,8 @@ class PeecFastPath:
         peec = self.peec
         resolver, robot = peec.resolver, peec.robot
         if (
-            not self.enabled
+            forecast is None
+            or not self.enabled
             or resolver.weighting is not None
             or resolver.null_space_task is not None
             or peec.solver != "daqp"
@@ -136,13 +145,12 @@ class PeecFastPath:
                 peec.variance_weighting is not None
                 and getattr(forecast, "variance", None) is not None
             )
-            or forecast is None
         ):
             return None
-        if self._data is not robot.data:
+        data = robot.data
+        if self._data is not data:
             self._refresh()
         q, dq = arm.q, arm.dq
-        T = base.T_world_base
         positions, rotations = reference.positions, reference.rotations
         fc_pos, fc_rot = forecast.positions, forecast.rotations
         if not (
@@ -153,17 +161,14 @@ class PeecFastPath:
         twist = base.twist_world
         acc = getattr(base, "acceleration_world", None)
         ref_acc = getattr(reference, "acceleration_world", None)
+        gains = peec.gains
         try:
-            model, data, fid = robot.model, robot.data, robot.ee_frame_id
-            pin.computeJointJacobians(model, data, q)
-            pin.updateFramePlacement(model, data, fid)
-            jac = pin.getFrameJacobian(model, data, fid, _LWA)
-            code, pinv = _peec_kernels.peec_tick(
+            jac = _frame_jacobian(robot.model, data, q, robot.ee_frame_id, _LWA)
+            code = _peec_tick(
                 q,
                 dq,
                 self.q_bounds,
-                T.translation,
-                T.rotation,
+                base.T_world_base.homogeneous,
                 _NONE if twist is None else twist,
                 _NONE if acc is None else acc,
                 positions,
@@ -174,9 +179,9 @@ class PeecFastPath:
                 fc_rot,
                 self._T_ee.homogeneous,
                 jac,
-                peec.gains.K,
-                peec.gains.k0,
-                peec.gains.S,
+                gains.K,
+                gains.k0,
+                gains.S,
                 self.limits,
                 self.params,
                 self.work,
@@ -187,50 +192,50 @@ class PeecFastPath:
             )
         except (TypeError, AttributeError, ValueError, TypingError):
             return None  # another type or shape: the general path converts or raises
-        if code == _peec_kernels.TICK_GENERAL:
-            return None
-        work, n = self.work, self.n
-        target = work[_peec_kernels.ROW_TARGET, :6].copy()
-        if code == _peec_kernels.TICK_DONE:
-            scale = float(work[_peec_kernels.ROW_SCALE, 0])
-            saturated = scale < 1.0 - 1e-6
+        if code == _TICK_DONE:
+            work = self.work
+            scale = float(work[_ROW_SCALE, 0])
+            saturated = scale < _SATURATED
+            # positional: Command(joint_velocity, joint_torque, joint_acceleration,
+            # ee_twist_base, saturated, scale, fallback, status)
             return Command(
-                joint_velocity=work[_peec_kernels.ROW_DQ, :n].copy(),
-                ee_twist_base=target,
-                saturated=saturated,
-                scale=scale,
-                status="scaled" if saturated else "ok",
+                work[_ROW_DQ, : self.n].copy(),
+                None,
+                None,
+                work[_ROW_TARGET, :6].copy(),
+                saturated,
+                scale,
+                False,
+                "scaled" if saturated else "ok",
             )
-        return self._constrained(target, pinv)
+        if code == _TICK_QP:
+            return self._constrained()
+        return None
 
-    def _constrained(self, target: np.ndarray, pinv: np.ndarray) -> Command:
-        """The reduced QP of this tick (set up by the kernel), then qd = J^+ x scaled into the
-        box, as ``PEEC._step_general`` does."""
+    def _constrained(self) -> Command:
+        """The reduced QP of this tick (set up by the kernel, J^+ in ``qp_A[:n]``), then
+        qd = J^+ x scaled into the box, as ``PEEC._step_general`` does."""
         peec, work, n = self.peec, self.work, self.n
         peec.diagnostics.qp_solves += 1
         solution = solve_daqp(
             peec._P,
-            work[_peec_kernels.ROW_QP_F, :6],
+            work[_ROW_QP_F, :6],
             self.qp_A,
             self.qp_b,
             self.qp_lower,
             self.qp_sense,
         )
         if solution is None or not is_finite(solution):
-            return self._qp_failed(target)
-        joint_velocity = pinv @ solution
-        lo, hi = work[_peec_kernels.ROW_LO, :n], work[_peec_kernels.ROW_HI, :n]
-        scale = _peec_kernels.scale_into_box(joint_velocity, lo, hi)
+            return self._qp_failed(work[_ROW_TARGET, :6].copy())
+        joint_velocity = self.qp_A[:n] @ solution  # J^+ x, as the general path's pinv @ x
+        scale = _peec_kernels.scale_into_box(joint_velocity, work[_ROW_LO, :n], work[_ROW_HI, :n])
         if not is_finite(joint_velocity):
             return peec._safe("non-finite result", invalid_input=False)
-        saturated = scale < 1.0 - 1e-6
+        saturated = scale < _SATURATED
         return Command(
-            joint_velocity=joint_velocity,
-            ee_twist_base=solution,
-            saturated=saturated,
-            scale=scale,
-            status="scaled" if saturated else "ok",
-        )
+            joint_velocity, None, None, solution, saturated, scale, False,
+            "scaled" if saturated else "ok",
+        )  # fmt: skip
 
     def _qp_failed(self, target: np.ndarray) -> Command:
         """The documented fallback when the QP fails: the unconstrained qd scaled into the box,

@@ -41,10 +41,12 @@ from __future__ import annotations
 import logging
 import weakref
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 import pinocchio as pin
 
+from swell.control import _pd_kernel, _terms_kernels
 from swell.control.base import BaseMeasurement, Reference
 from swell.errors import RobotModelError
 from swell.gravity import STANDARD_GRAVITY
@@ -56,6 +58,7 @@ logger = logging.getLogger(__name__)
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 _ZERO3 = np.zeros(3)
+_NO_ACC = np.empty(0)  # a reference without an acceleration (``_pd_kernel``)
 
 
 @dataclass
@@ -88,6 +91,21 @@ class PDGains:
 
     def __post_init__(self) -> None:
         check_nonnegative_fields(self, "PD gain")
+
+    @cached_property
+    def stiffness(self) -> np.ndarray:
+        """(K_p, K_p, K_p, K_o, K_o, K_o), read-only (built once: the gains are frozen)."""
+        return _read_only(np.array((self.kp, self.kp, self.kp, self.ko, self.ko, self.ko)))
+
+    @cached_property
+    def damping(self) -> np.ndarray:
+        """(K_v, K_v, K_v, K_w, K_w, K_w), read-only."""
+        return _read_only(np.array((self.kv, self.kv, self.kv, self.kw, self.kw, self.kw)))
+
+
+def _read_only(x: np.ndarray) -> np.ndarray:
+    x.setflags(write=False)
+    return x
 
 
 def base_state_of(base: BaseMeasurement) -> tuple[BaseState, bool]:
@@ -181,8 +199,15 @@ class _Workspace:
     """Per-robot buffers and indices of the per-tick terms (built once, reused every tick)."""
 
     def __init__(self, robot: Robot) -> None:
-        self.ff_model, self.ff_data = robot.free_flyer()
+        # a private copy of the free-flyer model, gravity off for good (the RNEA of
+        # _compute_terms wants tau_c + tau_b alone), with its own data: the plant's calls on the
+        # robot's shared free-flyer model neither see nor change it
+        ff_model, _ = robot.free_flyer()
+        self.ff_model = ff_model.copy()
+        self.ff_model.gravity.linear = np.zeros(3)
+        self.ff_data = self.ff_model.createData()
         self.fid = _ee_frame_in_free_flyer(robot)
+        self.gravity_base = np.zeros(3)
         nv = robot.nv
         # base at the origin with identity orientation: see _compute_terms
         self.q_ff = np.zeros(7 + robot.nq)
@@ -223,27 +248,24 @@ def _compute_terms(
     the end-effector's pose, twist and drift in the base frame, rotated to the world once. tau_g
     for R^T g is the fixed-base generalized gravity (the same numbers as the difference of two
     free-flyer RNEAs, gravity entering linearly). M^-1 comes from Pinocchio's Cholesky factor
-    of the CRBA's M (an arm without virtual joints).
+    of the CRBA's M (an arm without virtual joints). The arithmetic around the calls runs in
+    the compiled ``_terms_kernels`` (their numpy forms beside them); the free-flyer model is the
+    workspace's private copy with gravity off.
     """
     ff_model, ff_data, fid = ws.ff_model, ws.ff_data, ws.fid
-    # free-flyer velocity/acceleration in the base frame (BaseState.free_flyer_velocity)
-    rows = np.concatenate((twist_world, acceleration_world)).reshape(4, 3) @ R
-    rows[2] -= pin.skew(rows[1]) @ rows[0]
-    q_ff, v_ff, a_ff = ws.q_ff, ws.v_ff, ws.a_ff
-    q_ff[7:] = q
-    v_ff[:6] = rows[:2].reshape(6)
-    v_ff[6:] = dq
-    a_ff[:6] = rows[2:].reshape(6)
-
-    ff_model.gravity.linear = _ZERO3
-    bias = pin.rnea(ff_model, ff_data, q_ff, v_ff, a_ff)[6:].copy()
-    ff_model.gravity.linear = gravity_world
+    q_ff, v_ff, a_ff, gravity_base = ws.q_ff, ws.v_ff, ws.a_ff, ws.gravity_base
+    # the base's twist and acceleration in free-flyer form (BaseState.free_flyer_velocity), R^T g
+    _terms_kernels.free_flyer_inputs(
+        twist_world, acceleration_world, R, gravity_world, q, dq, q_ff, v_ff, a_ff, gravity_base
+    )
+    bias = pin.rnea(ff_model, ff_data, q_ff, v_ff, a_ff)[6:].copy()  # gravity off (_Workspace)
     pin.forwardKinematics(ff_model, ff_data, q_ff, v_ff, a_ff)
     pin.updateFramePlacement(ff_model, ff_data, fid)
-    acc = pin.getFrameClassicalAcceleration(ff_model, ff_data, fid, _LWA)
-    vel = pin.getFrameVelocity(ff_model, ff_data, fid, _LWA)
-    motion_base = np.concatenate((vel.linear, vel.angular, acc.linear, acc.angular))
-    motion_world = (motion_base.reshape(4, 3) @ R.T).reshape(12)
+    acc = pin.getFrameClassicalAcceleration(ff_model, ff_data, fid, _LWA).vector
+    vel = pin.getFrameVelocity(ff_model, ff_data, fid, _LWA).vector
+    R_ee, p_ee, motion_base, motion_world = _terms_kernels.world_pose_and_motion(
+        R, p_world_base, ff_data.oMf[fid].homogeneous, vel, acc
+    )
 
     model, data = robot.model, robot.data
     pin.computeJointJacobiansTimeVariation(model, data, q, dq)
@@ -256,10 +278,10 @@ def _compute_terms(
     else:
         pin.cholesky.decompose(model, data)
         mass_inv = pin.cholesky.computeMinv(model, data).copy()
-    model.gravity.linear = gravity_world @ R  # R^T g: gravity in the base frame
+    model.gravity.linear = gravity_base  # R^T g: gravity in the base frame
     gravity = pin.computeGeneralizedGravity(model, data, q).copy()
     return TorqueTerms(
-        T_world_ee=pin.SE3(R, p_world_base) * ff_data.oMf[fid],
+        T_world_ee=pin.SE3(R_ee, p_ee),
         ee_twist_world=motion_world[:6],
         drift_world=motion_world[6:],
         R_world_base=R,
@@ -318,17 +340,25 @@ def mass_inverse(mass: np.ndarray, virtual: np.ndarray | None = None) -> np.ndar
 
 
 def desired_acceleration(terms: TorqueTerms, reference: Reference, gains: PDGains) -> np.ndarray:
-    """a_des of Eq. 5.20 (world frame, 6,): ``pd_acceleration`` without the task acceleration."""
-    T = terms.T_world_ee
-    rot_d = reference.rotations[0]
-    error = np.concatenate((reference.positions[0] - T.translation, pin.log3(rot_d @ T.rotation.T)))
+    """a_des of Eq. 5.20 (world frame, 6,): ``pd_acceleration`` without the task acceleration.
+
+    Computed by the compiled ``_pd_kernel.pd_acceleration``; an orientation error beyond 120
+    degrees (where ``pin.log3`` takes the axis from the diagonal) by its numpy form."""
     acc_d = getattr(reference, "acceleration_world", None)
-    kp, ko, kv, kw = gains.kp, gains.ko, gains.kv, gains.kw
-    stiffness = np.array((kp, kp, kp, ko, ko, ko))
-    damping = np.array((kv, kv, kv, kw, kw, kw))
-    a_des = stiffness * error if acc_d is None else acc_d + stiffness * error
-    a_des += damping * (reference.twist_world - terms.ee_twist_world)
-    return a_des
+    args = (
+        terms.T_world_ee.homogeneous,
+        reference.positions[0],
+        reference.rotations[0],
+        reference.twist_world,
+        _NO_ACC if acc_d is None else acc_d,
+        terms.ee_twist_world,
+        gains.stiffness,
+        gains.damping,
+    )
+    a_des = np.empty(6)
+    if _pd_kernel.pd_acceleration(*args, a_des):
+        return a_des
+    return _pd_kernel.pd_acceleration_numpy(*args)
 
 
 def pd_acceleration(
