@@ -43,6 +43,7 @@ import numpy as np
 from swell.control.acceleration import BaseMotionMeasurement
 from swell.estimate import ImuFusion
 from swell.estimate.guard import StreamGuard
+from swell.runtime.clock import Clock
 from swell.runtime.interfaces import BaseSample
 
 _EPS = 1e-9  # s
@@ -65,7 +66,7 @@ class EstimatedBaseSource:
         imu_guard: StreamGuard | None = None,
         fix_guard: StreamGuard | None = None,
         clock_offset: float = 0.0,
-        clock=None,
+        clock: Clock | None = None,
         latency: float = 0.0,
     ) -> None:
         self.fusion = fusion
