@@ -128,6 +128,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
+from swell.control import _ejtm_kernel
 from swell.control.acceleration import PDGains, TorqueTerms, desired_acceleration
 from swell.control.base import (
     ArmState,
@@ -335,6 +336,7 @@ class EJTM(PJTM):
         self.limit_direction = limit_direction
         self.limit_ramp = check_nonnegative(limit_ramp, "EJTM limit_ramp")
         self.torque_weight = torque_weighting(self.effort_limit)
+        self._has_virtual = bool(np.any(robot.virtual))
         self._dq_r_previous: np.ndarray | None = None
         self.last_limit_penalty = np.zeros(robot.nv)  # D_ii of the last tick (Eqs. 6.17-6.18)
 
@@ -411,8 +413,49 @@ class EJTM(PJTM):
         ext, _, grad = _wrench_terms(
             self.robot, q, self.wrench, self.torque_weight, terms.R_world_base
         )
+        damping = self.damping
+        if type(damping) is Damping and terms.drift_base is not None:
+            # Eqs. 6.3-6.4, 6.11, 6.15-6.18, 6.25 and the torque in one compiled call
+            robot = self.robot
+            first = self._dq_r_previous is None
+            ddq, lam2, dq_r, penalty, *result = _ejtm_kernel.ejtm_tick(
+                desired_acceleration(terms, checked.reference, self.gains),
+                terms.R_world_base,
+                terms.drift_base,
+                terms.jacobian,
+                terms.jacobian_dot,
+                terms.mass_inv,
+                terms.mass,
+                mass_matrix_derivative(robot, q, dq),
+                terms.bias,
+                terms.gravity,
+                self._gravity_torque(q, delta_g),
+                ext,
+                grad,
+                dq,
+                robot.joint_positions(q),
+                robot.lower,
+                robot.upper,
+                self._has_virtual,
+                self.joint_limits,
+                self.limit_direction == "planned",
+                self.limit_ramp,
+                self.alpha,
+                self.beta,
+                self.effective_gamma(terms),
+                self.anchor_weight,
+                dq if first else self._dq_r_previous,
+                first,
+                damping.threshold,
+                damping.max_damping,
+                self.dt,
+                self.effort_limit,
+            )
+            self.last_limit_penalty = penalty
+            self._dq_r_previous = dq_r
+            return self._finish(checked, ddq, notes, lam2, *result)
+        # a Damping subclass (its own lambda^2): the numpy pieces
         task = terms.task_error(desired_acceleration(terms, checked.reference, self.gains))
-
         a, a_dot, res, lam2 = self._weighted_resolution(terms, q, grad)
 
         dq_r = -self.alpha * (a @ grad)  # Eq. 6.11 (alpha >= 0, sign explicit)

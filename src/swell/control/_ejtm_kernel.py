@@ -1,0 +1,226 @@
+"""Compiled (numba) kernel for EJTM's arithmetic after Pinocchio and the PD law (Eqs. 6.3-6.4,
+6.11, 6.15-6.18, 6.23-6.25), with its numpy form.
+
+``ejtm_tick``, in one call (``EJTM.step``'s arithmetic once J, Jdot, M, M^-1, dM/dt, the biases,
+J^T R w and grad c are known; ``swell.control.ejtm`` derives each step):
+
+1. u = R^T a_des - R^T a_drift (``TorqueTerms.task_error``); A_0 = W_0^-1 with no joint-limit
+   penalty (M^-1, or I + M~^-1 with virtual joints, Eq. 6.24), lambda^2, A_0 J^T and
+   G_0 = J A_0 J^T + lambda^2 I (``_wln_kernel.resolution``);
+2. the direction that decides "toward a limit" (Eq. 6.18): with ``planned``,
+   J_0^+ (J qd) - alpha N_0 (A_0 grad c), else qd; the penalty D and its rate
+   (``joint_limits._limit_penalty_kernel``);
+3. A = W^-1 (Eqs. 6.17-6.18, 6.24: (M + D)^-1 by its Cholesky factor, or
+   diag(1 + D)^-1 + M~^-1) and dA/dt = -A (dM/dt + dD/dt) A (with virtual joints
+   -M~^-1 dM/dt M~^-1 - diag(dD/dt / (1 + D)^2)), ``joint_limits.weight_inverse(_rate)``;
+   G refactored only when D is not zero;
+4. qd_r = -alpha A grad c (Eq. 6.11), the anchor (1 - b) N_W qd + b qd_r(t - dt) (N_W qd at the
+   first tick), qdd_r = (qd_r - anchor) / dt + beta M^-1 (Delta tau_g - tau_c - tau_b - J^T R w)
+   - gamma qd (Eqs. 6.15-6.16, 6.25);
+5. qdd of Eq. 6.4 as ``redundancy.resolve_acceleration`` computes it with a general dA/dt:
+   y = G^-1 J (qd - qd_r), s = qdd_r + dA/dt J^T y + A Jdot^T y, qdd = s + A J^T G^-1 (u - J s);
+   and the computed torque with its checks (``_torque_kernels.command_terms``, Eq. 6.1).
+
+Why LAPACK here and not ``_wln_kernel``'s Cholesky loop: EJTM's backward difference divides
+N_W qd by dt and dA/dt multiplies A twice, so a last-bit difference in G^-1 or W^-1 reached
+1.2e-12 in qdd on the recorded ticks (``tests/test_speed_equivalence.py``, tolerance 1e-12). G and
+W are therefore factored and solved by the same LAPACK routines (dpotrf, dpotrs, called through
+``scipy.linalg.cython_lapack``), on the same triangle in the same storage, as
+``WeightedPseudoinverse`` and ``joint_limits.weight_inverse``: the kernel then agrees with the
+numpy form bit for bit on those ticks. (The ctypes pointers keep these functions out of numba's
+on-disk cache: they compile at the first EJTM step of a process.)
+
+``ejtm_tick_numpy`` is the same from the numpy pieces (``weight_inverse``, ``limit_penalty``,
+``WeightedPseudoinverse``, ``resolve_acceleration``, ``command_numpy``); the tests check that the
+two agree to 1e-12.
+"""
+
+from __future__ import annotations
+
+import ctypes
+
+import numpy as np
+from numba import njit
+from numba.extending import get_cython_function_address
+
+from swell.control._torque_kernels import command_numpy, command_terms
+from swell.control._wln_kernel import resolution, task_from_world
+from swell.control.joint_limits import (
+    CURVATURE_STEP,
+    _limit_penalty_kernel,
+    limit_penalty,
+    weight_inverse,
+    weight_inverse_rate,
+)
+from swell.control.redundancy import Damping, WeightedPseudoinverse, resolve_acceleration
+from swell.robots.model import manipulability
+
+_P = ctypes.c_void_p
+_dpotrf = ctypes.CFUNCTYPE(None, _P, _P, _P, _P, _P)(
+    get_cython_function_address("scipy.linalg.cython_lapack", "dpotrf")
+)
+_dpotrs = ctypes.CFUNCTYPE(None, _P, _P, _P, _P, _P, _P, _P, _P)(
+    get_cython_function_address("scipy.linalg.cython_lapack", "dpotrs")
+)
+_UPPER = np.array([ord("U")], dtype=np.int8)
+
+
+@njit(cache=False, nogil=True)
+def _factor(gram):
+    """(G's Cholesky factor as LAPACK's dpotrf stores it, G positive definite): the routine,
+    storage and triangle of ``scipy.linalg.lapack.dpotrf`` behind ``WeightedPseudoinverse``
+    (the upper triangle of G in Fortran order; G = J A J^T is symmetric only up to rounding), so
+    the solves round as the numpy form's."""
+    factor = gram.T.copy()  # C storage of G^T: Fortran storage of G
+    size = np.array([gram.shape[0]], dtype=np.int32)
+    info = np.zeros(1, dtype=np.int32)
+    _dpotrf(_UPPER.ctypes, size.ctypes, factor.ctypes, size.ctypes, info.ctypes)
+    return factor, info[0] == 0
+
+
+@njit(cache=False, nogil=True)
+def _solve(factor, gram, definite, rhs):
+    """G^-1 rhs by LAPACK's dpotrs on ``_factor``'s factor, or by LU when G is not positive
+    definite (``WeightedPseudoinverse.solve``)."""
+    if not definite:
+        return np.linalg.solve(gram, rhs)
+    x = rhs.copy()
+    size = np.array([gram.shape[0]], dtype=np.int32)
+    one = np.array([1], dtype=np.int32)
+    info = np.zeros(1, dtype=np.int32)
+    _dpotrs(_UPPER.ctypes, size.ctypes, one.ctypes, factor.ctypes, size.ctypes, x.ctypes,
+            size.ctypes, info.ctypes)  # fmt: skip
+    return x
+
+
+@njit(cache=False, nogil=True)
+def _weight_inverse(mass, mass_inv, penalty, has_virtual):
+    """A = W^-1 (step 3 of the module docstring; ``joint_limits.weight_inverse``)."""
+    n = mass.shape[0]
+    if has_virtual:
+        a = mass_inv.copy()
+        for i in range(n):
+            a[i, i] = 1.0 / (1.0 + penalty[i]) + mass_inv[i, i]
+        return a
+    if not np.any(penalty):
+        return mass_inv
+    weight = mass.copy()
+    for i in range(n):
+        weight[i, i] += penalty[i]
+    factor, definite = _factor(weight)
+    if not definite:
+        return np.linalg.inv(weight)
+    inverse = np.eye(n)  # dpotrs on the identity, in Fortran order, as the numpy form's
+    size = np.array([n], dtype=np.int32)
+    info = np.zeros(1, dtype=np.int32)
+    _dpotrs(_UPPER.ctypes, size.ctypes, size.ctypes, factor.ctypes, size.ctypes, inverse.ctypes,
+            size.ctypes, info.ctypes)  # fmt: skip
+    return inverse.T.copy()
+
+
+@njit(cache=False, nogil=True)
+def _weight_inverse_rate(a, mass_inv, mass_dot, penalty, rate, has_virtual):
+    """dA/dt (step 3 of the module docstring; ``joint_limits.weight_inverse_rate``)."""
+    n = a.shape[0]
+    if has_virtual:
+        a_dot = -mass_inv @ mass_dot @ mass_inv
+        for i in range(n):
+            a_dot[i, i] += -rate[i] / (1.0 + penalty[i]) ** 2
+        return a_dot
+    inner = mass_dot.copy()
+    for i in range(n):
+        inner[i, i] += rate[i]
+    return -a @ inner @ a
+
+
+@njit(cache=False, nogil=True)
+def ejtm_tick(
+    accel_world, R, drift_base, jac, jac_dot, mass_inv, mass, mass_dot, bias, gravity,
+    delta_tau_g, external, grad, dq, positions, lower, upper, has_virtual, joint_limits,
+    planned, ramp, alpha, beta, gamma, anchor_weight, previous, first, threshold, max_damping,
+    dt, effort_limit,
+):  # fmt: skip
+    """(qdd, lambda^2, qd_r, D, tau, dq + dt qdd, over-limit mask, flags) of one EJTM tick
+    (module docstring); ``previous`` is qd_r(t - dt), unread when ``first``."""
+    n, m = dq.shape[0], jac.shape[0]
+    factor0 = np.zeros((m, m))
+    task = task_from_world(accel_world, R, drift_base)
+    zero = np.zeros(n)
+    a0 = _weight_inverse(mass, mass_inv, zero, has_virtual)
+    aj0, gram0, lam2, _ = resolution(jac, a0, threshold, max_damping, factor0)
+    factor0, definite0 = _factor(gram0)
+    penalty, rate = np.zeros(n), np.zeros(n)
+    if joint_limits:
+        direction = dq
+        if planned:
+            v = a0 @ grad
+            null_v = v - aj0 @ _solve(factor0, gram0, definite0, jac @ v)
+            direction = aj0 @ _solve(factor0, gram0, definite0, jac @ dq) - alpha * null_v
+        _limit_penalty_kernel(positions, dq, direction, lower, upper, CURVATURE_STEP, ramp,
+                              penalty, rate)  # fmt: skip
+    a = _weight_inverse(mass, mass_inv, penalty, has_virtual)
+    a_dot = _weight_inverse_rate(a, mass_inv, mass_dot, penalty, rate, has_virtual)
+    aj, gram, definite, factor = aj0, gram0, definite0, factor0
+    if np.any(penalty):
+        aj = a @ jac.T
+        gram = jac @ aj
+        for i in range(m):
+            gram[i, i] += lam2
+        factor, definite = _factor(gram)
+    dq_r = -alpha * (a @ grad)
+    local = mass_inv @ (delta_tau_g - bias - external)
+    if anchor_weight == 1.0 and not first:
+        anchor = previous
+    else:
+        anchor = dq - aj @ _solve(factor, gram, definite, jac @ dq)
+        if anchor_weight != 0.0 and not first:
+            anchor = (1.0 - anchor_weight) * anchor + anchor_weight * previous
+    ddq_r = (dq_r - anchor) / dt + beta * local - gamma * dq
+    y = _solve(factor, gram, definite, jac @ (dq - dq_r))
+    s = ddq_r + a_dot @ (jac.T @ y) + a @ (jac_dot.T @ y)
+    ddq = s + aj @ _solve(factor, gram, definite, task - jac @ s)
+    tau, predicted, over, flags = command_terms(
+        mass, ddq, bias, gravity, external, dq, dt, effort_limit
+    )
+    return ddq, lam2, dq_r, penalty, tau, predicted, over, flags
+
+
+def ejtm_tick_numpy(
+    accel_world, R, drift_base, jac, jac_dot, mass_inv, mass, mass_dot, bias, gravity,
+    delta_tau_g, external, grad, dq, positions, lower, upper, has_virtual, joint_limits,
+    planned, ramp, alpha, beta, gamma, anchor_weight, previous, first, threshold, max_damping,
+    dt, effort_limit,
+):  # fmt: skip
+    """``ejtm_tick`` from the numpy pieces ``EJTM.step`` is made of."""
+    n = dq.shape[0]
+    virtual = np.full(n, bool(has_virtual))
+    task = (accel_world.reshape(2, 3) @ R).reshape(6) - drift_base
+    lam2 = 0.0
+    if threshold:
+        lam2 = Damping(threshold, max_damping).lambda_squared(manipulability(jac))
+    a0 = weight_inverse(mass, mass_inv, np.zeros(n), virtual)
+    res0 = WeightedPseudoinverse(jac, a0, lam2)
+    penalty, rate = np.zeros(n), np.zeros(n)
+    if joint_limits:
+        direction = None
+        if planned:
+            direction = res0.pinv(jac @ dq) - alpha * res0.null(a0 @ grad)
+        penalty, rate = limit_penalty(positions, dq, lower, upper, direction, ramp)
+    a = weight_inverse(mass, mass_inv, penalty, virtual)
+    a_dot = weight_inverse_rate(a, mass_inv, mass_dot, penalty, rate, virtual)
+    res = res0 if not np.any(penalty) else WeightedPseudoinverse(jac, a, lam2)
+    dq_r = -alpha * (a @ grad)
+    local = mass_inv @ (delta_tau_g - bias - external)
+    b = anchor_weight
+    if first or b == 0.0:
+        anchor = res.null(dq)
+    elif b == 1.0:
+        anchor = previous
+    else:
+        anchor = (1.0 - b) * res.null(dq) + b * previous
+    ddq_r = (dq_r - anchor) / dt + beta * local - gamma * dq
+    ddq = resolve_acceleration(res, task, jac_dot, a, dq, dq_r, ddq_r, weight_inv_dot=a_dot)
+    tau, predicted, over, flags = command_numpy(
+        mass, ddq, bias, gravity, external, dq, dt, effort_limit
+    )
+    return ddq, lam2, dq_r, penalty, tau, predicted, over, flags
