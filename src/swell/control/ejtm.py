@@ -125,6 +125,8 @@ exactly for any state (``swell.control.redundancy.resolve_acceleration``, shared
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pinocchio as pin
 
@@ -232,11 +234,13 @@ def _wrench_terms(
     model, data = robot.model, robot.data
     jac = frame_jacobian(robot, q, fid)
     p = data.oMf[fid].translation
-    ext = wrench_joint_torque(robot, q, wrench, R_world_base, jac, fid)
-    norm = float(np.linalg.norm(wrench.wrench))
+    w_base = wrench.in_base(robot, fid, R_world_base)  # R w (Eq. 6.2)
+    ext = jac.T @ w_base  # ``wrench_joint_torque``'s J^T R w, from the Jacobian at hand
+    w = wrench.wrench
+    norm = math.sqrt(float(w.dot(w)))  # ``np.linalg.norm``'s arithmetic, without its checks
     if norm == 0:
         return ext, 0.0, np.zeros(robot.nv)
-    w_hat = wrench.in_base(robot, fid, R_world_base) / norm
+    w_hat = w_base / norm
     tau_hat = jac.T @ w_hat
     g_tau = weight * tau_hat  # G tau_hat
     cost = 0.5 * float(tau_hat @ g_tau)
