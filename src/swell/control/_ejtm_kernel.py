@@ -27,8 +27,8 @@ N_W qd by dt and dA/dt multiplies A twice, so a last-bit difference in G^-1 or W
 W are therefore factored and solved by the same LAPACK routines (dpotrf, dpotrs, called through
 ``scipy.linalg.cython_lapack``), on the same triangle in the same storage, as
 ``WeightedPseudoinverse`` and ``joint_limits.weight_inverse``: the kernel then agrees with the
-numpy form bit for bit on those ticks. (The ctypes pointers keep these functions out of numba's
-on-disk cache: they compile at the first EJTM step of a process.)
+numpy form bit for bit on those ticks. (LAPACK is linked by symbol, as numba's own ``np.linalg`` is,
+so the kernel is cached on disk like the others.)
 
 ``ejtm_tick_numpy`` is the same from the numpy pieces (``weight_inverse``, ``limit_penalty``,
 ``WeightedPseudoinverse``, ``resolve_acceleration``, ``command_numpy``); the tests check that the
@@ -37,10 +37,9 @@ two agree to 1e-12.
 
 from __future__ import annotations
 
-import ctypes
-
+import llvmlite.binding as llvm
 import numpy as np
-from numba import njit
+from numba import njit, types
 from numba.extending import get_cython_function_address
 
 from swell.control._torque_kernels import command_numpy, command_terms
@@ -55,17 +54,22 @@ from swell.control.joint_limits import (
 from swell.control.redundancy import Damping, WeightedPseudoinverse, resolve_acceleration
 from swell.robots.model import manipulability
 
-_P = ctypes.c_void_p
-_dpotrf = ctypes.CFUNCTYPE(None, _P, _P, _P, _P, _P)(
-    get_cython_function_address("scipy.linalg.cython_lapack", "dpotrf")
-)
-_dpotrs = ctypes.CFUNCTYPE(None, _P, _P, _P, _P, _P, _P, _P, _P)(
-    get_cython_function_address("scipy.linalg.cython_lapack", "dpotrs")
-)
+
+def _lapack(name: str, arguments: int):
+    """LAPACK's ``name`` from ``scipy.linalg.cython_lapack`` as a symbol the compiled code links
+    to (as numba's own ``np.linalg`` reaches LAPACK), so the kernels stay in numba's disk cache;
+    every argument a pointer (Fortran calling convention)."""
+    symbol = f"swell_ejtm_{name}"
+    llvm.add_symbol(symbol, get_cython_function_address("scipy.linalg.cython_lapack", name))
+    return types.ExternalFunction(symbol, types.void(*(types.voidptr,) * arguments))
+
+
+_dpotrf = _lapack("dpotrf", 5)
+_dpotrs = _lapack("dpotrs", 8)
 _UPPER = np.array([ord("U")], dtype=np.int8)
 
 
-@njit(cache=False, nogil=True)
+@njit(cache=True, nogil=True)
 def _factor(gram):
     """(G's Cholesky factor as LAPACK's dpotrf stores it, G positive definite): the routine,
     storage and triangle of ``scipy.linalg.lapack.dpotrf`` behind ``WeightedPseudoinverse``
@@ -78,7 +82,7 @@ def _factor(gram):
     return factor, info[0] == 0
 
 
-@njit(cache=False, nogil=True)
+@njit(cache=True, nogil=True)
 def _solve(factor, gram, definite, rhs):
     """G^-1 rhs by LAPACK's dpotrs on ``_factor``'s factor, or by LU when G is not positive
     definite (``WeightedPseudoinverse.solve``)."""
@@ -93,7 +97,7 @@ def _solve(factor, gram, definite, rhs):
     return x
 
 
-@njit(cache=False, nogil=True)
+@njit(cache=True, nogil=True)
 def _weight_inverse(mass, mass_inv, penalty, has_virtual):
     """A = W^-1 (step 3 of the module docstring; ``joint_limits.weight_inverse``)."""
     n = mass.shape[0]
@@ -118,7 +122,7 @@ def _weight_inverse(mass, mass_inv, penalty, has_virtual):
     return inverse.T.copy()
 
 
-@njit(cache=False, nogil=True)
+@njit(cache=True, nogil=True)
 def _weight_inverse_rate(a, mass_inv, mass_dot, penalty, rate, has_virtual):
     """dA/dt (step 3 of the module docstring; ``joint_limits.weight_inverse_rate``)."""
     n = a.shape[0]
@@ -133,7 +137,7 @@ def _weight_inverse_rate(a, mass_inv, mass_dot, penalty, rate, has_virtual):
     return -a @ inner @ a
 
 
-@njit(cache=False, nogil=True)
+@njit(cache=True, nogil=True)
 def ejtm_tick(
     accel_world, R, drift_base, jac, jac_dot, mass_inv, mass, mass_dot, bias, gravity,
     delta_tau_g, external, grad, dq, positions, lower, upper, has_virtual, joint_limits,
