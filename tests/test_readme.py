@@ -150,3 +150,18 @@ def test_the_tutorial_runs(tmp_path, monkeypatch):
     counts = run_document(TUTORIAL, tmp_path)
     assert counts["python"] >= 5 and counts["sh"] >= 4
     assert (tmp_path / "runs" / "mylog" / "run" / "metrics.json").is_file()
+
+
+def test_no_merge_conflict_markers_are_left_in_the_documents():
+    """A merge that left ``<<<<<<<`` / ``=======`` / ``>>>>>>>`` lines in a document shows both
+    sides to the reader; code files fail to import, documents do not, so they are checked here."""
+    root = Path(__file__).resolve().parent.parent
+    documents = [root / "README.md", root / "RESULTS.md", *sorted((root / "docs").rglob("*.md"))]
+    markers = ("<<<<<<< ", ">>>>>>> ", "=======\n")
+    found = [
+        f"{path.relative_to(root)}:{number}"
+        for path in documents
+        for number, line in enumerate(path.read_text().splitlines(keepends=True), start=1)
+        if line.startswith(markers)
+    ]
+    assert not found, f"merge conflict markers at {found}"
