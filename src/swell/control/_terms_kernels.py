@@ -8,8 +8,9 @@ classical one less w x v, ``BaseState.free_flyer_velocity``), written with q and
 free-flyer configuration, velocity and acceleration buffers, and gravity in the base frame R^T g.
 
 After them, ``world_pose_and_motion``: T_world_ee = (R, p) T_base_ee, and the end-effector's
-velocity and classical acceleration read in the base-aligned frame (``motion_base``, 12: v, w,
-a, alpha) rotated to the world (``motion_world``).
+velocity and classical acceleration read in the base-aligned frame (12: v, w, a, alpha) rotated
+to the world, written into buffers the caller allocates (``TorqueTerms``' ``motion``: world
+first, then base-aligned); returning arrays from a kernel costs more than passing them.
 
 ``free_flyer_inputs_numpy`` and ``world_pose_and_motion_numpy`` are the same in numpy; the tests
 check that the kernels agree with them to 1e-15 (the kernels' loops round as numpy's small
@@ -60,36 +61,37 @@ def free_flyer_inputs_numpy(twist, acc, R, gravity_world, q, dq, q_ff, v_ff, a_f
 
 
 @njit(cache=True, nogil=True)
-def world_pose_and_motion(R, p, T_base_ee, velocity, acceleration):
-    """(R_world_ee, p_world_ee, motion_base, motion_world) from the base pose (R, p), the 4x4
-    T_base_ee and the end-effector's base-aligned velocity and classical acceleration (6 each,
-    linear first)."""
-    R_ee = np.empty((3, 3))
-    p_ee = np.empty(3)
+def world_pose_and_motion(R, p, T_base_ee, velocity, acceleration, T_world_ee, motion):
+    """Fill the 4x4 ``T_world_ee`` = (R, p) T_base_ee and ``motion`` (24,): the end-effector's
+    velocity and classical acceleration (6 each, linear first; given in the base-aligned frame)
+    rotated to the world in ``motion[:12]`` and as given in ``motion[12:]``."""
     for i in range(3):
         for j in range(3):
-            R_ee[i, j] = (
+            T_world_ee[i, j] = (
                 R[i, 0] * T_base_ee[0, j] + R[i, 1] * T_base_ee[1, j] + (R[i, 2] * T_base_ee[2, j])
             )
-        p_ee[i] = (
+        T_world_ee[i, 3] = (
             R[i, 0] * T_base_ee[0, 3] + R[i, 1] * T_base_ee[1, 3] + R[i, 2] * T_base_ee[2, 3]
         ) + p[i]
-    motion_base = np.empty(12)
-    motion_base[:6] = velocity
-    motion_base[6:] = acceleration
-    motion_world = np.empty(12)
+        T_world_ee[3, i] = 0.0
+    T_world_ee[3, 3] = 1.0
+    for i in range(6):
+        motion[12 + i] = velocity[i]
+        motion[18 + i] = acceleration[i]
     for k in range(4):
         for i in range(3):
-            motion_world[3 * k + i] = (
-                motion_base[3 * k] * R[i, 0]
-                + motion_base[3 * k + 1] * R[i, 1]
-                + motion_base[3 * k + 2] * R[i, 2]
+            motion[3 * k + i] = (
+                motion[12 + 3 * k] * R[i, 0]
+                + motion[12 + 3 * k + 1] * R[i, 1]
+                + motion[12 + 3 * k + 2] * R[i, 2]
             )
-    return R_ee, p_ee, motion_base, motion_world
 
 
 def world_pose_and_motion_numpy(R, p, T_base_ee, velocity, acceleration):
-    """``world_pose_and_motion`` in numpy."""
+    """``world_pose_and_motion`` in numpy: (T_world_ee, motion)."""
     motion_base = np.concatenate((velocity, acceleration))
     motion_world = (motion_base.reshape(4, 3) @ R.T).reshape(12)
-    return R @ T_base_ee[:3, :3], R @ T_base_ee[:3, 3] + p, motion_base, motion_world
+    T_world_ee = np.eye(4)
+    T_world_ee[:3, :3] = R @ T_base_ee[:3, :3]
+    T_world_ee[:3, 3] = R @ T_base_ee[:3, 3] + p
+    return T_world_ee, np.concatenate((motion_world, motion_base))

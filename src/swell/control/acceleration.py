@@ -124,14 +124,16 @@ def base_state_of(base: BaseMeasurement) -> tuple[BaseState, bool]:
     return state, complete
 
 
-@dataclass
 class TorqueTerms:
     """Everything a torque-level controller needs at one instant (Eq. 5.8 and Eq. 5.20).
 
     Attributes:
-        T_world_ee: world pose of the end-effector.
-        ee_twist_world: [v; w] of the end-effector in the world (absolute, base motion included).
-        drift_world: classical world acceleration of the end-effector at qdd = 0 (6,).
+        T_world_ee_matrix: world pose of the end-effector, 4x4 homogeneous (``T_world_ee``:
+            the same as a ``pin.SE3``, built on first use).
+        motion: (24,) the end-effector's world velocity [v; w] (absolute, base motion
+            included), its classical world acceleration at qdd = 0 (the drift), then the same
+            two in the base-aligned frame (``ee_twist_world``, ``drift_world``, ``drift_base``
+            are views of it).
         R_world_base: base orientation.
         jacobian, jacobian_dot: J and dJ/dt relative to the base, base frame (6 x n).
         mass: M(q) (n x n); mass_inv: its inverse (M~^-1 of Eq. 6.23 with massless virtual
@@ -139,22 +141,68 @@ class TorqueTerms:
         bias: tau_c + tau_b (n,): Coriolis/centripetal and base-induced torques at qdd = 0.
         gravity: tau_g (n,) for the base's current tilt (App. C eq. 24).
         dq: the joint velocities the terms were evaluated at.
-        drift_base: ``drift_world`` expressed in the base frame, R^T a_drift (None: computed
-            from ``drift_world`` when needed).
     """
 
-    T_world_ee: pin.SE3
-    ee_twist_world: np.ndarray
-    drift_world: np.ndarray
-    R_world_base: np.ndarray
-    jacobian: np.ndarray
-    jacobian_dot: np.ndarray
-    mass: np.ndarray
-    mass_inv: np.ndarray
-    bias: np.ndarray
-    gravity: np.ndarray
-    dq: np.ndarray
-    drift_base: np.ndarray | None = None
+    __slots__ = (
+        "T_world_ee_matrix",
+        "motion",
+        "R_world_base",
+        "jacobian",
+        "jacobian_dot",
+        "mass",
+        "mass_inv",
+        "bias",
+        "gravity",
+        "dq",
+        "_T_world_ee",
+    )
+
+    def __init__(
+        self,
+        T_world_ee_matrix: np.ndarray,
+        motion: np.ndarray,
+        R_world_base: np.ndarray,
+        jacobian: np.ndarray,
+        jacobian_dot: np.ndarray,
+        mass: np.ndarray,
+        mass_inv: np.ndarray,
+        bias: np.ndarray,
+        gravity: np.ndarray,
+        dq: np.ndarray,
+    ) -> None:
+        self.T_world_ee_matrix = T_world_ee_matrix
+        self.motion = motion
+        self.R_world_base = R_world_base
+        self.jacobian = jacobian
+        self.jacobian_dot = jacobian_dot
+        self.mass = mass
+        self.mass_inv = mass_inv
+        self.bias = bias
+        self.gravity = gravity
+        self.dq = dq
+        self._T_world_ee = None
+
+    @property
+    def T_world_ee(self) -> pin.SE3:
+        """World pose of the end-effector."""
+        if self._T_world_ee is None:
+            self._T_world_ee = pin.SE3(self.T_world_ee_matrix)
+        return self._T_world_ee
+
+    @property
+    def ee_twist_world(self) -> np.ndarray:
+        """[v; w] of the end-effector in the world (absolute, base motion included)."""
+        return self.motion[:6]
+
+    @property
+    def drift_world(self) -> np.ndarray:
+        """Classical world acceleration of the end-effector at qdd = 0 (6,)."""
+        return self.motion[6:12]
+
+    @property
+    def drift_base(self) -> np.ndarray:
+        """``drift_world`` expressed in the base frame, R^T a_drift (6,)."""
+        return self.motion[18:24]
 
     def world_acceleration(self, ddq: np.ndarray) -> np.ndarray:
         """a_world = a_drift + blockdiag(R, R) J qdd: the end-effector's world acceleration."""
@@ -173,11 +221,7 @@ class TorqueTerms:
         """xdd - Jdot qd = R^T (``accel_world`` - a_drift), the right-hand side J qdd must meet
         (what WLN, PJTM and EJTM resolve; ``task_acceleration`` minus Jdot qd, without forming
         and cancelling Jdot qd)."""
-        R = self.R_world_base
-        drift = self.drift_base
-        if drift is None:
-            return _rotate_pair_t(R, accel_world - self.drift_world)
-        return _rotate_pair_t(R, accel_world) - drift
+        return _rotate_pair_t(self.R_world_base, accel_world) - self.drift_base
 
 
 def _rotate_pair_t(R: np.ndarray, pair: np.ndarray) -> np.ndarray:
@@ -258,42 +302,30 @@ def _compute_terms(
     _terms_kernels.free_flyer_inputs(
         twist_world, acceleration_world, R, gravity_world, q, dq, q_ff, v_ff, a_ff, gravity_base
     )
-    bias = pin.rnea(ff_model, ff_data, q_ff, v_ff, a_ff)[6:].copy()  # gravity off (_Workspace)
+    # Pinocchio's bindings return copies of data.tau, data.M, data.Minv and data.g: no .copy()
+    bias = pin.rnea(ff_model, ff_data, q_ff, v_ff, a_ff)[6:]  # gravity off (_Workspace)
     pin.forwardKinematics(ff_model, ff_data, q_ff, v_ff, a_ff)
-    pin.updateFramePlacement(ff_model, ff_data, fid)
+    T_base_ee = pin.updateFramePlacement(ff_model, ff_data, fid).homogeneous
     acc = pin.getFrameClassicalAcceleration(ff_model, ff_data, fid, _LWA).vector
     vel = pin.getFrameVelocity(ff_model, ff_data, fid, _LWA).vector
-    R_ee, p_ee, motion_base, motion_world = _terms_kernels.world_pose_and_motion(
-        R, p_world_base, ff_data.oMf[fid].homogeneous, vel, acc
-    )
 
     model, data = robot.model, robot.data
     pin.computeJointJacobiansTimeVariation(model, data, q, dq)
     eid = robot.ee_frame_id
     jac = pin.getFrameJacobian(model, data, eid, _LWA)
     jac_dot = pin.getFrameJacobianTimeVariation(model, data, eid, _LWA)
-    mass = pin.crba(model, data, q).copy()
+    mass = pin.crba(model, data, q)
     if ws.has_virtual:
         mass_inv = mass_inverse(mass, robot.virtual)
     else:
         pin.cholesky.decompose(model, data)
-        mass_inv = pin.cholesky.computeMinv(model, data).copy()
+        mass_inv = pin.cholesky.computeMinv(model, data)
     model.gravity.linear = gravity_base  # R^T g: gravity in the base frame
-    gravity = pin.computeGeneralizedGravity(model, data, q).copy()
-    return TorqueTerms(
-        T_world_ee=pin.SE3(R_ee, p_ee),
-        ee_twist_world=motion_world[:6],
-        drift_world=motion_world[6:],
-        R_world_base=R,
-        jacobian=jac,
-        jacobian_dot=jac_dot,
-        mass=mass,
-        mass_inv=mass_inv,
-        bias=bias,
-        gravity=gravity,
-        dq=dq,
-        drift_base=motion_base[6:],
-    )
+    gravity = pin.computeGeneralizedGravity(model, data, q)
+    T_world_ee = np.empty((4, 4))
+    motion = np.empty(24)
+    _terms_kernels.world_pose_and_motion(R, p_world_base, T_base_ee, vel, acc, T_world_ee, motion)
+    return TorqueTerms(T_world_ee, motion, R, jac, jac_dot, mass, mass_inv, bias, gravity, dq)
 
 
 def torque_terms(
@@ -346,7 +378,7 @@ def desired_acceleration(terms: TorqueTerms, reference: Reference, gains: PDGain
     degrees (where ``pin.log3`` takes the axis from the diagonal) by its numpy form."""
     acc_d = getattr(reference, "acceleration_world", None)
     args = (
-        terms.T_world_ee.homogeneous,
+        terms.T_world_ee_matrix,
         reference.positions[0],
         reference.rotations[0],
         reference.twist_world,
