@@ -59,151 +59,43 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 import pinocchio as pin
-from numba import njit
 
+from swell.control._validation_kernels import (  # noqa: F401 (re-exported: PEEC's kernel)
+    _IN_ACC,
+    _IN_BASE,
+    _IN_DQ,
+    _IN_Q,
+    _IN_REF,
+    _IN_REF_ACC,
+    _IN_REF_TWIST,
+    _IN_TWIST,
+    _NONFINITE,
+    _NONFINITE_R,
+    _NOT_ROTATION,
+    _OK,
+    _RANGE,
+    JOINT_LIMIT_TOLERANCE,
+    MAX_POSITION,
+    MAX_RATE,
+    ROTATION_TOLERANCE,
+    _bounded_fault,
+    _guard_tick,
+    _poses_fault,
+    _rotations_fault,
+    _tick_fault,
+)
 from swell.control.base import ArmState, BaseMeasurement, Command, Diagnostics, Reference
 from swell.errors import InvalidArgumentError
 from swell.robots.model import Robot
 
 logger = logging.getLogger(__name__)
 
-JOINT_LIMIT_TOLERANCE = 0.05
-"""rad (or m): how far beyond its limit a measured joint position is still taken as valid."""
-MAX_POSITION = 1e8
-"""m: largest |coordinate| of a world-frame position (base or reference) taken as valid."""
-MAX_RATE = 1e6
-"""SI (rad/s, m/s, m/s^2, rad/s^2): largest |value| of a velocity or acceleration taken as valid."""
-ROTATION_TOLERANCE = 1e-6
-"""max |R^T R - I| of a matrix taken as a rotation (as ``robots.dynamics.BaseState``)."""
-
 HOLD = "hold"
 """Prefix of the status of a safe command: ``"hold: <what was wrong>"``."""
 
-# fault kinds returned by the kernels
-_OK, _NONFINITE, _RANGE, _NONFINITE_R, _NOT_ROTATION = 0, 1, 2, 3, 4
-
-
-@njit(cache=True, nogil=True)
-def _interval_fault(x: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> tuple[int, int]:
-    """(kind, index) of the first x[i] that is non-finite (1) or outside [lo_i, hi_i] (2)."""
-    for i in range(x.shape[0]):
-        v = x[i]
-        if not np.isfinite(v):
-            return _NONFINITE, i
-        if v < lo[i] or v > hi[i]:
-            return _RANGE, i
-    return _OK, -1
-
-
-@njit(cache=True, nogil=True)
-def _bounded_fault(x: np.ndarray, bound: float) -> tuple[int, int]:
-    """(kind, index) of the first x[i] that is non-finite (1) or beyond |bound| (2)."""
-    for i in range(x.shape[0]):
-        v = x[i]
-        if not np.isfinite(v):
-            return _NONFINITE, i
-        if abs(v) > bound:
-            return _RANGE, i
-    return _OK, -1
-
-
-@njit(cache=True, nogil=True)
-def _rotation_fault(R: np.ndarray, tol: float) -> int:
-    """0 if R is a proper rotation (R^T R = I to ``tol``, det > 0), 3 non-finite, 4 not one."""
-    for a in range(3):
-        for b in range(3):
-            if not np.isfinite(R[a, b]):
-                return _NONFINITE_R
-    for a in range(3):
-        for b in range(a, 3):
-            dot = R[0, a] * R[0, b] + R[1, a] * R[1, b] + R[2, a] * R[2, b]
-            if abs(dot - (1.0 if a == b else 0.0)) > tol:
-                return _NOT_ROTATION
-    det = (
-        R[0, 0] * (R[1, 1] * R[2, 2] - R[1, 2] * R[2, 1])
-        - R[0, 1] * (R[1, 0] * R[2, 2] - R[1, 2] * R[2, 0])
-        + R[0, 2] * (R[1, 0] * R[2, 1] - R[1, 1] * R[2, 0])
-    )
-    return _OK if det > 0.0 else _NOT_ROTATION
-
-
-@njit(cache=True, nogil=True)
-def _pose_fault(p: np.ndarray, R: np.ndarray, bound: float, tol: float) -> int:
-    """One pose: 0 ok, 1 non-finite position, 2 position beyond ``bound``, 3/4 rotation."""
-    for a in range(3):
-        if not np.isfinite(p[a]):
-            return _NONFINITE
-        if abs(p[a]) > bound:
-            return _RANGE
-    return _rotation_fault(R, tol)
-
-
-@njit(cache=True, nogil=True)
-def _poses_fault(
-    positions: np.ndarray, rotations: np.ndarray, count: int, bound: float, tol: float
-) -> tuple[int, int]:
-    """(kind, row) of the first bad pose among the first ``count`` rows (kinds of
-    ``_pose_fault``)."""
-    for i in range(count):
-        kind = _pose_fault(positions[i], rotations[i], bound, tol)
-        if kind != _OK:
-            return kind, i
-    return _OK, -1
-
-
-# which input a fault of ``_tick_fault`` is in
-_IN_Q, _IN_DQ, _IN_BASE, _IN_TWIST, _IN_ACC, _IN_REF, _IN_REF_TWIST, _IN_REF_ACC = range(1, 9)
-
-
-@njit(cache=True, nogil=True)
-def _tick_fault(
-    q: np.ndarray,
-    q_bounds: np.ndarray,
-    dq: np.ndarray,
-    p: np.ndarray,
-    R: np.ndarray,
-    twist: np.ndarray,
-    acc: np.ndarray,
-    ref_p: np.ndarray,
-    ref_R: np.ndarray,
-    rows: int,
-    ref_twist: np.ndarray,
-    ref_acc: np.ndarray,
-) -> tuple[int, int, int]:
-    """Every value check of one tick in one call: (input, kind, index) of the first fault,
-    (0, 0, -1) if none. ``q_bounds`` is (2, n), the lowest and highest valid q; a missing
-    twist or acceleration is passed as an empty array. (Few arguments: each costs dispatch
-    time; the bounds and tolerance are compile-time constants.)"""
-    max_position, max_rate, tol = MAX_POSITION, MAX_RATE, ROTATION_TOLERANCE
-    kind, i = _interval_fault(q, q_bounds[0], q_bounds[1])
-    if kind != _OK:
-        return _IN_Q, kind, i
-    kind, i = _bounded_fault(dq, max_rate)
-    if kind != _OK:
-        return _IN_DQ, kind, i
-    kind = _pose_fault(p, R, max_position, tol)
-    if kind != _OK:
-        return _IN_BASE, kind, 0
-    kind, i = _bounded_fault(twist, max_rate)
-    if kind != _OK:
-        return _IN_TWIST, kind, i
-    kind, i = _bounded_fault(acc, max_rate)
-    if kind != _OK:
-        return _IN_ACC, kind, i
-    kind, i = _poses_fault(ref_p, ref_R, rows, max_position, tol)
-    if kind != _OK:
-        return _IN_REF, kind, i
-    kind, i = _bounded_fault(ref_twist, max_rate)
-    if kind != _OK:
-        return _IN_REF_TWIST, kind, i
-    kind, i = _bounded_fault(ref_acc, max_rate)
-    if kind != _OK:
-        return _IN_REF_ACC, kind, i
-    return _OK, _OK, -1
-
-
 _NONE = np.empty(0)
 _NONE.setflags(write=False)
+_F64 = np.dtype(np.float64)
 
 _POSE_WORDS = {
     _NONFINITE: "non-finite position",
@@ -258,14 +150,6 @@ def _stack(value: object, rows: int, tail: tuple[int, ...], name: str) -> np.nda
 def within_rate(x: np.ndarray) -> bool:
     """Every value of the vector ``x`` finite and within ``MAX_RATE``."""
     return _bounded_fault(x, MAX_RATE)[0] == _OK
-
-
-@njit(cache=True, nogil=True)
-def _rotations_fault(rotations: np.ndarray, count: int, tol: float) -> int:
-    for i in range(count):
-        if _rotation_fault(rotations[i], tol) != _OK:
-            return i
-    return -1
 
 
 def rotations_fault(rotations: np.ndarray, count: int) -> int:
@@ -343,19 +227,52 @@ class InputGuard:
         )
         self.q_bounds.setflags(write=False)
         self.keep_state = keep_state
-        self.last_q: np.ndarray | None = None
-        self.last_base: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None
+        self._q_shape, self._dq_shape = (robot.nq,), (robot.nv,)
+        self._trivial = robot.nq == robot.nv
+        # the last valid q, R, p, twist, acceleration (``_guard_tick``), and which were given
+        self._last = np.empty(robot.nq + 24 if keep_state else 0)
+        self._last_given: tuple[bool, bool] | None = None
 
     def reset(self) -> None:
-        self.last_q = None
-        self.last_base = None
+        self._last_given = None
+
+    @property
+    def last_q(self) -> np.ndarray | None:
+        """The last valid joint position (``keep_state``), None before the first."""
+        if self._last_given is None:
+            return None
+        return self._last[: self.robot.nq].copy()
+
+    @property
+    def last_base(self) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, np.ndarray | None]:
+        """The last valid (R, p, twist, acceleration) (``keep_state``; twist and acceleration
+        None where not given), None before the first."""
+        given = self._last_given
+        if given is None:
+            return None
+        k = self.robot.nq
+        last = self._last
+        R = last[k : k + 9].reshape(3, 3).copy()
+        p = last[k + 9 : k + 12].copy()
+        k += 12
+        twist = acc = None
+        if given[0]:
+            twist = last[k : k + 6].copy()
+            k += 6
+        if given[1]:
+            acc = last[k : k + 6].copy()
+        return R, p, twist, acc
 
     def check(self, arm: ArmState, base: BaseMeasurement, reference: Reference, rows: int):
         """Check one tick's arm state, base measurement and the first ``rows`` reference poses:
         shapes and types raise ``InvalidArgumentError``, bad values give ``fault``."""
-        n = self.nv
-        q = _vector(arm.q, self.robot.nq, "arm.q").copy()
-        dq = _vector(arm.dq, n, "arm.dq").copy()
+        q, dq = arm.q, arm.dq
+        # the common case inline (float64 arrays of the right shapes), else the checks that raise
+        if not (type(q) is np.ndarray and q.dtype is _F64 and q.shape == self._q_shape):
+            q = _vector(q, self.robot.nq, "arm.q")
+        if not (type(dq) is np.ndarray and dq.dtype is _F64 and dq.shape == self._dq_shape):
+            dq = _vector(dq, self.nv, "arm.dq")
+        q, dq = q.copy(), dq.copy()
         T = base.T_world_base
         if not isinstance(T, pin.SE3):
             raise InvalidArgumentError(
@@ -364,16 +281,20 @@ class InputGuard:
             )
         R, p = T.rotation, T.translation
         twist = getattr(base, "twist_world", None)
-        if twist is not None:
+        if twist is not None and not (
+            type(twist) is np.ndarray and twist.dtype is _F64 and twist.shape == (6,)
+        ):
             twist = _vector(twist, 6, "base.twist_world")
         acc = getattr(base, "acceleration_world", None)
-        if acc is not None:
+        if acc is not None and not (
+            type(acc) is np.ndarray and acc.dtype is _F64 and acc.shape == (6,)
+        ):
             acc = _vector(acc, 6, "base.acceleration_world")
         reference = self.reference(reference, rows)
 
         ref_acc = getattr(reference, "acceleration_world", None)
-        where, kind, index = _tick_fault(
-            self.robot.joint_positions(q),  # what the limits bound (q without continuous joints)
+        code = _guard_tick(
+            q if self._trivial else self.robot.joint_positions(q),  # what the limits bound
             self.q_bounds,
             dq,
             p,
@@ -385,16 +306,15 @@ class InputGuard:
             rows,
             reference.twist_world,
             _NONE if ref_acc is None else ref_acc,
+            q,
+            self._last,
         )
-        fault = None if where == _OK else self._describe(where, kind, index)
-        if fault is None and self.keep_state:  # copies: a caller may reuse its buffers
-            self.last_q = q
-            self.last_base = (
-                R.copy(),
-                p.copy(),
-                None if twist is None else twist.copy(),
-                None if acc is None else acc.copy(),
-            )
+        if code:
+            fault = self._describe(code & 15, code >> 4 & 15, (code >> 8) - 1)
+        else:
+            fault = None
+            if self.keep_state:  # copied by the kernel: a caller may reuse its buffers
+                self._last_given = (twist is not None, acc is not None)
         return InputCheck(q, dq, R, p, twist, acc, reference, fault)
 
     @staticmethod
