@@ -3,10 +3,20 @@
 from __future__ import annotations
 
 import numpy as np
+import pinocchio as pin
 import pytest
 
-from swell.control._wln_kernel import wln_qdd, wln_qdd_numpy, wln_tick, wln_tick_numpy
-from swell.control.acceleration import torque_terms
+from swell.control._pd_kernel import pd_acceleration
+from swell.control._wln_kernel import (
+    PD_OUTSIDE,
+    wln_qdd,
+    wln_qdd_numpy,
+    wln_step,
+    wln_step_numpy,
+    wln_tick,
+    wln_tick_numpy,
+)
+from swell.control.acceleration import PDGains, torque_terms
 from swell.robots import load
 from swell.robots.dynamics import BaseState
 
@@ -77,3 +87,56 @@ def test_tick_agrees_with_numpy(seed):
     assert got[5] == want[5]
     if seed == 0:
         assert got[4].any()  # the clipping flag is exercised
+
+
+def _step_args(seed: int, angle: float, limit: float, with_acc: bool):
+    """``wln_step``'s arguments on Sawyer's terms at a random state on a moving base, with a
+    reference ``angle`` (rad) off the end-effector's orientation."""
+    robot = load("sawyer")
+    rng = np.random.default_rng(200 + seed)
+    q = robot.home + rng.normal(scale=0.2, size=robot.nq)
+    dq = rng.normal(scale=0.3, size=robot.nv)
+    R = pin.exp3(rng.normal(scale=0.2, size=3))
+    base = BaseState(R, rng.normal(scale=0.3, size=6), rng.normal(scale=0.5, size=6))
+    terms = torque_terms(robot, q, dq, base, rng.normal(size=3))
+    T = terms.T_world_ee
+    axis = rng.normal(size=3)
+    ref_p = (T.translation + rng.normal(scale=0.01, size=3))[None]
+    ref_R = (pin.exp3(angle * axis / np.linalg.norm(axis)) @ T.rotation)[None]
+    ref_acc = rng.normal(size=6) if with_acc else np.empty(0)
+    gains = PDGains()
+    return (
+        terms.T_world_ee_matrix, terms.motion, ref_p, ref_R, rng.normal(size=6), ref_acc,
+        gains.stiffness, gains.damping, terms.R_world_base, terms.jacobian, terms.mass_inv,
+        terms.mass, terms.bias, terms.gravity, dq, 0.5, 1e-3, 0.1, 0.01, np.full(7, limit),
+    )  # fmt: skip
+
+
+@pytest.mark.parametrize("seed", range(3))
+@pytest.mark.parametrize("with_acc", [False, True])
+def test_step_agrees_with_numpy_and_with_the_pd_kernel_then_the_tick(seed, with_acc):
+    """``wln_step`` = the PD kernel then ``wln_tick``, bit for bit (what keeps ``WLN.step``'s
+    results), and its numpy form to 1e-12; clipping on one seed."""
+    args = _step_args(seed, 0.3, 5.0 if seed == 0 else 1e3, with_acc)
+    got, want = np.full((3, 7), np.nan), np.full((3, 7), np.nan)
+    lam2, flags = wln_step(*args, got)
+    lam2_np, flags_np = wln_step_numpy(*args, want)
+    assert flags == flags_np and lam2 == pytest.approx(lam2_np, rel=1e-12, abs=1e-300)
+    np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-12)
+    T_ee, motion, ref_p, ref_R, ref_twist, ref_acc, kp, kd, *rest = args
+    a_des = np.empty(6)
+    assert pd_acceleration(T_ee, ref_p[0], ref_R[0], ref_twist, ref_acc, motion[:6], kp, kd, a_des)
+    R, jac, mass_inv, mass, bias, gravity, dq, *tail = rest
+    ddq, lam2_tick, tau, predicted, over, flags_tick = wln_tick(
+        a_des, R, motion[18:], jac, mass_inv, mass, bias, gravity, dq, *tail
+    )
+    np.testing.assert_array_equal(got, np.array([ddq, tau, predicted]))
+    assert (lam2, flags) == (lam2_tick, flags_tick)
+    assert bool(flags & 2) == bool(over.any()) == (seed == 0)  # OVER_LIMIT exercised once
+
+
+def test_step_declines_an_orientation_error_beyond_the_pd_kernel():
+    args = _step_args(0, 2.5, 1e3, False)
+    out = np.full((3, 7), np.nan)
+    assert wln_step(*args, out) == (0.0, PD_OUTSIDE)
+    assert np.isnan(out).all()  # nothing computed: the caller takes the numpy PD law

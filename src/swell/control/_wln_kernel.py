@@ -15,6 +15,12 @@ fifteen numpy and LAPACK calls:
 (``TorqueTerms.task_error``), ``wln_qdd``, then the computed torque and its checks
 (``_torque_kernels.command_terms``, Eq. 5.8); ``wln_tick_numpy`` is its numpy form.
 
+``wln_step`` is the whole tick from the terms on: the PD law of Eq. 5.20 (``_pd_kernel``) and
+``wln_tick``, its results written into a (3, n) buffer (qdd, tau, dq + dt qdd; passing a buffer
+costs less than returning arrays); ``wln_step_numpy`` is its numpy form. Its flag
+``PD_OUTSIDE`` says the orientation error was beyond the kernel's log3 (120 degrees): nothing
+was computed, and the caller takes the numpy PD law and ``wln_tick``.
+
 ``wln_qdd_numpy`` is the same in numpy and LAPACK (the pieces the general code is made of); the
 tests check that the two agree to 1e-12 (the kernel's own Cholesky loop and triangular solves
 round differently from LAPACK's in the last bits).
@@ -25,6 +31,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from swell.control._pd_kernel import pd_acceleration, pd_acceleration_numpy
 from swell.control._torque_kernels import command_numpy, command_terms
 from swell.control.redundancy import Damping, WeightedPseudoinverse
 from swell.robots.model import manipulability
@@ -180,3 +187,50 @@ def wln_tick_numpy(
         mass, ddq, bias, gravity, _NO_EXTERNAL, dq, dt, effort_limit
     )
     return ddq, lam2, tau, predicted, over, flags
+
+
+PD_OUTSIDE = 8
+"""Flag of ``wln_step`` (beside ``_torque_kernels``' bits): the PD kernel did not compute a_des."""
+
+
+@njit(cache=True, nogil=True)
+def wln_step(
+    T_ee, motion, ref_positions, ref_rotations, ref_twist, ref_acc, stiffness, damping, R, jac,
+    mass_inv, mass, bias, gravity, dq, gamma, threshold, max_damping, dt, effort_limit, out,
+):  # fmt: skip
+    """(lambda^2, flags) of one WLN tick from the terms (``T_ee`` the 4x4 T_world_ee, ``motion``
+    ``TorqueTerms.motion``) and the reference at t (row 0 of its poses; ``ref_acc`` empty: none):
+    a_des of Eq. 5.20, then ``wln_tick``; qdd, tau and dq + dt qdd into the rows of ``out``.
+    ``flags`` as ``command_terms``, or ``PD_OUTSIDE`` alone (``out`` untouched)."""
+    a_des = np.empty(6)
+    if not pd_acceleration(
+        T_ee, ref_positions[0], ref_rotations[0], ref_twist, ref_acc, motion[:6], stiffness,
+        damping, a_des,
+    ):  # fmt: skip
+        return 0.0, PD_OUTSIDE
+    task = task_from_world(a_des, R, motion[18:24])
+    ddq, lam2 = wln_qdd(jac, mass_inv, task, bias, dq, gamma, threshold, max_damping)
+    tau, predicted, _, flags = command_terms(
+        mass, ddq, bias, gravity, _NO_EXTERNAL, dq, dt, effort_limit
+    )
+    out[0] = ddq
+    out[1] = tau
+    out[2] = predicted
+    return lam2, flags
+
+
+def wln_step_numpy(
+    T_ee, motion, ref_positions, ref_rotations, ref_twist, ref_acc, stiffness, damping, R, jac,
+    mass_inv, mass, bias, gravity, dq, gamma, threshold, max_damping, dt, effort_limit, out,
+):  # fmt: skip
+    """``wln_step`` in numpy (``pd_acceleration_numpy``, ``wln_tick_numpy``)."""
+    a_des = pd_acceleration_numpy(
+        T_ee, ref_positions[0], ref_rotations[0], ref_twist, ref_acc, motion[:6], stiffness,
+        damping,
+    )  # fmt: skip
+    ddq, lam2, tau, predicted, _, flags = wln_tick_numpy(
+        a_des, R, motion[18:24], jac, mass_inv, mass, bias, gravity, dq, gamma, threshold,
+        max_damping, dt, effort_limit,
+    )  # fmt: skip
+    out[0], out[1], out[2] = ddq, tau, predicted
+    return lam2, flags

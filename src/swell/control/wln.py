@@ -101,6 +101,7 @@ from swell.robots.validation import check_nonnegative, check_period, check_vecto
 
 logger = logging.getLogger(__name__)
 _NO_EXTERNAL = np.empty(0)  # no external wrench torque (``_torque_kernels.command_terms``)
+_NO_ACC = np.empty(0)  # a reference without an acceleration (``_pd_kernel``)
 GAMMA_EFF_MAX_STEP = 0.5  # energy-modulated damping: gamma_eff dt at most this (module docstring)
 _ZERO6 = np.zeros(6)
 _ZERO6.setflags(write=False)
@@ -334,10 +335,11 @@ class TorqueController:
         lam2: float,
         tau: np.ndarray,
         joint_velocity: np.ndarray,
-        over: np.ndarray,
+        over: np.ndarray | None,
         flags: int,
     ) -> Command:
-        """``_command`` after its kernel (``_torque_kernels.command_terms``' results)."""
+        """``_command`` after its kernel (``_torque_kernels.command_terms``' results; ``over``
+        None: the joints beyond the limits found here, when ``flags`` says there are some)."""
         if flags & _torque_kernels.QDD_NONFINITE:
             raise FloatingPointError(
                 f"{type(self).__name__} produced a non-finite joint acceleration {ddq}"
@@ -347,6 +349,8 @@ class TorqueController:
         diagnostics.torque_demand = tau
         saturated = bool(flags & _torque_kernels.OVER_LIMIT)
         if saturated:
+            if over is None:
+                over = np.abs(tau) > self.effort_limit
             diagnostics.torque_clips += 1
             log = logger.warning if diagnostics.torque_clips == 1 else logger.debug
             log(
@@ -362,18 +366,13 @@ class TorqueController:
         if lam2 > 0:
             diagnostics.damped_steps += 1
             notes.append(f"damped: near-singular, damped least squares lambda^2 = {lam2:.2e}")
+        if not notes:  # the common tick
+            return Command(joint_velocity, tau, ddq, None, False, 1.0, False, "ok")
         fallback = lam2 > 0 or any(
             note == "base_state_incomplete" or note.startswith("forecast_rejected")
             for note in notes
         )
-        return Command(
-            joint_velocity=joint_velocity,
-            joint_torque=tau,
-            joint_acceleration=ddq,
-            saturated=saturated,
-            fallback=fallback,
-            status="; ".join(notes) if notes else "ok",
-        )
+        return Command(joint_velocity, tau, ddq, None, saturated, 1.0, fallback, "; ".join(notes))
 
 
 class WLN(TorqueController):
@@ -388,11 +387,43 @@ class WLN(TorqueController):
         if checked.fault is not None:
             return self._safe(checked, checked.fault)
         terms, notes = self._terms(checked)
-        accel_world = desired_acceleration(terms, checked.reference, self.gains)
         gamma = self.effective_gamma(terms)
         damping = self.damping
-        if type(damping) is Damping and terms.drift_base is not None:
-            # the task, the damping, J_W^+, Eq. 5.12 and the torque in one compiled call
+        exact_damping = type(damping) is Damping
+        if exact_damping:
+            # the PD law, the task, the damping, J_W^+, Eq. 5.12 and the torque in one call
+            reference, gains = checked.reference, self.gains
+            acc_d = getattr(reference, "acceleration_world", None)
+            out = np.empty((3, self.robot.nv))
+            lam2, flags = _wln_kernel.wln_step(
+                terms.T_world_ee_matrix,
+                terms.motion,
+                reference.positions,
+                reference.rotations,
+                reference.twist_world,
+                _NO_ACC if acc_d is None else acc_d,
+                gains.stiffness,
+                gains.damping,
+                terms.R_world_base,
+                terms.jacobian,
+                terms.mass_inv,
+                terms.mass,
+                terms.bias,
+                terms.gravity,
+                terms.dq,
+                gamma,
+                damping.threshold,
+                damping.max_damping,
+                self.dt,
+                self.effort_limit,
+                out,
+            )
+            if not flags & _wln_kernel.PD_OUTSIDE:
+                ddq, tau, predicted = out
+                return self._finish(checked, ddq, notes, lam2, tau, predicted, None, flags)
+        # an orientation error beyond the PD kernel's log3: the numpy PD law
+        accel_world = desired_acceleration(terms, checked.reference, self.gains)
+        if exact_damping:
             ddq, lam2, *result = _wln_kernel.wln_tick(
                 accel_world,
                 terms.R_world_base,
