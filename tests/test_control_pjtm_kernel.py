@@ -3,9 +3,22 @@
 from __future__ import annotations
 
 import numpy as np
+import pinocchio as pin
 import pytest
 
-from swell.control._pjtm_kernel import pjtm_tick, pjtm_tick_numpy
+from swell.control._pd_kernel import pd_acceleration
+from swell.control._pjtm_kernel import (
+    mean_base_gravity,
+    pjtm_step,
+    pjtm_step_numpy,
+    pjtm_tick,
+    pjtm_tick_numpy,
+)
+from swell.control._wln_kernel import PD_OUTSIDE
+from swell.control.acceleration import PDGains, torque_terms
+from swell.control.pjtm import _mean_gravity_change
+from swell.robots import load
+from swell.robots.dynamics import BaseState
 
 
 def _args(seed: int, first: bool, scale: float = 1.0, limit: float = 1e3):
@@ -50,3 +63,78 @@ def test_kernel_meets_the_task():
     accel, R, drift, jac = args[0], args[1], args[2], args[3]
     task = (accel.reshape(2, 3) @ R).reshape(6) - drift
     np.testing.assert_allclose(jac @ ddq, task, atol=1e-9)
+
+
+def _step_args(seed: int, angle: float, first: bool, limit: float = 1e3):
+    """``pjtm_step``'s arguments on Sawyer's terms at a random state on a moving base, with a
+    reference ``angle`` (rad) off the end-effector's orientation and Pinocchio's C."""
+    robot = load("sawyer")
+    rng = np.random.default_rng(300 + seed)
+    q = robot.home + rng.normal(scale=0.2, size=robot.nq)
+    dq = rng.normal(scale=0.3, size=robot.nv)
+    R = pin.exp3(rng.normal(scale=0.2, size=3))
+    base = BaseState(R, rng.normal(scale=0.3, size=6), rng.normal(scale=0.5, size=6))
+    terms = torque_terms(robot, q, dq, base, rng.normal(size=3))
+    coriolis = pin.computeCoriolisMatrix(robot.model, robot.data, q, dq)
+    T = terms.T_world_ee
+    axis = rng.normal(size=3)
+    ref_p = (T.translation + rng.normal(scale=0.01, size=3))[None]
+    ref_R = (pin.exp3(angle * axis / np.linalg.norm(axis)) @ T.rotation)[None]
+    gains = PDGains()
+    return (
+        terms.T_world_ee_matrix, terms.motion, ref_p, ref_R, rng.normal(size=6),
+        rng.normal(size=6), gains.stiffness, gains.damping, terms.R_world_base, terms.jacobian,
+        terms.jacobian_dot, terms.mass_inv, terms.mass, coriolis, terms.bias, terms.gravity,
+        rng.normal(size=7), dq, rng.normal(scale=0.3, size=7), first, 0.5, 1e-3, 0.1, 0.01,
+        np.full(7, limit),
+    )  # fmt: skip
+
+
+@pytest.mark.parametrize("seed", range(3))
+@pytest.mark.parametrize("first", [True, False])
+def test_step_agrees_with_numpy_and_with_the_pd_kernel_then_the_tick(seed, first):
+    """``pjtm_step`` = the PD kernel, C + C^T, then ``pjtm_tick``, bit for bit (what keeps
+    ``PJTM.step``'s results), and its numpy form to 1e-12; clipping on one seed."""
+    args = _step_args(seed, 0.3, first, 5.0 if seed == 0 else 1e3)
+    got, want = np.full((4, 7), np.nan), np.full((4, 7), np.nan)
+    lam2, flags = pjtm_step(*args, got)
+    lam2_np, flags_np = pjtm_step_numpy(*args, want)
+    assert flags == flags_np and lam2 == pytest.approx(lam2_np, rel=1e-12, abs=1e-300)
+    np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-12)
+    T_ee, motion, ref_p, ref_R, ref_twist, ref_acc, kp, kd, R, jac, jac_dot, *rest = args
+    a_des = np.empty(6)
+    assert pd_acceleration(T_ee, ref_p[0], ref_R[0], ref_twist, ref_acc, motion[:6], kp, kd, a_des)
+    mass_inv, mass, coriolis, *tail = rest
+    ddq, lam2_tick, next_dq_r, tau, predicted, over, flags_tick = pjtm_tick(
+        a_des, R, motion[18:], jac, jac_dot, mass_inv, mass, coriolis + coriolis.T, *tail
+    )
+    np.testing.assert_array_equal(got, np.array([ddq, tau, predicted, next_dq_r]))
+    assert (lam2, flags) == (lam2_tick, flags_tick)
+    assert bool(flags & 2) == bool(over.any()) == (seed == 0)  # OVER_LIMIT exercised once
+
+
+def test_step_declines_an_orientation_error_beyond_the_pd_kernel():
+    out = np.full((4, 7), np.nan)
+    assert pjtm_step(*_step_args(0, 2.5, False), out) == (0.0, PD_OUTSIDE)
+    assert np.isnan(out).all()  # nothing computed: the caller takes the numpy PD law
+
+
+def test_mean_base_gravity_is_eq_5_17_bit_for_bit_and_rejects_bad_rotations():
+    rng = np.random.default_rng(5)
+    g = np.array([0.01, -0.02, -9.80665])
+    for L in (1, 3, 30):
+        rotations = np.array([pin.exp3(rng.normal(size=3)) for _ in range(L + 2)])
+        R_now = np.asfortranarray(pin.exp3(rng.normal(size=3)))  # as SE3.rotation gives it
+        mean = np.empty(3)
+        assert mean_base_gravity(rotations, L, g, mean)
+        np.testing.assert_array_equal(
+            mean - R_now.T @ g, _mean_gravity_change(R_now, rotations[:L], g)
+        )
+        bad = rotations.copy()
+        bad[L - 1, 0, 0] = np.nan
+        assert not mean_base_gravity(bad, L, g, mean)
+        bad[L - 1] = 2.0 * rotations[L - 1]  # finite, not a rotation
+        assert not mean_base_gravity(bad, L, g, mean)
+        bad[L - 1] = rotations[L - 1]
+        bad[L, 0, 0] = np.nan  # beyond the first L rows: not looked at
+        assert mean_base_gravity(bad, L, g, mean)

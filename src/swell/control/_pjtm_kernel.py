@@ -12,6 +12,12 @@ with its numpy form.
 4. the next tick's qd_r = N_W qd + dt qdd_r (Eq. 5.16) and the computed torque with its checks
    (``_torque_kernels.command_terms``, Eq. 5.8).
 
+``pjtm_step`` is the whole tick from the terms on, as ``_wln_kernel.wln_step`` is WLN's: the PD
+law of Eq. 5.20, dM/dt = C + C^T from Pinocchio's Coriolis matrix C, then ``pjtm_tick``, its
+results into the rows of a (4, n) buffer (qdd, tau, dq + dt qdd, the next qd_r);
+``pjtm_step_numpy`` is its numpy form. ``mean_base_gravity`` checks the forecast rotations and
+sums R(t+i)^T g over them (Eq. 5.17's mean, in the order of numpy's ``einsum``, bit for bit).
+
 ``pjtm_tick_numpy`` is the same from the numpy pieces (``WeightedPseudoinverse``,
 ``resolve_acceleration``, ``command_numpy``); the tests check that the two agree to 1e-12.
 """
@@ -21,8 +27,10 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from swell.control._pd_kernel import pd_acceleration, pd_acceleration_numpy
 from swell.control._torque_kernels import command_numpy, command_terms
-from swell.control._wln_kernel import resolution, solve, task_from_world
+from swell.control._validation_kernels import _OK, ROTATION_TOLERANCE, _rotation_fault
+from swell.control._wln_kernel import PD_OUTSIDE, resolution, solve, task_from_world
 from swell.control.redundancy import Damping, WeightedPseudoinverse, resolve_acceleration
 from swell.robots.model import manipulability
 
@@ -74,3 +82,66 @@ def pjtm_tick_numpy(
         mass, ddq, bias, gravity, _NO_EXTERNAL, dq, dt, effort_limit
     )
     return ddq, lam2, null_dq + dt * ddq_r, tau, predicted, over, flags
+
+
+@njit(cache=True, nogil=True)
+def mean_base_gravity(rotations, count, gravity_world, out):
+    """L^-1 sum_{i<count} R_i^T g into ``out`` (3,), True; False (``out`` unspecified) if one
+    of the first ``count`` rotations is not a finite proper rotation (``rotations_fault``)."""
+    for i in range(count):
+        if _rotation_fault(rotations[i], ROTATION_TOLERANCE) != _OK:
+            return False
+    for j in range(3):
+        s = 0.0
+        for i in range(count):
+            for k in range(3):
+                s += rotations[i, k, j] * gravity_world[k]
+        out[j] = s / count
+    return True
+
+
+@njit(cache=True, nogil=True)
+def pjtm_step(
+    T_ee, motion, ref_positions, ref_rotations, ref_twist, ref_acc, stiffness, damping, R, jac,
+    jac_dot, mass_inv, mass, coriolis, bias, gravity, delta_tau_g, dq, dq_r, first, gamma,
+    threshold, max_damping, dt, effort_limit, out,
+):  # fmt: skip
+    """(lambda^2, flags) of one PJTM tick from the terms (``T_ee`` the 4x4 T_world_ee,
+    ``motion`` ``TorqueTerms.motion``), the reference at t (``ref_acc`` empty: none) and C:
+    a_des of Eq. 5.20, dM/dt = C + C^T, then ``pjtm_tick``; qdd, tau, dq + dt qdd and the next
+    qd_r into the rows of ``out``. ``flags`` as ``command_terms``, or ``PD_OUTSIDE`` alone
+    (``out`` untouched)."""
+    a_des = np.empty(6)
+    if not pd_acceleration(
+        T_ee, ref_positions[0], ref_rotations[0], ref_twist, ref_acc, motion[:6], stiffness,
+        damping, a_des,
+    ):  # fmt: skip
+        return 0.0, PD_OUTSIDE
+    mass_dot = coriolis + coriolis.T
+    ddq, lam2, next_dq_r, tau, predicted, _, flags = pjtm_tick(
+        a_des, R, motion[18:24], jac, jac_dot, mass_inv, mass, mass_dot, bias, gravity,
+        delta_tau_g, dq, dq_r, first, gamma, threshold, max_damping, dt, effort_limit,
+    )  # fmt: skip
+    out[0] = ddq
+    out[1] = tau
+    out[2] = predicted
+    out[3] = next_dq_r
+    return lam2, flags
+
+
+def pjtm_step_numpy(
+    T_ee, motion, ref_positions, ref_rotations, ref_twist, ref_acc, stiffness, damping, R, jac,
+    jac_dot, mass_inv, mass, coriolis, bias, gravity, delta_tau_g, dq, dq_r, first, gamma,
+    threshold, max_damping, dt, effort_limit, out,
+):  # fmt: skip
+    """``pjtm_step`` in numpy (``pd_acceleration_numpy``, ``pjtm_tick_numpy``)."""
+    a_des = pd_acceleration_numpy(
+        T_ee, ref_positions[0], ref_rotations[0], ref_twist, ref_acc, motion[:6], stiffness,
+        damping,
+    )  # fmt: skip
+    ddq, lam2, next_dq_r, tau, predicted, _, flags = pjtm_tick_numpy(
+        a_des, R, motion[18:24], jac, jac_dot, mass_inv, mass, coriolis + coriolis.T, bias,
+        gravity, delta_tau_g, dq, dq_r, first, gamma, threshold, max_damping, dt, effort_limit,
+    )  # fmt: skip
+    out[0], out[1], out[2], out[3] = ddq, tau, predicted, next_dq_r
+    return lam2, flags

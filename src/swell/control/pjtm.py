@@ -72,6 +72,7 @@ import numpy as np
 import pinocchio as pin
 
 from swell.control import _pjtm_kernel
+from swell.control._wln_kernel import PD_OUTSIDE
 from swell.control.acceleration import PDGains, TorqueTerms, desired_acceleration
 from swell.control.base import (
     ArmState,
@@ -82,7 +83,7 @@ from swell.control.base import (
     Reference,
 )
 from swell.control.redundancy import Damping, resolve_acceleration
-from swell.control.validation import InputCheck, rotations_fault
+from swell.control.validation import InputCheck, is_finite
 from swell.control.wln import TorqueController
 from swell.errors import InvalidArgumentError
 from swell.gravity import STANDARD_GRAVITY
@@ -90,6 +91,7 @@ from swell.robots.model import Robot
 from swell.robots.validation import check_matrix, check_vector
 
 logger = logging.getLogger(__name__)
+_NO_ACC = np.empty(0)  # a reference without an acceleration (``_pd_kernel``)
 
 
 def mean_gravity_change(
@@ -233,23 +235,23 @@ class PJTM(TorqueController):
         if forecast_values is None:
             return np.zeros(3)
         values, is_gravity = forecast_values
-        valid = (
-            np.isfinite(values).all() if is_gravity else rotations_fault(values, len(values)) < 0
-        )
-        if not valid:
-            diagnostics = self.diagnostics
-            diagnostics.forecast_rejections += 1
-            log = logger.warning if diagnostics.forecast_rejections == 1 else logger.debug
-            log(
-                "%s: non-finite base forecast (or not rotations), no gravity prediction this "
-                "tick (%d so far)",
-                type(self).__name__,
-                diagnostics.forecast_rejections,
-            )
-            return np.full(3, np.nan)
-        if is_gravity:
+        if not is_gravity:
+            # the rotations checked and Eq. 5.17's mean of R(t+i)^T g in one compiled call
+            mean = np.empty(3)
+            if _pjtm_kernel.mean_base_gravity(values, len(values), self.gravity_world, mean):
+                return mean - R_now.T @ self.gravity_world
+        elif np.isfinite(values).all():
             return mean_gravity_change_base(R_now.T @ self.gravity_world, values)
-        return _mean_gravity_change(R_now, values, self.gravity_world)
+        diagnostics = self.diagnostics
+        diagnostics.forecast_rejections += 1
+        log = logger.warning if diagnostics.forecast_rejections == 1 else logger.debug
+        log(
+            "%s: non-finite base forecast (or not rotations), no gravity prediction this "
+            "tick (%d so far)",
+            type(self).__name__,
+            diagnostics.forecast_rejections,
+        )
+        return np.full(3, np.nan)
 
     def _predicted_terms(
         self, checked: InputCheck, forecast_values: tuple[np.ndarray, bool] | None
@@ -259,7 +261,7 @@ class PJTM(TorqueController):
         ``_forecast_values``."""
         delta_g = self._gravity_change(checked.R, forecast_values)
         terms, notes = self._terms(checked)
-        if not np.all(np.isfinite(delta_g)):
+        if not is_finite(delta_g):
             delta_g = np.zeros(3)
             notes.append("forecast_rejected: non-finite forecast, no gravity prediction")
         self.diagnostics.gravity_change = delta_g
@@ -294,14 +296,53 @@ class PJTM(TorqueController):
         delta_g, terms, notes = self._predicted_terms(checked, forecast_values)
         dq = terms.dq
         q = checked.q
-        accel_world = desired_acceleration(terms, checked.reference, self.gains)
         delta_tau_g = self._gravity_torque(q, delta_g)
         gamma = self.effective_gamma(terms)
-        mass_dot = mass_matrix_derivative(self.robot, q, dq)
+        robot = self.robot
+        coriolis = pin.computeCoriolisMatrix(robot.model, robot.data, q, dq)
         damping = self.damping
-        if type(damping) is Damping and terms.drift_base is not None:
-            # Eqs. 5.14-5.16 and the torque in one compiled call (``_pjtm_kernel``)
-            first = self._dq_r is None
+        exact_damping = type(damping) is Damping
+        first = self._dq_r is None
+        if exact_damping:
+            # the PD law, Eqs. 5.14-5.16 and the torque in one compiled call (``_pjtm_kernel``)
+            reference, gains = checked.reference, self.gains
+            acc_d = getattr(reference, "acceleration_world", None)
+            out = np.empty((4, robot.nv))
+            lam2, flags = _pjtm_kernel.pjtm_step(
+                terms.T_world_ee_matrix,
+                terms.motion,
+                reference.positions,
+                reference.rotations,
+                reference.twist_world,
+                _NO_ACC if acc_d is None else acc_d,
+                gains.stiffness,
+                gains.damping,
+                terms.R_world_base,
+                terms.jacobian,
+                terms.jacobian_dot,
+                terms.mass_inv,
+                terms.mass,
+                coriolis,
+                terms.bias,
+                terms.gravity,
+                delta_tau_g,
+                dq,
+                dq if first else self._dq_r,
+                first,
+                gamma,
+                damping.threshold,
+                damping.max_damping,
+                self.dt,
+                self.effort_limit,
+                out,
+            )
+            if not flags & PD_OUTSIDE:
+                ddq, tau, predicted, self._dq_r = out
+                return self._finish(checked, ddq, notes, lam2, tau, predicted, None, flags)
+        # an orientation error beyond the PD kernel's log3: the numpy PD law
+        accel_world = desired_acceleration(terms, checked.reference, self.gains)
+        mass_dot = coriolis + coriolis.T  # ``mass_matrix_derivative``
+        if exact_damping:
             ddq, lam2, self._dq_r, *result = _pjtm_kernel.pjtm_tick(
                 accel_world,
                 terms.R_world_base,

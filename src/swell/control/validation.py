@@ -268,9 +268,9 @@ class InputGuard:
         shapes and types raise ``InvalidArgumentError``, bad values give ``fault``."""
         q, dq = arm.q, arm.dq
         # the common case inline (float64 arrays of the right shapes), else the checks that raise
-        if not (type(q) is np.ndarray and q.dtype is _F64 and q.shape == self._q_shape):
+        if not (type(q) is np.ndarray and q.dtype == _F64 and q.shape == self._q_shape):
             q = _vector(q, self.robot.nq, "arm.q")
-        if not (type(dq) is np.ndarray and dq.dtype is _F64 and dq.shape == self._dq_shape):
+        if not (type(dq) is np.ndarray and dq.dtype == _F64 and dq.shape == self._dq_shape):
             dq = _vector(dq, self.nv, "arm.dq")
         q, dq = q.copy(), dq.copy()
         T = base.T_world_base
@@ -282,12 +282,12 @@ class InputGuard:
         R, p = T.rotation, T.translation
         twist = getattr(base, "twist_world", None)
         if twist is not None and not (
-            type(twist) is np.ndarray and twist.dtype is _F64 and twist.shape == (6,)
+            type(twist) is np.ndarray and twist.dtype == _F64 and twist.shape == (6,)
         ):
             twist = _vector(twist, 6, "base.twist_world")
         acc = getattr(base, "acceleration_world", None)
         if acc is not None and not (
-            type(acc) is np.ndarray and acc.dtype is _F64 and acc.shape == (6,)
+            type(acc) is np.ndarray and acc.dtype == _F64 and acc.shape == (6,)
         ):
             acc = _vector(acc, 6, "base.acceleration_world")
         reference = self.reference(reference, rows)
