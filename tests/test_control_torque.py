@@ -408,3 +408,17 @@ def test_compiled_limit_penalty_equals_the_numpy_form(sawyer, blasting):
             assert np.array_equal(rate, np.where(active, ref_rate, 0.0))
             active_seen += int(active.sum())
         assert active_seen > 0
+
+
+def test_gravity_set_after_construction_is_the_one_used(sawyer):
+    """The guard computes R^T g for the terms: a gravity assigned later reaches it."""
+    arm, base, ref = tick(sawyer, sawyer.home)
+    moon = np.array([0.0, 0.0, -1.62])
+    later = WLN(sawyer, DT)
+    later.gravity_world = moon
+    given = WLN(sawyer, DT, gravity_world=moon)
+    np.testing.assert_array_equal(
+        later.step(arm, base, None, ref).joint_torque, given.step(arm, base, None, ref).joint_torque
+    )
+    np.testing.assert_array_equal(later.gravity_world, moon)
+    assert later.gravity_world is not moon  # the controller's copy

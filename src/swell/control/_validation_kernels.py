@@ -9,6 +9,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from swell.control._terms_kernels import fill_free_flyer
+
 JOINT_LIMIT_TOLERANCE = 0.05
 """rad (or m): how far beyond its limit a measured joint position is still taken as valid."""
 MAX_POSITION = 1e8
@@ -143,11 +145,14 @@ def _tick_fault(
 
 @njit(cache=True, nogil=True)
 def _guard_tick(
-    q_joint, q_bounds, dq, p, R, twist, acc, ref_p, ref_R, rows, ref_twist, ref_acc, q, last
+    q_joint, q_bounds, dq, p, R, twist, acc, ref_p, ref_R, rows, ref_twist, ref_acc, q, last,
+    ff, gravity_world,
 ):  # fmt: skip
     """``_tick_fault`` as one int, ``where | kind << 4 | (index + 1) << 8`` (0: no fault), and,
-    on a valid tick with a non-empty ``last``, the state the torque-level safe command holds
-    copied into it: q, R (row by row), p, then the twist and the acceleration where given."""
+    on a valid tick: with a non-empty ``last``, the state the torque-level safe command holds
+    copied into it (q, R row by row, p, then the twist and the acceleration where given); with
+    a non-empty ``ff``, the free-flyer inputs of the torque terms written into it
+    (``_terms_kernels.fill_free_flyer``, gravity ``gravity_world``)."""
     where, kind, i = _tick_fault(
         q_joint, q_bounds, dq, p, R, twist, acc, ref_p, ref_R, rows, ref_twist, ref_acc
     )
@@ -171,6 +176,8 @@ def _guard_tick(
         for j in range(acc.shape[0]):
             last[k] = acc[j]
             k += 1
+    if ff.shape[0]:
+        fill_free_flyer(twist, acc, R, gravity_world, q, dq, ff)
     return _OK
 
 

@@ -251,13 +251,14 @@ class _Workspace:
         self.ff_model.gravity.linear = np.zeros(3)
         self.ff_data = self.ff_model.createData()
         self.fid = _ee_frame_in_free_flyer(robot)
-        self.gravity_base = np.zeros(3)
-        nv = robot.nv
-        # base at the origin with identity orientation: see _compute_terms
-        self.q_ff = np.zeros(7 + robot.nq)
+        nq, nv = robot.nq, robot.nv
+        # [q_ff, v_ff, a_ff, R^T g] in one buffer (``_terms_kernels.fill_free_flyer``), the
+        # base at the origin with identity orientation (see _compute_terms), qdd = 0
+        self.ff = np.zeros(7 + nq + 2 * (6 + nv) + 3)
+        v0, a0 = 7 + nq, 13 + nq + nv
+        self.q_ff, self.v_ff = self.ff[:v0], self.ff[v0:a0]
+        self.a_ff, self.gravity_base = self.ff[a0 : a0 + 6 + nv], self.ff[a0 + 6 + nv :]
         self.q_ff[6] = 1.0
-        self.v_ff = np.zeros(6 + nv)
-        self.a_ff = np.zeros(6 + nv)
         self.has_virtual = bool(np.any(robot.virtual))
 
 
@@ -281,8 +282,10 @@ def _compute_terms(
     acceleration_world: np.ndarray,
     p_world_base: np.ndarray,
     gravity_world: np.ndarray,
+    inputs_filled: bool = False,
 ) -> TorqueTerms:
-    """``torque_terms`` on validated inputs: one call per quantity.
+    """``torque_terms`` on validated inputs: one call per quantity (``inputs_filled``: the
+    workspace's free-flyer buffer already holds this tick's inputs, written by the input guard).
 
     The free-flyer passes put the base at the origin of a frame aligned with the base at this
     instant (an inertial frame: the base moves through it with its true velocity and
@@ -298,10 +301,13 @@ def _compute_terms(
     """
     ff_model, ff_data, fid = ws.ff_model, ws.ff_data, ws.fid
     q_ff, v_ff, a_ff, gravity_base = ws.q_ff, ws.v_ff, ws.a_ff, ws.gravity_base
-    # the base's twist and acceleration in free-flyer form (BaseState.free_flyer_velocity), R^T g
-    _terms_kernels.free_flyer_inputs(
-        twist_world, acceleration_world, R, gravity_world, q, dq, q_ff, v_ff, a_ff, gravity_base
-    )
+    if not inputs_filled:
+        # the base's twist and acceleration in free-flyer form (BaseState.free_flyer_velocity)
+        # and R^T g
+        _terms_kernels.free_flyer_inputs(
+            twist_world, acceleration_world, R, gravity_world, q, dq, q_ff, v_ff, a_ff,
+            gravity_base,
+        )  # fmt: skip
     # Pinocchio's bindings return copies of data.tau, data.M, data.Minv and data.g: no .copy()
     bias = pin.rnea(ff_model, ff_data, q_ff, v_ff, a_ff)[6:]  # gravity off (_Workspace)
     pin.forwardKinematics(ff_model, ff_data, q_ff, v_ff, a_ff)

@@ -217,9 +217,17 @@ class InputGuard:
         robot: the arm (length n of q and dq, joint limits).
         keep_state: remember the last valid joint position and base measurement (what the
             torque-level safe command is evaluated at).
+        free_flyer: (buffer, gravity_world): on a valid tick, write the free-flyer inputs of
+            the torque terms into the buffer (``acceleration._Workspace.ff``), in the same
+            compiled call as the checks.
     """
 
-    def __init__(self, robot: Robot, keep_state: bool = False) -> None:
+    def __init__(
+        self,
+        robot: Robot,
+        keep_state: bool = False,
+        free_flyer: tuple[np.ndarray, np.ndarray] | None = None,
+    ) -> None:
         self.robot = robot
         self.nv = robot.nv
         self.q_bounds = np.array(
@@ -232,6 +240,9 @@ class InputGuard:
         # the last valid q, R, p, twist, acceleration (``_guard_tick``), and which were given
         self._last = np.empty(robot.nq + 24 if keep_state else 0)
         self._last_given: tuple[bool, bool] | None = None
+        # the torque terms' free-flyer buffer and gravity, filled on a valid tick
+        empty = (np.empty(0), np.zeros(3))
+        self.free_flyer_buffer, self.gravity_world = empty if free_flyer is None else free_flyer
 
     def reset(self) -> None:
         self._last_given = None
@@ -308,6 +319,8 @@ class InputGuard:
             _NONE if ref_acc is None else ref_acc,
             q,
             self._last,
+            self.free_flyer_buffer,
+            self.gravity_world,
         )
         if code:
             fault = self._describe(code & 15, code >> 4 & 15, (code >> 8) - 1)

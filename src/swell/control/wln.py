@@ -178,11 +178,21 @@ class TorqueController:
                 name="effort_limit",
             )
         self.effort_limit = limit
-        self.gravity_world = check_vector(gravity_world, 3, "gravity_world")
         self.diagnostics = Diagnostics()
         self.last_terms: TorqueTerms | None = None
         self._ws = _workspace(robot)
-        self._guard = InputGuard(robot, keep_state=True)
+        # the guard writes the terms' free-flyer inputs once a tick's inputs are valid
+        self._guard = InputGuard(robot, True, (self._ws.ff, np.zeros(3)))
+        self.gravity_world = gravity_world
+
+    @property
+    def gravity_world(self) -> np.ndarray:
+        """Gravity in the world frame (m/s^2), the controller's copy."""
+        return self._guard.gravity_world
+
+    @gravity_world.setter
+    def gravity_world(self, value: np.ndarray) -> None:
+        self._guard.gravity_world = check_vector(value, 3, "gravity_world")
 
     @property
     def velocity_limit(self) -> np.ndarray:
@@ -240,6 +250,7 @@ class TorqueController:
             acc,
             checked.p,
             self.gravity_world,
+            True,  # the free-flyer inputs, written by the guard (``InputGuard``)
         )
         self.last_terms = terms
         return terms, notes
