@@ -422,3 +422,23 @@ def test_gravity_set_after_construction_is_the_one_used(sawyer):
     )
     np.testing.assert_array_equal(later.gravity_world, moon)
     assert later.gravity_world is not moon  # the controller's copy
+
+
+def test_wln_terms_give_the_jacobian_derivative_when_asked(sawyer):
+    """WLN evaluates its terms without dJ/dt (Eq. 5.12 does not need it); asked for, it is
+    the one the full terms give, and J is the same to the bit."""
+    rng = np.random.default_rng(11)
+    q = sawyer.home + rng.normal(scale=0.2, size=sawyer.nq)
+    dq = rng.normal(scale=0.5, size=sawyer.nv)
+    arm, base, ref = tick(sawyer, q, dq)
+    wln = WLN(sawyer, DT)
+    wln.step(arm, base, None, ref)
+    lazy = wln.last_terms
+    assert lazy._jacobian_dot is None
+    full = torque_terms(sawyer, q, dq, BaseState(np.eye(3), np.zeros(6), np.zeros(6)))
+    np.testing.assert_array_equal(lazy.jacobian, full.jacobian)
+    np.testing.assert_array_equal(lazy.jacobian_dot, full.jacobian_dot)
+    assert np.abs(full.jacobian_dot).max() > 1e-3
+    np.testing.assert_array_equal(
+        lazy.task_acceleration(np.ones(6)), full.task_acceleration(np.ones(6))
+    )

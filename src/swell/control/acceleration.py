@@ -135,7 +135,9 @@ class TorqueTerms:
             two in the base-aligned frame (``ee_twist_world``, ``drift_world``, ``drift_base``
             are views of it).
         R_world_base: base orientation.
-        jacobian, jacobian_dot: J and dJ/dt relative to the base, base frame (6 x n).
+        jacobian, jacobian_dot: J and dJ/dt relative to the base, base frame (6 x n);
+            ``jacobian_dot`` computed on first use when the terms were evaluated without it
+            (``_compute_terms``' ``with_jacobian_dot``, WLN's, which does not need it).
         mass: M(q) (n x n); mass_inv: its inverse (M~^-1 of Eq. 6.23 with massless virtual
             joints, see ``mass_inverse``).
         bias: tau_c + tau_b (n,): Coriolis/centripetal and base-induced torques at qdd = 0.
@@ -148,7 +150,8 @@ class TorqueTerms:
         "motion",
         "R_world_base",
         "jacobian",
-        "jacobian_dot",
+        "_jacobian_dot",
+        "_jacobian_dot_at",
         "mass",
         "mass_inv",
         "bias",
@@ -163,18 +166,22 @@ class TorqueTerms:
         motion: np.ndarray,
         R_world_base: np.ndarray,
         jacobian: np.ndarray,
-        jacobian_dot: np.ndarray,
+        jacobian_dot: np.ndarray | None,
         mass: np.ndarray,
         mass_inv: np.ndarray,
         bias: np.ndarray,
         gravity: np.ndarray,
         dq: np.ndarray,
+        jacobian_dot_at: tuple | None = None,
     ) -> None:
+        """``jacobian_dot`` None: computed on first use from ``jacobian_dot_at`` = (model,
+        data, frame id, q), the model and a private data of the arm and q (``dq`` the terms')."""
         self.T_world_ee_matrix = T_world_ee_matrix
         self.motion = motion
         self.R_world_base = R_world_base
         self.jacobian = jacobian
-        self.jacobian_dot = jacobian_dot
+        self._jacobian_dot = jacobian_dot
+        self._jacobian_dot_at = jacobian_dot_at
         self.mass = mass
         self.mass_inv = mass_inv
         self.bias = bias
@@ -188,6 +195,15 @@ class TorqueTerms:
         if self._T_world_ee is None:
             self._T_world_ee = pin.SE3(self.T_world_ee_matrix)
         return self._T_world_ee
+
+    @property
+    def jacobian_dot(self) -> np.ndarray:
+        """dJ/dt relative to the base, base frame (6 x n)."""
+        if self._jacobian_dot is None:
+            model, data, fid, q = self._jacobian_dot_at
+            pin.computeJointJacobiansTimeVariation(model, data, q, self.dq)
+            self._jacobian_dot = pin.getFrameJacobianTimeVariation(model, data, fid, _LWA)
+        return self._jacobian_dot
 
     @property
     def ee_twist_world(self) -> np.ndarray:
@@ -259,6 +275,7 @@ class _Workspace:
         self.q_ff, self.v_ff = self.ff[:v0], self.ff[v0:a0]
         self.a_ff, self.gravity_base = self.ff[a0 : a0 + 6 + nv], self.ff[a0 + 6 + nv :]
         self.q_ff[6] = 1.0
+        self.jacobian_dot_data = robot.model.createData()  # ``TorqueTerms.jacobian_dot``
         self.has_virtual = bool(np.any(robot.virtual))
 
 
@@ -283,9 +300,12 @@ def _compute_terms(
     p_world_base: np.ndarray,
     gravity_world: np.ndarray,
     inputs_filled: bool = False,
+    with_jacobian_dot: bool = True,
 ) -> TorqueTerms:
     """``torque_terms`` on validated inputs: one call per quantity (``inputs_filled``: the
-    workspace's free-flyer buffer already holds this tick's inputs, written by the input guard).
+    workspace's free-flyer buffer already holds this tick's inputs, written by the input guard;
+    ``with_jacobian_dot`` False: J from ``computeJointJacobians``, the same numbers, and dJ/dt
+    left to ``TorqueTerms.jacobian_dot``, computed if asked for).
 
     The free-flyer passes put the base at the origin of a frame aligned with the base at this
     instant (an inertial frame: the base moves through it with its true velocity and
@@ -316,10 +336,15 @@ def _compute_terms(
     vel = pin.getFrameVelocity(ff_model, ff_data, fid, _LWA).vector
 
     model, data = robot.model, robot.data
-    pin.computeJointJacobiansTimeVariation(model, data, q, dq)
     eid = robot.ee_frame_id
-    jac = pin.getFrameJacobian(model, data, eid, _LWA)
-    jac_dot = pin.getFrameJacobianTimeVariation(model, data, eid, _LWA)
+    if with_jacobian_dot:
+        pin.computeJointJacobiansTimeVariation(model, data, q, dq)
+        jac = pin.getFrameJacobian(model, data, eid, _LWA)
+        jac_dot, jac_dot_at = pin.getFrameJacobianTimeVariation(model, data, eid, _LWA), None
+    else:
+        pin.computeJointJacobians(model, data, q)
+        jac, jac_dot = pin.getFrameJacobian(model, data, eid, _LWA), None
+        jac_dot_at = (model, ws.jacobian_dot_data, eid, q)
     mass = pin.crba(model, data, q)
     if ws.has_virtual:
         mass_inv = mass_inverse(mass, robot.virtual)
@@ -331,7 +356,9 @@ def _compute_terms(
     T_world_ee = np.empty((4, 4))
     motion = np.empty(24)
     _terms_kernels.world_pose_and_motion(R, p_world_base, T_base_ee, vel, acc, T_world_ee, motion)
-    return TorqueTerms(T_world_ee, motion, R, jac, jac_dot, mass, mass_inv, bias, gravity, dq)
+    return TorqueTerms(
+        T_world_ee, motion, R, jac, jac_dot, mass, mass_inv, bias, gravity, dq, jac_dot_at
+    )
 
 
 def torque_terms(

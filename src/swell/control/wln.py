@@ -152,6 +152,7 @@ class TorqueController:
     """
 
     horizon: int = 0
+    needs_jacobian_dot = True  # the terms' dJ/dt each tick (WLN: no, computed if asked for)
 
     def __init__(
         self,
@@ -251,6 +252,7 @@ class TorqueController:
             checked.p,
             self.gravity_world,
             True,  # the free-flyer inputs, written by the guard (``InputGuard``)
+            self.needs_jacobian_dot,
         )
         self.last_terms = terms
         return terms, notes
@@ -351,6 +353,11 @@ class TorqueController:
     ) -> Command:
         """``_command`` after its kernel (``_torque_kernels.command_terms``' results; ``over``
         None: the joints beyond the limits found here, when ``flags`` says there are some)."""
+        if not (flags or notes or lam2 > 0):  # the common tick: nothing to report
+            diagnostics = self.diagnostics
+            diagnostics.joint_acceleration = ddq
+            diagnostics.torque_demand = tau
+            return Command(joint_velocity, tau, ddq, None, False, 1.0, False, "ok")
         if flags & _torque_kernels.QDD_NONFINITE:
             raise FloatingPointError(
                 f"{type(self).__name__} produced a non-finite joint acceleration {ddq}"
@@ -388,6 +395,8 @@ class TorqueController:
 
 class WLN(TorqueController):
     """Weighted least norm torque minimization with null-space damping (Eq. 5.12)."""
+
+    needs_jacobian_dot = False  # Eq. 5.12 takes xdd - Jdot qd = R^T (a_des - a_drift)
 
     def step(
         self, arm: ArmState, base: BaseMeasurement, forecast: ForecastInput, reference: Reference
