@@ -82,8 +82,8 @@ def _step_args(seed: int, angle: float, first: bool, limit: float = 1e3):
     ref_R = (pin.exp3(angle * axis / np.linalg.norm(axis)) @ T.rotation)[None]
     gains = PDGains()
     return (
-        terms.T_world_ee_matrix, terms.motion, ref_p, ref_R, rng.normal(size=6),
-        rng.normal(size=6), gains.stiffness, gains.damping, terms.R_world_base, terms.jacobian,
+        terms.pose_motion, ref_p, ref_R, rng.normal(size=6),
+        rng.normal(size=6), gains.vector, terms.R_world_base, terms.jacobian,
         terms.jacobian_dot, terms.mass_inv, terms.mass, coriolis, terms.bias, terms.gravity,
         rng.normal(size=7), dq, rng.normal(scale=0.3, size=7), first, 0.5, 1e-3, 0.1, 0.01,
         np.full(7, limit),
@@ -101,7 +101,8 @@ def test_step_agrees_with_numpy_and_with_the_pd_kernel_then_the_tick(seed, first
     lam2_np, flags_np = pjtm_step_numpy(*args, want)
     assert flags == flags_np and lam2 == pytest.approx(lam2_np, rel=1e-12, abs=1e-300)
     np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-12)
-    T_ee, motion, ref_p, ref_R, ref_twist, ref_acc, kp, kd, R, jac, jac_dot, *rest = args
+    pose_motion, ref_p, ref_R, ref_twist, ref_acc, gains, R, jac, jac_dot, *rest = args
+    T_ee, motion, kp, kd = pose_motion[:16].reshape(4, 4), pose_motion[16:], gains[:6], gains[6:]
     a_des = np.empty(6)
     assert pd_acceleration(T_ee, ref_p[0], ref_R[0], ref_twist, ref_acc, motion[:6], kp, kd, a_des)
     mass_inv, mass, coriolis, *tail = rest

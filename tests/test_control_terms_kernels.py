@@ -40,8 +40,9 @@ def test_world_pose_and_motion_agree_with_numpy_and_se3():
         R, p = _rotation(rng), rng.normal(size=3)
         T_base_ee = pin.SE3(_rotation(rng), rng.normal(size=3))
         vel, acc = rng.normal(size=6), rng.normal(size=6)
-        T_world_ee, motion = np.full((4, 4), np.nan), np.full(24, np.nan)
-        kernels.world_pose_and_motion(R, p, T_base_ee.homogeneous, vel, acc, T_world_ee, motion)
+        pose_motion = np.full(40, np.nan)
+        kernels.world_pose_and_motion(R, p, T_base_ee.homogeneous, vel, acc, pose_motion)
+        T_world_ee, motion = pose_motion[:16].reshape(4, 4), pose_motion[16:]
         want = kernels.world_pose_and_motion_numpy(R, p, T_base_ee.homogeneous, vel, acc)
         np.testing.assert_allclose(T_world_ee, want[0], rtol=0, atol=1e-14)
         np.testing.assert_allclose(motion, want[1], rtol=0, atol=1e-14)

@@ -106,8 +106,8 @@ def _step_args(seed: int, angle: float, limit: float, with_acc: bool):
     ref_acc = rng.normal(size=6) if with_acc else np.empty(0)
     gains = PDGains()
     return (
-        terms.T_world_ee_matrix, terms.motion, ref_p, ref_R, rng.normal(size=6), ref_acc,
-        gains.stiffness, gains.damping, terms.R_world_base, terms.jacobian, terms.mass_inv,
+        terms.pose_motion, ref_p, ref_R, rng.normal(size=6), ref_acc,
+        gains.vector, terms.R_world_base, terms.jacobian, terms.mass_inv,
         terms.mass, terms.bias, terms.gravity, dq, 0.5, 1e-3, 0.1, 0.01, np.full(7, limit),
     )  # fmt: skip
 
@@ -123,7 +123,8 @@ def test_step_agrees_with_numpy_and_with_the_pd_kernel_then_the_tick(seed, with_
     lam2_np, flags_np = wln_step_numpy(*args, want)
     assert flags == flags_np and lam2 == pytest.approx(lam2_np, rel=1e-12, abs=1e-300)
     np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-12)
-    T_ee, motion, ref_p, ref_R, ref_twist, ref_acc, kp, kd, *rest = args
+    pose_motion, ref_p, ref_R, ref_twist, ref_acc, gains, *rest = args
+    T_ee, motion, kp, kd = pose_motion[:16].reshape(4, 4), pose_motion[16:], gains[:6], gains[6:]
     a_des = np.empty(6)
     assert pd_acceleration(T_ee, ref_p[0], ref_R[0], ref_twist, ref_acc, motion[:6], kp, kd, a_des)
     R, jac, mass_inv, mass, bias, gravity, dq, *tail = rest

@@ -102,19 +102,21 @@ def mean_base_gravity(rotations, count, gravity_world, out):
 
 @njit(cache=True, nogil=True)
 def pjtm_step(
-    T_ee, motion, ref_positions, ref_rotations, ref_twist, ref_acc, stiffness, damping, R, jac,
+    pose_motion, ref_positions, ref_rotations, ref_twist, ref_acc, gains, R, jac,
     jac_dot, mass_inv, mass, coriolis, bias, gravity, delta_tau_g, dq, dq_r, first, gamma,
     threshold, max_damping, dt, effort_limit, out,
 ):  # fmt: skip
-    """(lambda^2, flags) of one PJTM tick from the terms (``T_ee`` the 4x4 T_world_ee,
-    ``motion`` ``TorqueTerms.motion``), the reference at t (``ref_acc`` empty: none) and C:
+    """(lambda^2, flags) of one PJTM tick from the terms (``pose_motion`` as
+    ``TorqueTerms.pose_motion``), the gains (``PDGains.vector``), the reference at t
+    (``ref_acc`` empty: none) and C:
     a_des of Eq. 5.20, dM/dt = C + C^T, then ``pjtm_tick``; qdd, tau, dq + dt qdd and the next
     qd_r into the rows of ``out``. ``flags`` as ``command_terms``, or ``PD_OUTSIDE`` alone
     (``out`` untouched)."""
+    T_ee, motion = pose_motion[:16].reshape((4, 4)), pose_motion[16:]
     a_des = np.empty(6)
     if not pd_acceleration(
-        T_ee, ref_positions[0], ref_rotations[0], ref_twist, ref_acc, motion[:6], stiffness,
-        damping, a_des,
+        T_ee, ref_positions[0], ref_rotations[0], ref_twist, ref_acc, motion[:6], gains[:6],
+        gains[6:], a_des,
     ):  # fmt: skip
         return 0.0, PD_OUTSIDE
     mass_dot = coriolis + coriolis.T
@@ -130,14 +132,15 @@ def pjtm_step(
 
 
 def pjtm_step_numpy(
-    T_ee, motion, ref_positions, ref_rotations, ref_twist, ref_acc, stiffness, damping, R, jac,
+    pose_motion, ref_positions, ref_rotations, ref_twist, ref_acc, gains, R, jac,
     jac_dot, mass_inv, mass, coriolis, bias, gravity, delta_tau_g, dq, dq_r, first, gamma,
     threshold, max_damping, dt, effort_limit, out,
 ):  # fmt: skip
     """``pjtm_step`` in numpy (``pd_acceleration_numpy``, ``pjtm_tick_numpy``)."""
+    T_ee, motion = pose_motion[:16].reshape((4, 4)), pose_motion[16:]
     a_des = pd_acceleration_numpy(
-        T_ee, ref_positions[0], ref_rotations[0], ref_twist, ref_acc, motion[:6], stiffness,
-        damping,
+        T_ee, ref_positions[0], ref_rotations[0], ref_twist, ref_acc, motion[:6], gains[:6],
+        gains[6:],
     )  # fmt: skip
     ddq, lam2, next_dq_r, tau, predicted, _, flags = pjtm_tick_numpy(
         a_des, R, motion[18:24], jac, jac_dot, mass_inv, mass, coriolis + coriolis.T, bias,

@@ -80,10 +80,13 @@ def free_flyer_inputs_numpy(twist, acc, R, gravity_world, q, dq, q_ff, v_ff, a_f
 
 
 @njit(cache=True, nogil=True)
-def world_pose_and_motion(R, p, T_base_ee, velocity, acceleration, T_world_ee, motion):
-    """Fill the 4x4 ``T_world_ee`` = (R, p) T_base_ee and ``motion`` (24,): the end-effector's
-    velocity and classical acceleration (6 each, linear first; given in the base-aligned frame)
-    rotated to the world in ``motion[:12]`` and as given in ``motion[12:]``."""
+def world_pose_and_motion(R, p, T_base_ee, velocity, acceleration, pose_motion):
+    """Fill ``pose_motion`` (40,) (``TorqueTerms.pose_motion``): T_world_ee = (R, p) T_base_ee
+    (4x4, row by row), then ``motion`` (24,): the end-effector's velocity and classical
+    acceleration (6 each, linear first; given in the base-aligned frame) rotated to the world
+    in ``motion[:12]`` and as given in ``motion[12:]``."""
+    T_world_ee = pose_motion[:16].reshape((4, 4))
+    motion = pose_motion[16:]
     for i in range(3):
         for j in range(3):
             T_world_ee[i, j] = (
@@ -107,7 +110,7 @@ def world_pose_and_motion(R, p, T_base_ee, velocity, acceleration, T_world_ee, m
 
 
 def world_pose_and_motion_numpy(R, p, T_base_ee, velocity, acceleration):
-    """``world_pose_and_motion`` in numpy: (T_world_ee, motion)."""
+    """``world_pose_and_motion`` in numpy: (T_world_ee, motion), the two parts of the buffer."""
     motion_base = np.concatenate((velocity, acceleration))
     motion_world = (motion_base.reshape(4, 3) @ R.T).reshape(12)
     T_world_ee = np.eye(4)

@@ -195,17 +195,19 @@ PD_OUTSIDE = 8
 
 @njit(cache=True, nogil=True)
 def wln_step(
-    T_ee, motion, ref_positions, ref_rotations, ref_twist, ref_acc, stiffness, damping, R, jac,
+    pose_motion, ref_positions, ref_rotations, ref_twist, ref_acc, gains, R, jac,
     mass_inv, mass, bias, gravity, dq, gamma, threshold, max_damping, dt, effort_limit, out,
 ):  # fmt: skip
-    """(lambda^2, flags) of one WLN tick from the terms (``T_ee`` the 4x4 T_world_ee, ``motion``
-    ``TorqueTerms.motion``) and the reference at t (row 0 of its poses; ``ref_acc`` empty: none):
-    a_des of Eq. 5.20, then ``wln_tick``; qdd, tau and dq + dt qdd into the rows of ``out``.
+    """(lambda^2, flags) of one WLN tick from the terms (``pose_motion`` as
+    ``TorqueTerms.pose_motion``), the gains (``PDGains.vector``) and the reference at t (row 0
+    of its poses; ``ref_acc`` empty: none): a_des of Eq. 5.20, then ``wln_tick``; qdd, tau and
+    dq + dt qdd into the rows of ``out``.
     ``flags`` as ``command_terms``, or ``PD_OUTSIDE`` alone (``out`` untouched)."""
+    T_ee, motion = pose_motion[:16].reshape((4, 4)), pose_motion[16:]
     a_des = np.empty(6)
     if not pd_acceleration(
-        T_ee, ref_positions[0], ref_rotations[0], ref_twist, ref_acc, motion[:6], stiffness,
-        damping, a_des,
+        T_ee, ref_positions[0], ref_rotations[0], ref_twist, ref_acc, motion[:6], gains[:6],
+        gains[6:], a_des,
     ):  # fmt: skip
         return 0.0, PD_OUTSIDE
     task = task_from_world(a_des, R, motion[18:24])
@@ -220,13 +222,14 @@ def wln_step(
 
 
 def wln_step_numpy(
-    T_ee, motion, ref_positions, ref_rotations, ref_twist, ref_acc, stiffness, damping, R, jac,
+    pose_motion, ref_positions, ref_rotations, ref_twist, ref_acc, gains, R, jac,
     mass_inv, mass, bias, gravity, dq, gamma, threshold, max_damping, dt, effort_limit, out,
 ):  # fmt: skip
     """``wln_step`` in numpy (``pd_acceleration_numpy``, ``wln_tick_numpy``)."""
+    T_ee, motion = pose_motion[:16].reshape((4, 4)), pose_motion[16:]
     a_des = pd_acceleration_numpy(
-        T_ee, ref_positions[0], ref_rotations[0], ref_twist, ref_acc, motion[:6], stiffness,
-        damping,
+        T_ee, ref_positions[0], ref_rotations[0], ref_twist, ref_acc, motion[:6], gains[:6],
+        gains[6:],
     )  # fmt: skip
     ddq, lam2, tau, predicted, _, flags = wln_tick_numpy(
         a_des, R, motion[18:24], jac, mass_inv, mass, bias, gravity, dq, gamma, threshold,

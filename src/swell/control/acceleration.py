@@ -102,6 +102,11 @@ class PDGains:
         """(K_v, K_v, K_v, K_w, K_w, K_w), read-only."""
         return _read_only(np.array((self.kv, self.kv, self.kv, self.kw, self.kw, self.kw)))
 
+    @cached_property
+    def vector(self) -> np.ndarray:
+        """``stiffness`` then ``damping`` (12,), read-only: one kernel argument."""
+        return _read_only(np.concatenate((self.stiffness, self.damping)))
+
 
 def _read_only(x: np.ndarray) -> np.ndarray:
     x.setflags(write=False)
@@ -128,12 +133,12 @@ class TorqueTerms:
     """Everything a torque-level controller needs at one instant (Eq. 5.8 and Eq. 5.20).
 
     Attributes:
-        T_world_ee_matrix: world pose of the end-effector, 4x4 homogeneous (``T_world_ee``:
-            the same as a ``pin.SE3``, built on first use).
-        motion: (24,) the end-effector's world velocity [v; w] (absolute, base motion
+        pose_motion: (40,) the end-effector's world pose, 4x4 homogeneous row by row
+            (``T_world_ee_matrix``; ``T_world_ee`` the same as a ``pin.SE3``, built on first
+            use), then ``motion`` (24,): its world velocity [v; w] (absolute, base motion
             included), its classical world acceleration at qdd = 0 (the drift), then the same
             two in the base-aligned frame (``ee_twist_world``, ``drift_world``, ``drift_base``
-            are views of it).
+            are views of it). One buffer: one argument of the controllers' kernels.
         R_world_base: base orientation.
         jacobian, jacobian_dot: J and dJ/dt relative to the base, base frame (6 x n);
             ``jacobian_dot`` computed on first use when the terms were evaluated without it
@@ -146,8 +151,7 @@ class TorqueTerms:
     """
 
     __slots__ = (
-        "T_world_ee_matrix",
-        "motion",
+        "pose_motion",
         "R_world_base",
         "jacobian",
         "_jacobian_dot",
@@ -162,8 +166,7 @@ class TorqueTerms:
 
     def __init__(
         self,
-        T_world_ee_matrix: np.ndarray,
-        motion: np.ndarray,
+        pose_motion: np.ndarray,
         R_world_base: np.ndarray,
         jacobian: np.ndarray,
         jacobian_dot: np.ndarray | None,
@@ -176,8 +179,7 @@ class TorqueTerms:
     ) -> None:
         """``jacobian_dot`` None: computed on first use from ``jacobian_dot_at`` = (model,
         data, frame id, q), the model and a private data of the arm and q (``dq`` the terms')."""
-        self.T_world_ee_matrix = T_world_ee_matrix
-        self.motion = motion
+        self.pose_motion = pose_motion
         self.R_world_base = R_world_base
         self.jacobian = jacobian
         self._jacobian_dot = jacobian_dot
@@ -188,6 +190,16 @@ class TorqueTerms:
         self.gravity = gravity
         self.dq = dq
         self._T_world_ee = None
+
+    @property
+    def T_world_ee_matrix(self) -> np.ndarray:
+        """World pose of the end-effector, 4x4 homogeneous (a view of ``pose_motion``)."""
+        return self.pose_motion[:16].reshape(4, 4)
+
+    @property
+    def motion(self) -> np.ndarray:
+        """(24,): world velocity, world drift, then both base-aligned (``pose_motion[16:]``)."""
+        return self.pose_motion[16:]
 
     @property
     def T_world_ee(self) -> pin.SE3:
@@ -208,17 +220,17 @@ class TorqueTerms:
     @property
     def ee_twist_world(self) -> np.ndarray:
         """[v; w] of the end-effector in the world (absolute, base motion included)."""
-        return self.motion[:6]
+        return self.pose_motion[16:22]
 
     @property
     def drift_world(self) -> np.ndarray:
         """Classical world acceleration of the end-effector at qdd = 0 (6,)."""
-        return self.motion[6:12]
+        return self.pose_motion[22:28]
 
     @property
     def drift_base(self) -> np.ndarray:
         """``drift_world`` expressed in the base frame, R^T a_drift (6,)."""
-        return self.motion[18:24]
+        return self.pose_motion[34:40]
 
     def world_acceleration(self, ddq: np.ndarray) -> np.ndarray:
         """a_world = a_drift + blockdiag(R, R) J qdd: the end-effector's world acceleration."""
@@ -353,12 +365,9 @@ def _compute_terms(
         mass_inv = pin.cholesky.computeMinv(model, data)
     model.gravity.linear = gravity_base  # R^T g: gravity in the base frame
     gravity = pin.computeGeneralizedGravity(model, data, q)
-    T_world_ee = np.empty((4, 4))
-    motion = np.empty(24)
-    _terms_kernels.world_pose_and_motion(R, p_world_base, T_base_ee, vel, acc, T_world_ee, motion)
-    return TorqueTerms(
-        T_world_ee, motion, R, jac, jac_dot, mass, mass_inv, bias, gravity, dq, jac_dot_at
-    )
+    pose_motion = np.empty(40)
+    _terms_kernels.world_pose_and_motion(R, p_world_base, T_base_ee, vel, acc, pose_motion)
+    return TorqueTerms(pose_motion, R, jac, jac_dot, mass, mass_inv, bias, gravity, dq, jac_dot_at)
 
 
 def torque_terms(

@@ -281,7 +281,7 @@ class PJTM(TorqueController):
             return np.zeros(robot.nv)
         robot.model.gravity.linear = delta_g
         tau = pin.computeGeneralizedGravity(robot.model, robot.data, q)
-        return tau * self.gravity_sign
+        return tau if self.gravity_sign == 1.0 else -tau  # tau * 1.0 is tau, bit for bit
 
     def step(
         self, arm: ArmState, base: BaseMeasurement, forecast: ForecastInput, reference: Reference
@@ -289,7 +289,7 @@ class PJTM(TorqueController):
         """One tick: PD task acceleration (5.20), predicted gravity (5.17), redundant task
         (5.15), acceleration resolution (5.14), discrete task velocity (5.16), computed torque.
         Bad input: the safe command (``swell.control.wln``)."""
-        checked = self._check(arm, base, reference)
+        checked = self._guard.check(arm, base, reference, 1)  # ``_check``
         forecast_values = self._forecast_values(forecast)  # its shape, checked on every tick
         if checked.fault is not None:
             return self._safe(checked, checked.fault)
@@ -297,7 +297,7 @@ class PJTM(TorqueController):
         dq = terms.dq
         q = checked.q
         delta_tau_g = self._gravity_torque(q, delta_g)
-        gamma = self.effective_gamma(terms)
+        gamma = self.effective_gamma(terms) if self.damping_energy else self.gamma
         robot = self.robot
         coriolis = pin.computeCoriolisMatrix(robot.model, robot.data, q, dq)
         damping = self.damping
@@ -305,18 +305,16 @@ class PJTM(TorqueController):
         first = self._dq_r is None
         if exact_damping:
             # the PD law, Eqs. 5.14-5.16 and the torque in one compiled call (``_pjtm_kernel``)
-            reference, gains = checked.reference, self.gains
+            reference = checked.reference
             acc_d = getattr(reference, "acceleration_world", None)
             out = np.empty((4, robot.nv))
             lam2, flags = _pjtm_kernel.pjtm_step(
-                terms.T_world_ee_matrix,
-                terms.motion,
+                terms.pose_motion,
                 reference.positions,
                 reference.rotations,
                 reference.twist_world,
                 _NO_ACC if acc_d is None else acc_d,
-                gains.stiffness,
-                gains.damping,
+                self.gains.vector,
                 terms.R_world_base,
                 terms.jacobian,
                 terms.jacobian_dot,

@@ -403,27 +403,25 @@ class WLN(TorqueController):
     ) -> Command:
         """One tick: PD task acceleration (Eq. 5.20), Eq. 5.12, computed torque; ``forecast`` is
         ignored (WLN is not predictive). Bad input: the safe command (module docstring)."""
-        checked = self._check(arm, base, reference)
+        checked = self._guard.check(arm, base, reference, 1)  # ``_check``
         if checked.fault is not None:
             return self._safe(checked, checked.fault)
         terms, notes = self._terms(checked)
-        gamma = self.effective_gamma(terms)
+        gamma = self.effective_gamma(terms) if self.damping_energy else self.gamma
         damping = self.damping
         exact_damping = type(damping) is Damping
         if exact_damping:
             # the PD law, the task, the damping, J_W^+, Eq. 5.12 and the torque in one call
-            reference, gains = checked.reference, self.gains
+            reference = checked.reference
             acc_d = getattr(reference, "acceleration_world", None)
             out = np.empty((3, self.robot.nv))
             lam2, flags = _wln_kernel.wln_step(
-                terms.T_world_ee_matrix,
-                terms.motion,
+                terms.pose_motion,
                 reference.positions,
                 reference.rotations,
                 reference.twist_world,
                 _NO_ACC if acc_d is None else acc_d,
-                gains.stiffness,
-                gains.damping,
+                self.gains.vector,
                 terms.R_world_base,
                 terms.jacobian,
                 terms.mass_inv,
