@@ -8,7 +8,7 @@ import pytest
 
 from swell.control._pd_kernel import pd_acceleration
 from swell.control._pjtm_kernel import (
-    mean_base_gravity,
+    gravity_change,
     pjtm_step,
     pjtm_step_numpy,
     pjtm_tick,
@@ -120,22 +120,20 @@ def test_step_declines_an_orientation_error_beyond_the_pd_kernel():
     assert np.isnan(out).all()  # nothing computed: the caller takes the numpy PD law
 
 
-def test_mean_base_gravity_is_eq_5_17_bit_for_bit_and_rejects_bad_rotations():
+def test_gravity_change_is_eq_5_17_bit_for_bit_and_rejects_bad_rotations():
     rng = np.random.default_rng(5)
     g = np.array([0.01, -0.02, -9.80665])
     for L in (1, 3, 30):
         rotations = np.array([pin.exp3(rng.normal(size=3)) for _ in range(L + 2)])
         R_now = np.asfortranarray(pin.exp3(rng.normal(size=3)))  # as SE3.rotation gives it
-        mean = np.empty(3)
-        assert mean_base_gravity(rotations, L, g, mean)
-        np.testing.assert_array_equal(
-            mean - R_now.T @ g, _mean_gravity_change(R_now, rotations[:L], g)
-        )
+        delta_g, now = np.empty(3), R_now.T @ g
+        assert gravity_change(rotations, L, g, now, delta_g)
+        np.testing.assert_array_equal(delta_g, _mean_gravity_change(R_now, rotations[:L], g))
         bad = rotations.copy()
         bad[L - 1, 0, 0] = np.nan
-        assert not mean_base_gravity(bad, L, g, mean)
+        assert not gravity_change(bad, L, g, now, delta_g)
         bad[L - 1] = 2.0 * rotations[L - 1]  # finite, not a rotation
-        assert not mean_base_gravity(bad, L, g, mean)
+        assert not gravity_change(bad, L, g, now, delta_g)
         bad[L - 1] = rotations[L - 1]
         bad[L, 0, 0] = np.nan  # beyond the first L rows: not looked at
-        assert mean_base_gravity(bad, L, g, mean)
+        assert gravity_change(bad, L, g, now, delta_g)

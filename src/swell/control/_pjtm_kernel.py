@@ -15,8 +15,8 @@ with its numpy form.
 ``pjtm_step`` is the whole tick from the terms on, as ``_wln_kernel.wln_step`` is WLN's: the PD
 law of Eq. 5.20, dM/dt = C + C^T from Pinocchio's Coriolis matrix C, then ``pjtm_tick``, its
 results into the rows of a (4, n) buffer (qdd, tau, dq + dt qdd, the next qd_r);
-``pjtm_step_numpy`` is its numpy form. ``mean_base_gravity`` checks the forecast rotations and
-sums R(t+i)^T g over them (Eq. 5.17's mean, in the order of numpy's ``einsum``, bit for bit).
+``pjtm_step_numpy`` is its numpy form. ``gravity_change`` checks the forecast rotations and
+gives Delta g of Eq. 5.17 (the mean in the order of numpy's ``einsum``, bit for bit).
 
 ``pjtm_tick_numpy`` is the same from the numpy pieces (``WeightedPseudoinverse``,
 ``resolve_acceleration``, ``command_numpy``); the tests check that the two agree to 1e-12.
@@ -85,9 +85,11 @@ def pjtm_tick_numpy(
 
 
 @njit(cache=True, nogil=True)
-def mean_base_gravity(rotations, count, gravity_world, out):
-    """L^-1 sum_{i<count} R_i^T g into ``out`` (3,), True; False (``out`` unspecified) if one
-    of the first ``count`` rotations is not a finite proper rotation (``rotations_fault``)."""
+def gravity_change(rotations, count, gravity_world, gravity_base_now, out):
+    """Delta g of Eq. 5.17, L^-1 sum_{i<count} R_i^T g - g_b(t) with ``gravity_base_now`` =
+    g_b(t) = R(t)^T g, into ``out`` (3,), True; False (``out`` unspecified) if one of the first
+    ``count`` rotations is not a finite proper rotation (``rotations_fault``). The mean sums
+    in the order of numpy's ``einsum`` (``pjtm._mean_gravity_change``), bit for bit."""
     for i in range(count):
         if _rotation_fault(rotations[i], ROTATION_TOLERANCE) != _OK:
             return False
@@ -96,7 +98,7 @@ def mean_base_gravity(rotations, count, gravity_world, out):
         for i in range(count):
             for k in range(3):
                 s += rotations[i, k, j] * gravity_world[k]
-        out[j] = s / count
+        out[j] = s / count - gravity_base_now[j]
     return True
 
 

@@ -236,10 +236,11 @@ class PJTM(TorqueController):
             return np.zeros(3)
         values, is_gravity = forecast_values
         if not is_gravity:
-            # the rotations checked and Eq. 5.17's mean of R(t+i)^T g in one compiled call
-            mean = np.empty(3)
-            if _pjtm_kernel.mean_base_gravity(values, len(values), self.gravity_world, mean):
-                return mean - R_now.T @ self.gravity_world
+            # the rotations checked and Eq. 5.17 in one compiled call
+            g = self.gravity_world
+            delta_g = np.empty(3)
+            if _pjtm_kernel.gravity_change(values, len(values), g, R_now.T @ g, delta_g):
+                return delta_g
         elif np.isfinite(values).all():
             return mean_gravity_change_base(R_now.T @ self.gravity_world, values)
         diagnostics = self.diagnostics

@@ -301,9 +301,29 @@ class InputGuard:
             type(acc) is np.ndarray and acc.dtype == _F64 and acc.shape == (6,)
         ):
             acc = _vector(acc, 6, "base.acceleration_world")
-        reference = self.reference(reference, rows)
-
+        positions, rotations = reference.positions, reference.rotations
+        ref_twist = reference.twist_world
         ref_acc = getattr(reference, "acceleration_world", None)
+        if not (  # the common case inline (``reference``'s hot path)
+            type(positions) is np.ndarray
+            and type(rotations) is np.ndarray
+            and type(ref_twist) is np.ndarray
+            and positions.dtype == rotations.dtype == ref_twist.dtype == _F64
+            and positions.ndim == 2
+            and positions.shape[0] >= rows
+            and positions.shape[1] == 3
+            and rotations.ndim == 3
+            and rotations.shape[0] >= rows
+            and rotations.shape[1:] == (3, 3)
+            and ref_twist.shape == (6,)
+            and (ref_acc is None or (type(ref_acc) is np.ndarray and ref_acc.dtype == _F64
+                                     and ref_acc.shape == (6,)))
+        ):  # fmt: skip
+            reference = self.reference(reference, rows)
+            positions, rotations = reference.positions, reference.rotations
+            ref_twist = reference.twist_world
+            ref_acc = getattr(reference, "acceleration_world", None)
+
         code = _guard_tick(
             q if self._trivial else self.robot.joint_positions(q),  # what the limits bound
             self.q_bounds,
@@ -312,10 +332,10 @@ class InputGuard:
             R,
             _NONE if twist is None else twist,
             _NONE if acc is None else acc,
-            reference.positions,
-            reference.rotations,
+            positions,
+            rotations,
             rows,
-            reference.twist_world,
+            ref_twist,
             _NONE if ref_acc is None else ref_acc,
             q,
             self._last,
