@@ -19,6 +19,7 @@ from swell.control.acceleration import PDGains, torque_terms
 from swell.control.pjtm import _mean_gravity_change
 from swell.robots import load
 from swell.robots.dynamics import BaseState
+from test_control_wln_kernel import pose_inputs_of
 
 
 def _args(seed: int, first: bool, scale: float = 1.0, limit: float = 1e3):
@@ -67,41 +68,48 @@ def test_kernel_meets_the_task():
 
 def _step_args(seed: int, angle: float, first: bool, limit: float = 1e3):
     """``pjtm_step``'s arguments on Sawyer's terms at a random state on a moving base, with a
-    reference ``angle`` (rad) off the end-effector's orientation and Pinocchio's C."""
+    reference ``angle`` (rad) off the end-effector's orientation and Pinocchio's C (the pose
+    inputs as the terms leave them to the kernel, an empty pose buffer), and the full terms."""
     robot = load("sawyer")
     rng = np.random.default_rng(300 + seed)
     q = robot.home + rng.normal(scale=0.2, size=robot.nq)
     dq = rng.normal(scale=0.3, size=robot.nv)
     R = pin.exp3(rng.normal(scale=0.2, size=3))
     base = BaseState(R, rng.normal(scale=0.3, size=6), rng.normal(scale=0.5, size=6))
-    terms = torque_terms(robot, q, dq, base, rng.normal(size=3))
+    p = rng.normal(size=3)
+    terms = torque_terms(robot, q, dq, base, p)
+    pose_inputs = pose_inputs_of(robot, q, dq, base, p)
     coriolis = pin.computeCoriolisMatrix(robot.model, robot.data, q, dq)
     T = terms.T_world_ee
     axis = rng.normal(size=3)
     ref_p = (T.translation + rng.normal(scale=0.01, size=3))[None]
     ref_R = (pin.exp3(angle * axis / np.linalg.norm(axis)) @ T.rotation)[None]
-    gains = PDGains()
-    return (
-        terms.pose_motion, ref_p, ref_R, rng.normal(size=6),
-        rng.normal(size=6), gains.vector, terms.R_world_base, terms.jacobian,
-        terms.jacobian_dot, terms.mass_inv, terms.mass, coriolis, terms.bias, terms.gravity,
-        rng.normal(size=7), dq, rng.normal(scale=0.3, size=7), first, 0.5, 1e-3, 0.1, 0.01,
-        np.full(7, limit),
+    args = (
+        *pose_inputs, np.full(40, np.nan), ref_p, ref_R, rng.normal(size=6), rng.normal(size=6),
+        PDGains().vector, terms.R_world_base, terms.jacobian, terms.jacobian_dot,
+        terms.mass_inv, terms.mass, coriolis, terms.bias, terms.gravity, rng.normal(size=7), dq,
+        rng.normal(scale=0.3, size=7), first, 0.5, 1e-3, 0.1, 0.01, np.full(7, limit),
     )  # fmt: skip
+    return args, terms
 
 
 @pytest.mark.parametrize("seed", range(3))
 @pytest.mark.parametrize("first", [True, False])
 def test_step_agrees_with_numpy_and_with_the_pd_kernel_then_the_tick(seed, first):
-    """``pjtm_step`` = the PD kernel, C + C^T, then ``pjtm_tick``, bit for bit (what keeps
-    ``PJTM.step``'s results), and its numpy form to 1e-12; clipping on one seed."""
-    args = _step_args(seed, 0.3, first, 5.0 if seed == 0 else 1e3)
+    """``pjtm_step`` = the terms' pose, the PD kernel, C + C^T, then ``pjtm_tick``, bit for
+    bit (what keeps ``PJTM.step``'s results), and its numpy form to 1e-12; clipping on one
+    seed."""
+    args, terms = _step_args(seed, 0.3, first, 5.0 if seed == 0 else 1e3)
     got, want = np.full((4, 7), np.nan), np.full((4, 7), np.nan)
     lam2, flags = pjtm_step(*args, got)
+    pose_motion = args[4].copy()
+    np.testing.assert_array_equal(pose_motion, terms.pose_motion)
+    args[4][:] = np.nan
     lam2_np, flags_np = pjtm_step_numpy(*args, want)
+    np.testing.assert_allclose(args[4], pose_motion, rtol=0, atol=1e-14)
     assert flags == flags_np and lam2 == pytest.approx(lam2_np, rel=1e-12, abs=1e-300)
     np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-12)
-    pose_motion, ref_p, ref_R, ref_twist, ref_acc, gains, R, jac, jac_dot, *rest = args
+    ref_p, ref_R, ref_twist, ref_acc, gains, R, jac, jac_dot, *rest = args[5:]
     T_ee, motion, kp, kd = pose_motion[:16].reshape(4, 4), pose_motion[16:], gains[:6], gains[6:]
     a_des = np.empty(6)
     assert pd_acceleration(T_ee, ref_p[0], ref_R[0], ref_twist, ref_acc, motion[:6], kp, kd, a_des)
@@ -115,9 +123,11 @@ def test_step_agrees_with_numpy_and_with_the_pd_kernel_then_the_tick(seed, first
 
 
 def test_step_declines_an_orientation_error_beyond_the_pd_kernel():
+    args, terms = _step_args(0, 2.5, False)
     out = np.full((4, 7), np.nan)
-    assert pjtm_step(*_step_args(0, 2.5, False), out) == (0.0, PD_OUTSIDE)
+    assert pjtm_step(*args, out) == (0.0, PD_OUTSIDE)
     assert np.isnan(out).all()  # nothing computed: the caller takes the numpy PD law
+    np.testing.assert_array_equal(args[4], terms.pose_motion)  # but the pose is filled
 
 
 def test_gravity_change_is_eq_5_17_bit_for_bit_and_rejects_bad_rotations():

@@ -16,7 +16,8 @@ from swell.control._wln_kernel import (
     wln_tick,
     wln_tick_numpy,
 )
-from swell.control.acceleration import PDGains, torque_terms
+from swell.control.acceleration import PDGains, _compute_terms, _workspace, torque_terms
+from swell.gravity import STANDARD_GRAVITY
 from swell.robots import load
 from swell.robots.dynamics import BaseState
 
@@ -91,39 +92,55 @@ def test_tick_agrees_with_numpy(seed):
 
 def _step_args(seed: int, angle: float, limit: float, with_acc: bool):
     """``wln_step``'s arguments on Sawyer's terms at a random state on a moving base, with a
-    reference ``angle`` (rad) off the end-effector's orientation."""
+    reference ``angle`` (rad) off the end-effector's orientation (the pose inputs as the terms
+    leave them to the kernel, an empty pose buffer), and the full terms."""
     robot = load("sawyer")
     rng = np.random.default_rng(200 + seed)
     q = robot.home + rng.normal(scale=0.2, size=robot.nq)
     dq = rng.normal(scale=0.3, size=robot.nv)
     R = pin.exp3(rng.normal(scale=0.2, size=3))
     base = BaseState(R, rng.normal(scale=0.3, size=6), rng.normal(scale=0.5, size=6))
-    terms = torque_terms(robot, q, dq, base, rng.normal(size=3))
+    p = rng.normal(size=3)
+    terms = torque_terms(robot, q, dq, base, p)
+    pose_inputs = pose_inputs_of(robot, q, dq, base, p)
     T = terms.T_world_ee
     axis = rng.normal(size=3)
     ref_p = (T.translation + rng.normal(scale=0.01, size=3))[None]
     ref_R = (pin.exp3(angle * axis / np.linalg.norm(axis)) @ T.rotation)[None]
     ref_acc = rng.normal(size=6) if with_acc else np.empty(0)
-    gains = PDGains()
-    return (
-        terms.pose_motion, ref_p, ref_R, rng.normal(size=6), ref_acc,
-        gains.vector, terms.R_world_base, terms.jacobian, terms.mass_inv,
+    args = (
+        *pose_inputs, np.full(40, np.nan), ref_p, ref_R, rng.normal(size=6), ref_acc,
+        PDGains().vector, terms.R_world_base, terms.jacobian, terms.mass_inv,
         terms.mass, terms.bias, terms.gravity, dq, 0.5, 1e-3, 0.1, 0.01, np.full(7, limit),
     )  # fmt: skip
+    return args, terms
+
+
+def pose_inputs_of(robot, q, dq, base, p):
+    """(T_base_ee, velocity, acceleration, p) the terms leave to a kernel (``fill_pose``)."""
+    lazy = _compute_terms(
+        robot, _workspace(robot), q, dq, base.R_world_base, base.twist_world,
+        base.acceleration_world, p, STANDARD_GRAVITY, fill_pose=False,
+    )  # fmt: skip
+    return lazy._pose_inputs
 
 
 @pytest.mark.parametrize("seed", range(3))
 @pytest.mark.parametrize("with_acc", [False, True])
 def test_step_agrees_with_numpy_and_with_the_pd_kernel_then_the_tick(seed, with_acc):
-    """``wln_step`` = the PD kernel then ``wln_tick``, bit for bit (what keeps ``WLN.step``'s
-    results), and its numpy form to 1e-12; clipping on one seed."""
-    args = _step_args(seed, 0.3, 5.0 if seed == 0 else 1e3, with_acc)
+    """``wln_step`` = the terms' pose, the PD kernel, then ``wln_tick``, bit for bit (what
+    keeps ``WLN.step``'s results), and its numpy form to 1e-12; clipping on one seed."""
+    args, terms = _step_args(seed, 0.3, 5.0 if seed == 0 else 1e3, with_acc)
     got, want = np.full((3, 7), np.nan), np.full((3, 7), np.nan)
     lam2, flags = wln_step(*args, got)
+    pose_motion = args[4].copy()
+    np.testing.assert_array_equal(pose_motion, terms.pose_motion)
+    args[4][:] = np.nan
     lam2_np, flags_np = wln_step_numpy(*args, want)
+    np.testing.assert_allclose(args[4], pose_motion, rtol=0, atol=1e-14)
     assert flags == flags_np and lam2 == pytest.approx(lam2_np, rel=1e-12, abs=1e-300)
     np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-12)
-    pose_motion, ref_p, ref_R, ref_twist, ref_acc, gains, *rest = args
+    ref_p, ref_R, ref_twist, ref_acc, gains, *rest = args[5:]
     T_ee, motion, kp, kd = pose_motion[:16].reshape(4, 4), pose_motion[16:], gains[:6], gains[6:]
     a_des = np.empty(6)
     assert pd_acceleration(T_ee, ref_p[0], ref_R[0], ref_twist, ref_acc, motion[:6], kp, kd, a_des)
@@ -137,7 +154,8 @@ def test_step_agrees_with_numpy_and_with_the_pd_kernel_then_the_tick(seed, with_
 
 
 def test_step_declines_an_orientation_error_beyond_the_pd_kernel():
-    args = _step_args(0, 2.5, 1e3, False)
+    args, terms = _step_args(0, 2.5, 1e3, False)
     out = np.full((3, 7), np.nan)
     assert wln_step(*args, out) == (0.0, PD_OUTSIDE)
     assert np.isnan(out).all()  # nothing computed: the caller takes the numpy PD law
+    np.testing.assert_array_equal(args[4], terms.pose_motion)  # but the pose is filled

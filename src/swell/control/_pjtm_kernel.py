@@ -28,6 +28,7 @@ import numpy as np
 from numba import njit
 
 from swell.control._pd_kernel import pd_acceleration, pd_acceleration_numpy
+from swell.control._terms_kernels import world_pose_and_motion, world_pose_and_motion_numpy
 from swell.control._torque_kernels import command_numpy, command_terms
 from swell.control._validation_kernels import _OK, ROTATION_TOLERANCE, _rotation_fault
 from swell.control._wln_kernel import PD_OUTSIDE, resolution, solve, task_from_world
@@ -104,16 +105,17 @@ def gravity_change(rotations, count, gravity_world, gravity_base_now, out):
 
 @njit(cache=True, nogil=True)
 def pjtm_step(
-    pose_motion, ref_positions, ref_rotations, ref_twist, ref_acc, gains, R, jac,
-    jac_dot, mass_inv, mass, coriolis, bias, gravity, delta_tau_g, dq, dq_r, first, gamma,
-    threshold, max_damping, dt, effort_limit, out,
+    T_base_ee, velocity, acceleration, p, pose_motion, ref_positions, ref_rotations, ref_twist,
+    ref_acc, gains, R, jac, jac_dot, mass_inv, mass, coriolis, bias, gravity, delta_tau_g, dq,
+    dq_r, first, gamma, threshold, max_damping, dt, effort_limit, out,
 ):  # fmt: skip
-    """(lambda^2, flags) of one PJTM tick from the terms (``pose_motion`` as
-    ``TorqueTerms.pose_motion``), the gains (``PDGains.vector``), the reference at t
-    (``ref_acc`` empty: none) and C:
-    a_des of Eq. 5.20, dM/dt = C + C^T, then ``pjtm_tick``; qdd, tau, dq + dt qdd and the next
-    qd_r into the rows of ``out``. ``flags`` as ``command_terms``, or ``PD_OUTSIDE`` alone
-    (``out`` untouched)."""
+    """(lambda^2, flags) of one PJTM tick: ``pose_motion`` filled from the terms' pose
+    inputs (as ``_wln_kernel.wln_step``), a_des of Eq. 5.20 from it, the gains and the
+    reference at t (``ref_acc`` empty: none), dM/dt = C + C^T from Pinocchio's C, then
+    ``pjtm_tick``; qdd, tau, dq + dt qdd and the next qd_r into the rows of ``out``. ``flags``
+    as ``command_terms``, or ``PD_OUTSIDE`` alone (``out`` untouched, ``pose_motion``
+    filled)."""
+    world_pose_and_motion(R, p, T_base_ee, velocity, acceleration, pose_motion)
     T_ee, motion = pose_motion[:16].reshape((4, 4)), pose_motion[16:]
     a_des = np.empty(6)
     if not pd_acceleration(
@@ -134,12 +136,14 @@ def pjtm_step(
 
 
 def pjtm_step_numpy(
-    pose_motion, ref_positions, ref_rotations, ref_twist, ref_acc, gains, R, jac,
-    jac_dot, mass_inv, mass, coriolis, bias, gravity, delta_tau_g, dq, dq_r, first, gamma,
-    threshold, max_damping, dt, effort_limit, out,
+    T_base_ee, velocity, acceleration, p, pose_motion, ref_positions, ref_rotations, ref_twist,
+    ref_acc, gains, R, jac, jac_dot, mass_inv, mass, coriolis, bias, gravity, delta_tau_g, dq,
+    dq_r, first, gamma, threshold, max_damping, dt, effort_limit, out,
 ):  # fmt: skip
     """``pjtm_step`` in numpy (``pd_acceleration_numpy``, ``pjtm_tick_numpy``)."""
-    T_ee, motion = pose_motion[:16].reshape((4, 4)), pose_motion[16:]
+    T_world_ee, motion = world_pose_and_motion_numpy(R, p, T_base_ee, velocity, acceleration)
+    pose_motion[:16], pose_motion[16:] = T_world_ee.reshape(16), motion
+    T_ee = T_world_ee
     a_des = pd_acceleration_numpy(
         T_ee, ref_positions[0], ref_rotations[0], ref_twist, ref_acc, motion[:6], gains[:6],
         gains[6:],

@@ -32,6 +32,7 @@ import numpy as np
 from numba import njit
 
 from swell.control._pd_kernel import pd_acceleration, pd_acceleration_numpy
+from swell.control._terms_kernels import world_pose_and_motion, world_pose_and_motion_numpy
 from swell.control._torque_kernels import command_numpy, command_terms
 from swell.control.redundancy import Damping, WeightedPseudoinverse
 from swell.robots.model import manipulability
@@ -195,14 +196,17 @@ PD_OUTSIDE = 8
 
 @njit(cache=True, nogil=True)
 def wln_step(
-    pose_motion, ref_positions, ref_rotations, ref_twist, ref_acc, gains, R, jac,
-    mass_inv, mass, bias, gravity, dq, gamma, threshold, max_damping, dt, effort_limit, out,
+    T_base_ee, velocity, acceleration, p, pose_motion, ref_positions, ref_rotations, ref_twist,
+    ref_acc, gains, R, jac, mass_inv, mass, bias, gravity, dq, gamma, threshold, max_damping,
+    dt, effort_limit, out,
 ):  # fmt: skip
-    """(lambda^2, flags) of one WLN tick from the terms (``pose_motion`` as
-    ``TorqueTerms.pose_motion``), the gains (``PDGains.vector``) and the reference at t (row 0
-    of its poses; ``ref_acc`` empty: none): a_des of Eq. 5.20, then ``wln_tick``; qdd, tau and
-    dq + dt qdd into the rows of ``out``.
-    ``flags`` as ``command_terms``, or ``PD_OUTSIDE`` alone (``out`` untouched)."""
+    """(lambda^2, flags) of one WLN tick: ``pose_motion`` filled from the terms' pose inputs
+    (T_base_ee, the end-effector's base-aligned velocity and acceleration, p_world_base;
+    ``world_pose_and_motion``), a_des of Eq. 5.20 from it, the gains (``PDGains.vector``) and
+    the reference at t (row 0 of its poses; ``ref_acc`` empty: none), then ``wln_tick``; qdd,
+    tau and dq + dt qdd into the rows of ``out``. ``flags`` as ``command_terms``, or
+    ``PD_OUTSIDE`` alone (``out`` untouched, ``pose_motion`` filled)."""
+    world_pose_and_motion(R, p, T_base_ee, velocity, acceleration, pose_motion)
     T_ee, motion = pose_motion[:16].reshape((4, 4)), pose_motion[16:]
     a_des = np.empty(6)
     if not pd_acceleration(
@@ -222,11 +226,14 @@ def wln_step(
 
 
 def wln_step_numpy(
-    pose_motion, ref_positions, ref_rotations, ref_twist, ref_acc, gains, R, jac,
-    mass_inv, mass, bias, gravity, dq, gamma, threshold, max_damping, dt, effort_limit, out,
+    T_base_ee, velocity, acceleration, p, pose_motion, ref_positions, ref_rotations, ref_twist,
+    ref_acc, gains, R, jac, mass_inv, mass, bias, gravity, dq, gamma, threshold, max_damping,
+    dt, effort_limit, out,
 ):  # fmt: skip
     """``wln_step`` in numpy (``pd_acceleration_numpy``, ``wln_tick_numpy``)."""
-    T_ee, motion = pose_motion[:16].reshape((4, 4)), pose_motion[16:]
+    T_world_ee, motion = world_pose_and_motion_numpy(R, p, T_base_ee, velocity, acceleration)
+    pose_motion[:16], pose_motion[16:] = T_world_ee.reshape(16), motion
+    T_ee = T_world_ee
     a_des = pd_acceleration_numpy(
         T_ee, ref_positions[0], ref_rotations[0], ref_twist, ref_acc, motion[:6], gains[:6],
         gains[6:],

@@ -151,7 +151,8 @@ class TorqueTerms:
     """
 
     __slots__ = (
-        "pose_motion",
+        "_pose_motion",
+        "_pose_inputs",
         "R_world_base",
         "jacobian",
         "_jacobian_dot",
@@ -176,10 +177,15 @@ class TorqueTerms:
         gravity: np.ndarray,
         dq: np.ndarray,
         jacobian_dot_at: tuple | None = None,
+        pose_inputs: tuple | None = None,
     ) -> None:
         """``jacobian_dot`` None: computed on first use from ``jacobian_dot_at`` = (model,
-        data, frame id, q), the model and a private data of the arm and q (``dq`` the terms')."""
-        self.pose_motion = pose_motion
+        data, frame id, q), the model and a private data of the arm and q (``dq`` the terms').
+        ``pose_inputs`` = (T_base_ee, velocity, acceleration, p_world_base): ``pose_motion``
+        not filled yet, filled from them on first use (``_terms_kernels.world_pose_and_motion``;
+        WLN's and PJTM's kernels fill it themselves and clear ``_pose_inputs``)."""
+        self._pose_motion = pose_motion
+        self._pose_inputs = pose_inputs
         self.R_world_base = R_world_base
         self.jacobian = jacobian
         self._jacobian_dot = jacobian_dot
@@ -190,6 +196,17 @@ class TorqueTerms:
         self.gravity = gravity
         self.dq = dq
         self._T_world_ee = None
+
+    @property
+    def pose_motion(self) -> np.ndarray:
+        """(40,): T_world_ee row by row, then ``motion`` (class docstring)."""
+        if self._pose_inputs is not None:
+            T_base_ee, velocity, acceleration, p = self._pose_inputs
+            _terms_kernels.world_pose_and_motion(
+                self.R_world_base, p, T_base_ee, velocity, acceleration, self._pose_motion
+            )
+            self._pose_inputs = None
+        return self._pose_motion
 
     @property
     def T_world_ee_matrix(self) -> np.ndarray:
@@ -313,11 +330,13 @@ def _compute_terms(
     gravity_world: np.ndarray,
     inputs_filled: bool = False,
     with_jacobian_dot: bool = True,
+    fill_pose: bool = True,
 ) -> TorqueTerms:
     """``torque_terms`` on validated inputs: one call per quantity (``inputs_filled``: the
     workspace's free-flyer buffer already holds this tick's inputs, written by the input guard;
     ``with_jacobian_dot`` False: J from ``computeJointJacobians``, the same numbers, and dJ/dt
-    left to ``TorqueTerms.jacobian_dot``, computed if asked for).
+    left to ``TorqueTerms.jacobian_dot``, computed if asked for; ``fill_pose`` False: the world
+    pose and motion left to the caller's kernel or to first use, ``TorqueTerms.pose_motion``).
 
     The free-flyer passes put the base at the origin of a frame aligned with the base at this
     instant (an inertial frame: the base moves through it with its true velocity and
@@ -366,8 +385,14 @@ def _compute_terms(
     model.gravity.linear = gravity_base  # R^T g: gravity in the base frame
     gravity = pin.computeGeneralizedGravity(model, data, q)
     pose_motion = np.empty(40)
-    _terms_kernels.world_pose_and_motion(R, p_world_base, T_base_ee, vel, acc, pose_motion)
-    return TorqueTerms(pose_motion, R, jac, jac_dot, mass, mass_inv, bias, gravity, dq, jac_dot_at)
+    if fill_pose:
+        _terms_kernels.world_pose_and_motion(R, p_world_base, T_base_ee, vel, acc, pose_motion)
+        pose_inputs = None
+    else:
+        pose_inputs = (T_base_ee, vel, acc, p_world_base)
+    return TorqueTerms(
+        pose_motion, R, jac, jac_dot, mass, mass_inv, bias, gravity, dq, jac_dot_at, pose_inputs
+    )
 
 
 def torque_terms(

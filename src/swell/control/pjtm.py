@@ -255,13 +255,16 @@ class PJTM(TorqueController):
         return np.full(3, np.nan)
 
     def _predicted_terms(
-        self, checked: InputCheck, forecast_values: tuple[np.ndarray, bool] | None
+        self,
+        checked: InputCheck,
+        forecast_values: tuple[np.ndarray, bool] | None,
+        fill_pose: bool = True,
     ) -> tuple[np.ndarray, TorqueTerms, list[str]]:
         """Delta g of this tick (Eq. 5.17; zero, with a note, if the forecast was rejected),
         the tick's dynamic terms and the status notes so far, from checked inputs and the
-        ``_forecast_values``."""
+        ``_forecast_values`` (``fill_pose``: as ``TorqueController._terms``)."""
         delta_g = self._gravity_change(checked.R, forecast_values)
-        terms, notes = self._terms(checked)
+        terms, notes = self._terms(checked, fill_pose)
         if not is_finite(delta_g):
             delta_g = np.zeros(3)
             notes.append("forecast_rejected: non-finite forecast, no gravity prediction")
@@ -294,15 +297,15 @@ class PJTM(TorqueController):
         forecast_values = self._forecast_values(forecast)  # its shape, checked on every tick
         if checked.fault is not None:
             return self._safe(checked, checked.fault)
-        delta_g, terms, notes = self._predicted_terms(checked, forecast_values)
+        damping = self.damping
+        exact_damping = type(damping) is Damping
+        delta_g, terms, notes = self._predicted_terms(checked, forecast_values, not exact_damping)
         dq = terms.dq
         q = checked.q
         delta_tau_g = self._gravity_torque(q, delta_g)
         gamma = self.effective_gamma(terms) if self.damping_energy else self.gamma
         robot = self.robot
         coriolis = pin.computeCoriolisMatrix(robot.model, robot.data, q, dq)
-        damping = self.damping
-        exact_damping = type(damping) is Damping
         first = self._dq_r is None
         if exact_damping:
             # the PD law, Eqs. 5.14-5.16 and the torque in one compiled call (``_pjtm_kernel``)
@@ -310,7 +313,8 @@ class PJTM(TorqueController):
             acc_d = getattr(reference, "acceleration_world", None)
             out = np.empty((4, robot.nv))
             lam2, flags = _pjtm_kernel.pjtm_step(
-                terms.pose_motion,
+                *terms._pose_inputs,  # made into terms.pose_motion first
+                terms._pose_motion,
                 reference.positions,
                 reference.rotations,
                 reference.twist_world,
@@ -335,6 +339,7 @@ class PJTM(TorqueController):
                 self.effort_limit,
                 out,
             )
+            terms._pose_inputs = None  # pose_motion filled by the kernel
             if not flags & PD_OUTSIDE:
                 ddq, tau, predicted, self._dq_r = out
                 return self._finish(checked, ddq, notes, lam2, tau, predicted, None, flags)

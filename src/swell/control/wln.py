@@ -222,10 +222,11 @@ class TorqueController:
         give ``fault`` (the reference at t is all a torque controller uses)."""
         return self._guard.check(arm, base, reference, 1)
 
-    def _terms(self, checked: InputCheck) -> tuple[TorqueTerms, list[str]]:
+    def _terms(self, checked: InputCheck, fill_pose: bool = True) -> tuple[TorqueTerms, list[str]]:
         """The tick's dynamic terms (``acceleration.torque_terms``) on checked inputs, and the
         status notes so far: a missing base twist or acceleration is taken as zero, counted and
-        noted."""
+        noted. ``fill_pose`` False: the world pose and motion left to the caller's kernel
+        (``TorqueTerms.pose_motion``)."""
         twist, acc = checked.twist, checked.acceleration
         notes = []
         if twist is None or acc is None:
@@ -253,6 +254,7 @@ class TorqueController:
             self.gravity_world,
             True,  # the free-flyer inputs, written by the guard (``InputGuard``)
             self.needs_jacobian_dot,
+            fill_pose,
         )
         self.last_terms = terms
         return terms, notes
@@ -406,17 +408,18 @@ class WLN(TorqueController):
         checked = self._guard.check(arm, base, reference, 1)  # ``_check``
         if checked.fault is not None:
             return self._safe(checked, checked.fault)
-        terms, notes = self._terms(checked)
-        gamma = self.effective_gamma(terms) if self.damping_energy else self.gamma
         damping = self.damping
         exact_damping = type(damping) is Damping
+        terms, notes = self._terms(checked, not exact_damping)
+        gamma = self.effective_gamma(terms) if self.damping_energy else self.gamma
         if exact_damping:
             # the PD law, the task, the damping, J_W^+, Eq. 5.12 and the torque in one call
             reference = checked.reference
             acc_d = getattr(reference, "acceleration_world", None)
             out = np.empty((3, self.robot.nv))
             lam2, flags = _wln_kernel.wln_step(
-                terms.pose_motion,
+                *terms._pose_inputs,  # made into terms.pose_motion first
+                terms._pose_motion,
                 reference.positions,
                 reference.rotations,
                 reference.twist_world,
@@ -436,6 +439,7 @@ class WLN(TorqueController):
                 self.effort_limit,
                 out,
             )
+            terms._pose_inputs = None  # pose_motion filled by the kernel
             if not flags & _wln_kernel.PD_OUTSIDE:
                 ddq, tau, predicted = out
                 return self._finish(checked, ddq, notes, lam2, tau, predicted, None, flags)
