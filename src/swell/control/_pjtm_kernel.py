@@ -18,8 +18,10 @@ results into the rows of a (4, n) buffer (qdd, tau, dq + dt qdd, the next qd_r);
 ``pjtm_step_numpy`` is its numpy form. ``gravity_change`` checks the forecast rotations and
 gives Delta g of Eq. 5.17 (the mean in the order of numpy's ``einsum``, bit for bit).
 
-``pjtm_tick_numpy`` is the same from the numpy pieces (``WeightedPseudoinverse``,
-``resolve_acceleration``, ``command_numpy``); the tests check that the two agree to 1e-12.
+The products are summed in loops (``_wln_kernel.matvec``, ``resolution_small``: cheaper than
+BLAS calls on these small matrices). ``pjtm_tick_numpy`` is the same from the numpy pieces
+(``WeightedPseudoinverse``, ``resolve_acceleration``, ``command_numpy``); the tests check that
+the two agree to 1e-12.
 """
 
 from __future__ import annotations
@@ -31,7 +33,14 @@ from swell.control._pd_kernel import pd_acceleration, pd_acceleration_numpy
 from swell.control._terms_kernels import world_pose_and_motion, world_pose_and_motion_numpy
 from swell.control._torque_kernels import command_numpy, command_terms
 from swell.control._validation_kernels import _OK, ROTATION_TOLERANCE, _rotation_fault
-from swell.control._wln_kernel import PD_OUTSIDE, resolution, solve, task_from_world
+from swell.control._wln_kernel import (
+    PD_OUTSIDE,
+    matvec,
+    matvec_t,
+    resolution_small,
+    solve,
+    task_from_world,
+)
 from swell.control.redundancy import Damping, WeightedPseudoinverse, resolve_acceleration
 from swell.robots.model import manipulability
 
@@ -49,14 +58,14 @@ def pjtm_tick(
     m = jac.shape[0]
     factor = np.zeros((m, m))
     task = task_from_world(accel_world, R, drift_base)
-    aj, gram, lam2, definite = resolution(jac, mass_inv, threshold, max_damping, factor)
-    ddq_r = mass_inv @ (delta_tau_g - bias) - gamma * dq
-    null_dq = dq - aj @ solve(factor, gram, definite, jac @ dq)
+    aj, gram, lam2, definite = resolution_small(jac, mass_inv, threshold, max_damping, factor)
+    ddq_r = matvec(mass_inv, delta_tau_g - bias) - gamma * dq
+    null_dq = dq - matvec(aj, solve(factor, gram, definite, matvec(jac, dq)))
     if first:
         dq_r = null_dq
-    y = solve(factor, gram, definite, jac @ (dq - dq_r))
-    s = ddq_r + mass_inv @ (jac_dot.T @ y - mass_dot @ (aj @ y))
-    ddq = s + aj @ solve(factor, gram, definite, task - jac @ s)
+    y = solve(factor, gram, definite, matvec(jac, dq - dq_r))
+    s = ddq_r + matvec(mass_inv, matvec_t(jac_dot, y) - matvec(mass_dot, matvec(aj, y)))
+    ddq = s + matvec(aj, solve(factor, gram, definite, task - matvec(jac, s)))
     next_dq_r = null_dq + dt * ddq_r
     tau, predicted, over, flags = command_terms(
         mass, ddq, bias, gravity, _NO_EXTERNAL, dq, dt, effort_limit

@@ -22,8 +22,11 @@ costs less than returning arrays); ``wln_step_numpy`` is its numpy form. Its fla
 was computed, and the caller takes the numpy PD law and ``wln_tick``.
 
 ``wln_qdd_numpy`` is the same in numpy and LAPACK (the pieces the general code is made of); the
-tests check that the two agree to 1e-12 (the kernel's own Cholesky loop and triangular solves
-round differently from LAPACK's in the last bits).
+tests check that the two agree to 1e-12 (the kernel's own Cholesky loop and triangular solves,
+and its products summed in loops, ``resolution_small`` and ``matvec``, round differently from
+LAPACK's and BLAS's in the last bits). Loops, not BLAS calls: on these 6 x 7 matrices, with the
+caches cold as they are once a tick, the BLAS form of ``wln_qdd`` measured 6.0 us against 4.3
+us (``resolution``, with BLAS products, stays as EJTM's kernel uses it).
 """
 
 from __future__ import annotations
@@ -105,6 +108,74 @@ def resolution(jac, weight_inv, threshold, max_damping, factor):
 
 
 @njit(cache=True, nogil=True)
+def matvec(a: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """a x, each row's sum in index order (on these small matrices a loop costs less than a
+    BLAS call, above all with cold caches, once a tick)."""
+    out = np.empty(a.shape[0])
+    for i in range(a.shape[0]):
+        s = 0.0
+        for k in range(a.shape[1]):
+            s += a[i, k] * x[k]
+        out[i] = s
+    return out
+
+
+@njit(cache=True, nogil=True)
+def matvec_t(a: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """a^T x, each sum in index order."""
+    out = np.empty(a.shape[1])
+    for i in range(a.shape[1]):
+        s = 0.0
+        for k in range(a.shape[0]):
+            s += a[k, i] * x[k]
+        out[i] = s
+    return out
+
+
+@njit(cache=True, nogil=True)
+def resolution_small(jac, weight_inv, threshold, max_damping, factor):
+    """``resolution`` with its products in loops (WLN's and PJTM's kernels; EJTM's keeps
+    ``resolution``): (A J^T, G, lambda^2, G positive definite), G's Cholesky factor into
+    ``factor`` when it is positive definite; J J^T and G symmetric by construction."""
+    m, n = jac.shape
+    lam2 = 0.0
+    if threshold != 0.0:
+        gram0 = np.empty((m, m))
+        for i in range(m):
+            for j in range(i + 1):
+                s = 0.0
+                for k in range(n):
+                    s += jac[i, k] * jac[j, k]
+                gram0[i, j] = s
+                gram0[j, i] = s
+        if _cholesky(gram0, factor):
+            w = 1.0
+            for i in range(m):
+                w *= factor[i, i]
+        else:
+            w = np.sqrt(max(np.linalg.det(gram0), 0.0))
+        if w < threshold:
+            lam2 = max_damping**2 * (1.0 - (w / threshold) ** 2)
+    aj = np.empty((n, m))
+    for i in range(n):
+        for j in range(m):
+            s = 0.0
+            for k in range(n):
+                s += weight_inv[i, k] * jac[j, k]
+            aj[i, j] = s
+    gram = np.empty((m, m))
+    for i in range(m):
+        for j in range(i + 1):
+            s = 0.0
+            for k in range(n):
+                s += jac[i, k] * aj[k, j]
+            gram[i, j] = s
+            gram[j, i] = s
+        gram[i, i] += lam2
+    return aj, gram, lam2, _cholesky(gram, factor)
+
+
+@njit(cache=True, nogil=True)
 def solve(factor, gram, definite, rhs):
     """G^-1 rhs: from the Cholesky factor, or by LU when G is not positive definite."""
     if definite:
@@ -119,10 +190,10 @@ def wln_qdd(jac, mass_inv, task, torque, dq, gamma, threshold, max_damping):
     tick, ``threshold`` and ``max_damping`` w_0 and lambda_max (``Damping``; w_0 = 0: none)."""
     m = jac.shape[0]
     factor = np.zeros((m, m))
-    aj, gram, lam2, definite = resolution(jac, mass_inv, threshold, max_damping, factor)
-    n0 = mass_inv @ torque + gamma * dq
-    y = solve(factor, gram, definite, task + jac @ n0)
-    return aj @ y - n0, lam2
+    aj, gram, lam2, definite = resolution_small(jac, mass_inv, threshold, max_damping, factor)
+    n0 = matvec(mass_inv, torque) + gamma * dq
+    y = solve(factor, gram, definite, task + matvec(jac, n0))
+    return matvec(aj, y) - n0, lam2
 
 
 @njit(cache=True, nogil=True)
