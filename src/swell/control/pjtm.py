@@ -342,6 +342,11 @@ class PJTM(TorqueController):
             terms._pose_inputs = None  # pose_motion filled by the kernel
             if not flags & PD_OUTSIDE:
                 ddq, tau, predicted, self._dq_r = out
+                if not (flags or notes or lam2 > 0):  # the common tick (``_finish``'s first)
+                    diagnostics = self.diagnostics
+                    diagnostics.joint_acceleration = ddq
+                    diagnostics.torque_demand = tau
+                    return Command(predicted, tau, ddq, None, False, 1.0, False, "ok")
                 return self._finish(checked, ddq, notes, lam2, tau, predicted, None, flags)
         # an orientation error beyond the PD kernel's log3: the numpy PD law
         accel_world = desired_acceleration(terms, checked.reference, self.gains)

@@ -440,6 +440,12 @@ class WLN(TorqueController):
                 out,
             )
             terms._pose_inputs = None  # pose_motion filled by the kernel
+            if not (flags or notes or lam2 > 0):  # the common tick (``_finish``'s first case)
+                ddq, tau, predicted = out
+                diagnostics = self.diagnostics
+                diagnostics.joint_acceleration = ddq
+                diagnostics.torque_demand = tau
+                return Command(predicted, tau, ddq, None, False, 1.0, False, "ok")
             if not flags & _wln_kernel.PD_OUTSIDE:
                 ddq, tau, predicted = out
                 return self._finish(checked, ddq, notes, lam2, tau, predicted, None, flags)
