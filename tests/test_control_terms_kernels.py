@@ -59,16 +59,17 @@ def test_fill_free_flyer_is_free_flyer_inputs_into_one_buffer():
     for given in (True, False):
         twist, acc = (rng.normal(size=6), rng.normal(size=6)) if given else (np.empty(0),) * 2
         R, q, dq = _rotation(rng), rng.normal(size=7), rng.normal(size=7)
-        ff = np.full(14 + 13 + 13 + 3, np.nan)
+        ff, gravity_base = np.full(14 + 13 + 13 + 3, np.nan), np.full(3, np.nan)
         ff[27 + 6 :] = 0.0  # qdd = 0: not written
-        kernels.fill_free_flyer(twist, acc, R, g, q, dq, ff)
+        kernels.fill_free_flyer(twist, acc, R, g, q, dq, ff, gravity_base)
         want = [np.full(14, np.nan), np.zeros(13), np.zeros(13), np.zeros(3)]
         zero = np.zeros(6)
         kernels.free_flyer_inputs(
             twist if given else zero, acc if given else zero, R, g, q, dq, *want
         )
         np.testing.assert_array_equal(ff[:7], want[0][:7])
-        np.testing.assert_array_equal(ff[7:], np.concatenate(want)[7:])
+        np.testing.assert_array_equal(ff[7:40], np.concatenate(want[:3])[7:])
+        np.testing.assert_array_equal(gravity_base, want[3])
 
 
 def test_the_torque_guard_fills_the_terms_inputs_on_valid_ticks_only():
@@ -79,18 +80,20 @@ def test_the_torque_guard_fills_the_terms_inputs_on_valid_ticks_only():
 
     robot = load("sawyer")
     rng = np.random.default_rng(4)
-    ff, g = np.zeros(7 + 7 + 26 + 3), np.array([0.0, 0.0, -9.80665])
-    guard = InputGuard(robot, True, (ff, g))
+    ff, g, g_base = np.zeros(7 + 7 + 26 + 3), np.array([0.0, 0.0, -9.80665]), np.zeros(3)
+    guard = InputGuard(robot, True, (ff, g, g_base))
     q, dq, R = robot.home.copy(), rng.normal(size=7), _rotation(rng)
     base = BaseMotionMeasurement(pin.SE3(R, np.zeros(3)), rng.normal(size=6), rng.normal(size=6))
     ref = AccelerationReference(np.zeros((1, 3)), np.eye(3)[None], np.zeros(6), np.zeros(6))
     assert guard.check(ArmState(q, dq), base, ref, 1).fault is None
     want = [np.zeros(14), np.zeros(13), np.zeros(13), np.zeros(3)]
     kernels.free_flyer_inputs(base.twist_world, base.acceleration_world, R, g, q, dq, *want)
-    np.testing.assert_array_equal(ff[7:], np.concatenate(want)[7:])
+    np.testing.assert_array_equal(ff[7:40], np.concatenate(want[:3])[7:])
+    np.testing.assert_array_equal(g_base, want[3])
     before = ff.copy()
     bad = dq.copy()
     bad[2] = np.nan
     assert "arm.dq" in guard.check(ArmState(q, bad), base, ref, 1).fault
-    np.testing.assert_array_equal(ff, before)  # a bad tick leaves the buffer alone
+    np.testing.assert_array_equal(ff, before)  # a bad tick leaves the buffers alone
+    np.testing.assert_array_equal(g_base, want[3])
     np.testing.assert_array_equal(guard.last_q, q)  # and the last valid state

@@ -6,8 +6,9 @@ Before the calls, ``free_flyer_inputs``: the base's world twist [v; w] and accel
 Pinocchio wants, R^T dv - (R^T w) x (R^T v) (the spatial acceleration of the base frame: the
 classical one less w x v, ``BaseState.free_flyer_velocity``), written with q and qd into the
 free-flyer configuration, velocity and acceleration buffers, and gravity in the base frame R^T g
-(``fill_free_flyer``: the same into the workspace's one buffer, what the torque controllers'
-input guard calls once a tick's inputs are found valid, ``validation._guard_tick``).
+(``fill_free_flyer``: the same into the workspace's one buffer and R^T g straight into the
+fixed-base model's gravity, what the torque controllers' input guard calls once a tick's inputs
+are found valid, ``validation._guard_tick``).
 
 After them, ``world_pose_and_motion``: T_world_ee = (R, p) T_base_ee, and the end-effector's
 velocity and classical acceleration read in the base-aligned frame (12: v, w, a, alpha) rotated
@@ -52,9 +53,10 @@ def free_flyer_inputs(twist, acc, R, gravity_world, q, dq, q_ff, v_ff, a_ff, gra
 
 
 @njit(cache=True, nogil=True)
-def fill_free_flyer(twist, acc, R, gravity_world, q, dq, ff):
-    """``free_flyer_inputs`` into the one buffer ``ff`` = [q_ff, v_ff, a_ff, R^T g]
-    (``acceleration._Workspace``); an empty ``twist`` or ``acc`` is zero."""
+def fill_free_flyer(twist, acc, R, gravity_world, q, dq, ff, gravity_base):
+    """``free_flyer_inputs`` into the workspace's buffer ``ff`` = [q_ff, v_ff, a_ff, ...]
+    (``acceleration._Workspace``) and ``gravity_base`` (3,) (there: the fixed-base model's own
+    gravity, ``model.gravity.linear``); an empty ``twist`` or ``acc`` is zero."""
     nq, nv = q.shape[0], dq.shape[0]
     if twist.shape[0] == 0:
         twist = np.zeros(6)
@@ -62,10 +64,10 @@ def fill_free_flyer(twist, acc, R, gravity_world, q, dq, ff):
         acc = np.zeros(6)
     v0 = 7 + nq
     a0 = v0 + 6 + nv
-    g0 = a0 + 6 + nv
     free_flyer_inputs(
-        twist, acc, R, gravity_world, q, dq, ff[:v0], ff[v0:a0], ff[a0:g0], ff[g0 : g0 + 3]
-    )
+        twist, acc, R, gravity_world, q, dq, ff[:v0], ff[v0:a0], ff[a0 : a0 + 6 + nv],
+        gravity_base,
+    )  # fmt: skip
 
 
 def free_flyer_inputs_numpy(twist, acc, R, gravity_world, q, dq, q_ff, v_ff, a_ff, gravity_base):

@@ -146,13 +146,13 @@ def _tick_fault(
 @njit(cache=True, nogil=True)
 def _guard_tick(
     q_joint, q_bounds, dq, p, R, twist, acc, ref_p, ref_R, rows, ref_twist, ref_acc, q, last,
-    ff, gravity_world,
+    ff, gravity_world, gravity_base,
 ):  # fmt: skip
     """``_tick_fault`` as one int, ``where | kind << 4 | (index + 1) << 8`` (0: no fault), and,
     on a valid tick: with a non-empty ``last``, the state the torque-level safe command holds
     copied into it (q, R row by row, p, then the twist and the acceleration where given); with
-    a non-empty ``ff``, the free-flyer inputs of the torque terms written into it
-    (``_terms_kernels.fill_free_flyer``, gravity ``gravity_world``)."""
+    a non-empty ``ff``, the free-flyer inputs of the torque terms written into it and R^T g into
+    ``gravity_base`` (``_terms_kernels.fill_free_flyer``, gravity ``gravity_world``)."""
     where, kind, i = _tick_fault(
         q_joint, q_bounds, dq, p, R, twist, acc, ref_p, ref_R, rows, ref_twist, ref_acc
     )
@@ -177,7 +177,7 @@ def _guard_tick(
             last[k] = acc[j]
             k += 1
     if ff.shape[0]:
-        fill_free_flyer(twist, acc, R, gravity_world, q, dq, ff)
+        fill_free_flyer(twist, acc, R, gravity_world, q, dq, ff, gravity_base)
     return _OK
 
 

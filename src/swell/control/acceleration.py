@@ -304,6 +304,10 @@ class _Workspace:
         self.q_ff, self.v_ff = self.ff[:v0], self.ff[v0:a0]
         self.a_ff, self.gravity_base = self.ff[a0 : a0 + 6 + nv], self.ff[a0 + 6 + nv :]
         self.q_ff[6] = 1.0
+        # the fixed-base model's gravity, a view of the model's own vector (the input guard
+        # writes R^T g there; the model is kept alive with it)
+        self.model = robot.model
+        self.model_gravity = robot.model.gravity.linear
         self.jacobian_dot_data = robot.model.createData()  # ``TorqueTerms.jacobian_dot``
         self.has_virtual = bool(np.any(robot.virtual))
 
@@ -333,10 +337,11 @@ def _compute_terms(
     fill_pose: bool = True,
 ) -> TorqueTerms:
     """``torque_terms`` on validated inputs: one call per quantity (``inputs_filled``: the
-    workspace's free-flyer buffer already holds this tick's inputs, written by the input guard;
-    ``with_jacobian_dot`` False: J from ``computeJointJacobians``, the same numbers, and dJ/dt
-    left to ``TorqueTerms.jacobian_dot``, computed if asked for; ``fill_pose`` False: the world
-    pose and motion left to the caller's kernel or to first use, ``TorqueTerms.pose_motion``).
+    workspace's free-flyer buffer and the model's gravity already hold this tick's inputs and
+    R^T g, written by the input guard; ``with_jacobian_dot`` False: J from
+    ``computeJointJacobians``, the same numbers, and dJ/dt left to ``TorqueTerms.jacobian_dot``,
+    computed if asked for; ``fill_pose`` False: the world pose and motion left to the caller's
+    kernel or to first use, ``TorqueTerms.pose_motion``).
 
     The free-flyer passes put the base at the origin of a frame aligned with the base at this
     instant (an inertial frame: the base moves through it with its true velocity and
@@ -382,7 +387,8 @@ def _compute_terms(
     else:
         pin.cholesky.decompose(model, data)
         mass_inv = pin.cholesky.computeMinv(model, data)
-    model.gravity.linear = gravity_base  # R^T g: gravity in the base frame
+    if not inputs_filled:
+        model.gravity.linear = gravity_base  # R^T g: gravity in the base frame
     gravity = pin.computeGeneralizedGravity(model, data, q)
     pose_motion = np.empty(40)
     if fill_pose:

@@ -217,16 +217,17 @@ class InputGuard:
         robot: the arm (length n of q and dq, joint limits).
         keep_state: remember the last valid joint position and base measurement (what the
             torque-level safe command is evaluated at).
-        free_flyer: (buffer, gravity_world): on a valid tick, write the free-flyer inputs of
-            the torque terms into the buffer (``acceleration._Workspace.ff``), in the same
-            compiled call as the checks.
+        free_flyer: (buffer, gravity_world, gravity_base): on a valid tick, write the
+            free-flyer inputs of the torque terms into the buffer
+            (``acceleration._Workspace.ff``) and R^T g into ``gravity_base`` (the fixed-base
+            model's gravity), in the same compiled call as the checks.
     """
 
     def __init__(
         self,
         robot: Robot,
         keep_state: bool = False,
-        free_flyer: tuple[np.ndarray, np.ndarray] | None = None,
+        free_flyer: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
     ) -> None:
         self.robot = robot
         self.nv = robot.nv
@@ -241,8 +242,9 @@ class InputGuard:
         self._last = np.empty(robot.nq + 24 if keep_state else 0)
         self._last_given: tuple[bool, bool] | None = None
         # the torque terms' free-flyer buffer and gravity, filled on a valid tick
-        empty = (np.empty(0), np.zeros(3))
-        self.free_flyer_buffer, self.gravity_world = empty if free_flyer is None else free_flyer
+        empty = (np.empty(0), np.zeros(3), np.zeros(3))
+        buffers = empty if free_flyer is None else free_flyer
+        self.free_flyer_buffer, self.gravity_world, self.gravity_base = buffers
 
     def reset(self) -> None:
         self._last_given = None
@@ -341,6 +343,7 @@ class InputGuard:
             self._last,
             self.free_flyer_buffer,
             self.gravity_world,
+            self.gravity_base,
         )
         if code:
             fault = self._describe(code & 15, code >> 4 & 15, (code >> 8) - 1)

@@ -183,7 +183,7 @@ class TorqueController:
         self.last_terms: TorqueTerms | None = None
         self._ws = _workspace(robot)
         # the guard writes the terms' free-flyer inputs once a tick's inputs are valid
-        self._guard = InputGuard(robot, True, (self._ws.ff, np.zeros(3)))
+        self._guard = InputGuard(robot, True, (self._ws.ff, np.zeros(3), self._ws.model_gravity))
         self.gravity_world = gravity_world
 
     @property
