@@ -10,6 +10,7 @@ the torque-level safe command and the last-resort guard on a non-finite result.
 
 from __future__ import annotations
 
+import inspect
 from dataclasses import replace
 
 import numpy as np
@@ -35,7 +36,7 @@ from swell.control import (
 )
 from swell.control import peec as peec_module
 from swell.control import wln as wln_module
-from swell.control.acceleration import torque_terms
+from swell.control.acceleration import TorqueTerms, torque_terms
 from swell.errors import InvalidArgumentError
 from swell.robots import ExternalWrench, load
 from swell.robots.dynamics import BaseState
@@ -308,14 +309,15 @@ def test_a_non_finite_torque_gives_the_safe_command_and_nan_acceleration_still_r
     gravity term made NaN) gives the safe command."""
     wln = WLN(ROBOT, DT)
     inputs = _inputs(_scene(1))
-    real = wln_module._compute_terms
+    real = wln_module._terms_tuple  # the terms as TorqueTerms' arguments
+    names = list(inspect.signature(TorqueTerms).parameters)
 
     def nan_gravity(*args):
         terms = real(*args)
-        terms.gravity[:] = np.nan
+        terms[names.index("gravity")][:] = np.nan
         return terms
 
-    monkeypatch.setattr(wln_module, "_compute_terms", nan_gravity)
+    monkeypatch.setattr(wln_module, "_terms_tuple", nan_gravity)
     cmd = wln.step(*inputs)
     assert cmd.status == "hold: non-finite result" and cmd.fallback
     assert np.isfinite(cmd.joint_torque).all() and np.isfinite(cmd.joint_velocity).all()
@@ -324,10 +326,10 @@ def test_a_non_finite_torque_gives_the_safe_command_and_nan_acceleration_still_r
 
     def nan_bias(*args):  # tau_c + tau_b NaN: qdd (Eq. 5.12) comes out NaN
         terms = real(*args)
-        terms.bias[:] = np.nan
+        terms[names.index("bias")][:] = np.nan
         return terms
 
-    monkeypatch.setattr(wln_module, "_compute_terms", nan_bias)
+    monkeypatch.setattr(wln_module, "_terms_tuple", nan_bias)
     with pytest.raises(FloatingPointError):
         wln.step(*inputs)
 

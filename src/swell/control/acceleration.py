@@ -322,7 +322,12 @@ def _workspace(robot: Robot) -> _Workspace:
     return ws
 
 
-def _compute_terms(
+def _compute_terms(*args, **kwargs) -> TorqueTerms:
+    """``_terms_tuple``'s terms as a ``TorqueTerms``."""
+    return TorqueTerms(*_terms_tuple(*args, **kwargs))
+
+
+def _terms_tuple(
     robot: Robot,
     ws: _Workspace,
     q: np.ndarray,
@@ -335,8 +340,9 @@ def _compute_terms(
     inputs_filled: bool = False,
     with_jacobian_dot: bool = True,
     fill_pose: bool = True,
-) -> TorqueTerms:
-    """``torque_terms`` on validated inputs: one call per quantity (``inputs_filled``: the
+) -> tuple:
+    """``torque_terms`` on validated inputs, as the arguments of ``TorqueTerms``: one call per
+    quantity (``inputs_filled``: the
     workspace's free-flyer buffer and the model's gravity already hold this tick's inputs and
     R^T g, written by the input guard; ``with_jacobian_dot`` False: J from
     ``computeJointJacobians``, the same numbers, and dJ/dt left to ``TorqueTerms.jacobian_dot``,
@@ -396,9 +402,7 @@ def _compute_terms(
         pose_inputs = None
     else:
         pose_inputs = (T_base_ee, vel, acc, p_world_base)
-    return TorqueTerms(
-        pose_motion, R, jac, jac_dot, mass, mass_inv, bias, gravity, dq, jac_dot_at, pose_inputs
-    )
+    return pose_motion, R, jac, jac_dot, mass, mass_inv, bias, gravity, dq, jac_dot_at, pose_inputs
 
 
 def torque_terms(

@@ -75,6 +75,7 @@ from swell.control.acceleration import (
     PDGains,
     TorqueTerms,
     _compute_terms,
+    _terms_tuple,
     _workspace,
     desired_acceleration,
 )
@@ -180,11 +181,24 @@ class TorqueController:
             )
         self.effort_limit = limit
         self.diagnostics = Diagnostics()
-        self.last_terms: TorqueTerms | None = None
+        self._last_raw: tuple | None = None  # the last terms as ``TorqueTerms``' arguments
+        self.last_terms = None
         self._ws = _workspace(robot)
         # the guard writes the terms' free-flyer inputs once a tick's inputs are valid
         self._guard = InputGuard(robot, True, (self._ws.ff, np.zeros(3), self._ws.model_gravity))
         self.gravity_world = gravity_world
+
+    @property
+    def last_terms(self) -> TorqueTerms | None:
+        """The last tick's dynamic terms (built on first use when the step kept them as a
+        tuple, ``_terms``' ``as_tuple``)."""
+        if self._last_terms is None and self._last_raw is not None:
+            self._last_terms = TorqueTerms(*self._last_raw[:10])  # the pose filled
+        return self._last_terms
+
+    @last_terms.setter
+    def last_terms(self, terms: TorqueTerms | None) -> None:
+        self._last_terms, self._last_raw = terms, None
 
     @property
     def gravity_world(self) -> np.ndarray:
@@ -222,11 +236,12 @@ class TorqueController:
         give ``fault`` (the reference at t is all a torque controller uses)."""
         return self._guard.check(arm, base, reference, 1)
 
-    def _terms(self, checked: InputCheck, fill_pose: bool = True) -> tuple[TorqueTerms, list[str]]:
+    def _terms(self, checked: InputCheck, fill_pose: bool = True, as_tuple: bool = False):
         """The tick's dynamic terms (``acceleration.torque_terms``) on checked inputs, and the
         status notes so far: a missing base twist or acceleration is taken as zero, counted and
         noted. ``fill_pose`` False: the world pose and motion left to the caller's kernel
-        (``TorqueTerms.pose_motion``)."""
+        (``TorqueTerms.pose_motion``); ``as_tuple``: the terms as ``TorqueTerms``' arguments
+        (``last_terms`` builds it if asked for; the caller's kernel fills the pose)."""
         twist, acc = checked.twist, checked.acceleration
         notes = []
         if twist is None or acc is None:
@@ -242,7 +257,7 @@ class TorqueController:
                 diagnostics.incomplete_base_states,
             )
             notes.append("base_state_incomplete")
-        terms = _compute_terms(
+        raw = _terms_tuple(
             self.robot,
             self._ws,
             checked.q,
@@ -256,7 +271,11 @@ class TorqueController:
             self.needs_jacobian_dot,
             fill_pose,
         )
-        self.last_terms = terms
+        if as_tuple:
+            self._last_terms, self._last_raw = None, raw
+            return raw, notes
+        terms = self._last_terms = TorqueTerms(*raw)
+        self._last_raw = None
         return terms, notes
 
     def _hold_external(self, q: np.ndarray, R_world_base: np.ndarray) -> np.ndarray | None:
@@ -410,28 +429,29 @@ class WLN(TorqueController):
             return self._safe(checked, checked.fault)
         damping = self.damping
         exact_damping = type(damping) is Damping
-        terms, notes = self._terms(checked, not exact_damping)
-        gamma = self.effective_gamma(terms) if self.damping_energy else self.gamma
         if exact_damping:
             # the PD law, the task, the damping, J_W^+, Eq. 5.12 and the torque in one call
+            raw, notes = self._terms(checked, False, True)
+            pose_motion, R, jac, _, mass, mass_inv, bias, gravity, dq, _, pose_inputs = raw
+            gamma = self.effective_gamma(self.last_terms) if self.damping_energy else self.gamma
             reference = checked.reference
             acc_d = getattr(reference, "acceleration_world", None)
             out = np.empty((3, self.robot.nv))
             lam2, flags = _wln_kernel.wln_step(
-                *terms._pose_inputs,  # made into terms.pose_motion first
-                terms._pose_motion,
+                *pose_inputs,  # made into pose_motion first
+                pose_motion,
                 reference.positions,
                 reference.rotations,
                 reference.twist_world,
                 _NO_ACC if acc_d is None else acc_d,
                 self.gains.vector,
-                terms.R_world_base,
-                terms.jacobian,
-                terms.mass_inv,
-                terms.mass,
-                terms.bias,
-                terms.gravity,
-                terms.dq,
+                R,
+                jac,
+                mass_inv,
+                mass,
+                bias,
+                gravity,
+                dq,
                 gamma,
                 damping.threshold,
                 damping.max_damping,
@@ -439,16 +459,19 @@ class WLN(TorqueController):
                 self.effort_limit,
                 out,
             )
-            terms._pose_inputs = None  # pose_motion filled by the kernel
             if not (flags or notes or lam2 > 0):  # the common tick (``_finish``'s first case)
                 ddq, tau, predicted = out
                 diagnostics = self.diagnostics
                 diagnostics.joint_acceleration = ddq
                 diagnostics.torque_demand = tau
                 return Command(predicted, tau, ddq, None, False, 1.0, False, "ok")
+            terms = self.last_terms
             if not flags & _wln_kernel.PD_OUTSIDE:
                 ddq, tau, predicted = out
                 return self._finish(checked, ddq, notes, lam2, tau, predicted, None, flags)
+        else:
+            terms, notes = self._terms(checked)
+            gamma = self.effective_gamma(terms) if self.damping_energy else self.gamma
         # an orientation error beyond the PD kernel's log3: the numpy PD law
         accel_world = desired_acceleration(terms, checked.reference, self.gains)
         if exact_damping:
