@@ -476,21 +476,10 @@ class WLN(TorqueController):
         accel_world = desired_acceleration(terms, checked.reference, self.gains)
         if exact_damping:
             ddq, lam2, *result = _wln_kernel.wln_tick(
-                accel_world,
-                terms.R_world_base,
-                terms.drift_base,
-                terms.jacobian,
-                terms.mass_inv,
-                terms.mass,
-                terms.bias,
-                terms.gravity,
-                terms.dq,
-                gamma,
-                damping.threshold,
-                damping.max_damping,
-                self.dt,
-                self.effort_limit,
-            )
+                accel_world, terms.R_world_base, terms.drift_base, terms.jacobian,
+                terms.mass_inv, terms.mass, terms.bias, terms.gravity, terms.dq, gamma,
+                damping.threshold, damping.max_damping, self.dt, self.effort_limit,
+            )  # fmt: skip
             return self._finish(checked, ddq, notes, lam2, *result)
         # a Damping subclass (its own lambda^2)
         task = terms.task_error(accel_world)
