@@ -45,7 +45,6 @@ from __future__ import annotations
 
 import logging
 from dataclasses import dataclass, replace
-from typing import TYPE_CHECKING
 
 import numpy as np
 import pinocchio as pin
@@ -56,67 +55,22 @@ from swell.gravity import STANDARD_GRAVITY
 from swell.robots import Robot
 from swell.robots.validation import check_vector
 from swell.robots.wrench import ExternalWrench, wrench_joint_torque
+from swell.sim._plant_kernels import NOT_FINITE
 from swell.sim.actuator import ActuatorConfig, TorqueActuator
+from swell.sim.base_samples import BaseSamples
 from swell.sim.plant import PlantSetup, TickReport, TickSamples
 from swell.sim.plant_model import JointFriction, PlantModel
+from swell.sim.torque_rk4 import RK4Tick
 from swell.spatial import quaternion_to_rotation
 
-if TYPE_CHECKING:
-    pass
+__all__ = ["BaseSamples", "TorquePlant", "TorquePlantConfig"]
 
 logger = logging.getLogger(__name__)
-
-
-@dataclass(frozen=True)
-class BaseSamples:
-    """Base motion over one control tick at 2 * substeps + 1 instants (half-substep spacing).
-
-    Attributes:
-        rotations: (K, 3, 3) R_world_base.
-        twists: (K, 6) [v; w] of the base origin, world frame.
-        accelerations: (K, 6) [dv/dt; dw/dt], world frame.
-        quaternions: (K, 4) the same orientations as quaternions (x, y, z, w), or None to
-            convert from ``rotations``.
-    """
-
-    rotations: np.ndarray
-    twists: np.ndarray
-    accelerations: np.ndarray
-    quaternions: np.ndarray | None = None
-
-    @classmethod
-    def still(cls, count: int, R_world_base: np.ndarray | None = None) -> BaseSamples:
-        R = np.eye(3) if R_world_base is None else np.asarray(R_world_base, dtype=float)
-        return cls(np.repeat(R[None], count, axis=0), np.zeros((count, 6)), np.zeros((count, 6)))
-
-    def free_flyer(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Pinocchio free-flyer quaternions (K, 4), velocities (K, 6) and accelerations (K, 6)
-        (base frame, spatial; see ``BaseState.free_flyer_velocity``)."""
-        R = self.rotations
-        R_t = np.swapaxes(R, 1, 2)
-        v = np.einsum("kij,kj->ki", R_t, self.twists[:, :3])
-        w = np.einsum("kij,kj->ki", R_t, self.twists[:, 3:])
-        dv = np.einsum("kij,kj->ki", R_t, self.accelerations[:, :3]) - _cross(w, v)
-        dw = np.einsum("kij,kj->ki", R_t, self.accelerations[:, 3:])
-        if self.quaternions is not None:
-            quats = self.quaternions
-        else:
-            quats = np.array([pin.Quaternion(r).normalized().coeffs() for r in R])
-        return quats, np.hstack((v, w)), np.hstack((dv, dw))
 
 
 def _add(q: np.ndarray, v: np.ndarray, dt: float) -> np.ndarray:
     """q + dt v: ``Robot.integrate`` of a robot without continuous joints, without its checks."""
     return q + dt * v
-
-
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Row-wise a x b of (K, 3) arrays (``np.cross``'s arithmetic without its overhead)."""
-    out = np.empty_like(a)
-    out[:, 0] = a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1]
-    out[:, 1] = a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2]
-    out[:, 2] = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
-    return out
 
 
 @dataclass(frozen=True)
@@ -242,6 +196,10 @@ class TorquePlant:
                 f"friction must have {robot.nv} joints, got {friction.viscous.shape}", "friction"
             )
         self.friction = friction
+        # the compiled tick (swell.sim.torque_rk4) for arms without continuous or virtual joints
+        self._rk4 = None
+        if robot.coordinates.trivial and not self.virtual.any():
+            self._rk4 = RK4Tick(robot, self.substeps)
 
     torque_level = True
 
@@ -379,6 +337,10 @@ class TorquePlant:
         over = np.abs(tau) > limit
         if not over.any():
             return tau, False
+        self._count_clip(over)
+        return np.clip(tau, -limit, limit), True
+
+    def _count_clip(self, over: np.ndarray) -> None:
         self.torque_clips += 1
         log = logger.warning if self.torque_clips == 1 else logger.debug
         log(
@@ -386,7 +348,31 @@ class TorquePlant:
             np.flatnonzero(over).tolist(),
             self.torque_clips,
         )
-        return np.clip(tau, -limit, limit), True
+
+    def _count_hit(self) -> None:
+        self.limit_hits += 1
+        log = logger.warning if self.limit_hits == 1 else logger.debug
+        log(
+            "torque plant: a joint %s its position limit (%d ticks so far)",
+            "reached" if self.end_stops else "is beyond",
+            self.limit_hits,
+        )
+
+    def _check_samples(self, base: BaseSamples) -> None:
+        k = self.samples_per_tick
+        if base.rotations.shape[0] != k:
+            raise InvalidArgumentError(
+                f"base samples must cover the tick at {k} instants (2 * substeps + 1), got "
+                f"{base.rotations.shape[0]}"
+            )
+
+    def _report(self, tau: np.ndarray, applied: np.ndarray, clipped: bool, hit: bool):
+        """The compiled tick's report, its clip and limit hit counted and logged."""
+        if clipped:
+            self._count_clip(np.abs(tau) > self.robot.effort_limit)
+        if hit:
+            self._count_hit()
+        return TickReport(applied, clipped, hit)
 
     def step(
         self,
@@ -399,6 +385,15 @@ class TorquePlant:
         ``virtual_acceleration``: the commanded accelerations of the massless virtual joints
         (rad/s^2, held over the tick; default zero). Torques given for virtual joints are ignored.
         """
+        rk4 = self._rk4
+        if rk4 is not None and virtual_acceleration is None:
+            if not (type(tau) is np.ndarray and tau.dtype == np.float64):
+                tau = np.asarray(tau, dtype=float)
+            if tau.shape == (self.robot.nv,):  # else check_v below says what is wrong
+                self._check_samples(base)
+                clipped, hit = rk4.run(self, tau, base)
+                if clipped != NOT_FINITE:
+                    return self._report(tau, rk4.applied.copy(), bool(clipped), bool(hit))
         tau = self.robot.check_v(tau, "joint torque command")
         n_virtual = int(self.virtual.sum())
         if virtual_acceleration is not None and n_virtual == 0:
@@ -411,12 +406,8 @@ class TorquePlant:
                 if virtual_acceleration is None
                 else check_vector(virtual_acceleration, n_virtual, "virtual_acceleration")
             )
+        self._check_samples(base)
         k = self.samples_per_tick
-        if base.rotations.shape[0] != k:
-            raise InvalidArgumentError(
-                f"base samples must cover the tick at {k} instants (2 * substeps + 1), got "
-                f"{base.rotations.shape[0]}"
-            )
         applied, clipped = self.clip(tau)
         quats, v_b, a_b = base.free_flyer()
         if self.wrench is not None and self.wrench.expressed_in == "world":
@@ -459,13 +450,7 @@ class TorquePlant:
                 dq[high & (dq > 0)] = 0.0
         q, dq = q.copy(), dq.copy()
         if hit:
-            self.limit_hits += 1
-            log = logger.warning if self.limit_hits == 1 else logger.debug
-            log(
-                "torque plant: a joint %s its position limit (%d ticks so far)",
-                "reached" if self.end_stops else "is beyond",
-                self.limit_hits,
-            )
+            self._count_hit()
         self.q, self.dq = q, dq
         return TickReport(applied, clipped, hit)
 
