@@ -469,10 +469,11 @@ class RunLog:
         self.step_time[k] = elapsed
         self.saturated[k] = command.saturated
         self.fallback[k] = command.fallback
-        self.ee_position[k] = T_world_ee.translation
-        self.position_error[k] = p_ref - T_world_ee.translation
+        p_world_ee = T_world_ee.translation  # a new array per access: read once
+        self.ee_position[k] = p_world_ee
+        self.position_error[k] = p_ref - p_world_ee
         self.angle_error[k] = rotation_angle(R_ref, T_world_ee.rotation)
-        key = command.status.split(":")[0]
+        key = command.status.partition(":")[0]
         self.statuses[key] = self.statuses.get(key, 0) + 1
 
     def fold(self) -> None:
@@ -484,9 +485,11 @@ class RunLog:
 
     def healthy(self, k: int, threshold: float) -> bool:
         """False (and the run marked diverged) if tick k's error is non-finite or too large."""
-        e = self.position_error[k - self.offset]
-        err = math.sqrt(e[0] * e[0] + e[1] * e[1] + e[2] * e[2])
-        finite = math.isfinite(err) and math.isfinite(float(self.dq_command[k - self.offset].sum()))
+        e0, e1, e2 = self.position_error[k - self.offset].tolist()
+        err = math.sqrt(e0 * e0 + e1 * e1 + e2 * e2)
+        # the command's sum is non-finite iff a value is (or the sum overflows), as numpy's was
+        command_sum = sum(self.dq_command[k - self.offset].tolist())
+        finite = math.isfinite(err) and math.isfinite(command_sum)
         if finite and err <= threshold:
             return True
         self.diverged = True

@@ -198,7 +198,8 @@ class TorquePlant:
         self.friction = friction
         # the compiled tick (swell.sim.torque_rk4) for arms without continuous or virtual joints
         self._rk4 = None
-        if robot.coordinates.trivial and not self.virtual.any():
+        self._has_virtual = bool(self.virtual.any())
+        if robot.coordinates.trivial and not self._has_virtual:
             self._rk4 = RK4Tick(robot, self.substeps)
 
     torque_level = True
@@ -227,7 +228,7 @@ class TorquePlant:
             m.quaternions[f : f + span + 1],
         )
         virtual_acc = None
-        if self.virtual.any():
+        if self._has_virtual:
             if command.joint_acceleration is None:
                 raise InvalidArgumentError(
                     f"{self.robot.name!r} has virtual joints: the command must carry the joint "
