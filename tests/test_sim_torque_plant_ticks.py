@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from swell.errors import InvalidArgumentError
 from swell.sim.torque_plant import BaseSamples
 
 DATA = Path(__file__).parent / "data"
@@ -68,3 +69,53 @@ def test_the_recording_exercises_clips_and_limits():
     stopped = RECORDED["limits_end_stops/q_next"]
     free = RECORDED["limits_free/q_next"]
     assert not np.allclose(stopped, free)  # the end stops did something
+
+
+@pytest.mark.parametrize("name", sorted(maker.CASES))
+def test_the_compiled_tick_is_the_general_path_to_the_bit(name):
+    """``TorquePlant.step``'s compiled tick (``swell.sim.torque_rk4``) against its general
+    path (the one for arms with continuous or virtual joints), forced on the same plant."""
+    config = maker.CASES[name][0]
+    rec = {key: RECORDED[f"{name}/{key}"] for key in maker.FIELDS}
+    compiled = maker.build_plant(config, RECORDED[f"{name}/q0"])
+    general = maker.build_plant(config, RECORDED[f"{name}/q0"])
+    assert compiled._rk4 is not None
+    general._rk4 = None
+    for i in range(rec["q"].shape[0]):
+        quats = rec["quaternions"][i]
+        samples = BaseSamples(
+            rec["rotations"][i],
+            rec["twists"][i],
+            rec["accelerations"][i],
+            None if np.isnan(quats).all() else quats,
+        )
+        reports = []
+        for plant in (compiled, general):
+            plant.q, plant.dq = rec["q"][i].copy(), rec["dq"][i].copy()
+            reports.append(plant.step(list(rec["tau"][i]) if i == 0 else rec["tau"][i], samples))
+        np.testing.assert_array_equal(compiled.q, general.q)
+        np.testing.assert_array_equal(compiled.dq, general.dq)
+        np.testing.assert_array_equal(reports[0].applied_torque, reports[1].applied_torque)
+        assert (reports[0].clipped, reports[0].limit_hit) == (
+            reports[1].clipped,
+            reports[1].limit_hit,
+        )
+    assert (compiled.torque_clips, compiled.limit_hits) == (
+        general.torque_clips,
+        general.limit_hits,
+    )
+
+
+def test_the_compiled_tick_refuses_what_the_general_path_refuses():
+    config = maker.CASES["pjtm_rk4x3"][0]
+    plant = maker.build_plant(config, RECORDED["pjtm_rk4x3/q0"])
+    q, dq = plant.q.copy(), plant.dq.copy()
+    still = BaseSamples.still(plant.samples_per_tick)
+    with pytest.raises(InvalidArgumentError, match="joint torque command"):
+        plant.step(np.r_[np.zeros(6), np.inf], still)
+    with pytest.raises(InvalidArgumentError, match="shape"):
+        plant.step(np.zeros(3), still)
+    with pytest.raises(InvalidArgumentError, match="base samples"):
+        plant.step(np.zeros(7), BaseSamples.still(3))
+    np.testing.assert_array_equal(plant.q, q)  # nothing moved
+    np.testing.assert_array_equal(plant.dq, dq)

@@ -14,6 +14,12 @@ substep). The base motion is given at every RK4 stage: ``BaseSamples`` holds R_w
 world twist and the world acceleration at 2 * substeps + 1 instants, half a substep apart, over
 the tick.
 
+Two paths, the same numbers to the bit (``tests/test_sim_torque_plant_ticks.py``): an arm whose
+configuration is its joint positions and that has no virtual joints (Sawyer, UR, Panda...)
+integrates on preallocated buffers with the arithmetic between Pinocchio's calls compiled
+(``swell.sim.torque_rk4``, ``swell.sim._plant_kernels``); the others take the general path of
+``step`` below (``Robot.integrate``, the virtual joints' sub-block solve).
+
 External wrench (Chapter 6, Eq. 6.1). With ``wrench`` (an ``ExternalWrench``: the wrench the arm
 applies at a frame, e.g. holding a payload's weight in the world frame, or the blasting nozzle's
 push along its own z axis) the environment pushes back with -w, so
@@ -386,7 +392,7 @@ class TorquePlant:
         ``virtual_acceleration``: the commanded accelerations of the massless virtual joints
         (rad/s^2, held over the tick; default zero). Torques given for virtual joints are ignored.
         """
-        rk4 = self._rk4
+        rk4 = self._rk4  # the compiled tick (module docstring), when the arm allows it
         if rk4 is not None and virtual_acceleration is None:
             if not (type(tau) is np.ndarray and tau.dtype == np.float64):
                 tau = np.asarray(tau, dtype=float)
