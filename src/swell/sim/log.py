@@ -469,8 +469,7 @@ class RunLog:
         self.step_time[k] = elapsed
         self.saturated[k] = command.saturated
         self.fallback[k] = command.fallback
-        p_world_ee = T_world_ee.translation  # a new array per access: read once
-        self.ee_position[k] = p_world_ee
+        self.ee_position[k] = p_world_ee = T_world_ee.translation  # read once: a new array
         self.position_error[k] = p_ref - p_world_ee
         self.angle_error[k] = rotation_angle(R_ref, T_world_ee.rotation)
         key = command.status.partition(":")[0]
@@ -487,9 +486,7 @@ class RunLog:
         """False (and the run marked diverged) if tick k's error is non-finite or too large."""
         e0, e1, e2 = self.position_error[k - self.offset].tolist()
         err = math.sqrt(e0 * e0 + e1 * e1 + e2 * e2)
-        # the command's sum is non-finite iff a value is (or the sum overflows), as numpy's was
-        command_sum = sum(self.dq_command[k - self.offset].tolist())
-        finite = math.isfinite(err) and math.isfinite(command_sum)
+        finite = math.isfinite(err + sum(self.dq_command[k - self.offset].tolist()))  # NaN, inf
         if finite and err <= threshold:
             return True
         self.diverged = True
