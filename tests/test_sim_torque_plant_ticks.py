@@ -119,3 +119,29 @@ def test_the_compiled_tick_refuses_what_the_general_path_refuses():
         plant.step(np.zeros(7), BaseSamples.still(3))
     np.testing.assert_array_equal(plant.q, q)  # nothing moved
     np.testing.assert_array_equal(plant.dq, dq)
+
+
+@pytest.mark.parametrize(
+    "field, shape",
+    [
+        ("rotations", (7, 3, 2)),
+        ("twists", (6, 6)),
+        ("accelerations", (7, 3)),
+        ("quaternions", (5, 4)),
+    ],
+)
+def test_misshapen_base_samples_are_refused_by_name(field, shape):
+    plant = maker.build_plant(maker.CASES["pjtm_rk4x3"][0], RECORDED["pjtm_rk4x3/q0"])
+    k = plant.samples_per_tick
+    arrays = {
+        "rotations": np.repeat(np.eye(3)[None], k, axis=0),
+        "twists": np.zeros((k, 6)),
+        "accelerations": np.zeros((k, 6)),
+        "quaternions": np.tile([0.0, 0.0, 0.0, 1.0], (k, 1)),
+    }
+    arrays[field] = np.zeros(shape)
+    for compiled in (True, False):
+        if not compiled:
+            plant._rk4 = None
+        with pytest.raises(InvalidArgumentError, match=field):
+            plant.step(np.zeros(7), BaseSamples(**arrays))

@@ -7,6 +7,8 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
+from swell.errors import InvalidArgumentError
+
 
 @dataclass(frozen=True)
 class BaseSamples:
@@ -29,6 +31,27 @@ class BaseSamples:
     def still(cls, count: int, R_world_base: np.ndarray | None = None) -> BaseSamples:
         R = np.eye(3) if R_world_base is None else np.asarray(R_world_base, dtype=float)
         return cls(np.repeat(R[None], count, axis=0), np.zeros((count, 6)), np.zeros((count, 6)))
+
+    def check(self, count: int) -> None:
+        """``InvalidArgumentError`` unless every array covers ``count`` instants with its shape
+        (the compiled plant tick reads them without bounds checks)."""
+        n = np.shape(self.rotations)[0] if np.ndim(self.rotations) else 0
+        if n != count:
+            raise InvalidArgumentError(
+                f"base samples must cover the tick at {count} instants (2 * substeps + 1), got {n}"
+            )
+        shapes = {
+            "rotations": (np.shape(self.rotations), (count, 3, 3)),
+            "twists": (np.shape(self.twists), (count, 6)),
+            "accelerations": (np.shape(self.accelerations), (count, 6)),
+        }
+        if self.quaternions is not None:
+            shapes["quaternions"] = (np.shape(self.quaternions), (count, 4))
+        for name, (shape, want) in shapes.items():
+            if shape != want:
+                raise InvalidArgumentError(
+                    f"base samples: {name} must have shape {want}, got {shape}", name
+                )
 
     def free_flyer(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Pinocchio free-flyer quaternions (K, 4), velocities (K, 6) and accelerations (K, 6)

@@ -366,12 +366,7 @@ class TorquePlant:
         )
 
     def _check_samples(self, base: BaseSamples) -> None:
-        k = self.samples_per_tick
-        if base.rotations.shape[0] != k:
-            raise InvalidArgumentError(
-                f"base samples must cover the tick at {k} instants (2 * substeps + 1), got "
-                f"{base.rotations.shape[0]}"
-            )
+        base.check(self.samples_per_tick)
 
     def _report(self, tau: np.ndarray, applied: np.ndarray, clipped: bool, hit: bool):
         """The compiled tick's report, its clip and limit hit counted and logged."""
@@ -397,8 +392,7 @@ class TorquePlant:
             if not (type(tau) is np.ndarray and tau.dtype == np.float64):
                 tau = np.asarray(tau, dtype=float)
             if tau.shape == (self.robot.nv,):  # else check_v below says what is wrong
-                self._check_samples(base)
-                clipped, hit = rk4.run(self, tau, base)
+                clipped, hit = rk4.run(self, tau, base)  # checks the samples' shapes
                 if clipped != NOT_FINITE:
                     return self._report(tau, rk4.applied.copy(), bool(clipped), bool(hit))
         tau = self.robot.check_v(tau, "joint torque command")

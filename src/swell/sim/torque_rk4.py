@@ -64,19 +64,30 @@ class RK4Tick:
     def run(self, plant: TorquePlant, tau: np.ndarray, base: BaseSamples) -> tuple[int, int]:
         """Integrate ``plant`` over one tick with torque ``tau`` (float64, nv) on ``base``'s
         samples: ``plant.q``, ``plant.dq`` become the new state (new arrays); returns
-        (clipped, hit), or (``NOT_FINITE``, 0) if ``tau`` has a NaN or inf (nothing done)."""
+        (clipped, hit), or (``NOT_FINITE``, 0) if ``tau`` has a NaN or inf (nothing done).
+        ``InvalidArgumentError`` if a sample array has the wrong shape."""
+        k = self.samples_per_tick
+        rotations = np.asarray(base.rotations, dtype=float)
+        twists = np.asarray(base.twists, dtype=float)
+        accelerations = np.asarray(base.accelerations, dtype=float)
+        if rotations.shape != (k, 3, 3) or twists.shape != (k, 6) or accelerations.shape != (k, 6):
+            base.check(k)  # the kernels read without bounds checks: say what is wrong
         quats = base.quaternions
         if quats is None:  # as BaseSamples.free_flyer converts them
-            quats = np.array([pin.Quaternion(r).normalized().coeffs() for r in base.rotations])
+            quats = np.array([pin.Quaternion(r).normalized().coeffs() for r in rotations])
+        else:
+            quats = np.asarray(quats, dtype=float)
+            if quats.shape != (k, 4):
+                base.check(k)
         state, stages, qff, vff = self.state, self.stages, self.qff, self.vff
         clipped = begin_tick(
             tau,
             np.asarray(plant.q, dtype=float),
             np.asarray(plant.dq, dtype=float),
-            np.asarray(base.rotations, dtype=float),
-            np.asarray(base.twists, dtype=float),
-            np.asarray(base.accelerations, dtype=float),
-            np.asarray(quats, dtype=float),
+            rotations,
+            twists,
+            accelerations,
+            quats,
             state,
             qff,
             vff,
@@ -87,7 +98,7 @@ class RK4Tick:
         wrench, friction = plant.wrench, plant.friction
         rots = None
         if wrench is not None and wrench.expressed_in == "world":
-            rots = quaternion_to_rotation(np.asarray(quats, dtype=float), normalize=False)
+            rots = quaternion_to_rotation(quats, normalize=False)
         extra = wrench is not None or friction is not None
         ff_model, ff_data = self.ff_model, self.ff_data
         ff_model.gravity.linear = plant.gravity_world
