@@ -23,6 +23,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 import pinocchio as pin
 
+from swell.errors import InvalidArgumentError
 from swell.sim._plant_kernels import NOT_FINITE, begin_tick, rk4_stage, sample_of_evaluation
 from swell.spatial import quaternion_to_rotation
 
@@ -79,11 +80,16 @@ class RK4Tick:
             quats = np.asarray(quats, dtype=float)
             if quats.shape != (k, 4):
                 base.check(k)
+        q0, dq0 = np.asarray(plant.q, dtype=float), np.asarray(plant.dq, dtype=float)
+        if q0.shape != tau.shape or dq0.shape != tau.shape:
+            raise InvalidArgumentError(
+                f"the plant's state q, dq must have shape {tau.shape}, got {q0.shape}, {dq0.shape}"
+            )
         state, stages, qff, vff = self.state, self.stages, self.qff, self.vff
         clipped = begin_tick(
             tau,
-            np.asarray(plant.q, dtype=float),
-            np.asarray(plant.dq, dtype=float),
+            q0,
+            dq0,
             rotations,
             twists,
             accelerations,
