@@ -7,9 +7,29 @@ anything else a traceback.
 
 from __future__ import annotations
 
-import typer
+from swell.cli.threads import set_thread_environment
 
-from swell.cli import forecast, motion, replay, robots, run, serve, simnode, sweep, view
+set_thread_environment()  # before numpy, scipy and scikit-learn load BLAS (swell.cli.threads)
+
+from contextlib import nullcontext  # noqa: E402
+
+import typer  # noqa: E402
+from threadpoolctl import threadpool_limits  # noqa: E402
+
+from swell.cli import (  # noqa: E402
+    forecast,
+    motion,
+    replay,
+    robots,
+    run,
+    serve,
+    simnode,
+    sweep,
+    view,
+)
+from swell.cli.common import error_message, fail  # noqa: E402
+from swell.cli.threads import blas_thread_limit  # noqa: E402
+from swell.errors import SwellError  # noqa: E402
 
 app = typer.Typer(
     name="swell",
@@ -41,5 +61,14 @@ for _module in (robots, motion, forecast, run, sweep, serve, simnode, replay, vi
 
 
 def main() -> None:
-    """Entry point of the ``swell`` console script."""
-    app()
+    """Entry point of the ``swell`` console script: every command runs with BLAS on one thread
+    unless the environment says otherwise (``swell.cli.threads``)."""
+    try:
+        limit = blas_thread_limit()
+    except SwellError as exc:
+        try:
+            fail(error_message(exc))
+        except typer.Exit as stop:
+            raise SystemExit(stop.exit_code) from None
+    with nullcontext() if limit is None else threadpool_limits(limits=limit):
+        app()
