@@ -65,12 +65,17 @@ $(BENCH_STAMP): $(TEST_STAMP)
 	$(BIN)/pip install --quiet -e ".[test,all,bench]"
 	touch $(BENCH_STAMP)
 
+# The wall-clock runtime scripts run short here (one round of 5 s; 2 pairs of 5 s); their
+# docstrings give the longer runs RESULTS.md reports.
+RUNTIME_BENCHMARKS := "runtime_rate --seconds 5 --rounds 1 --gc both" "recording_cost --pairs 2 --seconds 5"
+
 bench: $(BENCH_STAMP)
 	mkdir -p $(BENCH_OUT)
-	for b in $(BENCHMARKS); do \
-		MPLBACKEND=Agg $(BIN)/python benchmarks/$$b.py --json $(BENCH_OUT)/$$b.json \
-			> $(BENCH_OUT)/$$b.txt || exit 1; \
-		cat $(BENCH_OUT)/$$b.txt; echo; \
+	for b in $(BENCHMARKS) $(RUNTIME_BENCHMARKS); do \
+		set -- $$b; name=$$1; shift; \
+		MPLBACKEND=Agg $(BIN)/python benchmarks/$$name.py "$$@" --json $(BENCH_OUT)/$$name.json \
+			> $(BENCH_OUT)/$$name.txt || exit 1; \
+		cat $(BENCH_OUT)/$$name.txt; echo; \
 	done
 
 clean:

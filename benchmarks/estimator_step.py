@@ -13,8 +13,10 @@ is the kinematic floor (``floors.py``) on the arm's state of the tick; the ratio
 step's p50, to the IMU sample's and to the floor's (all measured in the same run) are what to
 compare across machines.
 
-Targets (p50): per IMU sample under 30 us; ``estimate()`` under 25 us and a fix 30 ms late under
-60 us, i.e. a few IMU samples' worth each.
+Targets (p50), as ratios to the kinematic floor timed in the same run (issue 15): an IMU sample
+at most 10x, ``estimate()`` at most 8x, a fix 30 ms late at most 25x; and, absolute as they were
+set with the estimator: per IMU sample under 30 us, ``estimate()`` under 25 us and a fix 30 ms
+late under 60 us, i.e. a few IMU samples' worth each.
 """
 
 from __future__ import annotations
@@ -161,6 +163,15 @@ def main() -> None:
         "imu_sample", over="kinematic_floor"
     )
     report.figures["counters"] = counters
+    # issue 15: the estimator under a stated ratio to the kinematic floor timed in the same run
+    # (the absolute targets below, as they were set with the estimator, divided by the 2.4-3 us
+    # interleaved floor of the machine they were set on)
+    floor = group.p50("kinematic_floor")
+    report.target("IMU sample / kinematic floor", imu / floor, at_most=10.0)
+    report.target("estimate() / kinematic floor", group.p50("estimate") / floor, at_most=8.0)
+    report.target(
+        "fix 30 ms late / kinematic floor", group.p50("fix_late_30ms") / floor, at_most=25.0
+    )
     # the estimator's own targets, absolute, as they were set with it
     report.target("IMU sample p50, us", imu, at_most=30.0, unit=" us")
     report.target("estimate() p50, us", group.p50("estimate"), at_most=25.0, unit=" us")
