@@ -196,12 +196,18 @@ class ScenarioResult:
         return self.baseline
 
     def improvement(self, method: str, metric: str = "position_error_mm") -> float | None:
-        """Reduction of the mean ``metric`` against the baseline, as a fraction (0.6 = 60%)."""
+        """Reduction of the mean ``metric`` against the baseline, as a fraction (0.6 = 60%);
+        None without a baseline, for the baseline itself, or when either lacks the metric (a
+        velocity-level baseline has no joint-torque metrics to compare a torque-level method's
+        with)."""
         baseline = self.baseline_for(method)
         if baseline not in self.methods or method == baseline:
             return None
-        base = self.methods[baseline].metrics[metric]["mean"]
-        value = self.methods[method].metrics[metric]["mean"]
+        base_metrics, metrics = self.methods[baseline].metrics, self.methods[method].metrics
+        if metric not in base_metrics or metric not in metrics:
+            return None
+        base = base_metrics[metric]["mean"]
+        value = metrics[metric]["mean"]
         if not (np.isfinite(base) and base > 0 and np.isfinite(value)):
             return None
         return 1.0 - value / base
