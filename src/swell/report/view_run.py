@@ -31,16 +31,22 @@ NEEDED = ("t", "q", "ee_position", "base_position", "base_rotation")
 
 def robot_description(robot: Robot) -> dict:
     """What ``robot.json`` holds: the robot's name, the file or description it was loaded from
-    (``Robot.source``), its end-effector frame and joint names."""
+    (``Robot.source``), its end-effector frame and joint names, and for a robot read from a
+    file the file itself and the joints locked in it (``Robot.model_file``,
+    ``Robot.locked_joints``)."""
     source = robot.source
     if source and Path(source).is_file():
         source = str(Path(source).resolve())
-    return {
+    doc = {
         "name": robot.name,
         "source": source,
         "ee_frame": robot.ee_frame,
         "joint_names": list(robot.joint_names),
     }
+    if robot.model_file:
+        doc["model_file"] = robot.model_file
+        doc["locked_joints"] = {k: float(v) for k, v in robot.locked_joints.items()}
+    return doc
 
 
 def robot_from_description(doc: dict, where: str = ROBOT_FILE) -> Robot:
@@ -50,14 +56,18 @@ def robot_from_description(doc: dict, where: str = ROBOT_FILE) -> Robot:
     from swell.robots.loaders import from_file
 
     name, source = str(doc.get("name", "")), str(doc.get("source", ""))
+    model_file = str(doc.get("model_file", ""))
     if name in BUILTIN:
         robot = load(name)
-    elif source and Path(source).is_file():
+    elif model_file and Path(model_file).is_file():
+        locked = {str(k): float(v) for k, v in dict(doc.get("locked_joints", {})).items()}
+        robot = from_file(model_file, str(doc.get("ee_frame", "")), name or None, locked or None)
+    elif source and Path(source).is_file():  # a folder written before model_file was kept
         robot = from_file(source, str(doc.get("ee_frame", "")), name or None)
     else:
         raise RobotModelError(
-            f"{where}: robot {name!r} is not built in and its model file {source!r} is not "
-            "there; give the robot with --robot NAME",
+            f"{where}: robot {name!r} is not built in and its model file "
+            f"{model_file or source!r} is not there; give the robot with --robot NAME",
             robot=name,
         )
     logged = list(doc.get("joint_names", robot.joint_names))

@@ -94,6 +94,7 @@ class RobotFile:
                           visual_loader=visual_loader(path, kind))  # fmt: skip
         except RobotModelError as exc:  # a joint swell cannot control: lock it
             raise InvalidArgumentError(str(exc), "locked_joints") from exc
+        robot.model_file, robot.locked_joints = str(path.resolve()), dict(locked)
         if self.home is not None:
             robot.home = self._home(robot)
         return robot

@@ -36,7 +36,9 @@ def _from_model_file(
         model = lock_joints(model, locked_joints, label=name or str(path))
         locked = ", ".join(f"{k} = {v:g}" for k, v in locked_joints.items())
         source += f" (locked: {locked})"
-    return Robot(model, ee_frame, name or model.name, source=source, visual_loader=visual)
+    robot = Robot(model, ee_frame, name or model.name, source=source, visual_loader=visual)
+    robot.model_file, robot.locked_joints = str(path.resolve()), dict(locked_joints or {})
+    return robot
 
 
 def from_urdf(

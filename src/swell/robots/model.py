@@ -92,6 +92,10 @@ class Robot:
         self.data = model.createData()
         self.name = name or model.name
         self.source = source
+        # set by the file loaders (``from_urdf``, ``from_mjcf``, a scenario's ``[robot]`` table):
+        # the model file and the joints locked in it, so that a run's robot can be rebuilt
+        self.model_file = ""
+        self.locked_joints: dict[str, float] = {}
         self.nv = int(model.nv)
         self.nq = int(model.nq)
         self.joint_names: list[str] = list(model.names)[1:]
@@ -360,8 +364,10 @@ class Robot:
     def copy(self) -> Robot:
         """An independent copy (own Pinocchio data), e.g. for another thread."""
         names = [n for n, v in zip(self.joint_names, self.virtual, strict=True) if v]
-        return Robot(self.model.copy(), self.ee_frame, self.name, names, self.source, self.home,
-                     self.visual_loader)  # fmt: skip
+        robot = Robot(self.model.copy(), self.ee_frame, self.name, names, self.source, self.home,
+                      self.visual_loader)  # fmt: skip
+        robot.model_file, robot.locked_joints = self.model_file, dict(self.locked_joints)
+        return robot
 
     def __repr__(self) -> str:
         return f"Robot({self.name!r}, nv={self.nv}, ee_frame={self.ee_frame!r})"
