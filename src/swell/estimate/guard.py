@@ -25,7 +25,9 @@ The counts are the guard's report (``counts``). Nothing here knows about simulat
 
 from __future__ import annotations
 
+import math
 from collections import deque
+from statistics import median
 
 import numpy as np
 
@@ -77,21 +79,23 @@ class StreamGuard:
     def check(self, stamp: float, values: np.ndarray, arrival: float | None = None) -> float | None:
         """The stamp to fuse this sample at, or None to drop it."""
         counts = self.counts
-        if not (np.isfinite(stamp) and np.isfinite(values).all()):
+        values = np.asarray(values, dtype=float)
+        if not (math.isfinite(stamp) and np.isfinite(values).all()):
             counts["invalid"] += 1
             return None
-        if self._last_values is not None and np.array_equal(values, self._last_values):
+        last = self._last_values
+        if last is not None and last.shape == values.shape and (values == last).all():
             self._repeats += 1
             if self.frozen_after and self._repeats >= self.frozen_after:
                 counts["frozen"] += 1
                 return None
         else:
             self._repeats = 0
-        self._last_values = np.array(values, dtype=float)
-        if arrival is not None and np.isfinite(arrival):
+        self._last_values = values.copy()
+        if arrival is not None and math.isfinite(arrival):
             offset = arrival - stamp
             if len(self._offsets) >= 3:
-                usual = float(np.median(self._offsets))
+                usual = float(median(self._offsets))  # of a few floats: no array built
                 if abs(offset - usual) > self.clock_tolerance:
                     counts["clock_jumps"] += 1
                     stamp, offset = arrival - usual, usual
@@ -99,7 +103,7 @@ class StreamGuard:
         if self.ordered and stamp <= self._last_stamp:
             counts["out_of_order"] += 1
             return None
-        if stamp - self._last_stamp > self.gap_factor * self.period and np.isfinite(
+        if stamp - self._last_stamp > self.gap_factor * self.period and math.isfinite(
             self._last_stamp
         ):
             counts["gaps"] += 1
