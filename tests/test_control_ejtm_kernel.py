@@ -11,22 +11,27 @@ LOWER, UPPER = np.full(7, -1.0), np.full(7, 1.0)
 
 
 def _args(seed, *, first=False, scale=1.0, virtual=False, limits=True, planned=True,
-          ramp=0.5, anchor=0.0, limit=1e3):  # fmt: skip
+          ramp=0.5, anchor=0.0, limit=1e3, local=False):  # fmt: skip
     rng = np.random.default_rng(seed)
     jac, jac_dot = scale * rng.normal(size=(6, 7)), rng.normal(size=(6, 7))
     root = rng.normal(size=(7, 7))
     mass = root @ root.T + 0.5 * np.eye(7)
     C = rng.normal(size=(7, 7))
     R = np.linalg.qr(rng.normal(size=(3, 3)))[0]
-    accel, drift = rng.normal(size=6), rng.normal(size=6)
-    bias, gravity, delta_tau_g, external, grad, dq, previous = rng.normal(size=(7, 7))
+    accel, drift, wrench = rng.normal(size=(3, 6))
+    bias, gravity, delta_tau_g, weight, dq, previous = rng.normal(size=(6, 7))
+    wrench_jac = rng.normal(size=(6, 7))
+    rotation = np.linalg.qr(rng.normal(size=(3, 3)))[0]
     positions = rng.uniform(-0.95, 0.95, size=7)  # some near a limit, some mid-range
     return (
-        accel, R, drift, jac, jac_dot, np.linalg.inv(mass), mass, C + C.T, bias, gravity,
-        delta_tau_g, external, grad, dq, positions, LOWER, UPPER, virtual, limits, planned, ramp,
-        0.8, 1.0, 0.2, anchor, previous, first, 1e-3, 0.1, 0.01, np.full(7, limit),
+        accel, R, drift, jac, jac_dot, np.linalg.inv(mass), mass, C, bias, gravity, delta_tau_g,
+        wrench_jac, 30.0 * wrench, rotation, 1e-3 * weight**2, local, dq, positions, LOWER,
+        UPPER, virtual, limits, planned, ramp, 0.8, 1.0, 0.2, anchor, previous, first, 1e-3, 0.1,
+        0.01, np.full(7, limit),
     )  # fmt: skip
 
+
+THRESHOLD = 30  # the index of the damping threshold w_0 in ``_args``
 
 CASES = {
     "default": {},
@@ -38,6 +43,7 @@ CASES = {
     "printed anchor": {"anchor": 1.0},
     "blended anchor": {"anchor": 0.4},
     "clipped": {"limit": 0.5},
+    "local wrench": {"local": True},
 }
 
 
@@ -67,7 +73,7 @@ def test_the_cases_exercise_the_branches():
 def test_kernel_meets_the_task():
     """J qdd + Jdot qd = xdd (Eq. 6.4's constraint) for an undamped tick: J qdd = u."""
     args = list(_args(9))
-    args[27] = 0.0  # no damping
+    args[THRESHOLD] = 0.0  # no damping
     ddq = ejtm_tick(*args)[0]
     accel, R, drift, jac = args[0], args[1], args[2], args[3]
     task = (accel.reshape(2, 3) @ R).reshape(6) - drift

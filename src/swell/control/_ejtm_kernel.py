@@ -42,6 +42,7 @@ import numpy as np
 from numba import njit, types
 from numba.extending import get_cython_function_address
 
+from swell.control._ejtm_wrench import wrench_terms, wrench_terms_numpy
 from swell.control._torque_kernels import command_numpy, command_terms
 from swell.control._wln_kernel import resolution, task_from_world
 from swell.control.joint_limits import (
@@ -139,14 +140,18 @@ def _weight_inverse_rate(a, mass_inv, mass_dot, penalty, rate, has_virtual):
 
 @njit(cache=True, nogil=True)
 def ejtm_tick(
-    accel_world, R, drift_base, jac, jac_dot, mass_inv, mass, mass_dot, bias, gravity,
-    delta_tau_g, external, grad, dq, positions, lower, upper, has_virtual, joint_limits,
-    planned, ramp, alpha, beta, gamma, anchor_weight, previous, first, threshold, max_damping,
-    dt, effort_limit,
+    accel_world, R, drift_base, jac, jac_dot, mass_inv, mass, coriolis, bias, gravity,
+    delta_tau_g, wrench_jac, wrench, wrench_rotation, torque_weight, local_wrench, dq, positions,
+    lower, upper, has_virtual, joint_limits, planned, ramp, alpha, beta, gamma, anchor_weight,
+    previous, first, threshold, max_damping, dt, effort_limit,
 ):  # fmt: skip
     """(qdd, lambda^2, qd_r, D, tau, dq + dt qdd, over-limit mask, flags) of one EJTM tick
     (module docstring); ``previous`` is qd_r(t - dt), unread when ``first``."""
     n, m = dq.shape[0], jac.shape[0]
+    external, grad = np.empty(n), np.empty(n)
+    wrench_terms(wrench_jac, wrench, wrench_rotation, torque_weight, local_wrench, external,
+                 grad)  # fmt: skip
+    mass_dot = coriolis + coriolis.T  # dM/dt = C + C^T (``pjtm.mass_matrix_derivative``)
     factor0 = np.zeros((m, m))
     task = task_from_world(accel_world, R, drift_base)
     zero = np.zeros(n)
@@ -190,13 +195,17 @@ def ejtm_tick(
 
 
 def ejtm_tick_numpy(
-    accel_world, R, drift_base, jac, jac_dot, mass_inv, mass, mass_dot, bias, gravity,
-    delta_tau_g, external, grad, dq, positions, lower, upper, has_virtual, joint_limits,
-    planned, ramp, alpha, beta, gamma, anchor_weight, previous, first, threshold, max_damping,
-    dt, effort_limit,
+    accel_world, R, drift_base, jac, jac_dot, mass_inv, mass, coriolis, bias, gravity,
+    delta_tau_g, wrench_jac, wrench, wrench_rotation, torque_weight, local_wrench, dq, positions,
+    lower, upper, has_virtual, joint_limits, planned, ramp, alpha, beta, gamma, anchor_weight,
+    previous, first, threshold, max_damping, dt, effort_limit,
 ):  # fmt: skip
     """``ejtm_tick`` from the numpy pieces ``EJTM.step`` is made of."""
     n = dq.shape[0]
+    external, _, grad = wrench_terms_numpy(
+        wrench_jac, wrench, wrench_rotation, torque_weight, local_wrench
+    )
+    mass_dot = coriolis + coriolis.T
     virtual = np.full(n, bool(has_virtual))
     task = (accel_world.reshape(2, 3) @ R).reshape(6) - drift_base
     lam2 = 0.0

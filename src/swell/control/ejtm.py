@@ -125,12 +125,18 @@ exactly for any state (``swell.control.redundancy.resolve_acceleration``, shared
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import pinocchio as pin
 
 from swell.control import _ejtm_kernel
+from swell.control._ejtm_wrench import (  # re-exported: the wrench terms of Eqs. 6.7-6.10
+    ejtm_cost,
+    ejtm_gradient,
+    one_dof_joints,
+    torque_weighting,
+    wrench_rotation,
+)
+from swell.control._ejtm_wrench import wrench_terms_pinocchio as _wrench_terms
 from swell.control.acceleration import PDGains, TorqueTerms, desired_acceleration
 from swell.control.base import (
     ArmState,
@@ -148,113 +154,10 @@ from swell.robots.model import Robot
 from swell.robots.validation import check_nonnegative
 from swell.robots.wrench import ExternalWrench, check_wrench, frame_jacobian, wrench_joint_torque
 
-_WORLD = pin.ReferenceFrame.WORLD
+__all__ = ["EJTM", "ejtm_cost", "ejtm_gradient", "torque_weighting"]
 LIMIT_DIRECTIONS = ("planned", "measured")
 NULL_SPACE_ANCHORS = ("observed", "printed", "blend")
 DEFAULT_LIMIT_RAMP = 0.5  # rad/s: speed toward a limit at which the full weight applies
-
-
-def torque_weighting(effort_limit: np.ndarray) -> np.ndarray:
-    """Diagonal of G (Eq. 6.8): tau_max,i^-2; 0 for joints without a finite limit."""
-    limit = np.asarray(effort_limit, dtype=float)
-    return np.where(np.isfinite(limit), 1.0 / np.where(np.isfinite(limit), limit, 1.0) ** 2, 0.0)
-
-
-def _unit_in_base(robot, q, wrench, R_world_base):
-    """(frame index, J_i, w_hat = R w / |w| (zero for a zero wrench)) at q."""
-    fid = wrench.frame_id(robot)
-    jac = frame_jacobian(robot, q, fid)
-    w = wrench.in_base(robot, fid, R_world_base)
-    norm = float(np.linalg.norm(wrench.wrench))
-    if norm == 0:
-        return fid, jac, np.zeros(6)
-    return fid, jac, w / norm
-
-
-def ejtm_cost(
-    robot: Robot,
-    q: np.ndarray,
-    wrench: ExternalWrench,
-    weight: np.ndarray,
-    R_world_base: np.ndarray | None = None,
-) -> float:
-    """c(q) = 1/2 tau_hat^T G tau_hat, tau_hat = J^T R w_hat (Eq. 6.7); ``weight`` = diag(G)."""
-    q = robot.check_q(q)
-    _, jac, w_hat = _unit_in_base(robot, q, wrench, R_world_base)
-    tau_hat = jac.T @ w_hat
-    return 0.5 * float(tau_hat @ (weight * tau_hat))
-
-
-def ejtm_gradient(
-    robot: Robot,
-    q: np.ndarray,
-    wrench: ExternalWrench,
-    weight: np.ndarray,
-    R_world_base: np.ndarray | None = None,
-) -> np.ndarray:
-    """grad c(q) (Eqs. 6.9-6.10, corrected as in the module docstring), (n,)."""
-    q = robot.check_q(q)
-    fid, jac, w_hat = _unit_in_base(robot, q, wrench, R_world_base)
-    if not np.any(w_hat):
-        return np.zeros(robot.nv)
-    tau_hat = jac.T @ w_hat
-    g_tau = weight * tau_hat  # G tau_hat
-    frame = robot.model.frames[fid].name
-    d_jac = robot.jacobian_derivative(q, frame)  # (n, 6, n): d_jac[j] = dJ/dq_j
-    grad = np.einsum("jrc,r,c->j", d_jac, w_hat, g_tau)  # tau_hat^T G (dJ/dq_j)^T w_hat
-    if wrench.expressed_in == "local":
-        # (dR/dq_j) w_hat = [omega_j x f_b; omega_j x m_b]; J (G tau_hat) dotted with it
-        omega = jac[3:]  # (3, n)
-        jg = jac @ g_tau  # (6,)
-        f_b, m_b = w_hat[:3], w_hat[3:]
-        grad += np.cross(omega.T, f_b) @ jg[:3] + np.cross(omega.T, m_b) @ jg[3:]
-    return grad
-
-
-def _wrench_terms(
-    robot: Robot,
-    q: np.ndarray,
-    wrench: ExternalWrench,
-    weight: np.ndarray,
-    R_world_base: np.ndarray,
-) -> tuple[np.ndarray, float, np.ndarray]:
-    """(J^T R w, c(q), grad c(q)) of ``wrench_joint_torque``, ``ejtm_cost`` and
-    ``ejtm_gradient`` from one frame Jacobian and one first-order kinematics-derivative pass.
-
-    grad_j = w_hat^T (dJ/dq_j) u with u = G tau_hat is the q-derivative of w_hat . (J u), the
-    frame's twist for joint velocity u. Pinocchio differentiates the spatial velocity [v_o; omega]
-    (WORLD, at the origin of the base frame); the frame's linear velocity is v_o + omega x p, so
-
-        d(J u)/dq_j = [dv_o/dq_j + d omega/dq_j x p + omega x J_v e_j;  d omega/dq_j]
-
-    and grad = (dV/dq)^T [w_f; p x w_f + w_m] + J_v^T (w_f x omega), [w_f; w_m] = w_hat. The
-    tests check it against the Jacobian derivatives and against finite differences of c.
-    """
-    fid = wrench.frame_id(robot)
-    model, data = robot.model, robot.data
-    jac = frame_jacobian(robot, q, fid)
-    p = data.oMf[fid].translation
-    w_base = wrench.in_base(robot, fid, R_world_base)  # R w (Eq. 6.2)
-    ext = jac.T @ w_base  # ``wrench_joint_torque``'s J^T R w, from the Jacobian at hand
-    w = wrench.wrench
-    norm = math.sqrt(float(w.dot(w)))  # ``np.linalg.norm``'s arithmetic, without its checks
-    if norm == 0:
-        return ext, 0.0, np.zeros(robot.nv)
-    w_hat = w_base / norm
-    tau_hat = jac.T @ w_hat
-    g_tau = weight * tau_hat  # G tau_hat
-    cost = 0.5 * float(tau_hat @ g_tau)
-    pin.computeForwardKinematicsDerivatives(model, data, q, g_tau, np.zeros(robot.nv))
-    dv_dq = pin.getFrameVelocityDerivatives(model, data, fid, _WORLD)[0]
-    f_b, m_b = w_hat[:3], w_hat[3:]
-    omega = jac[3:] @ g_tau
-    at_origin = np.concatenate((f_b, pin.skew(p) @ f_b + m_b))
-    grad = dv_dq.T @ at_origin + jac[:3].T @ (pin.skew(f_b) @ omega)
-    if wrench.expressed_in == "local":
-        # (dR/dq_j) w_hat = [omega_j x f_b; omega_j x m_b]; J (G tau_hat) dotted with it
-        jg = jac @ g_tau  # (6,)
-        grad += jac[3:].T @ (pin.skew(f_b) @ jg[:3] + pin.skew(m_b) @ jg[3:])
-    return ext, cost, grad
 
 
 class EJTM(PJTM):
@@ -341,6 +244,13 @@ class EJTM(PJTM):
         self.limit_ramp = check_nonnegative(limit_ramp, "EJTM limit_ramp")
         self.torque_weight = torque_weighting(self.effort_limit)
         self._has_virtual = bool(np.any(robot.virtual))
+        fid = self.wrench.frame_id(robot)
+        self._wrench_frame = fid
+        self._local_wrench = self.wrench.expressed_in == "local"
+        # a world or base wrench at the end-effector: the shared terms' Jacobian is its J_i
+        self._shares_jacobian = fid == robot.ee_frame_id and not self._local_wrench
+        self._compiled = one_dof_joints(robot)  # the kernel's wrench terms need it
+        self._no_gravity_change = np.zeros(robot.nv)  # Delta tau_g with L = 0
         self._dq_r_previous: np.ndarray | None = None
         self.last_limit_penalty = np.zeros(robot.nv)  # D_ii of the last tick (Eqs. 6.17-6.18)
 
@@ -412,53 +322,64 @@ class EJTM(PJTM):
         if checked.fault is not None:
             return self._safe(checked, checked.fault)
         delta_g, terms, notes = self._predicted_terms(checked, forecast_values)
-        q = checked.q
-        dq = terms.dq
+        if not (self._compiled and type(self.damping) is Damping and terms.drift_base is not None):
+            return self._step_numpy(checked, terms, delta_g, notes)
+        # the wrench terms, Eqs. 6.3-6.4, 6.11, 6.15-6.18, 6.25 and the torque in one compiled
+        # call, from the shared terms' Jacobian (a world or base wrench at the end-effector)
+        # or the acting frame's own, and Pinocchio's Coriolis matrix (dM/dt = C + C^T)
+        robot, fid = self.robot, self._wrench_frame
+        q, dq = checked.q, terms.dq
+        R = terms.R_world_base
+        wrench_jac = terms.jacobian if self._shares_jacobian else frame_jacobian(robot, q, fid)
+        first = self._dq_r_previous is None
+        ddq, lam2, dq_r, penalty, *result = _ejtm_kernel.ejtm_tick(
+            desired_acceleration(terms, checked.reference, self.gains),
+            R,
+            terms.drift_base,
+            terms.jacobian,
+            terms.jacobian_dot,
+            terms.mass_inv,
+            terms.mass,
+            pin.computeCoriolisMatrix(robot.model, robot.data, q, dq),
+            terms.bias,
+            terms.gravity,
+            self._gravity_torque(q, delta_g) if self.horizon else self._no_gravity_change,
+            wrench_jac,
+            self.wrench.wrench,
+            wrench_rotation(robot, self.wrench, fid, R),
+            self.torque_weight,
+            self._local_wrench,
+            dq,
+            robot.joint_positions(q),
+            robot.lower,
+            robot.upper,
+            self._has_virtual,
+            self.joint_limits,
+            self.limit_direction == "planned",
+            self.limit_ramp,
+            self.alpha,
+            self.beta,
+            self.effective_gamma(terms),
+            self.anchor_weight,
+            dq if first else self._dq_r_previous,
+            first,
+            self.damping.threshold,
+            self.damping.max_damping,
+            self.dt,
+            self.effort_limit,
+        )
+        self.last_limit_penalty = penalty
+        self._dq_r_previous = dq_r
+        return self._finish(checked, ddq, notes, lam2, *result)
+
+    def _step_numpy(self, checked, terms: TorqueTerms, delta_g: np.ndarray, notes: list[str]):
+        """``step`` after the terms from the numpy pieces: for a ``Damping`` subclass (its own
+        lambda^2), or an arm with a joint of more than one degree of freedom (the wrench terms
+        then from Pinocchio's kinematics derivatives, ``wrench_terms_pinocchio``)."""
+        q, dq = checked.q, terms.dq
         ext, _, grad = _wrench_terms(
             self.robot, q, self.wrench, self.torque_weight, terms.R_world_base
         )
-        damping = self.damping
-        if type(damping) is Damping and terms.drift_base is not None:
-            # Eqs. 6.3-6.4, 6.11, 6.15-6.18, 6.25 and the torque in one compiled call
-            robot = self.robot
-            first = self._dq_r_previous is None
-            ddq, lam2, dq_r, penalty, *result = _ejtm_kernel.ejtm_tick(
-                desired_acceleration(terms, checked.reference, self.gains),
-                terms.R_world_base,
-                terms.drift_base,
-                terms.jacobian,
-                terms.jacobian_dot,
-                terms.mass_inv,
-                terms.mass,
-                mass_matrix_derivative(robot, q, dq),
-                terms.bias,
-                terms.gravity,
-                self._gravity_torque(q, delta_g),
-                ext,
-                grad,
-                dq,
-                robot.joint_positions(q),
-                robot.lower,
-                robot.upper,
-                self._has_virtual,
-                self.joint_limits,
-                self.limit_direction == "planned",
-                self.limit_ramp,
-                self.alpha,
-                self.beta,
-                self.effective_gamma(terms),
-                self.anchor_weight,
-                dq if first else self._dq_r_previous,
-                first,
-                damping.threshold,
-                damping.max_damping,
-                self.dt,
-                self.effort_limit,
-            )
-            self.last_limit_penalty = penalty
-            self._dq_r_previous = dq_r
-            return self._finish(checked, ddq, notes, lam2, *result)
-        # a Damping subclass (its own lambda^2): the numpy pieces
         task = terms.task_error(desired_acceleration(terms, checked.reference, self.gains))
         a, a_dot, res, lam2 = self._weighted_resolution(terms, q, grad)
 

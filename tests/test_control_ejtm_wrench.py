@@ -1,0 +1,114 @@
+"""EJTM's wrench terms from the frame Jacobian alone (``_ejtm_wrench.wrench_terms``, compiled,
+and ``wrench_terms_numpy``) against Pinocchio's kinematics derivatives and the Jacobian
+derivatives, and EJTM's compiled step against its numpy pieces."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from control_scenes import tick
+from swell.control._ejtm_wrench import (
+    ejtm_gradient,
+    one_dof_joints,
+    torque_weighting,
+    wrench_rotation,
+    wrench_terms,
+    wrench_terms_numpy,
+    wrench_terms_pinocchio,
+)
+from swell.control.ejtm import EJTM
+from swell.robots import ExternalWrench
+from swell.robots.wrench import frame_jacobian, wrench_joint_torque
+
+R_BASE = pin.rpy.rpyToMatrix(0.1, -0.2, 0.3)
+W1 = np.array([1.0, -2.0, 3.0, 0.4, 0.5, -0.6])
+NOZZLE = ExternalWrench(np.array([0, 0, 25.0, 0, 0.2, 0]), "nozzle", "local")
+CASES = {
+    "sawyer payload": ("sawyer", ExternalWrench.payload(3.0)),
+    "sawyer base": ("sawyer", ExternalWrench(W1, None, "base")),
+    "sawyer local": ("sawyer", ExternalWrench(W1[::-1], None, "local")),
+    "blasting nozzle": ("blasting", NOZZLE),
+    "blasting payload": ("blasting", ExternalWrench.payload(2.0, frame="nozzle")),
+}
+
+
+def _robot(which, sawyer, blasting):
+    return sawyer if which == "sawyer" else blasting
+
+
+@pytest.mark.parametrize("case", list(CASES))
+def test_wrench_terms_agree_with_pinocchio_and_the_jacobian_derivatives(case, sawyer, blasting):
+    """Kernel, numpy form, Pinocchio's kinematics-derivative route and the gradient from the
+    exact Jacobian derivatives agree, world, base and local wrenches, virtual (prismatic) joints
+    too; the compiled torque and gradient equal ``wrench_joint_torque``'s and ``ejtm_gradient``."""
+    which, wrench = CASES[case]
+    robot = _robot(which, sawyer, blasting)
+    assert one_dof_joints(robot)
+    rng = np.random.default_rng(4)
+    weight = torque_weighting(robot.effort_limit)
+    local = wrench.expressed_in == "local"
+    fid = wrench.frame_id(robot)
+    for _ in range(3):
+        q = robot.random_configuration(rng)
+        R = pin.exp3(0.3 * rng.standard_normal(3))
+        ext_pin, cost_pin, grad_pin = wrench_terms_pinocchio(robot, q, wrench, weight, R)
+        jac = frame_jacobian(robot, q, fid)
+        rotation = wrench_rotation(robot, wrench, fid, R)
+        ext_np, cost_np, grad_np = wrench_terms_numpy(jac, wrench.wrench, rotation, weight, local)
+        ext, grad = np.full(robot.nv, np.nan), np.full(robot.nv, np.nan)
+        cost = wrench_terms(jac, wrench.wrench, rotation, weight, local, ext, grad)
+        expected = ejtm_gradient(robot, q, wrench, weight, R)
+        scale = np.abs(expected).max()
+        assert scale > 1e-6  # a gradient worth comparing
+        for g in (grad, grad_np, grad_pin):
+            np.testing.assert_allclose(g, expected, rtol=0, atol=1e-12 * scale)
+        torque = wrench_joint_torque(robot, q, wrench, R)
+        for e in (ext, ext_np, ext_pin):
+            np.testing.assert_allclose(e, torque, rtol=0, atol=1e-12)
+        assert cost == pytest.approx(cost_pin, rel=1e-12)
+        assert cost_np == pytest.approx(cost_pin, rel=1e-12)
+
+
+def test_a_zero_wrench_has_no_gradient(sawyer):
+    jac = sawyer.jacobian(sawyer.home)
+    ext, grad = np.full(7, np.nan), np.full(7, np.nan)
+    weight = torque_weighting(sawyer.effort_limit)
+    assert wrench_terms(jac, np.zeros(6), np.eye(3), weight, True, ext, grad) == 0.0
+    assert not ext.any() and not grad.any()
+    ext_np, cost_np, grad_np = wrench_terms_numpy(jac, np.zeros(6), np.eye(3), weight, True)
+    assert cost_np == 0.0 and not ext_np.any() and not grad_np.any()
+
+
+def _ticks(robot, n, seed):
+    rng = np.random.default_rng(seed)
+    q = robot.random_configuration(rng, 0.3)
+    dq = 0.2 * rng.normal(size=robot.nv)
+    if robot.virtual.any():
+        dq[robot.virtual] = 0.0
+    for _ in range(n):
+        yield tick(robot, q, dq, R_BASE, (0.01, -0.01, 0.005), np.zeros(6))
+        dq = dq + 0.01 * rng.normal(size=robot.nv)
+        q = robot.integrate(q, dq, 0.01)
+
+
+@pytest.mark.parametrize("case", ["sawyer payload", "sawyer local", "blasting nozzle"])
+def test_compiled_step_agrees_with_the_numpy_pieces(case, sawyer, blasting):
+    """EJTM's one compiled call per tick (wrench terms from the shared or the frame's own
+    Jacobian, C + C^T inside) gives the torques of its numpy pieces (Pinocchio's kinematics
+    derivatives for the gradient), tick after tick."""
+    which, wrench = CASES[case]
+    robot = _robot(which, sawyer, blasting)
+    compiled = EJTM(robot, 0.01, wrench, alpha=10.0, beta=1.0, gamma=0.2)
+    pieces = EJTM(robot, 0.01, wrench, alpha=10.0, beta=1.0, gamma=0.2)
+    pieces._compiled = False  # the numpy path, as for a Damping subclass
+    assert compiled._shares_jacobian == (case == "sawyer payload")
+    for arm, base, ref in _ticks(robot, 8, 2):
+        got = compiled.step(arm, base, None, ref)
+        want = pieces.step(arm, base, None, ref)
+        np.testing.assert_allclose(got.joint_torque, want.joint_torque, rtol=0, atol=1e-9)
+        np.testing.assert_allclose(
+            got.joint_acceleration, want.joint_acceleration, rtol=0, atol=1e-9
+        )
+        assert got.status == want.status
