@@ -44,7 +44,7 @@ from numba.extending import get_cython_function_address
 
 from swell.control._ejtm_wrench import wrench_terms, wrench_terms_numpy
 from swell.control._torque_kernels import command_numpy, command_terms
-from swell.control._wln_kernel import resolution, task_from_world
+from swell.control._wln_kernel import _cholesky, task_from_world
 from swell.control.joint_limits import (
     CURVATURE_STEP,
     _limit_penalty_kernel,
@@ -71,35 +71,63 @@ _UPPER = np.array([ord("U")], dtype=np.int8)
 
 
 @njit(cache=True, nogil=True)
-def _factor(gram):
+def _factor(gram, ints):
     """(G's Cholesky factor as LAPACK's dpotrf stores it, G positive definite): the routine,
     storage and triangle of ``scipy.linalg.lapack.dpotrf`` behind ``WeightedPseudoinverse``
     (the upper triangle of G in Fortran order; G = J A J^T is symmetric only up to rounding), so
-    the solves round as the numpy form's."""
+    the solves round as the numpy form's. ``ints``: LAPACK's integer arguments (``_ints``)."""
     factor = gram.T.copy()  # C storage of G^T: Fortran storage of G
-    size = np.array([gram.shape[0]], dtype=np.int32)
-    info = np.zeros(1, dtype=np.int32)
-    _dpotrf(_UPPER.ctypes, size.ctypes, factor.ctypes, size.ctypes, info.ctypes)
-    return factor, info[0] == 0
+    ints[0] = gram.shape[0]
+    _dpotrf(_UPPER.ctypes, ints.ctypes, factor.ctypes, ints.ctypes, ints[2:].ctypes)
+    return factor, ints[2] == 0
 
 
 @njit(cache=True, nogil=True)
-def _solve(factor, gram, definite, rhs):
-    """G^-1 rhs by LAPACK's dpotrs on ``_factor``'s factor, or by LU when G is not positive
-    definite (``WeightedPseudoinverse.solve``)."""
+def _solve(factor, gram, definite, rhs, ints):
+    """G^-1 rhs by LAPACK's dpotrs on ``_factor``'s factor, in place of ``rhs`` (a temporary
+    of the caller's), or by LU when G is not positive definite (``WeightedPseudoinverse.solve``)."""
     if not definite:
         return np.linalg.solve(gram, rhs)
-    x = rhs.copy()
-    size = np.array([gram.shape[0]], dtype=np.int32)
-    one = np.array([1], dtype=np.int32)
-    info = np.zeros(1, dtype=np.int32)
-    _dpotrs(_UPPER.ctypes, size.ctypes, one.ctypes, factor.ctypes, size.ctypes, x.ctypes,
-            size.ctypes, info.ctypes)  # fmt: skip
-    return x
+    ints[0], ints[1] = gram.shape[0], 1
+    _dpotrs(_UPPER.ctypes, ints.ctypes, ints[1:].ctypes, factor.ctypes, ints.ctypes, rhs.ctypes,
+            ints.ctypes, ints[2:].ctypes)  # fmt: skip
+    return rhs
 
 
 @njit(cache=True, nogil=True)
-def _weight_inverse(mass, mass_inv, penalty, has_virtual):
+def _ints():
+    """The integer arguments of the LAPACK calls, one buffer a tick: [size, columns, info]."""
+    return np.zeros(3, dtype=np.int32)
+
+
+@njit(cache=True, nogil=True)
+def _resolution(jac, weight_inv, threshold, max_damping):
+    """(A J^T, G = J A J^T + lambda^2 I, lambda^2): ``_wln_kernel.resolution``'s products and
+    damping (Yoshikawa's w from the Cholesky factor of J J^T, ``Damping.lambda_squared``),
+    without its factor of G, which ``_factor`` takes by LAPACK."""
+    m = jac.shape[0]
+    lam2 = 0.0
+    if threshold != 0.0:
+        gram0 = jac @ jac.T
+        factor = np.empty((m, m))
+        if _cholesky(gram0, factor):
+            w = 1.0
+            for i in range(m):
+                w *= factor[i, i]
+        else:
+            w = np.sqrt(max(np.linalg.det(gram0), 0.0))
+        if w < threshold:
+            lam2 = max_damping**2 * (1.0 - (w / threshold) ** 2)
+    aj = weight_inv @ jac.T
+    gram = jac @ aj
+    if lam2:
+        for i in range(m):
+            gram[i, i] += lam2
+    return aj, gram, lam2
+
+
+@njit(cache=True, nogil=True)
+def _weight_inverse(mass, mass_inv, penalty, has_virtual, ints):
     """A = W^-1 (step 3 of the module docstring; ``joint_limits.weight_inverse``)."""
     n = mass.shape[0]
     if has_virtual:
@@ -112,14 +140,13 @@ def _weight_inverse(mass, mass_inv, penalty, has_virtual):
     weight = mass.copy()
     for i in range(n):
         weight[i, i] += penalty[i]
-    factor, definite = _factor(weight)
+    factor, definite = _factor(weight, ints)
     if not definite:
         return np.linalg.inv(weight)
     inverse = np.eye(n)  # dpotrs on the identity, in Fortran order, as the numpy form's
-    size = np.array([n], dtype=np.int32)
-    info = np.zeros(1, dtype=np.int32)
-    _dpotrs(_UPPER.ctypes, size.ctypes, size.ctypes, factor.ctypes, size.ctypes, inverse.ctypes,
-            size.ctypes, info.ctypes)  # fmt: skip
+    ints[0] = ints[1] = n
+    _dpotrs(_UPPER.ctypes, ints.ctypes, ints[1:].ctypes, factor.ctypes, ints.ctypes,
+            inverse.ctypes, ints.ctypes, ints[2:].ctypes)  # fmt: skip
     return inverse.T.copy()
 
 
@@ -152,22 +179,22 @@ def ejtm_tick(
     wrench_terms(wrench_jac, wrench, wrench_rotation, torque_weight, local_wrench, external,
                  grad)  # fmt: skip
     mass_dot = coriolis + coriolis.T  # dM/dt = C + C^T (``pjtm.mass_matrix_derivative``)
-    factor0 = np.zeros((m, m))
+    ints = _ints()
     task = task_from_world(accel_world, R, drift_base)
     zero = np.zeros(n)
-    a0 = _weight_inverse(mass, mass_inv, zero, has_virtual)
-    aj0, gram0, lam2, _ = resolution(jac, a0, threshold, max_damping, factor0)
-    factor0, definite0 = _factor(gram0)
+    a0 = _weight_inverse(mass, mass_inv, zero, has_virtual, ints)
+    aj0, gram0, lam2 = _resolution(jac, a0, threshold, max_damping)
+    factor0, definite0 = _factor(gram0, ints)
     penalty, rate = np.zeros(n), np.zeros(n)
     if joint_limits:
         direction = dq
         if planned:
             v = a0 @ grad
-            null_v = v - aj0 @ _solve(factor0, gram0, definite0, jac @ v)
-            direction = aj0 @ _solve(factor0, gram0, definite0, jac @ dq) - alpha * null_v
+            null_v = v - aj0 @ _solve(factor0, gram0, definite0, jac @ v, ints)
+            direction = aj0 @ _solve(factor0, gram0, definite0, jac @ dq, ints) - alpha * null_v
         _limit_penalty_kernel(positions, dq, direction, lower, upper, CURVATURE_STEP, ramp,
                               penalty, rate)  # fmt: skip
-    a = _weight_inverse(mass, mass_inv, penalty, has_virtual)
+    a = _weight_inverse(mass, mass_inv, penalty, has_virtual, ints)
     a_dot = _weight_inverse_rate(a, mass_inv, mass_dot, penalty, rate, has_virtual)
     aj, gram, definite, factor = aj0, gram0, definite0, factor0
     if np.any(penalty):
@@ -175,19 +202,19 @@ def ejtm_tick(
         gram = jac @ aj
         for i in range(m):
             gram[i, i] += lam2
-        factor, definite = _factor(gram)
+        factor, definite = _factor(gram, ints)
     dq_r = -alpha * (a @ grad)
     local = mass_inv @ (delta_tau_g - bias - external)
     if anchor_weight == 1.0 and not first:
         anchor = previous
     else:
-        anchor = dq - aj @ _solve(factor, gram, definite, jac @ dq)
+        anchor = dq - aj @ _solve(factor, gram, definite, jac @ dq, ints)
         if anchor_weight != 0.0 and not first:
             anchor = (1.0 - anchor_weight) * anchor + anchor_weight * previous
     ddq_r = (dq_r - anchor) / dt + beta * local - gamma * dq
-    y = _solve(factor, gram, definite, jac @ (dq - dq_r))
+    y = _solve(factor, gram, definite, jac @ (dq - dq_r), ints)
     s = ddq_r + a_dot @ (jac.T @ y) + a @ (jac_dot.T @ y)
-    ddq = s + aj @ _solve(factor, gram, definite, task - jac @ s)
+    ddq = s + aj @ _solve(factor, gram, definite, task - jac @ s, ints)
     tau, predicted, over, flags = command_terms(
         mass, ddq, bias, gravity, external, dq, dt, effort_limit
     )
