@@ -19,6 +19,7 @@ from swell.control._ejtm_wrench import (
     wrench_terms_pinocchio,
 )
 from swell.control.ejtm import EJTM
+from swell.control.wln_external import WLNExternal
 from swell.robots import ExternalWrench
 from swell.robots.wrench import frame_jacobian, wrench_joint_torque
 
@@ -112,3 +113,21 @@ def test_compiled_step_agrees_with_the_numpy_pieces(case, sawyer, blasting):
             got.joint_acceleration, want.joint_acceleration, rtol=0, atol=1e-9
         )
         assert got.status == want.status
+
+
+@pytest.mark.parametrize("case", ["sawyer payload", "sawyer local", "blasting nozzle"])
+def test_wln_external_applies_the_wrench_torque(case, sawyer, blasting):
+    """WLN with the wrench (its J^T R w from the tick's end-effector Jacobian for a world
+    wrench at the end-effector, else the frame's own) commands M qdd + tau_c + tau_b + tau_g +
+    J^T R w (Eq. 6.1) with ``wrench_joint_torque``'s J^T R w, on a tilted base."""
+    which, wrench = CASES[case]
+    robot = _robot(which, sawyer, blasting)
+    ctrl = WLNExternal(robot, 0.01, wrench, gamma=0.2)
+    assert ctrl._shares_jacobian == (case == "sawyer payload")
+    for arm, base, ref in _ticks(robot, 3, 5):
+        ctrl.step(arm, base, None, ref)
+        t, d = ctrl.last_terms, ctrl.diagnostics
+        ext = wrench_joint_torque(robot, arm.q, wrench, R_BASE)
+        assert np.abs(ext).max() > 1.0
+        expected = t.mass @ d.joint_acceleration + t.bias + t.gravity + ext
+        np.testing.assert_allclose(d.torque_demand, expected, rtol=0, atol=1e-9)

@@ -1,12 +1,15 @@
-"""Compiled (numba) kernel for EJTM's arithmetic after Pinocchio and the PD law (Eqs. 6.3-6.4,
-6.11, 6.15-6.18, 6.23-6.25), with its numpy form.
+"""Compiled (numba) kernel for EJTM's arithmetic after Pinocchio and the PD law (Eqs. 6.1-6.4,
+6.7-6.11, 6.15-6.18, 6.23-6.25), with its numpy form.
 
-``ejtm_tick``, in one call (``EJTM.step``'s arithmetic once J, Jdot, M, M^-1, dM/dt, the biases,
-J^T R w and grad c are known; ``swell.control.ejtm`` derives each step):
+``ejtm_tick``, in one call (``EJTM.step``'s arithmetic once J, Jdot, M, M^-1, Pinocchio's
+Coriolis matrix C, the biases and the acting frame's Jacobian are known; ``swell.control.ejtm``
+derives each step):
 
+0. J^T R w and grad c from the acting frame's Jacobian alone (``_ejtm_wrench.wrench_terms``)
+   and dM/dt = C + C^T (``pjtm.mass_matrix_derivative``);
 1. u = R^T a_des - R^T a_drift (``TorqueTerms.task_error``); A_0 = W_0^-1 with no joint-limit
    penalty (M^-1, or I + M~^-1 with virtual joints, Eq. 6.24), lambda^2, A_0 J^T and
-   G_0 = J A_0 J^T + lambda^2 I (``_wln_kernel.resolution``);
+   G_0 = J A_0 J^T + lambda^2 I (``_wln_kernel.resolution``'s products and damping);
 2. the direction that decides "toward a limit" (Eq. 6.18): with ``planned``,
    J_0^+ (J qd) - alpha N_0 (A_0 grad c), else qd; the penalty D and its rate
    (``joint_limits._limit_penalty_kernel``);
@@ -28,7 +31,9 @@ W are therefore factored and solved by the same LAPACK routines (dpotrf, dpotrs,
 ``scipy.linalg.cython_lapack``), on the same triangle in the same storage, as
 ``WeightedPseudoinverse`` and ``joint_limits.weight_inverse``: the kernel then agrees with the
 numpy form bit for bit on those ticks. (LAPACK is linked by symbol, as numba's own ``np.linalg`` is,
-so the kernel is cached on disk like the others.)
+so the kernel is cached on disk like the others.) For the same reason the products stay numba's
+BLAS calls, as numpy's: written as loops they summed in another order and the replay's
+deviation grew from 1.7e-13 to 5.8e-13 for about 1 us a tick.
 
 ``ejtm_tick_numpy`` is the same from the numpy pieces (``weight_inverse``, ``limit_penalty``,
 ``WeightedPseudoinverse``, ``resolve_acceleration``, ``command_numpy``); the tests check that the

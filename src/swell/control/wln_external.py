@@ -48,6 +48,11 @@ class WLNExternal(WLN):
     ) -> None:
         super().__init__(robot, dt, gamma, **options)
         self.wrench = check_wrench(robot, wrench)
+        self._wrench_frame = self.wrench.frame_id(robot)
+        # a world or base wrench at the end-effector: the tick's terms carry its Jacobian
+        self._shares_jacobian = (
+            self._wrench_frame == robot.ee_frame_id and self.wrench.expressed_in != "local"
+        )
 
     def step(
         self, arm: ArmState, base: BaseMeasurement, forecast: ForecastInput, reference: Reference
@@ -58,7 +63,10 @@ class WLNExternal(WLN):
         if checked.fault is not None:
             return self._safe(checked, checked.fault)
         terms, notes = self._terms(checked)
-        ext = wrench_joint_torque(self.robot, checked.q, self.wrench, terms.R_world_base)
+        jac = terms.jacobian if self._shares_jacobian else None
+        ext = wrench_joint_torque(
+            self.robot, checked.q, self.wrench, terms.R_world_base, jac, self._wrench_frame
+        )
         task = terms.task_error(desired_acceleration(terms, checked.reference, self.gains))
         res, lam2 = self._resolution(terms.jacobian, terms.mass_inv)
         gamma = self.effective_gamma(terms)
