@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from swell.control._ejtm_kernel import ejtm_tick, ejtm_tick_numpy
+from swell.control._torque_kernels import OVER_LIMIT
 
 LOWER, UPPER = np.full(7, -1.0), np.full(7, 1.0)
 
@@ -47,34 +48,41 @@ CASES = {
 }
 
 
+def _run(kernel, args):
+    """(lambda^2, flags, qdd, tau, dq + dt qdd, qd_r, D) of ``kernel`` on ``args``."""
+    out = np.full((5, 7), np.nan)
+    lam2, flags = kernel(*args, out)
+    return (lam2, flags, *out)
+
+
 @pytest.mark.parametrize("seed", range(3))
 @pytest.mark.parametrize("case", list(CASES))
 def test_kernel_agrees_with_numpy(seed, case):
     """Every branch: penalty on and off, virtual joints, the anchors, damping, clipping."""
     args = _args(seed, **CASES[case])
-    got, want = ejtm_tick(*args), ejtm_tick_numpy(*args)
-    assert got[1] == pytest.approx(want[1], rel=1e-12, abs=1e-300)
-    for a, b in zip(got[:6], want[:6], strict=True):
-        if np.ndim(a):
-            np.testing.assert_allclose(a, b, rtol=1e-11, atol=1e-11)
-    np.testing.assert_array_equal(got[6], want[6])
-    assert got[7] == want[7]
+    got, want = _run(ejtm_tick, args), _run(ejtm_tick_numpy, args)
+    assert got[0] == pytest.approx(want[0], rel=1e-12, abs=1e-300)
+    assert got[1] == want[1]
+    for a, b in zip(got[2:], want[2:], strict=True):
+        assert np.all(np.isfinite(a))
+        np.testing.assert_allclose(a, b, rtol=1e-11, atol=1e-11)
 
 
 def test_the_cases_exercise_the_branches():
     """The joint-limit penalty is active in the default case and off without limits; the damped
     case damps; the clipped case clips (so the agreement above covers those paths)."""
-    assert ejtm_tick(*_args(0))[3].any()
-    assert not ejtm_tick(*_args(0, limits=False))[3].any()
-    assert ejtm_tick(*_args(0, scale=1e-3))[1] > 0
-    assert ejtm_tick(*_args(0, limit=0.5))[6].any()
+    assert _run(ejtm_tick, _args(0))[6].any()
+    assert not _run(ejtm_tick, _args(0, limits=False))[6].any()
+    assert _run(ejtm_tick, _args(0, scale=1e-3))[0] > 0
+    assert _run(ejtm_tick, _args(0, limit=0.5))[1] & OVER_LIMIT
+    assert not _run(ejtm_tick, _args(0))[1] & OVER_LIMIT
 
 
 def test_kernel_meets_the_task():
     """J qdd + Jdot qd = xdd (Eq. 6.4's constraint) for an undamped tick: J qdd = u."""
     args = list(_args(9))
     args[THRESHOLD] = 0.0  # no damping
-    ddq = ejtm_tick(*args)[0]
+    ddq = _run(ejtm_tick, args)[2]
     accel, R, drift, jac = args[0], args[1], args[2], args[3]
     task = (accel.reshape(2, 3) @ R).reshape(6) - drift
     np.testing.assert_allclose(jac @ ddq, task, atol=1e-9)

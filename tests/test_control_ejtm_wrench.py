@@ -131,3 +131,22 @@ def test_wln_external_applies_the_wrench_torque(case, sawyer, blasting):
         assert np.abs(ext).max() > 1.0
         expected = t.mass @ d.joint_acceleration + t.bias + t.gravity + ext
         np.testing.assert_allclose(d.torque_demand, expected, rtol=0, atol=1e-9)
+
+
+def test_compiled_step_clips_and_names_the_joints_beyond_their_limit(sawyer):
+    """With low effort limits the compiled tick's torque is clipped, counted and the joints over
+    their limit named (found from the demand the tick returns, as the numpy path does)."""
+    limit = np.full(7, 2.0)
+    compiled = EJTM(sawyer, 0.01, CASES["sawyer payload"][1], effort_limit=limit)
+    pieces = EJTM(sawyer, 0.01, CASES["sawyer payload"][1], effort_limit=limit)
+    pieces._compiled = False
+    for arm, base, ref in _ticks(sawyer, 2, 7):
+        got = compiled.step(arm, base, None, ref)
+        want = pieces.step(arm, base, None, ref)
+        demand = compiled.diagnostics.torque_demand
+        over = np.flatnonzero(np.abs(demand) > limit).tolist()
+        assert over and got.saturated
+        assert got.status.startswith(f"torque_clipped: joints {over}")
+        assert got.status == want.status
+        np.testing.assert_allclose(got.joint_torque, np.clip(demand, -limit, limit), atol=0)
+    assert compiled.diagnostics.torque_clips == pieces.diagnostics.torque_clips == 2

@@ -175,10 +175,12 @@ def ejtm_tick(
     accel_world, R, drift_base, jac, jac_dot, mass_inv, mass, coriolis, bias, gravity,
     delta_tau_g, wrench_jac, wrench, wrench_rotation, torque_weight, local_wrench, dq, positions,
     lower, upper, has_virtual, joint_limits, planned, ramp, alpha, beta, gamma, anchor_weight,
-    previous, first, threshold, max_damping, dt, effort_limit,
+    previous, first, threshold, max_damping, dt, effort_limit, out,
 ):  # fmt: skip
-    """(qdd, lambda^2, qd_r, D, tau, dq + dt qdd, over-limit mask, flags) of one EJTM tick
-    (module docstring); ``previous`` is qd_r(t - dt), unread when ``first``."""
+    """(lambda^2, flags) of one EJTM tick (module docstring), its vectors into the rows of
+    ``out`` (5 x n: qdd, tau, dq + dt qdd, qd_r, D; one buffer rather than five arrays back);
+    ``previous`` is qd_r(t - dt), unread when ``first``; ``flags`` as
+    ``_torque_kernels.command_terms``' (the joints beyond their limit are |tau_i| > limit_i)."""
     n, m = dq.shape[0], jac.shape[0]
     external, grad = np.empty(n), np.empty(n)
     wrench_terms(wrench_jac, wrench, wrench_rotation, torque_weight, local_wrench, external,
@@ -220,17 +222,18 @@ def ejtm_tick(
     y = _solve(factor, gram, definite, jac @ (dq - dq_r), ints)
     s = ddq_r + a_dot @ (jac.T @ y) + a @ (jac_dot.T @ y)
     ddq = s + aj @ _solve(factor, gram, definite, task - jac @ s, ints)
-    tau, predicted, over, flags = command_terms(
+    tau, predicted, _, flags = command_terms(
         mass, ddq, bias, gravity, external, dq, dt, effort_limit
     )
-    return ddq, lam2, dq_r, penalty, tau, predicted, over, flags
+    out[0], out[1], out[2], out[3], out[4] = ddq, tau, predicted, dq_r, penalty
+    return lam2, flags
 
 
 def ejtm_tick_numpy(
     accel_world, R, drift_base, jac, jac_dot, mass_inv, mass, coriolis, bias, gravity,
     delta_tau_g, wrench_jac, wrench, wrench_rotation, torque_weight, local_wrench, dq, positions,
     lower, upper, has_virtual, joint_limits, planned, ramp, alpha, beta, gamma, anchor_weight,
-    previous, first, threshold, max_damping, dt, effort_limit,
+    previous, first, threshold, max_damping, dt, effort_limit, out,
 ):  # fmt: skip
     """``ejtm_tick`` from the numpy pieces ``EJTM.step`` is made of."""
     n = dq.shape[0]
@@ -265,7 +268,8 @@ def ejtm_tick_numpy(
         anchor = (1.0 - b) * res.null(dq) + b * previous
     ddq_r = (dq_r - anchor) / dt + beta * local - gamma * dq
     ddq = resolve_acceleration(res, task, jac_dot, a, dq, dq_r, ddq_r, weight_inv_dot=a_dot)
-    tau, predicted, over, flags = command_numpy(
+    tau, predicted, _, flags = command_numpy(
         mass, ddq, bias, gravity, external, dq, dt, effort_limit
     )
-    return ddq, lam2, dq_r, penalty, tau, predicted, over, flags
+    out[:] = ddq, tau, predicted, dq_r, penalty
+    return lam2, flags

@@ -140,6 +140,7 @@ from swell.control._ejtm_wrench import (  # re-exported: the wrench terms of Eqs
     wrench_rotation,
 )
 from swell.control._ejtm_wrench import wrench_terms_pinocchio as _wrench_terms
+from swell.control._torque_kernels import OVER_LIMIT
 from swell.control.acceleration import PDGains, TorqueTerms, desired_acceleration
 from swell.control.base import (
     ArmState,
@@ -157,7 +158,15 @@ from swell.robots.model import Robot
 from swell.robots.validation import check_nonnegative
 from swell.robots.wrench import ExternalWrench, check_wrench, frame_jacobian, wrench_joint_torque
 
-__all__ = ["EJTM", "ejtm_cost", "ejtm_gradient", "torque_weighting"]
+__all__ = [
+    "DEFAULT_LIMIT_RAMP",
+    "EJTM",
+    "LIMIT_DIRECTIONS",
+    "NULL_SPACE_ANCHORS",
+    "ejtm_cost",
+    "ejtm_gradient",
+    "torque_weighting",
+]
 LIMIT_DIRECTIONS = ("planned", "measured")
 NULL_SPACE_ANCHORS = ("observed", "printed", "blend")
 DEFAULT_LIMIT_RAMP = 0.5  # rad/s: speed toward a limit at which the full weight applies
@@ -336,7 +345,8 @@ class EJTM(PJTM):
         R = terms.R_world_base
         wrench_jac = terms.jacobian if self._shares_jacobian else frame_jacobian(robot, q, fid)
         first = self._dq_r_previous is None
-        ddq, lam2, dq_r, penalty, *result = _ejtm_kernel.ejtm_tick(
+        out = np.empty((5, robot.nv))  # qdd, tau, dq + dt qdd, qd_r, D
+        lam2, flags = _ejtm_kernel.ejtm_tick(
             desired_acceleration(terms, checked.reference, self.gains),
             R,
             terms.drift_base,
@@ -371,10 +381,11 @@ class EJTM(PJTM):
             self.damping.max_damping,
             self.dt,
             self.effort_limit,
+            out,
         )
-        self.last_limit_penalty = penalty
-        self._dq_r_previous = dq_r
-        return self._finish(checked, ddq, notes, lam2, *result)
+        ddq, tau, predicted, self._dq_r_previous, self.last_limit_penalty = out
+        over = np.abs(tau) > self.effort_limit if flags & OVER_LIMIT else None
+        return self._finish(checked, ddq, notes, lam2, tau, predicted, over, flags)
 
     def _step_numpy(self, checked, terms: TorqueTerms, delta_g: np.ndarray, notes: list[str]):
         """``step`` after the terms from the numpy pieces: for a ``Damping`` subclass (its own
