@@ -1,12 +1,15 @@
-"""Compiled (numba) kernel for EJTM's arithmetic after Pinocchio and the PD law (Eqs. 6.3-6.4,
-6.11, 6.15-6.18, 6.23-6.25), with its numpy form.
+"""Compiled (numba) kernel for EJTM's arithmetic after Pinocchio and the PD law (Eqs. 6.1-6.4,
+6.7-6.11, 6.15-6.18, 6.23-6.25), with its numpy form.
 
-``ejtm_tick``, in one call (``EJTM.step``'s arithmetic once J, Jdot, M, M^-1, dM/dt, the biases,
-J^T R w and grad c are known; ``swell.control.ejtm`` derives each step):
+``ejtm_tick``, in one call (``EJTM.step``'s arithmetic once J, Jdot, M, M^-1, Pinocchio's
+Coriolis matrix C, the biases and the acting frame's Jacobian are known; ``swell.control.ejtm``
+derives each step):
 
+0. J^T R w and grad c from the acting frame's Jacobian alone (``_ejtm_wrench.wrench_terms``)
+   and dM/dt = C + C^T (``pjtm.mass_matrix_derivative``);
 1. u = R^T a_des - R^T a_drift (``TorqueTerms.task_error``); A_0 = W_0^-1 with no joint-limit
    penalty (M^-1, or I + M~^-1 with virtual joints, Eq. 6.24), lambda^2, A_0 J^T and
-   G_0 = J A_0 J^T + lambda^2 I (``_wln_kernel.resolution``);
+   G_0 = J A_0 J^T + lambda^2 I (``_wln_kernel.resolution``'s products and damping);
 2. the direction that decides "toward a limit" (Eq. 6.18): with ``planned``,
    J_0^+ (J qd) - alpha N_0 (A_0 grad c), else qd; the penalty D and its rate
    (``joint_limits._limit_penalty_kernel``);
@@ -28,7 +31,9 @@ W are therefore factored and solved by the same LAPACK routines (dpotrf, dpotrs,
 ``scipy.linalg.cython_lapack``), on the same triangle in the same storage, as
 ``WeightedPseudoinverse`` and ``joint_limits.weight_inverse``: the kernel then agrees with the
 numpy form bit for bit on those ticks. (LAPACK is linked by symbol, as numba's own ``np.linalg`` is,
-so the kernel is cached on disk like the others.)
+so the kernel is cached on disk like the others.) For the same reason the products stay numba's
+BLAS calls, as numpy's: written as loops they summed in another order and the replay's
+deviation grew from 1.7e-13 to 5.8e-13 for about 1 us a tick.
 
 ``ejtm_tick_numpy`` is the same from the numpy pieces (``weight_inverse``, ``limit_penalty``,
 ``WeightedPseudoinverse``, ``resolve_acceleration``, ``command_numpy``); the tests check that the
@@ -42,8 +47,9 @@ import numpy as np
 from numba import njit, types
 from numba.extending import get_cython_function_address
 
+from swell.control._ejtm_wrench import wrench_terms, wrench_terms_numpy
 from swell.control._torque_kernels import command_numpy, command_terms
-from swell.control._wln_kernel import resolution, task_from_world
+from swell.control._wln_kernel import _cholesky, task_from_world
 from swell.control.joint_limits import (
     CURVATURE_STEP,
     _limit_penalty_kernel,
@@ -70,35 +76,63 @@ _UPPER = np.array([ord("U")], dtype=np.int8)
 
 
 @njit(cache=True, nogil=True)
-def _factor(gram):
+def _factor(gram, ints):
     """(G's Cholesky factor as LAPACK's dpotrf stores it, G positive definite): the routine,
     storage and triangle of ``scipy.linalg.lapack.dpotrf`` behind ``WeightedPseudoinverse``
     (the upper triangle of G in Fortran order; G = J A J^T is symmetric only up to rounding), so
-    the solves round as the numpy form's."""
+    the solves round as the numpy form's. ``ints``: LAPACK's integer arguments (``_ints``)."""
     factor = gram.T.copy()  # C storage of G^T: Fortran storage of G
-    size = np.array([gram.shape[0]], dtype=np.int32)
-    info = np.zeros(1, dtype=np.int32)
-    _dpotrf(_UPPER.ctypes, size.ctypes, factor.ctypes, size.ctypes, info.ctypes)
-    return factor, info[0] == 0
+    ints[0] = gram.shape[0]
+    _dpotrf(_UPPER.ctypes, ints.ctypes, factor.ctypes, ints.ctypes, ints[2:].ctypes)
+    return factor, ints[2] == 0
 
 
 @njit(cache=True, nogil=True)
-def _solve(factor, gram, definite, rhs):
-    """G^-1 rhs by LAPACK's dpotrs on ``_factor``'s factor, or by LU when G is not positive
-    definite (``WeightedPseudoinverse.solve``)."""
+def _solve(factor, gram, definite, rhs, ints):
+    """G^-1 rhs by LAPACK's dpotrs on ``_factor``'s factor, in place of ``rhs`` (a temporary
+    of the caller's), or by LU when G is not positive definite (``WeightedPseudoinverse.solve``)."""
     if not definite:
         return np.linalg.solve(gram, rhs)
-    x = rhs.copy()
-    size = np.array([gram.shape[0]], dtype=np.int32)
-    one = np.array([1], dtype=np.int32)
-    info = np.zeros(1, dtype=np.int32)
-    _dpotrs(_UPPER.ctypes, size.ctypes, one.ctypes, factor.ctypes, size.ctypes, x.ctypes,
-            size.ctypes, info.ctypes)  # fmt: skip
-    return x
+    ints[0], ints[1] = gram.shape[0], 1
+    _dpotrs(_UPPER.ctypes, ints.ctypes, ints[1:].ctypes, factor.ctypes, ints.ctypes, rhs.ctypes,
+            ints.ctypes, ints[2:].ctypes)  # fmt: skip
+    return rhs
 
 
 @njit(cache=True, nogil=True)
-def _weight_inverse(mass, mass_inv, penalty, has_virtual):
+def _ints():
+    """The integer arguments of the LAPACK calls, one buffer a tick: [size, columns, info]."""
+    return np.zeros(3, dtype=np.int32)
+
+
+@njit(cache=True, nogil=True)
+def _resolution(jac, weight_inv, threshold, max_damping):
+    """(A J^T, G = J A J^T + lambda^2 I, lambda^2): ``_wln_kernel.resolution``'s products and
+    damping (Yoshikawa's w from the Cholesky factor of J J^T, ``Damping.lambda_squared``),
+    without its factor of G, which ``_factor`` takes by LAPACK."""
+    m = jac.shape[0]
+    lam2 = 0.0
+    if threshold != 0.0:
+        gram0 = jac @ jac.T
+        factor = np.empty((m, m))
+        if _cholesky(gram0, factor):
+            w = 1.0
+            for i in range(m):
+                w *= factor[i, i]
+        else:
+            w = np.sqrt(max(np.linalg.det(gram0), 0.0))
+        if w < threshold:
+            lam2 = max_damping**2 * (1.0 - (w / threshold) ** 2)
+    aj = weight_inv @ jac.T
+    gram = jac @ aj
+    if lam2:
+        for i in range(m):
+            gram[i, i] += lam2
+    return aj, gram, lam2
+
+
+@njit(cache=True, nogil=True)
+def _weight_inverse(mass, mass_inv, penalty, has_virtual, ints):
     """A = W^-1 (step 3 of the module docstring; ``joint_limits.weight_inverse``)."""
     n = mass.shape[0]
     if has_virtual:
@@ -111,14 +145,13 @@ def _weight_inverse(mass, mass_inv, penalty, has_virtual):
     weight = mass.copy()
     for i in range(n):
         weight[i, i] += penalty[i]
-    factor, definite = _factor(weight)
+    factor, definite = _factor(weight, ints)
     if not definite:
         return np.linalg.inv(weight)
     inverse = np.eye(n)  # dpotrs on the identity, in Fortran order, as the numpy form's
-    size = np.array([n], dtype=np.int32)
-    info = np.zeros(1, dtype=np.int32)
-    _dpotrs(_UPPER.ctypes, size.ctypes, size.ctypes, factor.ctypes, size.ctypes, inverse.ctypes,
-            size.ctypes, info.ctypes)  # fmt: skip
+    ints[0] = ints[1] = n
+    _dpotrs(_UPPER.ctypes, ints.ctypes, ints[1:].ctypes, factor.ctypes, ints.ctypes,
+            inverse.ctypes, ints.ctypes, ints[2:].ctypes)  # fmt: skip
     return inverse.T.copy()
 
 
@@ -139,30 +172,36 @@ def _weight_inverse_rate(a, mass_inv, mass_dot, penalty, rate, has_virtual):
 
 @njit(cache=True, nogil=True)
 def ejtm_tick(
-    accel_world, R, drift_base, jac, jac_dot, mass_inv, mass, mass_dot, bias, gravity,
-    delta_tau_g, external, grad, dq, positions, lower, upper, has_virtual, joint_limits,
-    planned, ramp, alpha, beta, gamma, anchor_weight, previous, first, threshold, max_damping,
-    dt, effort_limit,
+    accel_world, R, drift_base, jac, jac_dot, mass_inv, mass, coriolis, bias, gravity,
+    delta_tau_g, wrench_jac, wrench, wrench_rotation, torque_weight, local_wrench, dq, positions,
+    lower, upper, has_virtual, joint_limits, planned, ramp, alpha, beta, gamma, anchor_weight,
+    previous, first, threshold, max_damping, dt, effort_limit, out,
 ):  # fmt: skip
-    """(qdd, lambda^2, qd_r, D, tau, dq + dt qdd, over-limit mask, flags) of one EJTM tick
-    (module docstring); ``previous`` is qd_r(t - dt), unread when ``first``."""
+    """(lambda^2, flags) of one EJTM tick (module docstring), its vectors into the rows of
+    ``out`` (5 x n: qdd, tau, dq + dt qdd, qd_r, D; one buffer rather than five arrays back);
+    ``previous`` is qd_r(t - dt), unread when ``first``; ``flags`` as
+    ``_torque_kernels.command_terms``' (the joints beyond their limit are |tau_i| > limit_i)."""
     n, m = dq.shape[0], jac.shape[0]
-    factor0 = np.zeros((m, m))
+    external, grad = np.empty(n), np.empty(n)
+    wrench_terms(wrench_jac, wrench, wrench_rotation, torque_weight, local_wrench, external,
+                 grad)  # fmt: skip
+    mass_dot = coriolis + coriolis.T  # dM/dt = C + C^T (``pjtm.mass_matrix_derivative``)
+    ints = _ints()
     task = task_from_world(accel_world, R, drift_base)
     zero = np.zeros(n)
-    a0 = _weight_inverse(mass, mass_inv, zero, has_virtual)
-    aj0, gram0, lam2, _ = resolution(jac, a0, threshold, max_damping, factor0)
-    factor0, definite0 = _factor(gram0)
+    a0 = _weight_inverse(mass, mass_inv, zero, has_virtual, ints)
+    aj0, gram0, lam2 = _resolution(jac, a0, threshold, max_damping)
+    factor0, definite0 = _factor(gram0, ints)
     penalty, rate = np.zeros(n), np.zeros(n)
     if joint_limits:
         direction = dq
         if planned:
             v = a0 @ grad
-            null_v = v - aj0 @ _solve(factor0, gram0, definite0, jac @ v)
-            direction = aj0 @ _solve(factor0, gram0, definite0, jac @ dq) - alpha * null_v
+            null_v = v - aj0 @ _solve(factor0, gram0, definite0, jac @ v, ints)
+            direction = aj0 @ _solve(factor0, gram0, definite0, jac @ dq, ints) - alpha * null_v
         _limit_penalty_kernel(positions, dq, direction, lower, upper, CURVATURE_STEP, ramp,
                               penalty, rate)  # fmt: skip
-    a = _weight_inverse(mass, mass_inv, penalty, has_virtual)
+    a = _weight_inverse(mass, mass_inv, penalty, has_virtual, ints)
     a_dot = _weight_inverse_rate(a, mass_inv, mass_dot, penalty, rate, has_virtual)
     aj, gram, definite, factor = aj0, gram0, definite0, factor0
     if np.any(penalty):
@@ -170,33 +209,38 @@ def ejtm_tick(
         gram = jac @ aj
         for i in range(m):
             gram[i, i] += lam2
-        factor, definite = _factor(gram)
+        factor, definite = _factor(gram, ints)
     dq_r = -alpha * (a @ grad)
     local = mass_inv @ (delta_tau_g - bias - external)
     if anchor_weight == 1.0 and not first:
         anchor = previous
     else:
-        anchor = dq - aj @ _solve(factor, gram, definite, jac @ dq)
+        anchor = dq - aj @ _solve(factor, gram, definite, jac @ dq, ints)
         if anchor_weight != 0.0 and not first:
             anchor = (1.0 - anchor_weight) * anchor + anchor_weight * previous
     ddq_r = (dq_r - anchor) / dt + beta * local - gamma * dq
-    y = _solve(factor, gram, definite, jac @ (dq - dq_r))
+    y = _solve(factor, gram, definite, jac @ (dq - dq_r), ints)
     s = ddq_r + a_dot @ (jac.T @ y) + a @ (jac_dot.T @ y)
-    ddq = s + aj @ _solve(factor, gram, definite, task - jac @ s)
-    tau, predicted, over, flags = command_terms(
+    ddq = s + aj @ _solve(factor, gram, definite, task - jac @ s, ints)
+    tau, predicted, _, flags = command_terms(
         mass, ddq, bias, gravity, external, dq, dt, effort_limit
     )
-    return ddq, lam2, dq_r, penalty, tau, predicted, over, flags
+    out[0], out[1], out[2], out[3], out[4] = ddq, tau, predicted, dq_r, penalty
+    return lam2, flags
 
 
 def ejtm_tick_numpy(
-    accel_world, R, drift_base, jac, jac_dot, mass_inv, mass, mass_dot, bias, gravity,
-    delta_tau_g, external, grad, dq, positions, lower, upper, has_virtual, joint_limits,
-    planned, ramp, alpha, beta, gamma, anchor_weight, previous, first, threshold, max_damping,
-    dt, effort_limit,
+    accel_world, R, drift_base, jac, jac_dot, mass_inv, mass, coriolis, bias, gravity,
+    delta_tau_g, wrench_jac, wrench, wrench_rotation, torque_weight, local_wrench, dq, positions,
+    lower, upper, has_virtual, joint_limits, planned, ramp, alpha, beta, gamma, anchor_weight,
+    previous, first, threshold, max_damping, dt, effort_limit, out,
 ):  # fmt: skip
     """``ejtm_tick`` from the numpy pieces ``EJTM.step`` is made of."""
     n = dq.shape[0]
+    external, _, grad = wrench_terms_numpy(
+        wrench_jac, wrench, wrench_rotation, torque_weight, local_wrench
+    )
+    mass_dot = coriolis + coriolis.T
     virtual = np.full(n, bool(has_virtual))
     task = (accel_world.reshape(2, 3) @ R).reshape(6) - drift_base
     lam2 = 0.0
@@ -224,7 +268,8 @@ def ejtm_tick_numpy(
         anchor = (1.0 - b) * res.null(dq) + b * previous
     ddq_r = (dq_r - anchor) / dt + beta * local - gamma * dq
     ddq = resolve_acceleration(res, task, jac_dot, a, dq, dq_r, ddq_r, weight_inv_dot=a_dot)
-    tau, predicted, over, flags = command_numpy(
+    tau, predicted, _, flags = command_numpy(
         mass, ddq, bias, gravity, external, dq, dt, effort_limit
     )
-    return ddq, lam2, dq_r, penalty, tau, predicted, over, flags
+    out[:] = ddq, tau, predicted, dq_r, penalty
+    return lam2, flags
