@@ -23,6 +23,7 @@ from swell.control import (
     Reference,
     StaticForecast,
     _peec_kernels,
+    _peec_tick,
 )
 from swell.control._peec_fast import solve_daqp
 from swell.control.peec import horizon_errors
@@ -155,13 +156,13 @@ def test_the_kernel_agrees_with_the_numpy_pieces(sawyer):
         checked += 1
         T, jac = sawyer.pose_and_jacobian(arm.q)
         lo, hi = joint_velocity_bounds(arm.q, sawyer.lower, sawyer.upper, np.full(7, 0.3), DT)
-        box_lo, box_hi = fast.work[_peec_kernels.ROW_LO, :7], fast.work[_peec_kernels.ROW_HI, :7]
+        box_lo, box_hi = fast.work[_peec_tick.ROW_LO, :7], fast.work[_peec_tick.ROW_HI, :7]
         np.testing.assert_allclose(box_lo, np.minimum(lo, 0.0), atol=1e-12)
         np.testing.assert_allclose(box_hi, np.maximum(hi, 0.0), atol=1e-12)
         errors = fast.errors
         np.testing.assert_allclose(errors, horizon_errors(T, forecast, reference, L), atol=1e-10)
         np.testing.assert_allclose(
-            fast.work[_peec_kernels.ROW_TARGET, :6],
+            fast.work[_peec_tick.ROW_TARGET, :6],
             peec.first_action_unconstrained(errors, jac @ arm.dq),
             atol=1e-12,
         )

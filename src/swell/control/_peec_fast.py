@@ -1,5 +1,5 @@
-"""PEEC's fast path: the default configuration's tick in one Pinocchio call, one compiled kernel
-and, when a limit binds, one call of DAQP.
+"""PEEC's fast path: the default configuration's tick in one Pinocchio call and one compiled
+kernel that, when a limit binds, also solves the QP by DAQP's own C entry point.
 
 ``PEEC.step`` hands each tick here first. ``PeecFastPath.step`` returns the command, or None
 when the tick needs what only the general path (``PEEC._step_general``) does, which then runs
@@ -13,23 +13,25 @@ state.
 Per tick (module docstring of ``swell.control.peec`` for the math):
 
 1. one Pinocchio call, ``computeFrameJacobian`` (LOCAL_WORLD_ALIGNED): forward kinematics
-   along the end-effector's chain, its placement (read through a live reference to
-   ``data.oMf[ee]``) and its frame Jacobian, as ``PEEC._step_general`` calls it (the two paths
-   stay bit-identical). It is about 40% cheaper than ``computeJointJacobians`` +
+   along the end-effector's chain, its placement (read by the kernel through a live view of
+   ``data.oMf[ee]``, no copy) and its frame Jacobian, as ``PEEC._step_general`` calls it (the
+   two paths stay bit-identical). It is about 40% cheaper than ``computeJointJacobians`` +
    ``updateFramePlacement`` + ``getFrameJacobian``; its Jacobian differs from theirs in the
    last bit (below 1e-15), well inside the 1e-12 of ``tests/test_speed_equivalence.py``;
-2. ``_peec_kernels.peec_tick``: every value check, the errors over the horizon, the first
-   action, the manipulability, J^+ and the joint speed box, into preallocated buffers;
-3. if qd = J^+ x* leaves the box and PEEC is constrained: the reduced QP, solved by
-   ``daqp.solve`` on preallocated arrays (the very problem ``PEEC.solve_constrained`` gives
-   qpsolvers, which stays the path for any other solver), then qd = J^+ x scaled into the box
-   (``_peec_kernels.scale_into_box``).
+2. ``_peec_tick.peec_tick_native``: every value check, the errors over the horizon, the first
+   action, the manipulability, J^+ and the joint speed box; if qd = J^+ x* leaves the box and
+   PEEC is constrained, the reduced QP (the very problem ``PEEC.solve_constrained`` gives DAQP)
+   solved by ``daqp_quadprog`` as ``daqp.solve`` calls it (``_daqp_native``), then
+   qd = J^+ x scaled into the box. The controller's constants and workspaces travel in two
+   preallocated arrays (``_peec_tick`` module docstring).
+
+Without the native DAQP binding (another daqp version: ``_daqp_native.REASON``) the kernel is
+``_peec_tick.peec_tick``, which stops at the QP's data, and ``daqp.solve`` solves it here
+(``solve_daqp``), with the same numbers.
 
 Per tick the Python objects allocated are the command and its arrays (which the caller
-keeps), the Jacobian Pinocchio returns and, on a QP tick, the QP's solution and J^+ x (J^+
-itself stays in compiled code and ``qp_A``). The tests
-check the fast path against the general one (``tests/test_control_peec_fast.py``) and
-against the steps recorded before it existed
+keeps) and the Jacobian Pinocchio returns. The tests check the fast path against the general
+one (``tests/test_control_peec_fast.py``) and against the steps recorded before it existed
 (``tests/test_speed_equivalence.py``).
 """
 
@@ -43,7 +45,7 @@ import numpy as np
 import pinocchio as pin
 from numba.core.errors import TypingError
 
-from swell.control import _peec_kernels
+from swell.control import _daqp_native, _peec_kernels, _peec_tick
 from swell.control.base import Command
 from swell.control.validation import is_finite
 
@@ -56,11 +58,12 @@ _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 _QP_ERRORS = (ValueError, RuntimeError, ArithmeticError, np.linalg.LinAlgError)
 _NONE = np.empty(0)  # a missing twist or acceleration (writable: the kernel's signature)
 _frame_jacobian = pin.computeFrameJacobian
-_peec_tick = _peec_kernels.peec_tick
-_TICK_DONE, _TICK_QP = _peec_kernels.TICK_DONE, _peec_kernels.TICK_QP
-_ROW_TARGET, _ROW_DQ = _peec_kernels.ROW_TARGET, _peec_kernels.ROW_DQ
-_ROW_LO, _ROW_HI = _peec_kernels.ROW_LO, _peec_kernels.ROW_HI
-_ROW_SCALE, _ROW_QP_F = _peec_kernels.ROW_SCALE, _peec_kernels.ROW_QP_F
+_tick_plain, _tick_native = _peec_tick.peec_tick, _peec_tick.peec_tick_native
+_TICK_DONE, _TICK_QP = _peec_tick.TICK_DONE, _peec_tick.TICK_QP
+_TICK_QP_DONE, _TICK_QP_FAILED = _peec_tick.TICK_QP_DONE, _peec_tick.TICK_QP_FAILED
+_TICK_QP_NONFINITE = _peec_tick.TICK_QP_NONFINITE
+_ROW_TARGET, _ROW_DQ = _peec_tick.ROW_TARGET, _peec_tick.ROW_DQ
+_ROW_LO, _ROW_HI, _ROW_SCALE = _peec_tick.ROW_LO, _peec_tick.ROW_HI, _peec_tick.ROW_SCALE
 _SATURATED = 1.0 - 1e-6  # a scale below it marks the command saturated (as the general path)
 NO_BOUND = -1e30
 """The lower bound daqp takes as none (what qpsolvers passes for one-sided constraints)."""
@@ -87,35 +90,61 @@ def solve_daqp(
     return x if exitflag > 0 else None
 
 
+def ee_placement_view(data: pin.Data, frame_id: int) -> np.ndarray | None:
+    """A view of ``data.oMf[frame_id]``'s 12 doubles (R column by column, then p),
+    live as Pinocchio updates the placement; None if Pinocchio does not store it that way."""
+    placement = data.oMf[frame_id]
+    R, p = placement.rotation, placement.translation
+    if not (
+        R.flags.f_contiguous
+        and not R.flags.owndata
+        and p.ctypes.data == R.ctypes.data + 9 * R.itemsize
+        and R.dtype == p.dtype == np.float64
+    ):
+        return None
+    view = np.lib.stride_tricks.as_strided(R, shape=(12,), strides=(R.itemsize,))
+    return view
+
+
 class PeecFastPath:
     """The preallocated buffers of one PEEC and its fast tick (module docstring)."""
 
-    def __init__(self, peec: PEEC) -> None:
+    def __init__(self, peec: PEEC, native: bool | None = None) -> None:
         robot = peec.robot
-        n = robot.nv
+        n, L = robot.nv, peec.horizon
         self.peec = peec
         self.n = n
-        width = max(n, 6)
-        self.work = np.zeros((_peec_kernels.WORK_ROWS, width))
-        self.errors = np.zeros((peec.horizon, 6))
-        self.scratch = np.zeros((7, 3))
-        self.qp_A = np.zeros((2 * n, 6))
-        self.qp_b = np.zeros(2 * n)
-        self.qp_lower = np.full(2 * n, NO_BOUND)
-        self.qp_sense = np.zeros(2 * n, dtype=np.intc)
-        self.qp_f = np.zeros(6)
-        self.params = np.zeros(6)
-        self.limits = np.zeros((3, n))
-        self.q_bounds = peec._guard.q_bounds.copy()  # writable: one compiled form of the kernel
+        self.native = _daqp_native.AVAILABLE if native is None else native
+        if self.native and not _daqp_native.AVAILABLE:
+            raise RuntimeError(f"DAQP cannot be called natively: {_daqp_native.REASON}")
+        at = _peec_tick.offsets.py_func(n, L)
+        self.state = state = np.zeros(at[-1])
+        state[0], state[1] = n, L
+        view = lambda i, *shape: state[at[i] : at[i + 1]].reshape(shape or (-1,))  # noqa: E731
+        self.q_bounds = view(0, 2, n)
+        self.K, self.k0, self.S = view(1, L, 6), view(2), view(3)
+        self.limits, self.params = view(4, 3, n), view(5)
+        self.work = view(6, _peec_tick.WORK_ROWS, max(n, 6))
+        self.errors, self.scratch = view(7, L, 6), view(8, 7, 3)
+        self.qp_H, self.qp_f, self.qp_A = view(9, 6, 6), view(10), view(11, 2 * n, 6)
+        self.qp_b, self.qp_lower, self.qp_x, self.qp_lam = view(12), view(13), view(14), view(15)
+        self.qp_lower[:] = NO_BOUND
+        self.block = np.zeros(_daqp_native.block_words(2 * n), dtype=np.int64)
+        self.qp_sense = self.block[_daqp_native.SENSE :].view(np.intc)[: 2 * n]
+        if self.native:
+            _daqp_native.bind(
+                self.block, self.qp_H, self.qp_f, self.qp_A, self.qp_b, self.qp_lower,
+                self.qp_x, self.qp_lam,
+            )  # fmt: skip
+        self.q_bounds[:] = peec._guard.q_bounds
         # the kernel compares q with the joint limits entry by entry: a robot with continuous
         # joints (q holds their cos and sin, nq != nv) takes the general path, which compares
         # joint positions (Robot.joint_positions)
-        self.enabled = peec.robot.nq == peec.robot.nv
-        self._data = None
-        self._T_ee = None
+        self.enabled = robot.nq == robot.nv
+        self._data = self._gains = self._ee = self._model = self._frame = None
 
     def _refresh(self) -> None:
-        """The limits and settings the kernel reads, from the controller as it is now."""
+        """The limits, gains and settings the kernel reads, from the controller as it is now."""
         peec, robot, resolver = self.peec, self.peec.robot, self.peec.resolver
         self.limits[0], self.limits[1] = robot.lower, robot.upper
         self.limits[2] = resolver.velocity_limit
@@ -128,13 +157,17 @@ class PeecFastPath:
             peec.orientation_error == "rotation_vector",
             peec.constrained,
         )
-        self._data = robot.data
-        self._T_ee = robot.data.oMf[robot.ee_frame_id]  # a live reference into the data
+        gains = peec.gains
+        self.K[:], self.k0[:], self.S[:] = gains.K, gains.k0, gains.S
+        self.qp_H[:] = peec._P
+        self._gains = gains
+        self._data, self._model, self._frame = robot.data, robot.model, robot.ee_frame_id
+        self._ee = ee_placement_view(robot.data, robot.ee_frame_id)
 
     def step(self, arm, base, forecast, reference) -> Command | None:
         """The command of this tick, or None for the general path (module docstring)."""
         peec = self.peec
-        resolver, robot = peec.resolver, peec.robot
+        resolver = peec.resolver
         if (
             forecast is None
             or not self.enabled
@@ -147,13 +180,14 @@ class PeecFastPath:
             )
         ):
             return None
-        data = robot.data
-        if self._data is not data:
+        data = peec.robot.data
+        if data is not self._data or peec.gains is not self._gains:
             self._refresh()
+        ee = self._ee
         q, dq = arm.q, arm.dq
         positions, rotations = reference.positions, reference.rotations
         fc_pos, fc_rot = forecast.positions, forecast.rotations
-        if not (
+        if ee is None or not (
             type(q) is type(dq) is type(positions) is type(rotations) is np.ndarray
             and type(fc_pos) is type(fc_rot) is np.ndarray
         ):
@@ -161,13 +195,11 @@ class PeecFastPath:
         twist = base.twist_world
         acc = getattr(base, "acceleration_world", None)
         ref_acc = getattr(reference, "acceleration_world", None)
-        gains = peec.gains
         try:
-            jac = _frame_jacobian(robot.model, data, q, robot.ee_frame_id, _LWA)
-            code = _peec_tick(
+            jac = _frame_jacobian(self._model, data, q, self._frame, _LWA)
+            inputs = (
                 q,
                 dq,
-                self.q_bounds,
                 base.T_world_base.homogeneous,
                 _NONE if twist is None else twist,
                 _NONE if acc is None else acc,
@@ -177,32 +209,32 @@ class PeecFastPath:
                 _NONE if ref_acc is None else ref_acc,
                 fc_pos,
                 fc_rot,
-                self._T_ee.homogeneous,
+                ee,
                 jac,
-                gains.K,
-                gains.k0,
-                gains.S,
-                self.limits,
-                self.params,
-                self.work,
-                self.errors,
-                self.scratch,
-                self.qp_A,
-                self.qp_b,
+                self.state,
             )
+            if self.native:
+                code = _tick_native(*inputs, self.block)
+            else:
+                code = _tick_plain(*inputs)
         except (TypeError, AttributeError, ValueError, TypingError):
             return None  # another type or shape: the general path converts or raises
-        if code == _TICK_DONE:
+        if code == _TICK_DONE or code == _TICK_QP_DONE:
             work = self.work
             scale = float(work[_ROW_SCALE, 0])
             saturated = scale < _SATURATED
+            if code == _TICK_DONE:
+                twist_base = work[_ROW_TARGET, :6].copy()
+            else:
+                peec.diagnostics.qp_solves += 1
+                twist_base = self.qp_x.copy()
             # positional: Command(joint_velocity, joint_torque, joint_acceleration,
             # ee_twist_base, saturated, scale, fallback, status)
             return Command(
                 work[_ROW_DQ, : self.n].copy(),
                 None,
                 None,
-                work[_ROW_TARGET, :6].copy(),
+                twist_base,
                 saturated,
                 scale,
                 False,
@@ -210,20 +242,22 @@ class PeecFastPath:
             )
         if code == _TICK_QP:
             return self._constrained()
+        if code == _TICK_QP_FAILED:
+            peec.diagnostics.qp_solves += 1
+            return self._qp_failed(self.work[_ROW_TARGET, :6].copy())
+        if code == _TICK_QP_NONFINITE:
+            peec.diagnostics.qp_solves += 1
+            return peec._safe("non-finite result", invalid_input=False)
         return None
 
     def _constrained(self) -> Command:
-        """The reduced QP of this tick (set up by the kernel, J^+ in ``qp_A[:n]``), then
-        qd = J^+ x scaled into the box, as ``PEEC._step_general`` does."""
+        """The reduced QP of this tick (set up by the kernel, J^+ in ``qp_A[:n]``) by
+        ``daqp.solve``, then qd = J^+ x scaled into the box, as ``PEEC._step_general`` does (the
+        path without the native binding)."""
         peec, work, n = self.peec, self.work, self.n
         peec.diagnostics.qp_solves += 1
         solution = solve_daqp(
-            peec._P,
-            work[_ROW_QP_F, :6],
-            self.qp_A,
-            self.qp_b,
-            self.qp_lower,
-            self.qp_sense,
+            self.qp_H, self.qp_f, self.qp_A, self.qp_b, self.qp_lower, self.qp_sense
         )
         if solution is None or not is_finite(solution):
             return self._qp_failed(work[_ROW_TARGET, :6].copy())
@@ -245,15 +279,14 @@ class PeecFastPath:
         failures = peec.diagnostics.qp_failures
         log = logger.warning if failures == 1 else logger.debug
         log("PEEC QP failed (%d so far); using the scaled unconstrained solution", failures)
-        joint_velocity = work[_peec_kernels.ROW_DQ, :n].copy()
-        lo, hi = work[_peec_kernels.ROW_LO, :n], work[_peec_kernels.ROW_HI, :n]
-        scale = _peec_kernels.scale_into_box(joint_velocity, lo, hi)
+        joint_velocity = work[_ROW_DQ, :n].copy()
+        scale = _peec_kernels.scale_into_box(joint_velocity, work[_ROW_LO, :n], work[_ROW_HI, :n])
         if not (np.isfinite(joint_velocity).all() and np.isfinite(target).all()):
             return peec._safe("non-finite result", invalid_input=False)
         return Command(
             joint_velocity=joint_velocity,
             ee_twist_base=target,
-            saturated=scale < 1.0 - 1e-6,
+            saturated=scale < _SATURATED,
             scale=scale,
             fallback=True,
             status="qp_failed: using the scaled unconstrained solution",

@@ -13,14 +13,6 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from swell.control.validation import (
-    _OK,
-    MAX_POSITION,
-    ROTATION_TOLERANCE,
-    _poses_fault,
-    _tick_fault,
-)
-
 
 @njit(cache=True, nogil=True)
 def _quaternion_vector(R: np.ndarray, out: np.ndarray) -> float:
@@ -265,14 +257,6 @@ def weighted_gains(
         S[d] = 1.0 / r[0]
 
 
-# what ``peec_tick`` found: the command is in the workspace / the QP is set up / use the general
-# path (a bad input, a rejected forecast, damping, a shape it does not handle)
-TICK_DONE, TICK_QP, TICK_GENERAL = 0, 1, 2
-# rows of ``peec_tick``'s workspace (13 rows, max(n, 6) wide)
-ROW_TARGET, ROW_DQ, ROW_LO, ROW_HI, ROW_SCALE, ROW_QP_F, ROW_C = 0, 1, 2, 3, 4, 5, 6
-WORK_ROWS = ROW_C + 6
-
-
 @njit(cache=True, nogil=True)
 def scale_into_box(dq: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> float:
     """``swell.control.redundancy.scale_to_limits`` in place: dq scaled uniformly into
@@ -305,95 +289,3 @@ def _finite(x: np.ndarray) -> bool:
         if not np.isfinite(x[i]):
             return False
     return True
-
-
-@njit(cache=True, nogil=True)
-def peec_tick(
-    q, dq, q_bounds, T_meas, twist, acc, ref_p, ref_R, ref_twist, ref_acc,
-    fc_pos, fc_rot, T_ee, jac, K, k0, S, limits, params, work, errors, scratch, qp_A, qp_b,
-):  # fmt: skip
-    """One PEEC tick of the default configuration in one call (``PEEC.step``'s arithmetic):
-    the value checks of ``validation._tick_fault`` and ``forecast_fault``, the errors over the
-    horizon and the first action (``horizon_into``, Eqs. 4.11-4.16 and 4.33), the forecast's
-    plausibility, the manipulability sqrt(det(J J^T)) (damping engages below ``params[3]``),
-    J^+ = J^T (J J^T)^-1, the joint speed box (Eqs. 4.29-4.31) and qd = J^+ x*. J^+ and qd are
-    computed as ``resolve_first_action`` computes them (the same LAPACK and BLAS calls), so the
-    fast path's numbers are the general path's, bit for bit.
-
-    Inputs as ``PEEC.step`` has them (``T_meas`` the 4x4 T_world_base measured, ``T_ee`` the
-    4x4 T_base_ee, ``jac`` its 6 x n Jacobian);
-    ``limits`` (3, n) is lower, upper, velocity limit; ``params`` dt, max
-    position deviation, smallest trace of R_meas^T R_i, manipulability threshold, rotation
-    vector (1) or quaternion (0) errors, constrained (1) or not (0). Results go into ``work``
-    (rows ``ROW_*``: x*, qd, the box, the scale, the QP's linear term -S x*) and, when the QP
-    must run, its constraint rows into ``qp_A`` (2n x 6: J^+ over -J^+, so ``qp_A[:n]`` is J^+,
-    C-ordered as the general path's) and ``qp_b`` (hi over -lo): the QP that
-    ``PEEC.solve_constrained`` poses.
-
-    Returns the code: ``TICK_DONE`` (qd and its scale in ``work``), ``TICK_QP`` or
-    ``TICK_GENERAL`` (the tick needs what only the general path does: a fault to describe, a
-    rejected forecast, damping, a shape to check). Only LAPACK's and BLAS's own temporaries are
-    allocated (in compiled code, no Python objects).
-    """
-    n = q.shape[0]
-    L = K.shape[0]
-    if (
-        dq.shape[0] != n
-        or jac.shape[0] != 6
-        or jac.shape[1] != n
-        or ref_p.shape[0] < L + 1
-        or ref_p.shape[1] != 3
-        or ref_R.shape[0] < L + 1
-        or ref_R.shape[1] != 3
-        or ref_R.shape[2] != 3
-        or fc_pos.shape[0] < L
-        or fc_pos.shape[1] != 3
-        or fc_rot.shape[0] < L
-        or fc_rot.shape[1] != 3
-        or fc_rot.shape[2] != 3
-        or T_meas.shape[0] != 4
-        or T_meas.shape[1] != 4
-        or ref_twist.shape[0] != 6
-        or (twist.shape[0] != 0 and twist.shape[0] != 6)
-        or (acc.shape[0] != 0 and acc.shape[0] != 6)
-        or (ref_acc.shape[0] != 0 and ref_acc.shape[0] != 6)
-    ):
-        return TICK_GENERAL
-    p_meas, R_meas = T_meas[:3, 3], T_meas[:3, :3]
-    where, _, _ = _tick_fault(
-        q, q_bounds, dq, p_meas, R_meas, twist, acc, ref_p, ref_R, L + 1, ref_twist, ref_acc
-    )
-    if where != _OK:
-        return TICK_GENERAL
-    kind, _ = _poses_fault(fc_pos, fc_rot, L, MAX_POSITION, ROTATION_TOLERANCE)
-    if kind != _OK:
-        return TICK_GENERAL
-    target = work[ROW_TARGET, :6]
-    twist_now = jac @ dq  # BLAS, as numpy's jac @ dq in the general path (the same bits)
-    max_dev, min_trace = horizon_into(
-        fc_pos, fc_rot, ref_p[1 : L + 1], ref_R[1 : L + 1], T_ee[:3, 3], T_ee[:3, :3], p_meas,
-        R_meas, K, k0, twist_now, params[4] > 0.5, errors, target, scratch,
-    )  # fmt: skip
-    if not (max_dev <= params[1] and min_trace >= params[2]):
-        return TICK_GENERAL  # rejected: the general path holds the measured pose
-    gram = jac @ jac.T
-    w = manipulability_of_gram(gram, work[ROW_C : ROW_C + 6, :6])
-    threshold = params[3]
-    if w < 0.0 or (threshold > 0.0 and not w >= threshold * (1.0 + 1e-9)):
-        return TICK_GENERAL  # at or near the damping threshold: general path
-    pinv = np.linalg.solve(gram, jac).T  # as resolve_first_action: the same numbers
-    lo, hi, dq_out = work[ROW_LO, :n], work[ROW_HI, :n], work[ROW_DQ, :n]
-    dq_out[:] = pinv @ target
-    inside = speed_box(dq_out, q, limits[0], limits[1], limits[2], params[0], lo, hi)
-    if not inside and params[5] > 0.5:
-        for i in range(n):
-            for d in range(6):
-                qp_A[i, d] = pinv[i, d]
-                qp_A[n + i, d] = -pinv[i, d]
-            qp_b[i] = hi[i]
-            qp_b[n + i] = -lo[i]
-        for d in range(6):  # the reduced QP's linear term: S = diag(S), minimum at x*
-            work[ROW_QP_F, d] = -S[d] * target[d]
-        return TICK_QP
-    work[ROW_SCALE, 0] = 1.0 if inside else scale_into_box(dq_out, lo, hi)
-    return TICK_DONE if _finite(dq_out) and _finite(target) else TICK_GENERAL

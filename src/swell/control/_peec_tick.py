@@ -1,0 +1,209 @@
+"""Compiled (numba) tick of PEEC's fast path (``swell.control._peec_fast``): every value check,
+the errors over the horizon and the first action (Eqs. 4.11-4.16, 4.33), the manipulability,
+J^+, the joint speed box (Eqs. 4.29-4.31) and, when a limit binds, the reduced QP (Eq. 4.28) by
+DAQP's own C entry (``_daqp_native``) and qd = J^+ x scaled into the box, in one call.
+
+Arguments. A numba call costs about 65 ns per array argument, so the controller's own arrays
+travel in two: ``state`` (float64), holding the constants (joint bounds of the input check, the
+gains K, k0, S, the limits, the settings) and every workspace (the rows of ``work``, the errors,
+the QP's H, f, A, b, x and lambda) at the offsets of ``offsets(n, L)``, and ``block`` (int64),
+DAQP's problem, result and settings structs pointing into ``state`` (``_daqp_native.bind``).
+The rest are the tick's inputs as ``PEEC.step`` receives them, and ``ee``, a live view of
+Pinocchio's T_base_ee in ``data.oMf`` (12 doubles: R column by column, then p), which replaces
+a copy per tick.
+
+The numbers are those of ``PEEC._step_general``, bit for bit: J J^T, J^+ = solve(J J^T, J)^T,
+J qd, J^+ x* and J^+ x go through the same LAPACK and BLAS calls as ``resolve_first_action``
+and numpy's matrix products, the QP is ``daqp.solve``'s call, and the scaling is
+``scale_into_box`` (= ``redundancy.scale_to_limits``); ``tests/test_control_peec_fast.py``
+checks it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from swell.control import _daqp_native
+from swell.control._peec_kernels import (
+    _finite,
+    horizon_into,
+    manipulability_of_gram,
+    scale_into_box,
+    speed_box,
+)
+from swell.control.validation import (
+    _OK,
+    MAX_POSITION,
+    ROTATION_TOLERANCE,
+    _poses_fault,
+    _tick_fault,
+)
+
+# what the tick found: the command is in the workspace (qd in ROW_DQ; the twist x* in ROW_TARGET,
+# or the QP's x), the QP is set up for the caller (no native DAQP), the general path must run
+# (a bad input, a rejected forecast, damping, a shape it does not handle), the QP failed (the
+# caller's documented fallback), the QP's qd is not finite
+TICK_DONE, TICK_QP, TICK_GENERAL, TICK_QP_DONE, TICK_QP_FAILED, TICK_QP_NONFINITE = range(6)
+# rows of the workspace ``work`` (max(n, 6) wide): x*, qd, the box, the scale, J J^T's factor
+ROW_TARGET, ROW_DQ, ROW_LO, ROW_HI, ROW_SCALE, ROW_C = 0, 1, 2, 3, 4, 5
+WORK_ROWS = ROW_C + 6
+# ``params``: dt, largest position deviation, smallest trace of R_meas^T R_i, manipulability
+# threshold, rotation-vector errors (1) or quaternion (0), constrained (1) or not (0)
+PARAMS = 6
+_HEADER = 2  # state[0] = n, state[1] = L
+
+
+@njit(cache=True, nogil=True)
+def offsets(n: int, L: int):
+    """Offsets in ``state`` of (q_bounds (2, n), K (L, 6), k0, S, limits (3, n), params,
+    work (WORK_ROWS, max(n, 6)), errors (L, 6), scratch (7, 3), H (6, 6), f, A (2n, 6),
+    bupper (2n), blower (2n), x (6), lam (2n)) and its total length."""
+    q_bounds = _HEADER
+    K = q_bounds + 2 * n
+    k0 = K + 6 * L
+    S = k0 + 6
+    limits = S + 6
+    params = limits + 3 * n
+    work = params + PARAMS
+    errors = work + WORK_ROWS * max(n, 6)
+    scratch = errors + 6 * L
+    H = scratch + 21
+    f = H + 36
+    A = f + 6
+    bupper = A + 12 * n
+    blower = bupper + 2 * n
+    x = blower + 2 * n
+    lam = x + 6
+    end = lam + 2 * n
+    return (q_bounds, K, k0, S, limits, params, work, errors, scratch, H, f, A, bupper, blower,
+            x, lam, end)  # fmt: skip
+
+
+# indices into ``offsets``
+(_QB, _K, _K0, _S, _LIM, _PAR, _WORK, _ERR, _SCR, _H, _F, _A, _BU, _BL, _X, _LAM, _END) = range(17)
+
+
+@njit(cache=True, nogil=True)
+def _tick(q, dq, T_meas, twist, acc, ref_p, ref_R, ref_twist, ref_acc, fc_pos, fc_rot, ee, jac,
+          state):  # fmt: skip
+    """The tick up to the QP: ``TICK_DONE``, ``TICK_GENERAL`` or ``TICK_QP`` (its rows A =
+    [J^+; -J^+], b = [hi; -lo] and f = -S x* written: the problem ``PEEC.solve_constrained``
+    poses; ``A[:n]`` is J^+ in C order, as the general path's)."""
+    n = q.shape[0]
+    L = int(state[1])
+    if (
+        int(state[0]) != n
+        or dq.shape[0] != n
+        or jac.shape[0] != 6
+        or jac.shape[1] != n
+        or ee.shape[0] != 12
+        or ref_p.shape[0] < L + 1
+        or ref_p.shape[1] != 3
+        or ref_R.shape[0] < L + 1
+        or ref_R.shape[1] != 3
+        or ref_R.shape[2] != 3
+        or fc_pos.shape[0] < L
+        or fc_pos.shape[1] != 3
+        or fc_rot.shape[0] < L
+        or fc_rot.shape[1] != 3
+        or fc_rot.shape[2] != 3
+        or T_meas.shape[0] != 4
+        or T_meas.shape[1] != 4
+        or ref_twist.shape[0] != 6
+        or (twist.shape[0] != 0 and twist.shape[0] != 6)
+        or (acc.shape[0] != 0 and acc.shape[0] != 6)
+        or (ref_acc.shape[0] != 0 and ref_acc.shape[0] != 6)
+    ):
+        return TICK_GENERAL
+    at = offsets(n, L)
+    width = max(n, 6)
+    q_bounds = state[at[_QB] : at[_K]].reshape((2, n))
+    p_meas, R_meas = T_meas[:3, 3], T_meas[:3, :3]
+    where, _, _ = _tick_fault(
+        q, q_bounds, dq, p_meas, R_meas, twist, acc, ref_p, ref_R, L + 1, ref_twist, ref_acc
+    )
+    if where != _OK:
+        return TICK_GENERAL
+    kind, _ = _poses_fault(fc_pos, fc_rot, L, MAX_POSITION, ROTATION_TOLERANCE)
+    if kind != _OK:
+        return TICK_GENERAL
+    K = state[at[_K] : at[_K0]].reshape((L, 6))
+    k0, S = state[at[_K0] : at[_S]], state[at[_S] : at[_LIM]]
+    limits = state[at[_LIM] : at[_PAR]].reshape((3, n))
+    params = state[at[_PAR] : at[_WORK]]
+    work = state[at[_WORK] : at[_ERR]].reshape((WORK_ROWS, width))
+    errors = state[at[_ERR] : at[_SCR]].reshape((L, 6))
+    scratch = state[at[_SCR] : at[_H]].reshape((7, 3))
+    target = work[ROW_TARGET, :6]
+    twist_now = jac @ dq  # BLAS, as numpy's jac @ dq in the general path (the same bits)
+    R_ee = ee[:9].reshape((3, 3)).T  # Pinocchio's rotation is stored column by column
+    max_dev, min_trace = horizon_into(
+        fc_pos, fc_rot, ref_p[1 : L + 1], ref_R[1 : L + 1], ee[9:12], R_ee, p_meas, R_meas, K,
+        k0, twist_now, params[4] > 0.5, errors, target, scratch,
+    )  # fmt: skip
+    if not (max_dev <= params[1] and min_trace >= params[2]):
+        return TICK_GENERAL  # rejected: the general path holds the measured pose
+    gram = jac @ jac.T
+    w = manipulability_of_gram(gram, work[ROW_C : ROW_C + 6, :6])
+    threshold = params[3]
+    if w < 0.0 or (threshold > 0.0 and not w >= threshold * (1.0 + 1e-9)):
+        return TICK_GENERAL  # at or near the damping threshold: general path
+    pinv = np.linalg.solve(gram, jac).T  # as resolve_first_action: the same numbers
+    lo, hi, dq_out = work[ROW_LO, :n], work[ROW_HI, :n], work[ROW_DQ, :n]
+    dq_out[:] = pinv @ target
+    inside = speed_box(dq_out, q, limits[0], limits[1], limits[2], params[0], lo, hi)
+    if not inside and params[5] > 0.5:
+        A = state[at[_A] : at[_BU]].reshape((2 * n, 6))
+        b = state[at[_BU] : at[_BL]]
+        f = state[at[_F] : at[_A]]
+        for i in range(n):
+            for d in range(6):
+                A[i, d] = pinv[i, d]
+                A[n + i, d] = -pinv[i, d]
+            b[i] = hi[i]
+            b[n + i] = -lo[i]
+        for d in range(6):  # the reduced QP's linear term: S = diag(S), minimum at x*
+            f[d] = -S[d] * target[d]
+        return TICK_QP
+    work[ROW_SCALE, 0] = 1.0 if inside else scale_into_box(dq_out, lo, hi)
+    return TICK_DONE if _finite(dq_out) and _finite(target) else TICK_GENERAL
+
+
+@njit(cache=True, nogil=True)
+def peec_tick(q, dq, T_meas, twist, acc, ref_p, ref_R, ref_twist, ref_acc, fc_pos, fc_rot, ee,
+              jac, state):  # fmt: skip
+    """The tick without the QP (``_tick``): the caller solves a ``TICK_QP`` (``daqp.solve``
+    when ``_daqp_native`` is not available)."""
+    return _tick(
+        q, dq, T_meas, twist, acc, ref_p, ref_R, ref_twist, ref_acc, fc_pos, fc_rot, ee, jac, state
+    )
+
+
+@njit(cache=True, nogil=True)
+def peec_tick_native(q, dq, T_meas, twist, acc, ref_p, ref_R, ref_twist, ref_acc, fc_pos,
+                     fc_rot, ee, jac, state, block):  # fmt: skip
+    """The whole tick: ``_tick``, then on ``TICK_QP`` the QP by DAQP (``block``, bound to
+    ``state``'s QP buffers) and qd = J^+ x scaled into the box (as ``PEEC._step_general``):
+    ``TICK_QP_DONE`` (qd in ``work[ROW_DQ]``, x in ``state``'s x, the scale in
+    ``work[ROW_SCALE, 0]``), ``TICK_QP_FAILED`` (no solution, or a non-finite one: the
+    unconstrained qd is left in ``work[ROW_DQ]``) or ``TICK_QP_NONFINITE``. Only when
+    ``_daqp_native.AVAILABLE``."""
+    code = _tick(
+        q, dq, T_meas, twist, acc, ref_p, ref_R, ref_twist, ref_acc, fc_pos, fc_rot, ee, jac, state
+    )
+    if code != TICK_QP:
+        return code
+    n = q.shape[0]
+    at = offsets(n, int(state[1]))
+    if _daqp_native.solve(block, 2 * n) <= 0:
+        return TICK_QP_FAILED
+    x = state[at[_X] : at[_LAM]]
+    if not _finite(x):
+        return TICK_QP_FAILED
+    A = state[at[_A] : at[_BU]].reshape((2 * n, 6))
+    work = state[at[_WORK] : at[_ERR]].reshape((WORK_ROWS, max(n, 6)))
+    joint_velocity = work[ROW_DQ, :n]
+    joint_velocity[:] = A[:n] @ x  # J^+ x, as the general path's pinv @ x
+    work[ROW_SCALE, 0] = scale_into_box(joint_velocity, work[ROW_LO, :n], work[ROW_HI, :n])
+    return TICK_QP_DONE if _finite(joint_velocity) else TICK_QP_NONFINITE
