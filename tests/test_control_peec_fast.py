@@ -1,9 +1,12 @@
 """PEEC's fast path (``swell.control._peec_fast``) against its general path.
 
-The fast tick (one ``computeFrameJacobian``, the compiled ``peec_tick``, DAQP called directly)
-must give, bit for bit, the command of ``PEEC._step_general`` (numpy, Pinocchio and the kernels
-one piece at a time, qpsolvers' problem) on the ticks it takes, and hand every other tick to the
-general path without touching the controller's state.
+The fast tick (one ``computeFrameJacobian``, the compiled ``peec_tick_native`` with DAQP's C
+entry inside) must give the command of ``PEEC._step_general`` (numpy, Pinocchio, LAPACK and the
+kernels one piece at a time, qpsolvers' problem) on the ticks it takes, to ``TOLERANCE``, with the
+same flags, status and counters, and hand every other tick to the general path without touching
+the controller's state. (Not bit for bit: the fast kernel forms J J^T, J^+ and the matrix-vector
+products in its own loops, from the Cholesky factor it computes anyway for the manipulability,
+where the general path calls BLAS and LAPACK's LU; they differ in the last bits, about 1e-15.)
 """
 
 from __future__ import annotations
@@ -25,13 +28,14 @@ from swell.control import (
     _peec_kernels,
     _peec_tick,
 )
-from swell.control._peec_fast import solve_daqp
+from swell.control._peec_fast import PeecFastPath, solve_daqp
 from swell.control.peec import horizon_errors
 from swell.control.redundancy import joint_velocity_bounds, scale_to_limits
 from swell.robots import load
 
 DT = 0.01
 L = 10
+TOLERANCE = 1e-12  # absolute, on joint speeds and twists of order 0.1 to 10
 
 
 @pytest.fixture(scope="module")
@@ -72,18 +76,17 @@ def _pair(robot, constrained, limit):
 
 
 def _same(a, b):
-    np.testing.assert_array_equal(a.joint_velocity, b.joint_velocity)
-    np.testing.assert_array_equal(a.ee_twist_base, b.ee_twist_base)
-    assert (a.saturated, a.scale, a.fallback, a.status) == (
-        b.saturated,
-        b.scale,
-        b.fallback,
-        b.status,
-    )
+    np.testing.assert_allclose(a.joint_velocity, b.joint_velocity, rtol=0, atol=TOLERANCE)
+    if a.ee_twist_base is None or b.ee_twist_base is None:  # the safe command has none
+        assert a.ee_twist_base is b.ee_twist_base is None
+    else:
+        np.testing.assert_allclose(a.ee_twist_base, b.ee_twist_base, rtol=0, atol=TOLERANCE)
+    assert abs(a.scale - b.scale) <= TOLERANCE
+    assert (a.saturated, a.fallback, a.status) == (b.saturated, b.fallback, b.status)
 
 
 @pytest.mark.parametrize("constrained", [True, False])
-def test_fast_ticks_equal_the_general_path_bit_for_bit(sawyer, constrained):
+def test_fast_ticks_equal_the_general_path(sawyer, constrained):
     rng = np.random.default_rng(3)
     fast, general = _pair(sawyer, constrained, np.full(7, 0.3))
     taken = 0
@@ -143,7 +146,8 @@ def test_the_fast_path_hands_over_what_it_does_not_do(sawyer):
 def test_the_kernel_agrees_with_the_numpy_pieces(sawyer):
     """``peec_tick``'s box against ``joint_velocity_bounds``, its errors and first action
     against ``horizon_errors`` and ``first_action_unconstrained``; its scaling against
-    ``scale_to_limits``; the QP that ``solve_daqp`` solves against qpsolvers."""
+    ``scale_to_limits``; J qd, J^+ and the Cholesky factor of J J^T against numpy; the QP that
+    ``solve_daqp`` solves against qpsolvers."""
     rng = np.random.default_rng(11)
     peec, _ = _pair(sawyer, True, np.full(7, 0.3))
     fast = peec._fast
@@ -166,6 +170,11 @@ def test_the_kernel_agrees_with_the_numpy_pieces(sawyer):
             peec.first_action_unconstrained(errors, jac @ arm.dq),
             atol=1e-12,
         )
+        np.testing.assert_allclose(fast.work[_peec_tick.ROW_TWIST, :6], jac @ arm.dq, atol=1e-14)
+        np.testing.assert_allclose(fast.qp_A[:7], np.linalg.pinv(jac), rtol=0, atol=1e-12)
+        C = fast.work[_peec_tick.ROW_C : _peec_tick.ROW_C + 6, :6]
+        np.testing.assert_allclose(np.tril(C) @ np.tril(C).T, jac @ jac.T, atol=1e-14)
+        assert np.prod(np.diag(C)) == pytest.approx(sawyer.manipulability(arm.q), rel=1e-12)
         dq = rng.normal(size=7)
         scaled = dq.copy()
         factor = _peec_kernels.scale_into_box(scaled, box_lo, box_hi)
@@ -177,3 +186,24 @@ def test_the_kernel_agrees_with_the_numpy_pieces(sawyer):
     A, b = rng.normal(size=(14, 6)), rng.random(14) * 0.1
     x = solve_daqp(P, f, A, b, np.full(14, -1e30), np.zeros(14, dtype=np.intc))
     np.testing.assert_array_equal(x, qpsolvers.solve_qp(P, f, A, b, solver="daqp"))
+
+
+def test_without_the_native_binding_daqp_solve_gives_the_same_commands(sawyer):
+    """The path for another daqp version (``_peec_tick.peec_tick``, then ``daqp.solve`` in
+    Python) against the native one: the same commands (J^+ x by numpy there, to TOLERANCE) and
+    counters."""
+    rng = np.random.default_rng(13)
+    native, plain = _pair(sawyer, True, np.full(7, 0.3))
+    plain._fast = PeecFastPath(plain, native=False)
+    assert not plain._fast.native
+    taken = 0
+    for _ in range(80):
+        inputs = _scene(sawyer, rng, spread=float(rng.choice([0.01, 0.1, 0.4])))
+        a, b = native._fast.step(*inputs), plain._fast.step(*inputs)
+        assert (a is None) == (b is None)
+        if a is not None:
+            taken += 1
+            _same(a, b)
+    assert taken > 60
+    assert native.diagnostics == plain.diagnostics
+    assert native.diagnostics.qp_solves > 15

@@ -14,20 +14,21 @@ Per tick (module docstring of ``swell.control.peec`` for the math):
 
 1. one Pinocchio call, ``computeFrameJacobian`` (LOCAL_WORLD_ALIGNED): forward kinematics
    along the end-effector's chain, its placement (read by the kernel through a live view of
-   ``data.oMf[ee]``, no copy) and its frame Jacobian, as ``PEEC._step_general`` calls it (the
-   two paths stay bit-identical). It is about 40% cheaper than ``computeJointJacobians`` +
-   ``updateFramePlacement`` + ``getFrameJacobian``; its Jacobian differs from theirs in the
-   last bit (below 1e-15), well inside the 1e-12 of ``tests/test_speed_equivalence.py``;
+   ``data.oMf[ee]``, no copy) and its frame Jacobian, as ``PEEC._step_general`` calls it. It
+   is about 40% cheaper than ``computeJointJacobians`` + ``updateFramePlacement`` +
+   ``getFrameJacobian``; its Jacobian differs from theirs in the last bit (below 1e-15), well
+   inside the 1e-12 of ``tests/test_speed_equivalence.py``;
 2. ``_peec_tick.peec_tick_native``: every value check, the errors over the horizon, the first
-   action, the manipulability, J^+ and the joint speed box; if qd = J^+ x* leaves the box and
-   PEEC is constrained, the reduced QP (the very problem ``PEEC.solve_constrained`` gives DAQP)
-   solved by ``daqp_quadprog`` as ``daqp.solve`` calls it (``_daqp_native``), then
-   qd = J^+ x scaled into the box. The controller's constants and workspaces travel in two
-   preallocated arrays (``_peec_tick`` module docstring).
+   action, the manipulability, J^+ (from the Cholesky factor of J J^T, in loops: the general
+   path's numbers to about 1e-15, ``_peec_tick`` module docstring) and the joint speed box;
+   if qd = J^+ x* leaves the box and PEEC is constrained, the reduced QP (the very problem
+   ``PEEC.solve_constrained`` gives DAQP) solved by ``daqp_quadprog`` as ``daqp.solve`` calls
+   it (``_daqp_native``), then qd = J^+ x scaled into the box. The controller's constants and
+   workspaces travel in two preallocated arrays (``_peec_tick`` module docstring).
 
 Without the native DAQP binding (another daqp version: ``_daqp_native.REASON``) the kernel is
 ``_peec_tick.peec_tick``, which stops at the QP's data, and ``daqp.solve`` solves it here
-(``solve_daqp``), with the same numbers.
+(``solve_daqp``), with the same numbers (J^+ x by numpy's product there).
 
 Per tick the Python objects allocated are the command and its arrays (which the caller
 keeps) and the Jacobian Pinocchio returns. The tests check the fast path against the general

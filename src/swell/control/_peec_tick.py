@@ -12,11 +12,16 @@ The rest are the tick's inputs as ``PEEC.step`` receives them, and ``ee``, a liv
 Pinocchio's T_base_ee in ``data.oMf`` (12 doubles: R column by column, then p), which replaces
 a copy per tick.
 
-The numbers are those of ``PEEC._step_general``, bit for bit: J J^T, J^+ = solve(J J^T, J)^T,
-J qd, J^+ x* and J^+ x go through the same LAPACK and BLAS calls as ``resolve_first_action``
-and numpy's matrix products, the QP is ``daqp.solve``'s call, and the scaling is
-``scale_into_box`` (= ``redundancy.scale_to_limits``); ``tests/test_control_peec_fast.py``
-checks it.
+The numbers. J qd, J J^T, J^+ and J^+ x* are formed in loops on preallocated rows (no BLAS or
+LAPACK call, no temporary): J J^T's lower Cholesky factor C gives both the manipulability
+sqrt(det(J J^T)) = prod C_ii (whether damping engages) and J^+ = J^T (J J^T)^-1 by two triangular
+solves per joint. ``PEEC._step_general`` (the numpy form beside this kernel) takes the same
+quantities from BLAS and LAPACK (numpy's products, ``np.linalg.solve``'s LU): the two agree to
+about 1e-15 on joint speeds of order 1, not bit for bit; ``tests/test_control_peec_fast.py``
+checks them to 1e-12 with the same flags, status and counters, and
+``tests/test_speed_equivalence.py`` the steps recorded before the speed work to 1e-12. The
+errors and first action are ``horizon_into``'s (the general path's too), the QP is
+``daqp.solve``'s own call and the scaling ``scale_into_box`` (= ``redundancy.scale_to_limits``).
 """
 
 from __future__ import annotations
@@ -28,7 +33,6 @@ from swell.control import _daqp_native
 from swell.control._peec_kernels import (
     _finite,
     horizon_into,
-    manipulability_of_gram,
     scale_into_box,
     speed_box,
 )
@@ -45,8 +49,9 @@ from swell.control.validation import (
 # (a bad input, a rejected forecast, damping, a shape it does not handle), the QP failed (the
 # caller's documented fallback), the QP's qd is not finite
 TICK_DONE, TICK_QP, TICK_GENERAL, TICK_QP_DONE, TICK_QP_FAILED, TICK_QP_NONFINITE = range(6)
-# rows of the workspace ``work`` (max(n, 6) wide): x*, qd, the box, the scale, J J^T's factor
-ROW_TARGET, ROW_DQ, ROW_LO, ROW_HI, ROW_SCALE, ROW_C = 0, 1, 2, 3, 4, 5
+# rows of the workspace ``work`` (max(n, 6) wide): x*, qd, the box, the scale, J qd, a column
+# of the triangular solve, J J^T's Cholesky factor (6 rows)
+ROW_TARGET, ROW_DQ, ROW_LO, ROW_HI, ROW_SCALE, ROW_TWIST, ROW_Y, ROW_C = range(8)
 WORK_ROWS = ROW_C + 6
 # ``params``: dt, largest position deviation, smallest trace of R_meas^T R_i, manipulability
 # threshold, rotation-vector errors (1) or quaternion (0), constrained (1) or not (0)
@@ -82,6 +87,60 @@ def offsets(n: int, L: int):
 
 # indices into ``offsets``
 (_QB, _K, _K0, _S, _LIM, _PAR, _WORK, _ERR, _SCR, _H, _F, _A, _BU, _BL, _X, _LAM, _END) = range(17)
+
+
+@njit(cache=True, nogil=True)
+def matvec(M: np.ndarray, x: np.ndarray, out: np.ndarray) -> None:
+    """out = M x, each entry summed over the columns in order (no BLAS call: M is 6 x n or
+    n x 6 here)."""
+    for i in range(M.shape[0]):
+        acc = 0.0
+        for j in range(M.shape[1]):
+            acc += M[i, j] * x[j]
+        out[i] = acc
+
+
+@njit(cache=True, nogil=True)
+def gram_cholesky(jac: np.ndarray, C: np.ndarray) -> float:
+    """The lower Cholesky factor C of J J^T (6 x 6, into ``C``), J J^T's entries formed on the
+    way; returns sqrt(det(J J^T)) = prod C_ii, the manipulability, or -1 if J J^T is not
+    positive definite."""
+    n = jac.shape[1]
+    for i in range(6):
+        for j in range(i + 1):
+            acc = 0.0
+            for k in range(n):
+                acc += jac[i, k] * jac[j, k]
+            for m in range(j):
+                acc -= C[i, m] * C[j, m]
+            if i == j:
+                if not acc > 0.0:
+                    return -1.0
+                C[i, i] = np.sqrt(acc)
+            else:
+                C[i, j] = acc / C[j, j]
+    w = 1.0
+    for i in range(6):
+        w *= C[i, i]
+    return w
+
+
+@njit(cache=True, nogil=True)
+def pseudoinverse(jac: np.ndarray, C: np.ndarray, y: np.ndarray, pinv: np.ndarray) -> None:
+    """J^+ = J^T (J J^T)^-1 (Eq. 4.3 with W = I, no damping) into ``pinv`` (n x 6) from the
+    Cholesky factor C of J J^T: per joint k, C y = J[:, k] and C^T z = y give row k of J^+."""
+    n = jac.shape[1]
+    for k in range(n):
+        for i in range(6):
+            acc = jac[i, k]
+            for m in range(i):
+                acc -= C[i, m] * y[m]
+            y[i] = acc / C[i, i]
+        for i in range(5, -1, -1):
+            acc = y[i]
+            for m in range(i + 1, 6):
+                acc -= C[m, i] * pinv[k, m]
+            pinv[k, i] = acc / C[i, i]
 
 
 @njit(cache=True, nogil=True)
@@ -136,7 +195,8 @@ def _tick(q, dq, T_meas, twist, acc, ref_p, ref_R, ref_twist, ref_acc, fc_pos, f
     errors = state[at[_ERR] : at[_SCR]].reshape((L, 6))
     scratch = state[at[_SCR] : at[_H]].reshape((7, 3))
     target = work[ROW_TARGET, :6]
-    twist_now = jac @ dq  # BLAS, as numpy's jac @ dq in the general path (the same bits)
+    twist_now = work[ROW_TWIST, :6]
+    matvec(jac, dq, twist_now)
     R_ee = ee[:9].reshape((3, 3)).T  # Pinocchio's rotation is stored column by column
     max_dev, min_trace = horizon_into(
         fc_pos, fc_rot, ref_p[1 : L + 1], ref_R[1 : L + 1], ee[9:12], R_ee, p_meas, R_meas, K,
@@ -144,22 +204,22 @@ def _tick(q, dq, T_meas, twist, acc, ref_p, ref_R, ref_twist, ref_acc, fc_pos, f
     )  # fmt: skip
     if not (max_dev <= params[1] and min_trace >= params[2]):
         return TICK_GENERAL  # rejected: the general path holds the measured pose
-    gram = jac @ jac.T
-    w = manipulability_of_gram(gram, work[ROW_C : ROW_C + 6, :6])
+    C = work[ROW_C : ROW_C + 6, :6]
+    w = gram_cholesky(jac, C)
     threshold = params[3]
     if w < 0.0 or (threshold > 0.0 and not w >= threshold * (1.0 + 1e-9)):
         return TICK_GENERAL  # at or near the damping threshold: general path
-    pinv = np.linalg.solve(gram, jac).T  # as resolve_first_action: the same numbers
+    A = state[at[_A] : at[_BU]].reshape((2 * n, 6))
+    pinv = A[:n]  # J^+ (n x 6) where the QP reads it
+    pseudoinverse(jac, C, work[ROW_Y, :6], pinv)
     lo, hi, dq_out = work[ROW_LO, :n], work[ROW_HI, :n], work[ROW_DQ, :n]
-    dq_out[:] = pinv @ target
+    matvec(pinv, target, dq_out)
     inside = speed_box(dq_out, q, limits[0], limits[1], limits[2], params[0], lo, hi)
     if not inside and params[5] > 0.5:
-        A = state[at[_A] : at[_BU]].reshape((2 * n, 6))
         b = state[at[_BU] : at[_BL]]
         f = state[at[_F] : at[_A]]
         for i in range(n):
             for d in range(6):
-                A[i, d] = pinv[i, d]
                 A[n + i, d] = -pinv[i, d]
             b[i] = hi[i]
             b[n + i] = -lo[i]
@@ -204,6 +264,6 @@ def peec_tick_native(q, dq, T_meas, twist, acc, ref_p, ref_R, ref_twist, ref_acc
     A = state[at[_A] : at[_BU]].reshape((2 * n, 6))
     work = state[at[_WORK] : at[_ERR]].reshape((WORK_ROWS, max(n, 6)))
     joint_velocity = work[ROW_DQ, :n]
-    joint_velocity[:] = A[:n] @ x  # J^+ x, as the general path's pinv @ x
+    matvec(A[:n], x, joint_velocity)  # J^+ x
     work[ROW_SCALE, 0] = scale_into_box(joint_velocity, work[ROW_LO, :n], work[ROW_HI, :n])
     return TICK_QP_DONE if _finite(joint_velocity) else TICK_QP_NONFINITE
