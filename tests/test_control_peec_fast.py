@@ -12,6 +12,7 @@ where the general path calls BLAS and LAPACK's LU; they differ in the last bits,
 from __future__ import annotations
 
 import dataclasses
+import logging
 
 import numpy as np
 import pinocchio as pin
@@ -25,6 +26,7 @@ from swell.control import (
     JointResolver,
     Reference,
     StaticForecast,
+    _daqp_native,
     _peec_kernels,
     _peec_tick,
 )
@@ -207,3 +209,31 @@ def test_without_the_native_binding_daqp_solve_gives_the_same_commands(sawyer):
     assert taken > 60
     assert native.diagnostics == plain.diagnostics
     assert native.diagnostics.qp_solves > 15
+
+
+@pytest.mark.skipif(not _daqp_native.AVAILABLE, reason=_daqp_native.REASON)
+def test_a_native_qp_failure_takes_the_documented_fallback(sawyer, caplog):
+    """DAQP stopped by its iteration limit inside the kernel: the scaled unconstrained qd,
+    counted, logged once, as when ``daqp.solve`` fails (``PEEC._step_general``)."""
+    rng = np.random.default_rng(17)
+    fast, _ = _pair(sawyer, True, np.full(7, 0.3))
+    settings = _daqp_native.Settings.from_buffer(
+        fast._fast.block.view(np.uint8), 8 * _daqp_native.SETTINGS
+    )
+    settings.iter_limit = 0
+    failed = 0
+    with caplog.at_level(logging.WARNING, logger="swell.control.peec"):
+        for _ in range(40):
+            inputs = _scene(sawyer, rng, spread=0.4)
+            solves = fast.diagnostics.qp_solves
+            command = fast._fast.step(*inputs)
+            if command is None or fast.diagnostics.qp_solves == solves:
+                continue
+            failed += 1
+            assert command.fallback and command.status.startswith("qp_failed")
+            work, qd = fast._fast.work, command.joint_velocity
+            assert np.all(work[_peec_tick.ROW_LO, :7] - 1e-12 <= qd)
+            assert np.all(qd <= work[_peec_tick.ROW_HI, :7] + 1e-12)
+    assert failed > 5
+    assert fast.diagnostics.qp_failures == fast.diagnostics.qp_solves == failed
+    assert sum("QP failed" in r.message for r in caplog.records) == 1

@@ -58,6 +58,7 @@ logger = logging.getLogger("swell.control.peec")
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 _QP_ERRORS = (ValueError, RuntimeError, ArithmeticError, np.linalg.LinAlgError)
 _NONE = np.empty(0)  # a missing twist or acceleration (writable: the kernel's signature)
+_ARRAY = np.ndarray
 _frame_jacobian = pin.computeFrameJacobian
 _tick_plain, _tick_native = _peec_tick.peec_tick, _peec_tick.peec_tick_native
 _TICK_DONE, _TICK_QP = _peec_tick.TICK_DONE, _peec_tick.TICK_QP
@@ -142,6 +143,9 @@ class PeecFastPath:
         # joints (q holds their cos and sin, nq != nv) takes the general path, which compares
         # joint positions (Robot.joint_positions)
         self.enabled = robot.nq == robot.nv
+        self._kernel = _tick_native if self.native else _tick_plain
+        self._target = self.work[_ROW_TARGET, :6]  # views the command is copied from
+        self._dq, self._scale = self.work[_ROW_DQ, :n], self.work[_ROW_SCALE, :1]
         self._data = self._gains = self._ee = self._model = self._frame = None
 
     def _refresh(self) -> None:
@@ -163,7 +167,7 @@ class PeecFastPath:
         self.qp_H[:] = peec._P
         self._gains = gains
         self._data, self._model, self._frame = robot.data, robot.model, robot.ee_frame_id
-        self._ee = ee_placement_view(robot.data, robot.ee_frame_id)
+        self._ee = ee_placement_view(robot.data, robot.ee_frame_id) if self.enabled else None
 
     def step(self, arm, base, forecast, reference) -> Command | None:
         """The command of this tick, or None for the general path (module docstring)."""
@@ -171,7 +175,6 @@ class PeecFastPath:
         resolver = peec.resolver
         if (
             forecast is None
-            or not self.enabled
             or resolver.weighting is not None
             or resolver.null_space_task is not None
             or peec.solver != "daqp"
@@ -184,21 +187,20 @@ class PeecFastPath:
         data = peec.robot.data
         if data is not self._data or peec.gains is not self._gains:
             self._refresh()
-        ee = self._ee
+        ee = self._ee  # None: the fast path does not apply (continuous joints, Pinocchio)
         q, dq = arm.q, arm.dq
         positions, rotations = reference.positions, reference.rotations
         fc_pos, fc_rot = forecast.positions, forecast.rotations
         if ee is None or not (
-            type(q) is type(dq) is type(positions) is type(rotations) is np.ndarray
-            and type(fc_pos) is type(fc_rot) is np.ndarray
+            type(q) is type(dq) is type(positions) is type(rotations) is _ARRAY
+            and type(fc_pos) is type(fc_rot) is _ARRAY
         ):
             return None  # the general path converts or raises
         twist = base.twist_world
         acc = getattr(base, "acceleration_world", None)
         ref_acc = getattr(reference, "acceleration_world", None)
         try:
-            jac = _frame_jacobian(self._model, data, q, self._frame, _LWA)
-            inputs = (
+            code = self._kernel(
                 q,
                 dq,
                 base.T_world_base.homogeneous,
@@ -211,41 +213,42 @@ class PeecFastPath:
                 fc_pos,
                 fc_rot,
                 ee,
-                jac,
+                _frame_jacobian(self._model, data, q, self._frame, _LWA),
                 self.state,
+                self.block,
             )
-            if self.native:
-                code = _tick_native(*inputs, self.block)
-            else:
-                code = _tick_plain(*inputs)
         except (TypeError, AttributeError, ValueError, TypingError):
             return None  # another type or shape: the general path converts or raises
-        if code == _TICK_DONE or code == _TICK_QP_DONE:
-            work = self.work
-            scale = float(work[_ROW_SCALE, 0])
-            saturated = scale < _SATURATED
-            if code == _TICK_DONE:
-                twist_base = work[_ROW_TARGET, :6].copy()
-            else:
-                peec.diagnostics.qp_solves += 1
-                twist_base = self.qp_x.copy()
-            # positional: Command(joint_velocity, joint_torque, joint_acceleration,
-            # ee_twist_base, saturated, scale, fallback, status)
-            return Command(
-                work[_ROW_DQ, : self.n].copy(),
-                None,
-                None,
-                twist_base,
-                saturated,
-                scale,
-                False,
-                "scaled" if saturated else "ok",
-            )
+        if code == _TICK_DONE:
+            twist_base = self._target.copy()
+        elif code == _TICK_QP_DONE:
+            peec.diagnostics.qp_solves += 1
+            twist_base = self.qp_x.copy()
+        else:
+            return self._not_done(code)
+        scale = self._scale.item(0)
+        saturated = scale < _SATURATED
+        # positional: Command(joint_velocity, joint_torque, joint_acceleration, ee_twist_base,
+        # saturated, scale, fallback, status)
+        return Command(
+            self._dq.copy(),
+            None,
+            None,
+            twist_base,
+            saturated,
+            scale,
+            False,
+            "scaled" if saturated else "ok",
+        )
+
+    def _not_done(self, code: int) -> Command | None:
+        """The command of a tick the kernel did not finish (its ``code``), or None."""
+        peec = self.peec
         if code == _TICK_QP:
             return self._constrained()
         if code == _TICK_QP_FAILED:
             peec.diagnostics.qp_solves += 1
-            return self._qp_failed(self.work[_ROW_TARGET, :6].copy())
+            return self._qp_failed(self._target.copy())
         if code == _TICK_QP_NONFINITE:
             peec.diagnostics.qp_solves += 1
             return peec._safe("non-finite result", invalid_input=False)

@@ -14,7 +14,7 @@ import numpy as np
 from numba import njit
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def _quaternion_vector(R: np.ndarray, out: np.ndarray) -> float:
     """Vector part of the unit quaternion of R into ``out``, scalar part >= 0; returns it."""
     tr = R[0, 0] + R[1, 1] + R[2, 2]
@@ -81,7 +81,7 @@ def horizon_step(
     return errors, target, max_dev, min_trace
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def horizon_into(
     fc_pos, fc_rot, ref_pos, ref_rot, p_ee, R_ee, p_meas, R_meas, K, k0, twist_now,
     rotation_vector, errors, target, scratch,
@@ -186,7 +186,7 @@ def manipulability_of_gram(gram: np.ndarray, C: np.ndarray) -> float:
     return w
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def speed_box(dq, q, lower, upper, velocity_limit, dt, lo, hi) -> bool:
     """The joint speed box of ``JointResolver.bounds`` (Eqs. 4.29-4.31, widened to hold 0)
     into ``lo`` and ``hi``; returns whether ``dq`` lies in it."""
@@ -257,7 +257,7 @@ def weighted_gains(
         S[d] = 1.0 / r[0]
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def scale_into_box(dq: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> float:
     """``swell.control.redundancy.scale_to_limits`` in place: dq scaled uniformly into
     [lo, hi] (a box containing 0), returning the factor s in [0, 1] (1: inside already)."""
@@ -283,7 +283,7 @@ def scale_into_box(dq: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> float:
     return factor
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def _finite(x: np.ndarray) -> bool:
     for i in range(x.shape[0]):
         if not np.isfinite(x[i]):

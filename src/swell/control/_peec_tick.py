@@ -59,7 +59,7 @@ PARAMS = 6
 _HEADER = 2  # state[0] = n, state[1] = L
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def offsets(n: int, L: int):
     """Offsets in ``state`` of (q_bounds (2, n), K (L, 6), k0, S, limits (3, n), params,
     work (WORK_ROWS, max(n, 6)), errors (L, 6), scratch (7, 3), H (6, 6), f, A (2n, 6),
@@ -89,7 +89,7 @@ def offsets(n: int, L: int):
 (_QB, _K, _K0, _S, _LIM, _PAR, _WORK, _ERR, _SCR, _H, _F, _A, _BU, _BL, _X, _LAM, _END) = range(17)
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def matvec(M: np.ndarray, x: np.ndarray, out: np.ndarray) -> None:
     """out = M x, each entry summed over the columns in order (no BLAS call: M is 6 x n or
     n x 6 here)."""
@@ -100,7 +100,7 @@ def matvec(M: np.ndarray, x: np.ndarray, out: np.ndarray) -> None:
         out[i] = acc
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def gram_cholesky(jac: np.ndarray, C: np.ndarray) -> float:
     """The lower Cholesky factor C of J J^T (6 x 6, into ``C``), J J^T's entries formed on the
     way; returns sqrt(det(J J^T)) = prod C_ii, the manipulability, or -1 if J J^T is not
@@ -125,7 +125,7 @@ def gram_cholesky(jac: np.ndarray, C: np.ndarray) -> float:
     return w
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def pseudoinverse(jac: np.ndarray, C: np.ndarray, y: np.ndarray, pinv: np.ndarray) -> None:
     """J^+ = J^T (J J^T)^-1 (Eq. 4.3 with W = I, no damping) into ``pinv`` (n x 6) from the
     Cholesky factor C of J J^T: per joint k, C y = J[:, k] and C^T z = y give row k of J^+."""
@@ -143,7 +143,7 @@ def pseudoinverse(jac: np.ndarray, C: np.ndarray, y: np.ndarray, pinv: np.ndarra
             pinv[k, i] = acc / C[i, i]
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def _tick(q, dq, T_meas, twist, acc, ref_p, ref_R, ref_twist, ref_acc, fc_pos, fc_rot, ee, jac,
           state):  # fmt: skip
     """The tick up to the QP: ``TICK_DONE``, ``TICK_GENERAL`` or ``TICK_QP`` (its rows A =
@@ -232,9 +232,10 @@ def _tick(q, dq, T_meas, twist, acc, ref_p, ref_R, ref_twist, ref_acc, fc_pos, f
 
 @njit(cache=True, nogil=True)
 def peec_tick(q, dq, T_meas, twist, acc, ref_p, ref_R, ref_twist, ref_acc, fc_pos, fc_rot, ee,
-              jac, state):  # fmt: skip
-    """The tick without the QP (``_tick``): the caller solves a ``TICK_QP`` (``daqp.solve``
-    when ``_daqp_native`` is not available)."""
+              jac, state, block):  # fmt: skip
+    """The tick without the QP (``_tick``; ``block`` unused, the arguments of
+    ``peec_tick_native``): the caller solves a ``TICK_QP`` (``daqp.solve`` when
+    ``_daqp_native`` is not available)."""
     return _tick(
         q, dq, T_meas, twist, acc, ref_p, ref_R, ref_twist, ref_acc, fc_pos, fc_rot, ee, jac, state
     )
