@@ -1,4 +1,5 @@
-"""Compiled (numba) tick of PEEC's fast path (``swell.control._peec_fast``): every value check,
+"""Compiled (numba) tick of PEEC's fast path (``swell.control._peec_fast``): every value check
+(``_peec_checks``),
 the errors over the horizon and the first action (Eqs. 4.11-4.16, 4.33), the manipulability,
 J^+, the joint speed box (Eqs. 4.29-4.31) and, when a limit binds, the reduced QP (Eq. 4.28) by
 DAQP's own C entry (``_daqp_native``) and qd = J^+ x scaled into the box, in one call.
@@ -30,18 +31,12 @@ import numpy as np
 from numba import njit
 
 from swell.control import _daqp_native
+from swell.control._peec_checks import tick_ok
 from swell.control._peec_kernels import (
     _finite,
     horizon_into,
     scale_into_box,
     speed_box,
-)
-from swell.control.validation import (
-    _OK,
-    MAX_POSITION,
-    ROTATION_TOLERANCE,
-    _poses_fault,
-    _tick_fault,
 )
 
 # what the tick found: the command is in the workspace (qd in ROW_DQ; the twist x* in ROW_TARGET,
@@ -178,15 +173,12 @@ def _tick(q, dq, T_meas, twist, acc, ref_p, ref_R, ref_twist, ref_acc, fc_pos, f
     at = offsets(n, L)
     width = max(n, 6)
     q_bounds = state[at[_QB] : at[_K]].reshape((2, n))
+    if not tick_ok(
+        q, q_bounds, dq, T_meas, twist, acc, ref_p, ref_R, L + 1, ref_twist, ref_acc, fc_pos,
+        fc_rot, L,
+    ):  # fmt: skip
+        return TICK_GENERAL  # a fault: the general path describes it
     p_meas, R_meas = T_meas[:3, 3], T_meas[:3, :3]
-    where, _, _ = _tick_fault(
-        q, q_bounds, dq, p_meas, R_meas, twist, acc, ref_p, ref_R, L + 1, ref_twist, ref_acc
-    )
-    if where != _OK:
-        return TICK_GENERAL
-    kind, _ = _poses_fault(fc_pos, fc_rot, L, MAX_POSITION, ROTATION_TOLERANCE)
-    if kind != _OK:
-        return TICK_GENERAL
     K = state[at[_K] : at[_K0]].reshape((L, 6))
     k0, S = state[at[_K0] : at[_S]], state[at[_S] : at[_LIM]]
     limits = state[at[_LIM] : at[_PAR]].reshape((3, n))
