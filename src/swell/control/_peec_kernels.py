@@ -15,39 +15,56 @@ from numba import njit
 
 
 @njit(cache=True, nogil=True, inline="always")
-def _quaternion_vector(R: np.ndarray, out: np.ndarray) -> float:
-    """Vector part of the unit quaternion of R into ``out``, scalar part >= 0; returns it."""
-    tr = R[0, 0] + R[1, 1] + R[2, 2]
+def _quaternion(r00, r01, r02, r10, r11, r12, r20, r21, r22):
+    """The unit quaternion (w, x, y, z) of R = [[r00, r01, r02], ...], w >= 0, by Shepperd's
+    method (accurate at every angle, half turns included)."""
+    tr = r00 + r11 + r22
     if tr > 0.0:
         s = 2.0 * np.sqrt(1.0 + tr)
         w = 0.25 * s
-        x = (R[2, 1] - R[1, 2]) / s
-        y = (R[0, 2] - R[2, 0]) / s
-        z = (R[1, 0] - R[0, 1]) / s
-    elif R[0, 0] > R[1, 1] and R[0, 0] > R[2, 2]:
-        s = 2.0 * np.sqrt(1.0 + R[0, 0] - R[1, 1] - R[2, 2])
-        w = (R[2, 1] - R[1, 2]) / s
+        x = (r21 - r12) / s
+        y = (r02 - r20) / s
+        z = (r10 - r01) / s
+    elif r00 > r11 and r00 > r22:
+        s = 2.0 * np.sqrt(1.0 + r00 - r11 - r22)
+        w = (r21 - r12) / s
         x = 0.25 * s
-        y = (R[0, 1] + R[1, 0]) / s
-        z = (R[0, 2] + R[2, 0]) / s
-    elif R[1, 1] > R[2, 2]:
-        s = 2.0 * np.sqrt(1.0 + R[1, 1] - R[0, 0] - R[2, 2])
-        w = (R[0, 2] - R[2, 0]) / s
-        x = (R[0, 1] + R[1, 0]) / s
+        y = (r01 + r10) / s
+        z = (r02 + r20) / s
+    elif r11 > r22:
+        s = 2.0 * np.sqrt(1.0 + r11 - r00 - r22)
+        w = (r02 - r20) / s
+        x = (r01 + r10) / s
         y = 0.25 * s
-        z = (R[1, 2] + R[2, 1]) / s
+        z = (r12 + r21) / s
     else:
-        s = 2.0 * np.sqrt(1.0 + R[2, 2] - R[0, 0] - R[1, 1])
-        w = (R[1, 0] - R[0, 1]) / s
-        x = (R[0, 2] + R[2, 0]) / s
-        y = (R[1, 2] + R[2, 1]) / s
+        s = 2.0 * np.sqrt(1.0 + r22 - r00 - r11)
+        w = (r10 - r01) / s
+        x = (r02 + r20) / s
+        y = (r12 + r21) / s
         z = 0.25 * s
     norm = np.sqrt(w * w + x * x + y * y + z * z)
     sign = 1.0 if w >= 0.0 else -1.0
-    out[0] = sign * x / norm
-    out[1] = sign * y / norm
-    out[2] = sign * z / norm
-    return sign * w / norm
+    return sign * w / norm, sign * x / norm, sign * y / norm, sign * z / norm
+
+
+@njit(cache=True, nogil=True)
+def _quaternion_vector(R: np.ndarray, out: np.ndarray) -> float:
+    """Vector part of the unit quaternion of R into ``out``, scalar part >= 0; returns it."""
+    w, out[0], out[1], out[2] = _quaternion(
+        R[0, 0], R[0, 1], R[0, 2], R[1, 0], R[1, 1], R[1, 2], R[2, 0], R[2, 1], R[2, 2]
+    )
+    return w
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _dot3(a0, a1, a2, b0, b1, b2):
+    """a0 b0 + a1 b1 + a2 b2, summed from 0 in that order (as the loops it replaces)."""
+    acc = 0.0
+    acc += a0 * b0
+    acc += a1 * b1
+    acc += a2 * b2
+    return acc
 
 
 @njit(cache=True, nogil=True)
@@ -90,8 +107,9 @@ def horizon_into(
     (7, 3); returns (largest position deviation, smallest trace)."""
     L = K.shape[0]
     vec = scratch[0, :3]
-    R_d = scratch[1:4, :3]
-    R_e = scratch[4:7, :3]
+    e00, e01, e02 = R_ee[0, 0], R_ee[0, 1], R_ee[0, 2]
+    e10, e11, e12 = R_ee[1, 0], R_ee[1, 1], R_ee[1, 2]
+    e20, e21, e22 = R_ee[2, 0], R_ee[2, 1], R_ee[2, 2]
     max_dev = 0.0
     min_trace = 3.0
     for i in range(L):
@@ -115,19 +133,35 @@ def horizon_into(
             for b in range(3):
                 acc += fc_rot[i, b, a] * (ref_pos[i, b] - fc_pos[i, b])
             errors[i, a] = acc - p_ee[a]
-        for a in range(3):
-            for b in range(3):
-                acc = 0.0
-                for c in range(3):
-                    acc += fc_rot[i, c, a] * ref_rot[i, c, b]
-                R_d[a, b] = acc
-        for a in range(3):  # R_e = R_d R_ee^T
-            for b in range(3):
-                acc = 0.0
-                for c in range(3):
-                    acc += R_d[a, c] * R_ee[b, c]
-                R_e[a, b] = acc
-        w = _quaternion_vector(R_e, vec)
+        # R_d = R_wb^T R_ref and R_e = R_d R_ee^T in registers, entry by entry summed as
+        # sum_c in order (R_ee's entries e.. loaded once, above the loop)
+        f00, f01, f02 = fc_rot[i, 0, 0], fc_rot[i, 0, 1], fc_rot[i, 0, 2]
+        f10, f11, f12 = fc_rot[i, 1, 0], fc_rot[i, 1, 1], fc_rot[i, 1, 2]
+        f20, f21, f22 = fc_rot[i, 2, 0], fc_rot[i, 2, 1], fc_rot[i, 2, 2]
+        g00, g01, g02 = ref_rot[i, 0, 0], ref_rot[i, 0, 1], ref_rot[i, 0, 2]
+        g10, g11, g12 = ref_rot[i, 1, 0], ref_rot[i, 1, 1], ref_rot[i, 1, 2]
+        g20, g21, g22 = ref_rot[i, 2, 0], ref_rot[i, 2, 1], ref_rot[i, 2, 2]
+        d00 = _dot3(f00, f10, f20, g00, g10, g20)
+        d01 = _dot3(f00, f10, f20, g01, g11, g21)
+        d02 = _dot3(f00, f10, f20, g02, g12, g22)
+        d10 = _dot3(f01, f11, f21, g00, g10, g20)
+        d11 = _dot3(f01, f11, f21, g01, g11, g21)
+        d12 = _dot3(f01, f11, f21, g02, g12, g22)
+        d20 = _dot3(f02, f12, f22, g00, g10, g20)
+        d21 = _dot3(f02, f12, f22, g01, g11, g21)
+        d22 = _dot3(f02, f12, f22, g02, g12, g22)
+        w, v0, v1, v2 = _quaternion(
+            _dot3(d00, d01, d02, e00, e01, e02),
+            _dot3(d00, d01, d02, e10, e11, e12),
+            _dot3(d00, d01, d02, e20, e21, e22),
+            _dot3(d10, d11, d12, e00, e01, e02),
+            _dot3(d10, d11, d12, e10, e11, e12),
+            _dot3(d10, d11, d12, e20, e21, e22),
+            _dot3(d20, d21, d22, e00, e01, e02),
+            _dot3(d20, d21, d22, e10, e11, e12),
+            _dot3(d20, d21, d22, e20, e21, e22),
+        )
+        vec[0], vec[1], vec[2] = v0, v1, v2
         if rotation_vector:
             nv = np.sqrt(vec[0] * vec[0] + vec[1] * vec[1] + vec[2] * vec[2])
             scale = 2.0 * np.arctan2(nv, w) / nv if nv > 1e-12 else 2.0
