@@ -1,8 +1,8 @@
-"""Compiled (numba) tick of PEEC's fast path (``swell.control._peec_fast``): every value check
-(``_peec_checks``),
-the errors over the horizon and the first action (Eqs. 4.11-4.16, 4.33), the manipulability,
-J^+, the joint speed box (Eqs. 4.29-4.31) and, when a limit binds, the reduced QP (Eq. 4.28) by
-DAQP's own C entry (``_daqp_native``) and qd = J^+ x scaled into the box, in one call.
+"""Compiled (numba) tick of PEEC's fast path (``swell.control._peec_fast``), in one call: every
+value check (``_peec_checks``), the errors over the horizon and the first action (Eqs.
+4.11-4.16, 4.33), the manipulability, J^+, the joint speed box (Eqs. 4.29-4.31) and, when a limit
+binds, the reduced QP (Eq. 4.28) by DAQP's own C entry (``_daqp_native``) and qd = J^+ x scaled
+into the box.
 
 Arguments. A numba call costs about 65 ns per array argument, so the controller's own arrays
 travel in two: ``state`` (float64), holding the constants (joint bounds of the input check, the
