@@ -264,12 +264,13 @@ def test_peec_says_when_it_rejected_a_forecast():
     far["forecast_p"] += 5.0
     cmd = peec.step(*_inputs(far))
     assert cmd.status == "forecast_rejected: too far from the measured base pose" and cmd.fallback
-    # the held forecast gives what a forecast of the measured pose gives
+    # the held forecast gives what a forecast of the measured pose gives (that tick runs PEEC's
+    # fast path, whose J^+ agrees with the general path's to about 1e-15, not bit for bit)
     held = _scene(L + 1)
     held["forecast_p"][:] = held["base_p"]
     held["forecast_R"][:] = held["base_R"]
     expected = peec.step(*_inputs(held))
-    np.testing.assert_array_equal(cmd.joint_velocity, expected.joint_velocity)
+    np.testing.assert_allclose(cmd.joint_velocity, expected.joint_velocity, rtol=0, atol=1e-12)
     assert expected.status == "ok" and not expected.fallback
 
 

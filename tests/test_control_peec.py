@@ -21,7 +21,6 @@ from swell.control import (
     StaticForecast,
     _peec_kernels,
 )
-from swell.control._peec_fast import PeecFastPath
 from swell.control.peec import closed_form, horizon_errors, horizon_matrices
 
 DT = 0.01
@@ -129,10 +128,9 @@ def test_commands_never_exceed_joint_speed_limits(sawyer, seed, spread, limit, c
     assert np.all(cmd.joint_velocity >= lo - 1e-9) and np.all(cmd.joint_velocity <= hi + 1e-9)
 
 
-def _break_solver(monkeypatch, solver: str, broken, peec: PEEC) -> None:
+def _break_solver(monkeypatch, solver: str, broken) -> None:
     """Make the QP of ``solver`` fail: daqp is called directly (``daqp.solve``, whose failure
-    is an exit flag <= 0 or an exception; ``peec``'s fast path then calls it too, not DAQP's C
-    entry), any other solver through ``qpsolvers.solve_qp``."""
+    is an exit flag <= 0 or an exception), any other solver through ``qpsolvers.solve_qp``."""
     if solver == "daqp":
 
         def failing(*args, **kwargs):
@@ -140,7 +138,6 @@ def _break_solver(monkeypatch, solver: str, broken, peec: PEEC) -> None:
             return (None, None, -1, {}) if out is None else out
 
         monkeypatch.setattr(daqp, "solve", failing)
-        peec._fast = PeecFastPath(peec, native=False)
     else:
         monkeypatch.setattr(qpsolvers, "solve_qp", broken)
 
@@ -152,7 +149,7 @@ def test_qp_failure_falls_back_to_scaled_solution_and_is_counted(
     limit = np.full(7, 0.2)
     resolver = JointResolver(sawyer, DT, velocity_limit=limit)
     peec = PEEC(sawyer, resolver, 10, 1.0, 0.1, solver=solver)
-    _break_solver(monkeypatch, solver, lambda *a, **k: None, peec)
+    _break_solver(monkeypatch, solver, lambda *a, **k: None)
     arm, base, forecast, ref = _scene(sawyer, 4, spread=0.3)
     with caplog.at_level(logging.WARNING, logger="swell.control.peec"):
         cmd = peec.step(arm, base, forecast, ref)
@@ -169,7 +166,7 @@ def test_qp_solver_exception_is_a_failure_not_a_crash(sawyer, monkeypatch, solve
         raise RuntimeError("solver crashed")
 
     peec = PEEC(sawyer, JointResolver(sawyer, DT), 10, solver=solver)
-    _break_solver(monkeypatch, solver, boom, peec)
+    _break_solver(monkeypatch, solver, boom)
     cmd = peec.step(*_scene(sawyer, 5))
     assert cmd.fallback and peec.diagnostics.qp_failures == 1
 

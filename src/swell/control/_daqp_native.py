@@ -95,7 +95,8 @@ def _default_settings() -> dict[str, float]:
 
 
 def _locate() -> tuple[int | None, str]:
-    """(address of ``daqp_quadprog``, "") or (None, why it cannot be used)."""
+    """(address of ``daqp_quadprog``, "") or (None, why it cannot be used); the default
+    settings are read here, once (``daqp.solve`` may be wrapped later)."""
     try:
         version = importlib.metadata.version("daqp")
     except importlib.metadata.PackageNotFoundError:
@@ -105,13 +106,14 @@ def _locate() -> tuple[int | None, str]:
     if any(ctypes.sizeof(s) != size for s, size in _SIZES.items()):
         return None, "this platform's C struct sizes differ from daqp's"
     try:
-        _default_settings()
+        _DEFAULTS.update(_default_settings())
         function = ctypes.CDLL(daqp.__file__).daqp_quadprog
     except (OSError, AttributeError, KeyError, ValueError, TypeError) as exc:
         return None, f"daqp_quadprog cannot be reached ({exc})"
     return ctypes.cast(function, ctypes.c_void_p).value, ""
 
 
+_DEFAULTS: dict[str, float] = {}  # daqp.solve's keyword defaults, one per settings field
 _address, REASON = _locate()
 AVAILABLE = _address is not None
 """Whether ``solve`` may be called (else use ``daqp.solve``; ``REASON`` says why not)."""
@@ -166,7 +168,7 @@ def bind(
     problem.break_points, problem.nh, problem.problem_type = None, 0, 0
     result.x = _address_of(x, (n,))
     result.lam = _address_of(lam, (m,))
-    for name, value in _default_settings().items():
+    for name, value in _DEFAULTS.items():
         setattr(settings, name, value)
 
 

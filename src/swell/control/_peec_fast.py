@@ -26,9 +26,10 @@ Per tick (module docstring of ``swell.control.peec`` for the math):
    it (``_daqp_native``), then qd = J^+ x scaled into the box. The controller's constants and
    workspaces travel in two preallocated arrays (``_peec_tick`` module docstring).
 
-Without the native DAQP binding (another daqp version: ``_daqp_native.REASON``) the kernel is
-``_peec_tick.peec_tick``, which stops at the QP's data, and ``daqp.solve`` solves it here
-(``solve_daqp``), with the same numbers (J^+ x by numpy's product there).
+Without the native DAQP binding (another daqp version: ``_daqp_native.REASON``), or with
+``daqp.solve`` replaced at run time, the kernel is ``_peec_tick.peec_tick``, which stops at the
+QP's data, and ``daqp.solve`` solves it here (``solve_daqp``), with the same numbers (J^+ x by
+numpy's product there).
 
 Per tick the Python objects allocated are the command and its arrays (which the caller
 keeps) and the Jacobian Pinocchio returns. The tests check the fast path against the general
@@ -60,6 +61,7 @@ _QP_ERRORS = (ValueError, RuntimeError, ArithmeticError, np.linalg.LinAlgError)
 _NONE = np.empty(0)  # a missing twist or acceleration (writable: the kernel's signature)
 _ARRAY = np.ndarray
 _frame_jacobian = pin.computeFrameJacobian
+_DAQP_SOLVE = daqp.solve
 _tick_plain, _tick_native = _peec_tick.peec_tick, _peec_tick.peec_tick_native
 _TICK_DONE, _TICK_QP = _peec_tick.TICK_DONE, _peec_tick.TICK_QP
 _TICK_QP_DONE, _TICK_QP_FAILED = _peec_tick.TICK_QP_DONE, _peec_tick.TICK_QP_FAILED
@@ -200,7 +202,10 @@ class PeecFastPath:
         acc = getattr(base, "acceleration_world", None)
         ref_acc = getattr(reference, "acceleration_world", None)
         try:
-            code = self._kernel(
+            # DAQP's C entry stands for ``daqp.solve``; a ``daqp.solve`` replaced at run time (a
+            # wrapper, a test double) is called instead, through the kernel without the QP
+            kernel = self._kernel if daqp.solve is _DAQP_SOLVE else _tick_plain
+            code = kernel(
                 q,
                 dq,
                 base.T_world_base.homogeneous,

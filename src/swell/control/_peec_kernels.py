@@ -199,27 +199,6 @@ def resolve_first_action(
     return pinv, lo, hi, dq, inside
 
 
-@njit(cache=True, nogil=True)
-def manipulability_of_gram(gram: np.ndarray, C: np.ndarray) -> float:
-    """sqrt(det(J J^T)) = prod(C_ii) from the Cholesky factor C of ``gram`` = J J^T (6 x 6,
-    written into ``C``); -1 if ``gram`` is not positive definite."""
-    for i in range(6):
-        for j in range(i + 1):
-            acc = gram[i, j]
-            for m in range(j):
-                acc -= C[i, m] * C[j, m]
-            if i == j:
-                if not acc > 0.0:
-                    return -1.0
-                C[i, i] = np.sqrt(acc)
-            else:
-                C[i, j] = acc / C[j, j]
-    w = 1.0
-    for i in range(6):
-        w *= C[i, i]
-    return w
-
-
 @njit(cache=True, nogil=True, inline="always")
 def speed_box(dq, q, lower, upper, velocity_limit, dt, lo, hi) -> bool:
     """The joint speed box of ``JointResolver.bounds`` (Eqs. 4.29-4.31, widened to hold 0)
