@@ -1,14 +1,18 @@
 """PEEC's fast path (``swell.control._peec_fast``) against its general path.
 
-The fast tick (one ``computeFrameJacobian``, the compiled ``peec_tick``, DAQP called directly)
-must give, bit for bit, the command of ``PEEC._step_general`` (numpy, Pinocchio and the kernels
-one piece at a time, qpsolvers' problem) on the ticks it takes, and hand every other tick to the
-general path without touching the controller's state.
+The fast tick (one ``computeFrameJacobian``, the compiled ``peec_tick_native`` with DAQP's C
+entry inside) must give the command of ``PEEC._step_general`` (numpy, Pinocchio, LAPACK and the
+kernels one piece at a time, qpsolvers' problem) on the ticks it takes, to ``TOLERANCE``, with the
+same flags, status and counters, and hand every other tick to the general path without touching
+the controller's state. (Not bit for bit: the fast kernel forms J J^T, J^+ and the matrix-vector
+products in its own loops, from the Cholesky factor it computes anyway for the manipulability,
+where the general path calls BLAS and LAPACK's LU; they differ in the last bits, about 1e-15.)
 """
 
 from __future__ import annotations
 
 import dataclasses
+import logging
 
 import numpy as np
 import pinocchio as pin
@@ -22,15 +26,18 @@ from swell.control import (
     JointResolver,
     Reference,
     StaticForecast,
+    _daqp_native,
     _peec_kernels,
+    _peec_tick,
 )
-from swell.control._peec_fast import solve_daqp
+from swell.control._peec_fast import PeecFastPath, solve_daqp
 from swell.control.peec import horizon_errors
 from swell.control.redundancy import joint_velocity_bounds, scale_to_limits
 from swell.robots import load
 
 DT = 0.01
 L = 10
+TOLERANCE = 1e-12  # absolute, on joint speeds and twists of order 0.1 to 10
 
 
 @pytest.fixture(scope="module")
@@ -71,18 +78,17 @@ def _pair(robot, constrained, limit):
 
 
 def _same(a, b):
-    np.testing.assert_array_equal(a.joint_velocity, b.joint_velocity)
-    np.testing.assert_array_equal(a.ee_twist_base, b.ee_twist_base)
-    assert (a.saturated, a.scale, a.fallback, a.status) == (
-        b.saturated,
-        b.scale,
-        b.fallback,
-        b.status,
-    )
+    np.testing.assert_allclose(a.joint_velocity, b.joint_velocity, rtol=0, atol=TOLERANCE)
+    if a.ee_twist_base is None or b.ee_twist_base is None:  # the safe command has none
+        assert a.ee_twist_base is b.ee_twist_base is None
+    else:
+        np.testing.assert_allclose(a.ee_twist_base, b.ee_twist_base, rtol=0, atol=TOLERANCE)
+    assert abs(a.scale - b.scale) <= TOLERANCE
+    assert (a.saturated, a.fallback, a.status) == (b.saturated, b.fallback, b.status)
 
 
 @pytest.mark.parametrize("constrained", [True, False])
-def test_fast_ticks_equal_the_general_path_bit_for_bit(sawyer, constrained):
+def test_fast_ticks_equal_the_general_path(sawyer, constrained):
     rng = np.random.default_rng(3)
     fast, general = _pair(sawyer, constrained, np.full(7, 0.3))
     taken = 0
@@ -142,7 +148,8 @@ def test_the_fast_path_hands_over_what_it_does_not_do(sawyer):
 def test_the_kernel_agrees_with_the_numpy_pieces(sawyer):
     """``peec_tick``'s box against ``joint_velocity_bounds``, its errors and first action
     against ``horizon_errors`` and ``first_action_unconstrained``; its scaling against
-    ``scale_to_limits``; the QP that ``solve_daqp`` solves against qpsolvers."""
+    ``scale_to_limits``; J qd, J^+ and the Cholesky factor of J J^T against numpy; the QP that
+    ``solve_daqp`` solves against qpsolvers."""
     rng = np.random.default_rng(11)
     peec, _ = _pair(sawyer, True, np.full(7, 0.3))
     fast = peec._fast
@@ -155,16 +162,21 @@ def test_the_kernel_agrees_with_the_numpy_pieces(sawyer):
         checked += 1
         T, jac = sawyer.pose_and_jacobian(arm.q)
         lo, hi = joint_velocity_bounds(arm.q, sawyer.lower, sawyer.upper, np.full(7, 0.3), DT)
-        box_lo, box_hi = fast.work[_peec_kernels.ROW_LO, :7], fast.work[_peec_kernels.ROW_HI, :7]
+        box_lo, box_hi = fast.work[_peec_tick.ROW_LO, :7], fast.work[_peec_tick.ROW_HI, :7]
         np.testing.assert_allclose(box_lo, np.minimum(lo, 0.0), atol=1e-12)
         np.testing.assert_allclose(box_hi, np.maximum(hi, 0.0), atol=1e-12)
         errors = fast.errors
         np.testing.assert_allclose(errors, horizon_errors(T, forecast, reference, L), atol=1e-10)
         np.testing.assert_allclose(
-            fast.work[_peec_kernels.ROW_TARGET, :6],
+            fast.work[_peec_tick.ROW_TARGET, :6],
             peec.first_action_unconstrained(errors, jac @ arm.dq),
             atol=1e-12,
         )
+        np.testing.assert_allclose(fast.work[_peec_tick.ROW_TWIST, :6], jac @ arm.dq, atol=1e-14)
+        np.testing.assert_allclose(fast.qp_A[:7], np.linalg.pinv(jac), rtol=0, atol=1e-12)
+        C = fast.work[_peec_tick.ROW_C : _peec_tick.ROW_C + 6, :6]
+        np.testing.assert_allclose(np.tril(C) @ np.tril(C).T, jac @ jac.T, atol=1e-14)
+        assert np.prod(np.diag(C)) == pytest.approx(sawyer.manipulability(arm.q), rel=1e-12)
         dq = rng.normal(size=7)
         scaled = dq.copy()
         factor = _peec_kernels.scale_into_box(scaled, box_lo, box_hi)
@@ -176,3 +188,52 @@ def test_the_kernel_agrees_with_the_numpy_pieces(sawyer):
     A, b = rng.normal(size=(14, 6)), rng.random(14) * 0.1
     x = solve_daqp(P, f, A, b, np.full(14, -1e30), np.zeros(14, dtype=np.intc))
     np.testing.assert_array_equal(x, qpsolvers.solve_qp(P, f, A, b, solver="daqp"))
+
+
+def test_without_the_native_binding_daqp_solve_gives_the_same_commands(sawyer):
+    """The path for another daqp version (``_peec_tick.peec_tick``, then ``daqp.solve`` in
+    Python) against the native one: the same commands (J^+ x by numpy there, to TOLERANCE) and
+    counters."""
+    rng = np.random.default_rng(13)
+    native, plain = _pair(sawyer, True, np.full(7, 0.3))
+    plain._fast = PeecFastPath(plain, native=False)
+    assert not plain._fast.native
+    taken = 0
+    for _ in range(80):
+        inputs = _scene(sawyer, rng, spread=float(rng.choice([0.01, 0.1, 0.4])))
+        a, b = native._fast.step(*inputs), plain._fast.step(*inputs)
+        assert (a is None) == (b is None)
+        if a is not None:
+            taken += 1
+            _same(a, b)
+    assert taken > 60
+    assert native.diagnostics == plain.diagnostics
+    assert native.diagnostics.qp_solves > 15
+
+
+@pytest.mark.skipif(not _daqp_native.AVAILABLE, reason=_daqp_native.REASON)
+def test_a_native_qp_failure_takes_the_documented_fallback(sawyer, caplog):
+    """DAQP stopped by its iteration limit inside the kernel: the scaled unconstrained qd,
+    counted, logged once, as when ``daqp.solve`` fails (``PEEC._step_general``)."""
+    rng = np.random.default_rng(17)
+    fast, _ = _pair(sawyer, True, np.full(7, 0.3))
+    settings = _daqp_native.Settings.from_buffer(
+        fast._fast.block.view(np.uint8), 8 * _daqp_native.SETTINGS
+    )
+    settings.iter_limit = 0
+    failed = 0
+    with caplog.at_level(logging.WARNING, logger="swell.control.peec"):
+        for _ in range(40):
+            inputs = _scene(sawyer, rng, spread=0.4)
+            solves = fast.diagnostics.qp_solves
+            command = fast._fast.step(*inputs)
+            if command is None or fast.diagnostics.qp_solves == solves:
+                continue
+            failed += 1
+            assert command.fallback and command.status.startswith("qp_failed")
+            work, qd = fast._fast.work, command.joint_velocity
+            assert np.all(work[_peec_tick.ROW_LO, :7] - 1e-12 <= qd)
+            assert np.all(qd <= work[_peec_tick.ROW_HI, :7] + 1e-12)
+    assert failed > 5
+    assert fast.diagnostics.qp_failures == fast.diagnostics.qp_solves == failed
+    assert sum("QP failed" in r.message for r in caplog.records) == 1
