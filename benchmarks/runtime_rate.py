@@ -6,8 +6,10 @@ causes (a tick whose own work took a period, ``long_tick``, or one that started 
 could not finish in time, ``late_start``: the scheduler running something else), the jitter
 (sleep until the deadline: tick start minus deadline), a tick's work, the input-to-command
 latency, and the cost of each part of a tick (base source, arm read, safety, forecaster,
-controller, send, garbage collection) as p50 / p99 microseconds. The target (issue 12): fewer
-than 1% of ticks overrun on a 2-core machine. The simulated base source and arm include the
+controller, send, garbage collection) as p50 / p99 microseconds. The controller's step is
+also given as a multiple of the kinematic floor (``floors.py``) timed beside it on every tick's
+arm state, in the loop. The target (issue 12): fewer than 1% of ticks overrun on a 2-core
+machine. The simulated base source and arm include the
 simulator's own work (the plant step, the sensing, the tracking-error record), which a real
 interface would not have.
 
@@ -38,6 +40,7 @@ from pathlib import Path
 
 from threadpoolctl import threadpool_limits
 
+from floors import KINEMATIC_FLOOR, kinematic_floor
 from swell.runtime.clock import MonotonicClock
 from swell.runtime.priority import request_fifo
 from swell.runtime.sim import build_sim
@@ -68,11 +71,37 @@ class CollectorPauses:
             self.by_generation[info["generation"]] += 1
 
 
+class FloorBeside:
+    """The rig's controller with the kinematic floor (``floors.py``) timed on each tick's arm
+    state right before its step, in the loop itself: the floor and the step meet the same
+    caches, and their ratio survives the machine's changes of speed (issue 15). The runtime's
+    ``controller`` part therefore includes the floor's 1-3 us; ``step`` alone is here."""
+
+    def __init__(self, controller, robot) -> None:
+        self._controller = controller
+        self._floor = kinematic_floor(robot)
+        self.floor = LogHistogram()
+        self.step_alone = LogHistogram()
+
+    def __getattr__(self, name: str):
+        return getattr(self._controller, name)
+
+    def step(self, arm, base, forecast, reference):
+        start = time.perf_counter()
+        self._floor(arm.q)
+        middle = time.perf_counter()
+        command = self._controller.step(arm, base, forecast, reference)
+        self.step_alone.add(time.perf_counter() - middle)
+        self.floor.add(middle - start)
+        return command
+
+
 def one_run(scenario, method, rate, seconds, gc_control: bool, spin: float | None) -> dict:
     """One run of ``seconds``; its stats JSON with the tracking error and the collector's
     pauses."""
     clock = MonotonicClock() if spin is None else MonotonicClock(spin)
     rig = build_sim(scenario, clock, method=method, rate=rate, seconds=seconds)
+    timed = rig.controller = FloorBeside(rig.controller, rig.world.robot)
     runtime = rig.runtime()
     runtime.gc_control = gc_control
     pauses = CollectorPauses(skip_full=gc_control)
@@ -85,12 +114,18 @@ def one_run(scenario, method, rate, seconds, gc_control: bool, spin: float | Non
     out["_pauses"] = pauses
     out["mean_position_error_mm"] = 1e3 * rig.world.mean_error(rig.scenario.skip)
     out["_histograms"] = runtime.stats  # merged across rounds below
+    out["_floor"] = (timed.floor, timed.step_alone)
     return out
 
 
 def merge(runs: list[dict]) -> dict:
     """The rounds of one variant as one run: counts summed, histograms merged."""
     stats = [run.pop("_histograms") for run in runs]
+    floors = [run.pop("_floor") for run in runs]
+    floor, step = floors[0]
+    for other_floor, other_step in floors[1:]:
+        _add(floor, other_floor)
+        _add(step, other_step)
     pauses = [run.pop("_pauses") for run in runs]
     for other in pauses[1:]:
         _add(pauses[0].pauses, other.pauses)
@@ -113,6 +148,9 @@ def merge(runs: list[dict]) -> dict:
     ]
     out["safety"] = {k: sum(run["safety"][k] for run in runs) for k in runs[0]["safety"]}
     out["mean_position_error_mm"] = sum(r["mean_position_error_mm"] for r in runs) / len(runs)
+    out["kinematic_floor_us"] = floor.summary(1e6)
+    out["controller_step_us"] = step.summary(1e6)
+    out["controller_step_over_kinematic_floor"] = step.percentile(50) / floor.percentile(50)
     fulls = [1e6 * p.full_pause for p in pauses if p.full_pause is not None]
     out["collections"] = {
         "by_generation": pauses[0].by_generation,
@@ -140,6 +178,11 @@ def report(name: str, result: dict, period_us: float) -> None:
                        ("latency_us", "latency")):  # fmt: skip
         s = result[key]
         print(f"  {label:<11} p50 {s['p50']:8.1f}  p99 {s['p99']:8.1f}  max {s['max']:8.1f} us")
+    f, st = result["kinematic_floor_us"], result["controller_step_us"]
+    print(
+        f"  controller step {result['controller_step_over_kinematic_floor']:.2f}x the kinematic "
+        f"floor timed beside it (p50 {st['p50']:.1f} / {f['p50']:.1f} us)"
+    )
     total = 0.0
     for part in PARTS:
         s = result["part_us"][part]
@@ -235,6 +278,7 @@ def main() -> None:
         "load_average_before": load_before,
         "load_average_after": os.getloadavg(),
         "machine": {"python": platform.python_version(), "cpus": os.cpu_count()},
+        "kinematic_floor": KINEMATIC_FLOOR,
         "variants": {_name(*v): merge(runs[v]) for v in variants},
     }
     print(
