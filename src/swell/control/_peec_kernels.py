@@ -13,49 +13,58 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from swell.control.validation import (
-    _OK,
-    MAX_POSITION,
-    ROTATION_TOLERANCE,
-    _poses_fault,
-    _tick_fault,
-)
+
+@njit(cache=True, nogil=True, inline="always")
+def _quaternion(r00, r01, r02, r10, r11, r12, r20, r21, r22):
+    """The unit quaternion (w, x, y, z) of R = [[r00, r01, r02], ...], w >= 0, by Shepperd's
+    method (accurate at every angle, half turns included)."""
+    tr = r00 + r11 + r22
+    if tr > 0.0:
+        s = 2.0 * np.sqrt(1.0 + tr)
+        w = 0.25 * s
+        x = (r21 - r12) / s
+        y = (r02 - r20) / s
+        z = (r10 - r01) / s
+    elif r00 > r11 and r00 > r22:
+        s = 2.0 * np.sqrt(1.0 + r00 - r11 - r22)
+        w = (r21 - r12) / s
+        x = 0.25 * s
+        y = (r01 + r10) / s
+        z = (r02 + r20) / s
+    elif r11 > r22:
+        s = 2.0 * np.sqrt(1.0 + r11 - r00 - r22)
+        w = (r02 - r20) / s
+        x = (r01 + r10) / s
+        y = 0.25 * s
+        z = (r12 + r21) / s
+    else:
+        s = 2.0 * np.sqrt(1.0 + r22 - r00 - r11)
+        w = (r10 - r01) / s
+        x = (r02 + r20) / s
+        y = (r12 + r21) / s
+        z = 0.25 * s
+    norm = np.sqrt(w * w + x * x + y * y + z * z)
+    sign = 1.0 if w >= 0.0 else -1.0
+    return sign * w / norm, sign * x / norm, sign * y / norm, sign * z / norm
 
 
 @njit(cache=True, nogil=True)
 def _quaternion_vector(R: np.ndarray, out: np.ndarray) -> float:
     """Vector part of the unit quaternion of R into ``out``, scalar part >= 0; returns it."""
-    tr = R[0, 0] + R[1, 1] + R[2, 2]
-    if tr > 0.0:
-        s = 2.0 * np.sqrt(1.0 + tr)
-        w = 0.25 * s
-        x = (R[2, 1] - R[1, 2]) / s
-        y = (R[0, 2] - R[2, 0]) / s
-        z = (R[1, 0] - R[0, 1]) / s
-    elif R[0, 0] > R[1, 1] and R[0, 0] > R[2, 2]:
-        s = 2.0 * np.sqrt(1.0 + R[0, 0] - R[1, 1] - R[2, 2])
-        w = (R[2, 1] - R[1, 2]) / s
-        x = 0.25 * s
-        y = (R[0, 1] + R[1, 0]) / s
-        z = (R[0, 2] + R[2, 0]) / s
-    elif R[1, 1] > R[2, 2]:
-        s = 2.0 * np.sqrt(1.0 + R[1, 1] - R[0, 0] - R[2, 2])
-        w = (R[0, 2] - R[2, 0]) / s
-        x = (R[0, 1] + R[1, 0]) / s
-        y = 0.25 * s
-        z = (R[1, 2] + R[2, 1]) / s
-    else:
-        s = 2.0 * np.sqrt(1.0 + R[2, 2] - R[0, 0] - R[1, 1])
-        w = (R[1, 0] - R[0, 1]) / s
-        x = (R[0, 2] + R[2, 0]) / s
-        y = (R[1, 2] + R[2, 1]) / s
-        z = 0.25 * s
-    norm = np.sqrt(w * w + x * x + y * y + z * z)
-    sign = 1.0 if w >= 0.0 else -1.0
-    out[0] = sign * x / norm
-    out[1] = sign * y / norm
-    out[2] = sign * z / norm
-    return sign * w / norm
+    w, out[0], out[1], out[2] = _quaternion(
+        R[0, 0], R[0, 1], R[0, 2], R[1, 0], R[1, 1], R[1, 2], R[2, 0], R[2, 1], R[2, 2]
+    )
+    return w
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _dot3(a0, a1, a2, b0, b1, b2):
+    """a0 b0 + a1 b1 + a2 b2, summed from 0 in that order (as the loops it replaces)."""
+    acc = 0.0
+    acc += a0 * b0
+    acc += a1 * b1
+    acc += a2 * b2
+    return acc
 
 
 @njit(cache=True, nogil=True)
@@ -89,7 +98,7 @@ def horizon_step(
     return errors, target, max_dev, min_trace
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def horizon_into(
     fc_pos, fc_rot, ref_pos, ref_rot, p_ee, R_ee, p_meas, R_meas, K, k0, twist_now,
     rotation_vector, errors, target, scratch,
@@ -98,8 +107,9 @@ def horizon_into(
     (7, 3); returns (largest position deviation, smallest trace)."""
     L = K.shape[0]
     vec = scratch[0, :3]
-    R_d = scratch[1:4, :3]
-    R_e = scratch[4:7, :3]
+    e00, e01, e02 = R_ee[0, 0], R_ee[0, 1], R_ee[0, 2]
+    e10, e11, e12 = R_ee[1, 0], R_ee[1, 1], R_ee[1, 2]
+    e20, e21, e22 = R_ee[2, 0], R_ee[2, 1], R_ee[2, 2]
     max_dev = 0.0
     min_trace = 3.0
     for i in range(L):
@@ -123,19 +133,35 @@ def horizon_into(
             for b in range(3):
                 acc += fc_rot[i, b, a] * (ref_pos[i, b] - fc_pos[i, b])
             errors[i, a] = acc - p_ee[a]
-        for a in range(3):
-            for b in range(3):
-                acc = 0.0
-                for c in range(3):
-                    acc += fc_rot[i, c, a] * ref_rot[i, c, b]
-                R_d[a, b] = acc
-        for a in range(3):  # R_e = R_d R_ee^T
-            for b in range(3):
-                acc = 0.0
-                for c in range(3):
-                    acc += R_d[a, c] * R_ee[b, c]
-                R_e[a, b] = acc
-        w = _quaternion_vector(R_e, vec)
+        # R_d = R_wb^T R_ref and R_e = R_d R_ee^T in registers, entry by entry summed as
+        # sum_c in order (R_ee's entries e.. loaded once, above the loop)
+        f00, f01, f02 = fc_rot[i, 0, 0], fc_rot[i, 0, 1], fc_rot[i, 0, 2]
+        f10, f11, f12 = fc_rot[i, 1, 0], fc_rot[i, 1, 1], fc_rot[i, 1, 2]
+        f20, f21, f22 = fc_rot[i, 2, 0], fc_rot[i, 2, 1], fc_rot[i, 2, 2]
+        g00, g01, g02 = ref_rot[i, 0, 0], ref_rot[i, 0, 1], ref_rot[i, 0, 2]
+        g10, g11, g12 = ref_rot[i, 1, 0], ref_rot[i, 1, 1], ref_rot[i, 1, 2]
+        g20, g21, g22 = ref_rot[i, 2, 0], ref_rot[i, 2, 1], ref_rot[i, 2, 2]
+        d00 = _dot3(f00, f10, f20, g00, g10, g20)
+        d01 = _dot3(f00, f10, f20, g01, g11, g21)
+        d02 = _dot3(f00, f10, f20, g02, g12, g22)
+        d10 = _dot3(f01, f11, f21, g00, g10, g20)
+        d11 = _dot3(f01, f11, f21, g01, g11, g21)
+        d12 = _dot3(f01, f11, f21, g02, g12, g22)
+        d20 = _dot3(f02, f12, f22, g00, g10, g20)
+        d21 = _dot3(f02, f12, f22, g01, g11, g21)
+        d22 = _dot3(f02, f12, f22, g02, g12, g22)
+        w, v0, v1, v2 = _quaternion(
+            _dot3(d00, d01, d02, e00, e01, e02),
+            _dot3(d00, d01, d02, e10, e11, e12),
+            _dot3(d00, d01, d02, e20, e21, e22),
+            _dot3(d10, d11, d12, e00, e01, e02),
+            _dot3(d10, d11, d12, e10, e11, e12),
+            _dot3(d10, d11, d12, e20, e21, e22),
+            _dot3(d20, d21, d22, e00, e01, e02),
+            _dot3(d20, d21, d22, e10, e11, e12),
+            _dot3(d20, d21, d22, e20, e21, e22),
+        )
+        vec[0], vec[1], vec[2] = v0, v1, v2
         if rotation_vector:
             nv = np.sqrt(vec[0] * vec[0] + vec[1] * vec[1] + vec[2] * vec[2])
             scale = 2.0 * np.arctan2(nv, w) / nv if nv > 1e-12 else 2.0
@@ -173,28 +199,7 @@ def resolve_first_action(
     return pinv, lo, hi, dq, inside
 
 
-@njit(cache=True, nogil=True)
-def manipulability_of_gram(gram: np.ndarray, C: np.ndarray) -> float:
-    """sqrt(det(J J^T)) = prod(C_ii) from the Cholesky factor C of ``gram`` = J J^T (6 x 6,
-    written into ``C``); -1 if ``gram`` is not positive definite."""
-    for i in range(6):
-        for j in range(i + 1):
-            acc = gram[i, j]
-            for m in range(j):
-                acc -= C[i, m] * C[j, m]
-            if i == j:
-                if not acc > 0.0:
-                    return -1.0
-                C[i, i] = np.sqrt(acc)
-            else:
-                C[i, j] = acc / C[j, j]
-    w = 1.0
-    for i in range(6):
-        w *= C[i, i]
-    return w
-
-
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def speed_box(dq, q, lower, upper, velocity_limit, dt, lo, hi) -> bool:
     """The joint speed box of ``JointResolver.bounds`` (Eqs. 4.29-4.31, widened to hold 0)
     into ``lo`` and ``hi``; returns whether ``dq`` lies in it."""
@@ -265,15 +270,7 @@ def weighted_gains(
         S[d] = 1.0 / r[0]
 
 
-# what ``peec_tick`` found: the command is in the workspace / the QP is set up / use the general
-# path (a bad input, a rejected forecast, damping, a shape it does not handle)
-TICK_DONE, TICK_QP, TICK_GENERAL = 0, 1, 2
-# rows of ``peec_tick``'s workspace (13 rows, max(n, 6) wide)
-ROW_TARGET, ROW_DQ, ROW_LO, ROW_HI, ROW_SCALE, ROW_QP_F, ROW_C = 0, 1, 2, 3, 4, 5, 6
-WORK_ROWS = ROW_C + 6
-
-
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def scale_into_box(dq: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> float:
     """``swell.control.redundancy.scale_to_limits`` in place: dq scaled uniformly into
     [lo, hi] (a box containing 0), returning the factor s in [0, 1] (1: inside already)."""
@@ -299,101 +296,9 @@ def scale_into_box(dq: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> float:
     return factor
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def _finite(x: np.ndarray) -> bool:
     for i in range(x.shape[0]):
         if not np.isfinite(x[i]):
             return False
     return True
-
-
-@njit(cache=True, nogil=True)
-def peec_tick(
-    q, dq, q_bounds, T_meas, twist, acc, ref_p, ref_R, ref_twist, ref_acc,
-    fc_pos, fc_rot, T_ee, jac, K, k0, S, limits, params, work, errors, scratch, qp_A, qp_b,
-):  # fmt: skip
-    """One PEEC tick of the default configuration in one call (``PEEC.step``'s arithmetic):
-    the value checks of ``validation._tick_fault`` and ``forecast_fault``, the errors over the
-    horizon and the first action (``horizon_into``, Eqs. 4.11-4.16 and 4.33), the forecast's
-    plausibility, the manipulability sqrt(det(J J^T)) (damping engages below ``params[3]``),
-    J^+ = J^T (J J^T)^-1, the joint speed box (Eqs. 4.29-4.31) and qd = J^+ x*. J^+ and qd are
-    computed as ``resolve_first_action`` computes them (the same LAPACK and BLAS calls), so the
-    fast path's numbers are the general path's, bit for bit.
-
-    Inputs as ``PEEC.step`` has them (``T_meas`` the 4x4 T_world_base measured, ``T_ee`` the
-    4x4 T_base_ee, ``jac`` its 6 x n Jacobian);
-    ``limits`` (3, n) is lower, upper, velocity limit; ``params`` dt, max
-    position deviation, smallest trace of R_meas^T R_i, manipulability threshold, rotation
-    vector (1) or quaternion (0) errors, constrained (1) or not (0). Results go into ``work``
-    (rows ``ROW_*``: x*, qd, the box, the scale, the QP's linear term -S x*) and, when the QP
-    must run, its constraint rows into ``qp_A`` (2n x 6: J^+ over -J^+, so ``qp_A[:n]`` is J^+,
-    C-ordered as the general path's) and ``qp_b`` (hi over -lo): the QP that
-    ``PEEC.solve_constrained`` poses.
-
-    Returns the code: ``TICK_DONE`` (qd and its scale in ``work``), ``TICK_QP`` or
-    ``TICK_GENERAL`` (the tick needs what only the general path does: a fault to describe, a
-    rejected forecast, damping, a shape to check). Only LAPACK's and BLAS's own temporaries are
-    allocated (in compiled code, no Python objects).
-    """
-    n = q.shape[0]
-    L = K.shape[0]
-    if (
-        dq.shape[0] != n
-        or jac.shape[0] != 6
-        or jac.shape[1] != n
-        or ref_p.shape[0] < L + 1
-        or ref_p.shape[1] != 3
-        or ref_R.shape[0] < L + 1
-        or ref_R.shape[1] != 3
-        or ref_R.shape[2] != 3
-        or fc_pos.shape[0] < L
-        or fc_pos.shape[1] != 3
-        or fc_rot.shape[0] < L
-        or fc_rot.shape[1] != 3
-        or fc_rot.shape[2] != 3
-        or T_meas.shape[0] != 4
-        or T_meas.shape[1] != 4
-        or ref_twist.shape[0] != 6
-        or (twist.shape[0] != 0 and twist.shape[0] != 6)
-        or (acc.shape[0] != 0 and acc.shape[0] != 6)
-        or (ref_acc.shape[0] != 0 and ref_acc.shape[0] != 6)
-    ):
-        return TICK_GENERAL
-    p_meas, R_meas = T_meas[:3, 3], T_meas[:3, :3]
-    where, _, _ = _tick_fault(
-        q, q_bounds, dq, p_meas, R_meas, twist, acc, ref_p, ref_R, L + 1, ref_twist, ref_acc
-    )
-    if where != _OK:
-        return TICK_GENERAL
-    kind, _ = _poses_fault(fc_pos, fc_rot, L, MAX_POSITION, ROTATION_TOLERANCE)
-    if kind != _OK:
-        return TICK_GENERAL
-    target = work[ROW_TARGET, :6]
-    twist_now = jac @ dq  # BLAS, as numpy's jac @ dq in the general path (the same bits)
-    max_dev, min_trace = horizon_into(
-        fc_pos, fc_rot, ref_p[1 : L + 1], ref_R[1 : L + 1], T_ee[:3, 3], T_ee[:3, :3], p_meas,
-        R_meas, K, k0, twist_now, params[4] > 0.5, errors, target, scratch,
-    )  # fmt: skip
-    if not (max_dev <= params[1] and min_trace >= params[2]):
-        return TICK_GENERAL  # rejected: the general path holds the measured pose
-    gram = jac @ jac.T
-    w = manipulability_of_gram(gram, work[ROW_C : ROW_C + 6, :6])
-    threshold = params[3]
-    if w < 0.0 or (threshold > 0.0 and not w >= threshold * (1.0 + 1e-9)):
-        return TICK_GENERAL  # at or near the damping threshold: general path
-    pinv = np.linalg.solve(gram, jac).T  # as resolve_first_action: the same numbers
-    lo, hi, dq_out = work[ROW_LO, :n], work[ROW_HI, :n], work[ROW_DQ, :n]
-    dq_out[:] = pinv @ target
-    inside = speed_box(dq_out, q, limits[0], limits[1], limits[2], params[0], lo, hi)
-    if not inside and params[5] > 0.5:
-        for i in range(n):
-            for d in range(6):
-                qp_A[i, d] = pinv[i, d]
-                qp_A[n + i, d] = -pinv[i, d]
-            qp_b[i] = hi[i]
-            qp_b[n + i] = -lo[i]
-        for d in range(6):  # the reduced QP's linear term: S = diag(S), minimum at x*
-            work[ROW_QP_F, d] = -S[d] * target[d]
-        return TICK_QP
-    work[ROW_SCALE, 0] = 1.0 if inside else scale_into_box(dq_out, lo, hi)
-    return TICK_DONE if _finite(dq_out) and _finite(target) else TICK_GENERAL
