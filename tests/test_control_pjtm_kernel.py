@@ -117,7 +117,8 @@ def test_step_agrees_with_numpy_and_with_the_pd_kernel_then_the_tick(seed, first
     ddq, lam2_tick, next_dq_r, tau, predicted, over, flags_tick = pjtm_tick(
         a_des, R, motion[18:], jac, jac_dot, mass_inv, mass, coriolis + coriolis.T, *tail
     )
-    np.testing.assert_array_equal(got, np.array([ddq, tau, predicted, next_dq_r]))
+    np.testing.assert_array_equal(got[[0, 2, 3]], np.array([ddq, predicted, next_dq_r]))
+    np.testing.assert_allclose(got[1], tau, rtol=1e-13, atol=1e-12)  # M qdd: loop, BLAS
     assert (lam2, flags) == (lam2_tick, flags_tick)
     assert bool(flags & 2) == bool(over.any()) == (seed == 0)  # OVER_LIMIT exercised once
 

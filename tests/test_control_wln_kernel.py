@@ -7,8 +7,10 @@ import pinocchio as pin
 import pytest
 
 from swell.control._pd_kernel import pd_acceleration
+from swell.control._torque_kernels import command_terms
 from swell.control._wln_kernel import (
     PD_OUTSIDE,
+    command_into,
     wln_qdd,
     wln_qdd_numpy,
     wln_step,
@@ -148,7 +150,8 @@ def test_step_agrees_with_numpy_and_with_the_pd_kernel_then_the_tick(seed, with_
     ddq, lam2_tick, tau, predicted, over, flags_tick = wln_tick(
         a_des, R, motion[18:], jac, mass_inv, mass, bias, gravity, dq, *tail
     )
-    np.testing.assert_array_equal(got, np.array([ddq, tau, predicted]))
+    np.testing.assert_array_equal(got[[0, 2]], np.array([ddq, predicted]))
+    np.testing.assert_allclose(got[1], tau, rtol=1e-13, atol=1e-12)  # M qdd: loop, BLAS
     assert (lam2, flags) == (lam2_tick, flags_tick)
     assert bool(flags & 2) == bool(over.any()) == (seed == 0)  # OVER_LIMIT exercised once
 
@@ -159,3 +162,27 @@ def test_step_declines_an_orientation_error_beyond_the_pd_kernel():
     assert wln_step(*args, out) == (0.0, PD_OUTSIDE)
     assert np.isnan(out).all()  # nothing computed: the caller takes the numpy PD law
     np.testing.assert_array_equal(args[4], terms.pose_motion)  # but the pose is filled
+
+
+@pytest.mark.parametrize("case", ["ok", "clipped", "inf_torque", "nan_qdd", "nan_bias"])
+def test_command_into_is_command_terms_into_one_buffer(case):
+    """The torque, the prediction and the flags of ``command_terms`` (M qdd summed in a loop
+    there, by BLAS here: to 1e-12), qdd in the first row even when it is not finite."""
+    rng = np.random.default_rng(8)
+    mass, ddq, bias, gravity, dq = rng.normal(size=(7, 7)), *rng.normal(size=(4, 7))
+    limit = np.full(7, 0.5 if case == "clipped" else 1e3)
+    if case == "inf_torque":
+        gravity[2], limit[2] = np.inf, np.inf
+    if case == "nan_qdd":
+        ddq[4] = np.nan
+    if case == "nan_bias":
+        bias[1] = np.nan
+    out = np.full((3, 7), -1.0)
+    flags = command_into(mass, ddq, bias, gravity, dq, 0.01, limit, out)
+    tau, predicted, _, want = command_terms(mass, ddq, bias, gravity, np.empty(0), dq, 0.01, limit)
+    assert flags == want
+    np.testing.assert_array_equal(out[0], ddq)
+    if case != "nan_qdd":
+        np.testing.assert_allclose(out[1], tau, rtol=1e-13, atol=1e-12)
+        np.testing.assert_array_equal(out[2], predicted)
+    assert {"ok": 0, "clipped": 2, "inf_torque": 4, "nan_qdd": 1, "nan_bias": 4}[case] == flags

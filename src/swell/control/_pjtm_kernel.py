@@ -13,8 +13,9 @@ with its numpy form.
    (``_torque_kernels.command_terms``, Eq. 5.8).
 
 ``pjtm_step`` is the whole tick from the terms on, as ``_wln_kernel.wln_step`` is WLN's: the PD
-law of Eq. 5.20, dM/dt = C + C^T from Pinocchio's Coriolis matrix C, then ``pjtm_tick``, its
-results into the rows of a (4, n) buffer (qdd, tau, dq + dt qdd, the next qd_r);
+law of Eq. 5.20, dM/dt = C + C^T from Pinocchio's Coriolis matrix C, then ``pjtm_tick``'s
+steps (``pjtm_qdd``, the torque by ``_wln_kernel.command_into``), its results into the rows of a
+(4, n) buffer (qdd, tau, dq + dt qdd, the next qd_r);
 ``pjtm_step_numpy`` is its numpy form. ``gravity_change`` checks the forecast rotations and
 gives Delta g of Eq. 5.17 (the mean in the order of numpy's ``einsum``, bit for bit).
 
@@ -35,6 +36,7 @@ from swell.control._torque_kernels import command_numpy, command_terms
 from swell.control._validation_kernels import _OK, ROTATION_TOLERANCE, _rotation_fault
 from swell.control._wln_kernel import (
     PD_OUTSIDE,
+    command_into,
     matvec,
     matvec_t,
     resolution_small,
@@ -48,13 +50,11 @@ _NO_EXTERNAL = np.empty(0)
 
 
 @njit(cache=True, nogil=True)
-def pjtm_tick(
-    accel_world, R, drift_base, jac, jac_dot, mass_inv, mass, mass_dot, bias, gravity,
-    delta_tau_g, dq, dq_r, first, gamma, threshold, max_damping, dt, effort_limit,
+def pjtm_qdd(
+    accel_world, R, drift_base, jac, jac_dot, mass_inv, mass_dot, bias, delta_tau_g, dq, dq_r,
+    first, gamma, threshold, max_damping, dt,
 ):  # fmt: skip
-    """(qdd, lambda^2, next qd_r, tau, dq + dt qdd, over-limit mask, flags) of one PJTM tick
-    (module docstring); ``dq_r`` is this tick's redundant-task velocity, unread when ``first``
-    (then qd_r = N_W qd)."""
+    """(qdd, lambda^2, next qd_r): steps 1-4 of the module docstring before the torque."""
     m = jac.shape[0]
     factor = np.zeros((m, m))
     task = task_from_world(accel_world, R, drift_base)
@@ -66,7 +66,21 @@ def pjtm_tick(
     y = solve(factor, gram, definite, matvec(jac, dq - dq_r))
     s = ddq_r + matvec(mass_inv, matvec_t(jac_dot, y) - matvec(mass_dot, matvec(aj, y)))
     ddq = s + matvec(aj, solve(factor, gram, definite, task - matvec(jac, s)))
-    next_dq_r = null_dq + dt * ddq_r
+    return ddq, lam2, null_dq + dt * ddq_r
+
+
+@njit(cache=True, nogil=True)
+def pjtm_tick(
+    accel_world, R, drift_base, jac, jac_dot, mass_inv, mass, mass_dot, bias, gravity,
+    delta_tau_g, dq, dq_r, first, gamma, threshold, max_damping, dt, effort_limit,
+):  # fmt: skip
+    """(qdd, lambda^2, next qd_r, tau, dq + dt qdd, over-limit mask, flags) of one PJTM tick
+    (module docstring); ``dq_r`` is this tick's redundant-task velocity, unread when ``first``
+    (then qd_r = N_W qd)."""
+    ddq, lam2, next_dq_r = pjtm_qdd(
+        accel_world, R, drift_base, jac, jac_dot, mass_inv, mass_dot, bias, delta_tau_g, dq,
+        dq_r, first, gamma, threshold, max_damping, dt,
+    )  # fmt: skip
     tau, predicted, over, flags = command_terms(
         mass, ddq, bias, gravity, _NO_EXTERNAL, dq, dt, effort_limit
     )
@@ -121,9 +135,9 @@ def pjtm_step(
     """(lambda^2, flags) of one PJTM tick: ``pose_motion`` filled from the terms' pose
     inputs (as ``_wln_kernel.wln_step``), a_des of Eq. 5.20 from it, the gains and the
     reference at t (``ref_acc`` empty: none), dM/dt = C + C^T from Pinocchio's C, then
-    ``pjtm_tick``; qdd, tau, dq + dt qdd and the next qd_r into the rows of ``out``. ``flags``
-    as ``command_terms``, or ``PD_OUTSIDE`` alone (``out`` untouched, ``pose_motion``
-    filled)."""
+    ``pjtm_qdd`` and ``_wln_kernel.command_into`` (``pjtm_tick``'s steps); qdd, tau, dq + dt qdd
+    and the next qd_r into the rows of ``out``. ``flags`` as ``command_terms``, or
+    ``PD_OUTSIDE`` alone (``out`` untouched, ``pose_motion`` filled)."""
     world_pose_and_motion(R, p, T_base_ee, velocity, acceleration, pose_motion)
     T_ee, motion = pose_motion[:16].reshape((4, 4)), pose_motion[16:]
     a_des = np.empty(6)
@@ -132,16 +146,12 @@ def pjtm_step(
         gains[6:], a_des,
     ):  # fmt: skip
         return 0.0, PD_OUTSIDE
-    mass_dot = coriolis + coriolis.T
-    ddq, lam2, next_dq_r, tau, predicted, _, flags = pjtm_tick(
-        a_des, R, motion[18:24], jac, jac_dot, mass_inv, mass, mass_dot, bias, gravity,
-        delta_tau_g, dq, dq_r, first, gamma, threshold, max_damping, dt, effort_limit,
+    ddq, lam2, next_dq_r = pjtm_qdd(
+        a_des, R, motion[18:24], jac, jac_dot, mass_inv, coriolis + coriolis.T, bias,
+        delta_tau_g, dq, dq_r, first, gamma, threshold, max_damping, dt,
     )  # fmt: skip
-    out[0] = ddq
-    out[1] = tau
-    out[2] = predicted
     out[3] = next_dq_r
-    return lam2, flags
+    return lam2, command_into(mass, ddq, bias, gravity, dq, dt, effort_limit, out)
 
 
 def pjtm_step_numpy(

@@ -36,7 +36,13 @@ from numba import njit
 
 from swell.control._pd_kernel import pd_acceleration, pd_acceleration_numpy
 from swell.control._terms_kernels import world_pose_and_motion, world_pose_and_motion_numpy
-from swell.control._torque_kernels import command_numpy, command_terms
+from swell.control._torque_kernels import (
+    OVER_LIMIT,
+    QDD_NONFINITE,
+    RESULT_NONFINITE,
+    command_numpy,
+    command_terms,
+)
 from swell.control.redundancy import Damping, WeightedPseudoinverse
 from swell.robots.model import manipulability
 
@@ -266,6 +272,36 @@ PD_OUTSIDE = 8
 
 
 @njit(cache=True, nogil=True)
+def command_into(mass, ddq, bias, gravity, dq, dt, effort_limit, out):
+    """``_torque_kernels.command_terms`` without an external torque, into the rows of ``out``
+    (qdd, tau, dq + dt qdd) and with M qdd summed in a loop (``matvec``): its flags."""
+    n = ddq.shape[0]
+    nonfinite = False
+    for i in range(n):
+        out[0, i] = ddq[i]
+        if not np.isfinite(ddq[i]):
+            nonfinite = True
+    if nonfinite:
+        return QDD_NONFINITE  # (out's other rows unspecified)
+    flags = 0
+    for i in range(n):
+        s = 0.0
+        for k in range(n):
+            s += mass[i, k] * ddq[k]
+        value = s + bias[i] + gravity[i]
+        predicted = dq[i] + dt * ddq[i]
+        out[1, i] = value
+        out[2, i] = predicted
+        if abs(value) > effort_limit[i]:
+            flags |= OVER_LIMIT  # clipped by the caller: an infinite tau_i becomes the limit
+        elif not np.isfinite(value):
+            flags |= RESULT_NONFINITE
+        if not np.isfinite(predicted):
+            flags |= RESULT_NONFINITE
+    return flags
+
+
+@njit(cache=True, nogil=True)
 def wln_step(
     T_base_ee, velocity, acceleration, p, pose_motion, ref_positions, ref_rotations, ref_twist,
     ref_acc, gains, R, jac, mass_inv, mass, bias, gravity, dq, gamma, threshold, max_damping,
@@ -287,13 +323,7 @@ def wln_step(
         return 0.0, PD_OUTSIDE
     task = task_from_world(a_des, R, motion[18:24])
     ddq, lam2 = wln_qdd(jac, mass_inv, task, bias, dq, gamma, threshold, max_damping)
-    tau, predicted, _, flags = command_terms(
-        mass, ddq, bias, gravity, _NO_EXTERNAL, dq, dt, effort_limit
-    )
-    out[0] = ddq
-    out[1] = tau
-    out[2] = predicted
-    return lam2, flags
+    return lam2, command_into(mass, ddq, bias, gravity, dq, dt, effort_limit, out)
 
 
 def wln_step_numpy(
