@@ -283,7 +283,7 @@ class PJTM(TorqueController):
         robot = self.robot
         if not self.horizon:
             return np.zeros(robot.nv)
-        robot.model.gravity.linear = delta_g
+        self._ws.model_gravity[:] = delta_g  # the model's gravity (a view of its vector)
         tau = pin.computeGeneralizedGravity(robot.model, robot.data, q)
         return tau if self.gravity_sign == 1.0 else -tau  # tau * 1.0 is tau, bit for bit
 
