@@ -1,6 +1,14 @@
 """The estimator's output kernel (numba): the filter's state and covariance at the newest IMU
 sample as the flat array a :class:`~swell.estimate.state.BaseEstimate` is built from.
 
+**Outputs** at the newest sample (or predicted to a later ``t`` with the newest readings held):
+twist ``[v; R (omega - b_g)]``, linear acceleration ``R (f - b_a) + g``, angular acceleration
+``R d(omega_B)/dt`` (for a constant bias, ``d/dt (R (omega_B - b_g)) = R d(omega_B)/dt`` because
+``[w]x w = 0``) from a quadratic least-squares fit to the gyro samples of the last
+``angular_acceleration_window`` seconds, evaluated at the newest sample. Covariances are first
+order in the error state plus the sensor's per-sample white noise (``density^2 * rate``); the
+angular acceleration's uses the fit's own residual when it exceeds the sensor noise.
+
 See :mod:`swell.estimate._fusion_kernels` for the state layout and the equations; its numpy
 form is in :mod:`swell.estimate._fusion_reference`.
 """
@@ -12,8 +20,9 @@ from numba import njit
 
 from swell.estimate._fusion_kernels import ERROR_SIZE
 from swell.estimate._fusion_rotations import _neg_skew_of, _quat_to_rot
+from swell.estimate.state import BaseEstimate
 
-__all__ = ["OUT_SIZE", "nominal_rate", "outputs"]
+__all__ = ["OUT_SIZE", "as_estimate", "nominal_rate", "outputs"]
 # ---------------------------------------------------------------------------- outputs
 
 
@@ -213,3 +222,25 @@ def outputs(
         for j in range(6):
             b = j if j < 3 else j + 3
             pc[6 * i + j] = P[a, b]
+
+
+_POSITION_ONLY = (True, True, True, False, False, False)
+_FULL_POSE = (True,) * 6
+
+
+def as_estimate(t: float, out: np.ndarray, *, full_pose: bool) -> BaseEstimate:
+    """The flat result of :func:`outputs` as a BaseEstimate at ``t`` whose arrays are read-only
+    views of ``out`` (made read-only here); ``full_pose`` False marks the attitude as not
+    measured (no attitude fix applied yet: position only)."""
+    out.flags.writeable = False
+    return BaseEstimate(
+        t,
+        out[OUT_POSITION],
+        out[OUT_ROTATION].reshape(3, 3),
+        out[OUT_TWIST],
+        out[OUT_ACCELERATION],
+        out[OUT_POSE_COV].reshape(6, 6),
+        out[OUT_TWIST_COV].reshape(6, 6),
+        out[OUT_ACCELERATION_COV].reshape(6, 6),
+        _FULL_POSE if full_pose else _POSITION_ONLY,
+    )

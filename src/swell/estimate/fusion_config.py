@@ -2,6 +2,13 @@
 model, priors, buffer and gate (``ImuFusionConfig``, with the constructor matched to an IMU's
 datasheet figures), what it did with its inputs (``FusionCounters``, ``FixStatus``) and its bias
 estimate (``ImuBiases``). The filter itself is in :mod:`swell.estimate.imu_fusion`.
+
+**Bias model.** White noise plus a random walk per bias. A Gauss-Markov bias with instability
+``sigma_b`` and correlation time ``tau`` (``db = -b / tau dt + w``) has stationary variance
+``sigma_b^2`` and driving density ``sigma_b sqrt(2 / tau)``; over intervals short against
+``tau`` (the filter sees the bias through fixes every 10-200 ms) it is a random walk of that
+density, and over longer ones the random walk over-states the drift (conservative). That is the
+equivalence :meth:`ImuFusionConfig.from_imu_noise` uses when given an instability.
 """
 
 from __future__ import annotations

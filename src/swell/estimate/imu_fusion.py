@@ -24,13 +24,6 @@ dependency) estimates attitude only, without position, velocity, biases or covar
 filter is small and is checked against a dense Kalman filter written from App. A in the tests
 (the linear case, to 1e-9) and against a numpy form of every compiled kernel.
 
-**Bias model.** White noise plus a random walk per bias. A Gauss-Markov bias with instability
-``sigma_b`` and correlation time ``tau`` (``db = -b / tau dt + w``) has stationary variance
-``sigma_b^2`` and driving density ``sigma_b sqrt(2 / tau)``; over intervals short against
-``tau`` (the filter sees the bias through fixes every 10-200 ms) it is a random walk of that
-density, and over longer ones the random walk over-states the drift (conservative). That is the
-equivalence :meth:`ImuFusionConfig.from_imu_noise` uses when given an instability.
-
 **Time.** The state lives at the IMU sample times. A ring buffer (``buffer_duration``, default
 1 s) keeps every sample and the filter state after it. A fix is applied at its *stamp*: if the
 stamp lies between samples ``k-1`` and ``k`` the filter propagates from the state after ``k-1``
@@ -41,13 +34,8 @@ fix would have given on time (``tests/test_estimate_imu_fusion.py`` checks to 1e
 stamped after the newest sample waits until the IMU sample that follows its stamp arrives (at
 most one IMU period). A fix older than the buffer is rejected and counted.
 
-**Outputs** at the newest sample (or predicted to a later ``t`` with the newest readings held):
-twist ``[v; R (omega - b_g)]``, linear acceleration ``R (f - b_a) + g``, angular acceleration
-``R d(omega_B)/dt`` (for a constant bias, ``d/dt (R (omega_B - b_g)) = R d(omega_B)/dt`` because
-``[w]x w = 0``) from a quadratic least-squares fit to the gyro samples of the last
-``angular_acceleration_window`` seconds, evaluated at the newest sample. Covariances are first
-order in the error state plus the sensor's per-sample white noise (``density^2 * rate``); the
-angular acceleration's uses the fit's own residual when it exceeds the sensor noise.
+**Outputs** at the newest sample, or predicted to a later ``t`` with the newest readings held:
+twist, accelerations and their covariances, as :mod:`swell.estimate._fusion_outputs` derives them.
 
 The calibration figures (NEES of pose and velocity, RMS errors) come from
 ``scripts/estimator_nees.py``; the per-sample cost from ``benchmarks/estimator_step.py``.
@@ -55,10 +43,8 @@ The calibration figures (NEES of pose and velocity, RMS errors) come from
 
 from __future__ import annotations
 
-import bisect
 import dataclasses
 import math
-from dataclasses import dataclass
 
 import numpy as np
 from scipy.stats import chi2
@@ -67,31 +53,18 @@ from swell.errors import InvalidArgumentError, NotReadyError
 from swell.estimate import _fusion_kernels as kernels
 from swell.estimate import _fusion_outputs as output_kernel
 from swell.estimate.fusion_config import FixStatus, FusionCounters, ImuBiases, ImuFusionConfig
+from swell.estimate.fusion_fixes import (
+    FixBuffers,
+    FixRecord,
+    check_fix,
+    check_initial_pose,
+    fixes_to_replay,
+    insert_fix,
+    start_state,
+)
 from swell.estimate.state import BaseEstimate
-from swell.spatial import rotation_to_quaternion
 
 __all__ = ["FixStatus", "FusionCounters", "ImuBiases", "ImuFusion", "ImuFusionConfig"]
-
-_POSITION_ONLY = (True, True, True, False, False, False)
-_FULL_POSE = (True,) * 6
-
-
-@dataclass(eq=False)
-class _Fix:
-    t: float
-    seq: int
-    position: np.ndarray
-    quaternion: np.ndarray | None  # None: position only
-    noise: np.ndarray  # (3, 3) or (6, 6)
-    status: FixStatus = FixStatus.WAITING
-    from_initialize: bool = False  # made by ImuFusion.initialize(), not a sensor fix
-    velocity: np.ndarray | None = None  # initial velocity (initialize() only)
-    x0: np.ndarray | None = None  # the start state, when this record starts the filter
-    P0: np.ndarray | None = None
-
-    @property
-    def key(self) -> tuple[float, int]:
-        return (self.t, self.seq)
 
 
 class ImuFusion:
@@ -135,9 +108,9 @@ class ImuFusion:
         self._valid = np.zeros(cap, dtype=bool)
         self._lo = 0  # live nodes are [lo, hi)
         self._hi = 0
-        self._records: list[_Fix] = []  # live fixes, sorted by (t, seq)
+        self._records: list[FixRecord] = []  # live fixes, sorted by (t, seq)
         self._seq = 0
-        self._init: _Fix | None = None
+        self._init: FixRecord | None = None
         self._attitude_seen = False
         self._max_fix_t = -math.inf
         self._counts = dataclasses.asdict(FusionCounters())
@@ -145,7 +118,7 @@ class ImuFusion:
         self._pred_P = np.empty((kernels.ERROR_SIZE, kernels.ERROR_SIZE))
         self._cached: BaseEstimate | None = None  # the last estimate, until the state changes
         self._cached_newest = False  # ... and whether it is at the newest sample
-        self._grow_fix_buffers(8)  # the fixes a replay applies, packed for kernels.replay
+        self._fixes = FixBuffers(8)  # the fixes a replay applies, packed for kernels.replay
 
     # ------------------------------------------------------------------ public state
     @property
@@ -271,48 +244,14 @@ class ImuFusion:
         ignored; wrong shapes raise InvalidArgumentError.
         """
         self._counts["fixes_received"] += 1
-        p = np.array(position, dtype=np.float64)
-        if p.shape != (3,):
-            raise InvalidArgumentError(
-                f"ImuFusion.add_fix: position must have shape (3,), got {p.shape}", name="position"
-            )
-        q = None
-        if attitude is not None:
-            att = np.asarray(attitude, dtype=np.float64)
-            if att.shape == (4,):
-                q = att.copy()
-            elif att.shape == (3, 3):
-                q = rotation_to_quaternion(att) if np.isfinite(att).all() else np.full(4, np.nan)
-            else:
-                raise InvalidArgumentError(
-                    "ImuFusion.add_fix: attitude must be a (4,) quaternion (x, y, z, w) or a "
-                    f"(3, 3) rotation matrix, got shape {att.shape}",
-                    name="attitude",
-                )
-        m = 3 if q is None else 6
-        if covariance is None:
-            V = self._default_noise[m]
-        else:
-            V = np.array(covariance, dtype=np.float64)
-            if V.shape != (m, m):
-                raise InvalidArgumentError(
-                    f"ImuFusion.add_fix: covariance must be ({m}, {m}) for a fix "
-                    f"{'with' if q is not None else 'without'} attitude, got {V.shape}",
-                    name="covariance",
-                )
-        t = float(t)
-        finite = math.isfinite(t) and np.isfinite(p).all() and np.isfinite(V).all()
-        if q is not None:
-            norm = float(np.linalg.norm(q)) if np.isfinite(q).all() else math.nan
-            finite = finite and abs(norm - 1.0) < 0.1
-            q = q / norm if finite else q
+        t, p, q, V, finite = check_fix(t, position, attitude, covariance, self._default_noise)
         if not finite:
             self._counts["fixes_invalid"] += 1
             return FixStatus.INVALID
         if t < self._max_fix_t:
             self._counts["fixes_out_of_order"] += 1
         self._max_fix_t = max(self._max_fix_t, t)
-        fix = _Fix(t, self._seq, p, q, V)
+        fix = FixRecord(t, self._seq, p, q, V)
         self._seq += 1
         if self._init is None:
             return self._add_fix_before_start(fix)
@@ -337,26 +276,8 @@ class ImuFusion:
             raise InvalidArgumentError(
                 "ImuFusion.initialize: the filter has already started", name="t"
             )
-        cov = np.array(pose_covariance, dtype=np.float64)
-        rot = np.asarray(rotation, dtype=np.float64)
-        q = rotation_to_quaternion(rot) if rot.shape == (3, 3) else rot / np.linalg.norm(rot)
-        p = np.array(position, dtype=np.float64)
-        v = np.zeros(3) if velocity is None else np.array(velocity, dtype=np.float64)
-        if cov.shape != (6, 6) or q.shape != (4,) or p.shape != (3,) or v.shape != (3,):
-            raise InvalidArgumentError(
-                "ImuFusion.initialize: need position (3,), rotation (4,) or (3, 3), "
-                f"pose_covariance (6, 6), velocity (3,); got {p.shape}, {rot.shape}, "
-                f"{cov.shape}, {v.shape}",
-                name="pose_covariance",
-            )
-        values = (float(t), *p, *q, *v, *cov.ravel())
-        if not all(math.isfinite(val) for val in values):
-            raise InvalidArgumentError(
-                "ImuFusion.initialize: t, position, rotation, velocity and pose_covariance "
-                "must be finite",
-                name="t",
-            )
-        fix = _Fix(float(t), self._seq, p, q, cov, from_initialize=True, velocity=v)
+        t, p, q, cov, v = check_initial_pose(t, position, rotation, pose_covariance, velocity)
+        fix = FixRecord(t, self._seq, p, q, cov, from_initialize=True, velocity=v)
         self._seq += 1
         status = self._add_fix_before_start(fix)
         if status is FixStatus.TOO_OLD:
@@ -419,28 +340,16 @@ class ImuFusion:
     def _build_estimate(
         self, t: float, x: np.ndarray, P: np.ndarray, w: np.ndarray, f: np.ndarray, k: int
     ) -> BaseEstimate:
-        """The outputs of :func:`~swell.estimate._fusion_outputs.outputs` as a BaseEstimate
-        whose arrays are read-only views of one buffer."""
+        """The outputs of :func:`~swell.estimate._fusion_outputs.outputs` as a BaseEstimate."""
         c = self.config
         out = np.empty(output_kernel.OUT_SIZE)
         output_kernel.outputs(
             x, P, w, f, self._t, self._w, self._lo, k, c.angular_acceleration_window,
             c.gyro_noise_density, c.accel_noise_density, self._gravity, out,
         )  # fmt: skip
-        out.flags.writeable = False
-        return BaseEstimate(
-            t,
-            out[0:3],
-            out[3:12].reshape(3, 3),
-            out[12:18],
-            out[18:24],
-            out[24:60].reshape(6, 6),
-            out[60:96].reshape(6, 6),
-            out[96:132].reshape(6, 6),
-            _FULL_POSE if self._attitude_seen else _POSITION_ONLY,
-        )
+        return output_kernel.as_estimate(t, out, full_pose=self._attitude_seen)
 
-    def _add_fix_before_start(self, fix: _Fix) -> FixStatus:
+    def _add_fix_before_start(self, fix: FixRecord) -> FixStatus:
         if fix.quaternion is None:
             self._counts["fixes_before_ready"] += 1
             return FixStatus.BEFORE_READY
@@ -449,7 +358,7 @@ class ImuFusion:
             self._counts["fixes_too_old"] += 1
             return FixStatus.TOO_OLD
         if hi == lo or fix.t > self._t[hi - 1]:
-            self._insert(fix)
+            insert_fix(self._records, fix)
             return FixStatus.WAITING
         self._start_from(fix)
         return FixStatus.INITIALIZED
@@ -464,7 +373,7 @@ class ImuFusion:
                 self._start_from(rec)
                 return
 
-    def _start_from(self, fix: _Fix) -> None:
+    def _start_from(self, fix: FixRecord) -> None:
         """Start at ``fix``: earlier waiting fixes are dropped, later ones are kept."""
         lo, hi = self._lo, self._hi
         if fix.t < self._t[lo]:  # the buffer moved past it while it waited
@@ -476,37 +385,22 @@ class ImuFusion:
             self._records.remove(r)
             self._counts["fixes_before_ready" if r.quaternion is None else "fixes_too_old"] += 1
         if fix not in self._records:
-            self._insert(fix)
+            insert_fix(self._records, fix)
         fix.status = FixStatus.INITIALIZED
         if not fix.from_initialize:
             self._counts["fixes_applied"] += 1  # the first fix is used: it sets the state
             self._attitude_seen = True
         self._init = fix
-        c = self.config
-        x0 = np.zeros(kernels.NOMINAL_SIZE)
-        x0[0:3] = fix.position
-        if fix.velocity is not None:
-            x0[3:6] = fix.velocity
-        x0[6:10] = fix.quaternion
-        P0 = np.zeros((kernels.ERROR_SIZE, kernels.ERROR_SIZE))
-        V = fix.noise
-        P0[0:3, 0:3] = V[0:3, 0:3]
-        P0[0:3, 6:9] = V[0:3, 3:6]
-        P0[6:9, 0:3] = V[3:6, 0:3]
-        P0[6:9, 6:9] = V[3:6, 3:6]
-        P0[3:6, 3:6] = np.eye(3) * c.initial_velocity_std**2
-        P0[9:12, 9:12] = np.eye(3) * c.initial_accel_bias_std**2
-        P0[12:15, 12:15] = np.eye(3) * c.initial_gyro_bias_std**2
-        fix.x0, fix.P0 = x0, P0
+        fix.x0, fix.P0 = start_state(fix, self.config)
         k = lo + int(np.searchsorted(self._t[lo:hi], fix.t))  # t[k-1] < fix.t <= t[k]
         self._replay(k)
 
-    def _add_fix_running(self, fix: _Fix) -> FixStatus:
+    def _add_fix_running(self, fix: FixRecord) -> FixStatus:
         lo, hi = self._lo, self._hi
         if fix.t <= self._t[lo] or fix.key < self._init.key:
             self._counts["fixes_too_old"] += 1
             return FixStatus.TOO_OLD
-        self._insert(fix)
+        insert_fix(self._records, fix)
         if fix.t > self._t[hi - 1]:
             if not (fix.t - self._t[hi - 1] > self.config.imu_gap and self._valid[hi - 1]):
                 return FixStatus.WAITING
@@ -521,10 +415,7 @@ class ImuFusion:
         self._replay(k)
         return fix.status
 
-    def _insert(self, fix: _Fix) -> None:
-        bisect.insort(self._records, fix, key=lambda r: r.key)
-
-    def _set_status(self, fix: _Fix, status: FixStatus) -> None:
+    def _set_status(self, fix: FixRecord, status: FixStatus) -> None:
         counter = _STATUS_COUNTER
         if fix.status in counter:
             self._counts[counter[fix.status]] -= 1
@@ -543,34 +434,10 @@ class ImuFusion:
         init = self._init
         lo, hi = self._lo, self._hi
         t = self._t
-        if k > lo and self._valid[k - 1]:
-            first = bisect.bisect_right(records, t[k - 1], key=_stamp)
-        elif init is not None:
-            first = bisect.bisect_right(records, init.key, key=_key)
-        else:
-            first = len(records)
-        t_last = t[hi - 1]
-        last = bisect.bisect_right(records, t_last, key=_stamp)
-        used = records[first:last]
-        n = len(used)
-        if n > self._fix_t.shape[0]:
-            self._grow_fix_buffers(n)
-        fix_t, fix_p, fix_q, fix_V = self._fix_t, self._fix_p, self._fix_q, self._fix_V
-        fix_att, fix_gate, nis = self._fix_att, self._fix_gate, self._fix_nis
-        for i, fix in enumerate(used):
-            fix_t[i] = fix.t
-            fix_p[i] = fix.position
-            att = fix.quaternion is not None
-            fix_att[i] = att
-            if att:
-                fix_q[i] = fix.quaternion
-                fix_V[i] = fix.noise
-                fix_gate[i] = self._gate[6]
-            else:
-                fix_q[i] = _NO_QUAT
-                fix_V[i, :3, :3] = fix.noise
-                fix_gate[i] = self._gate[3]
-            nis[i] = math.nan
+        after = t[k - 1] if k > lo and self._valid[k - 1] else None
+        used = fixes_to_replay(records, after, init, t[hi - 1])
+        fixes = self._fixes
+        n = fixes.pack(used, self._gate)
         if init is None:
             init_t, init_x, init_P = math.inf, self._pred_x, self._pred_P  # never used
         else:
@@ -578,24 +445,16 @@ class ImuFusion:
         kernels.replay(
             k, lo, hi, t, self._w, self._f, self._x, self._P, self._valid,
             init_t, init_x, init_P,
-            fix_t, fix_p, fix_q, fix_V, fix_att, fix_gate, n, self._noise, self._gravity, nis,
+            fixes.t, fixes.p, fixes.q, fixes.V, fixes.att, fixes.gate, n, self._noise,
+            self._gravity, fixes.nis,
         )  # fmt: skip
+        nis, fix_gate = fixes.nis, fixes.gate
         for i, fix in enumerate(used):
             v = nis[i]
             if v == v:  # reached (always, for a fix stamped within the replayed span)
                 accepted = 0.0 <= v <= fix_gate[i]
                 self._set_status(fix, FixStatus.APPLIED if accepted else FixStatus.OUTLIER)
         self._counts["replayed_samples"] += max(0, hi - k - 1)
-
-    def _grow_fix_buffers(self, n: int) -> None:
-        cap = max(16, 2 * n)
-        self._fix_t = np.empty(cap)
-        self._fix_p = np.empty((cap, 3))
-        self._fix_q = np.empty((cap, 4))
-        self._fix_V = np.zeros((cap, 6, 6))
-        self._fix_att = np.zeros(cap, dtype=bool)
-        self._fix_gate = np.empty(cap)
-        self._fix_nis = np.empty(cap)
 
     def _evict(self) -> None:
         """Drop nodes (and the fixes among them) older than the buffer needs: keep the newest
@@ -629,14 +488,4 @@ class ImuFusion:
         self._lo, self._hi = 0, live
 
 
-_NO_QUAT = np.array([0.0, 0.0, 0.0, 1.0])
-_NO_QUAT.setflags(write=False)
 _STATUS_COUNTER = {FixStatus.APPLIED: "fixes_applied", FixStatus.OUTLIER: "fixes_outliers"}
-
-
-def _stamp(fix: _Fix) -> float:
-    return fix.t
-
-
-def _key(fix: _Fix) -> tuple[float, int]:
-    return fix.key
