@@ -19,12 +19,14 @@ GP hyperparameters are refit every ``gp_refit_every`` origins (default 1000) on 
 ``gp_fit_window`` samples (default 300; the thesis used 600) with ``gp_restarts`` random restarts
 (default 1), not every tick: a quasi-periodic marginal-likelihood fit costs seconds. Between
 refits the GP forecast is a fixed linear map of the window (see :mod:`swell.forecast.gp`).
+
+The leads are resolved by :mod:`swell.forecast.leads` and the result is an
+:class:`~swell.forecast.evaluation_result.EvaluationResult` (both re-exported here).
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -33,6 +35,8 @@ from swell.errors import InvalidArgumentError
 from swell.forecast import metrics
 from swell.forecast.base import check_dt, check_positive_int
 from swell.forecast.calibration import LeadCalibrator
+from swell.forecast.evaluation_result import EvaluationResult
+from swell.forecast.leads import THESIS_LEADS, default_leads, resolve_leads
 from swell.forecast.specs import DEFAULT_WINDOWS, make_forecaster, parse_spec
 
 if TYPE_CHECKING:
@@ -40,115 +44,13 @@ if TYPE_CHECKING:
 
 __all__ = [
     "EvaluationResult",
+    "THESIS_LEADS",
     "rolling_origin",
     "evaluate_trajectory",
     "warmup_samples",
     "resolve_leads",
     "default_leads",
 ]
-
-THESIS_LEADS = (0.02, 0.2) + tuple(round(0.2 * k, 2) for k in range(3, 26))
-#: a lead within this fraction of a sample of a whole number of samples counts as whole
-_WHOLE = 1e-6
-_LISTED = 6  # leads listed in one note before "... and N more"
-
-
-def _listing(pairs: list[str]) -> str:
-    shown = ", ".join(pairs[:_LISTED])
-    return shown if len(pairs) <= _LISTED else f"{shown} ... and {len(pairs) - _LISTED} more"
-
-
-def resolve_leads(leads: Sequence[float], dt: float) -> tuple[np.ndarray, np.ndarray, list[str]]:
-    """The whole numbers of samples the forecast ``leads`` (seconds) are evaluated at, for
-    samples ``dt`` seconds apart: ``(steps, leads computed, notes)``, the leads computed being
-    ``steps * dt`` (a lead already a whole number of samples keeps the value given).
-
-    A forecaster steps in whole samples, so a lead that is not a whole number of them is
-    rounded to the nearest (within half a sample of what was asked), reported under the lead
-    actually computed, and said so in a note; refusing it instead would refuse most leads on
-    any log whose rate does not divide them (the default leads at the tank log's ~10.8 Hz).
-    ``InvalidArgumentError`` (name ``leads``) for a lead that is not a positive, finite number,
-    one shorter than half a sample (it would round to no forecast at all: labelling the
-    one-sample forecast with it would misstate the lead many-fold), and two leads that round
-    to the same sample.
-    """
-    check_dt(dt)
-    leads = np.asarray(leads, dtype=float)
-    if leads.ndim != 1 or leads.size == 0 or not np.all(np.isfinite(leads) & (leads > 0)):
-        raise InvalidArgumentError(
-            f"leads must be a non-empty list of positive, finite seconds, got {leads.tolist()}",
-            name="leads",
-        )
-    exact = leads / dt
-    steps = np.rint(exact).astype(int)
-    rate = f"{1.0 / dt:.6g} Hz (one sample = {dt:.6g} s)"
-    short = leads[steps < 1]
-    if short.size:
-        raise InvalidArgumentError(
-            f"lead(s) {_listing([f'{v:g} s' for v in short])} are shorter than half a sample at "
-            f"{rate}: the shortest lead is one sample",
-            name="leads",
-        )
-    values, first, counts = np.unique(steps, return_index=True, return_counts=True)
-    if np.any(counts > 1):
-        k = values[counts > 1][0]
-        same = [f"{v:g} s" for v in leads[steps == k]]
-        raise InvalidArgumentError(
-            f"leads {', '.join(same)} are all {k} samples at {rate}: give each lead once",
-            name="leads",
-        )
-    rounded = np.abs(exact - steps) > _WHOLE * np.maximum(1.0, exact)
-    computed = np.where(rounded, steps * dt, leads)  # a whole lead keeps the value asked for
-    notes = []
-    if rounded.any():
-        pairs = [
-            f"{a:g} -> {c:.6g} s" for a, c in zip(leads[rounded], computed[rounded], strict=True)
-        ]
-        notes.append(
-            f"lead(s) not a whole number of samples at {rate}, evaluated and labelled at the "
-            f"nearest whole number: {_listing(pairs)}"
-        )
-    return steps, computed, notes
-
-
-def default_leads(dt: float) -> tuple[list[float], list[str]]:
-    """The thesis's leads (``THESIS_LEADS``: 0.02, 0.2, 0.6 ... 5 s) that samples ``dt``
-    seconds apart can resolve: those shorter than half a sample are left out, and of those that
-    round to the same sample only the one nearest it is kept, each said in a note.
-    ``resolve_leads`` then rounds the rest (with its own note)."""
-    check_dt(dt)
-    groups: dict[int, list[float]] = {}
-    dropped: list[str] = []
-    for lead in THESIS_LEADS:
-        k = int(np.rint(lead / dt))
-        if k < 1:
-            dropped.append(f"{lead:g} s")
-        else:
-            groups.setdefault(k, []).append(lead)
-    kept, merged = [], []
-    for k, leads in groups.items():
-        best = min(leads, key=lambda lead: abs(lead - k * dt))  # the first of equals
-        kept.append(best)
-        merged += [f"{lead:g} s (as {best:g} s)" for lead in leads if lead != best]
-    rate = f"{1.0 / dt:.6g} Hz"
-    notes = []
-    if dropped:
-        notes.append(
-            f"default lead(s) {_listing(dropped)} are shorter than half a sample at {rate}: "
-            "left out"
-        )
-    if merged:
-        notes.append(
-            f"default lead(s) {_listing(merged)} round to the same number of samples as another "
-            f"at {rate}: left out"
-        )
-    if not kept:
-        raise InvalidArgumentError(
-            f"samples {dt:g} s apart are too sparse for any of the default leads (up to "
-            f"{THESIS_LEADS[-1]:g} s): give --leads",
-            name="leads",
-        )
-    return kept, notes
 
 
 def warmup_samples(spec: str, window: int | None = None, gp_fit_window: int = 300) -> int:
@@ -160,103 +62,6 @@ def warmup_samples(spec: str, window: int | None = None, gp_fit_window: int = 30
     if ms.family == "last":
         return 2
     return w
-
-
-@dataclass
-class EvaluationResult:
-    """Metrics of a rolling-origin evaluation; arrays are ``(models, dofs, leads)``."""
-
-    models: list[str]
-    labels: list[str]
-    dofs: list[str]
-    leads: np.ndarray  # seconds: the leads computed, lead_steps * dt (see resolve_leads)
-    lead_steps: np.ndarray
-    dt: float
-    theil: np.ndarray
-    rmse: np.ndarray
-    se_raw: np.ndarray
-    se_cal: np.ndarray
-    cov_raw: np.ndarray
-    cov_cal: np.ndarray
-    n_origins: int
-    first_origin: int  # sample index of the first scored origin
-    fans: dict = field(default_factory=dict)  # (model, dof) -> dict of fan-chart data
-    signals: dict = field(default_factory=dict)  # dof -> series
-    meta: dict = field(default_factory=dict)
-
-    def lead_index(self, seconds: float) -> int:
-        """Index of the lead nearest ``seconds``."""
-        return int(np.argmin(np.abs(self.leads - seconds)))
-
-    @property
-    def independent_outcomes(self) -> np.ndarray:
-        """Roughly independent held-out outcomes per lead: ``n_origins * stride / lead_steps``.
-
-        Errors of forecasts whose horizons overlap are correlated, so a lead-h coverage figure
-        rests on about one outcome per lead length; with few of them (long leads on short
-        records) a well-calibrated forecaster's measured coverage scatters by several percent.
-        """
-        stride = int(self.meta.get("stride", 1))
-        return self.n_origins * stride / np.maximum(self.lead_steps, stride)
-
-    def calibration_check(
-        self,
-        se_band: tuple[float, float] = (0.7, 1.5),
-        coverage_band: tuple[float, float] = (0.90, 0.98),
-    ) -> dict:
-        """Cells (model, DOF, lead) whose figures land in the target bands, raw and calibrated.
-
-        Returns counts and fractions for sigma_SE in ``se_band``, 95% coverage in
-        ``coverage_band``, and both, with the failing calibrated cells listed
-        (``model``, ``dof``, ``lead_s``, ``se``, ``coverage``).
-        """
-
-        def inside(x: np.ndarray, band: tuple[float, float]) -> np.ndarray:
-            return (x >= band[0]) & (x <= band[1])
-
-        out: dict = {"se_band": list(se_band), "coverage_band": list(coverage_band)}
-        n = int(self.se_cal.size)
-        for tag, se, cov in (
-            ("raw", self.se_raw, self.cov_raw),
-            ("cal", self.se_cal, self.cov_cal),
-        ):
-            a, b = inside(se, se_band), inside(cov, coverage_band)
-            out[tag] = {
-                "cells": n,
-                "se_in_band": int(a.sum()),
-                "coverage_in_band": int(b.sum()),
-                "both_in_band": int((a & b).sum()),
-                "fraction_both": float((a & b).mean()),
-            }
-        bad = ~(inside(self.se_cal, se_band) & inside(self.cov_cal, coverage_band))
-        out["failing_cal"] = [
-            {
-                "model": self.models[i],
-                "dof": self.dofs[j],
-                "lead_s": float(self.leads[k]),
-                "se": float(self.se_cal[i, j, k]),
-                "coverage": float(self.cov_cal[i, j, k]),
-            }
-            for i, j, k in zip(*np.nonzero(bad), strict=True)
-        ]
-        return out
-
-    def summary(self, leads: Sequence[float] = (0.2, 1.0, 2.0)) -> str:
-        """A plain-text digest: U, sigma_SE and coverage (raw -> calibrated) at the evaluated
-        leads nearest ``leads``, each labelled with the lead it shows."""
-        idx = list(dict.fromkeys(self.lead_index(s) for s in leads))
-        lines = []
-        for i, lab in enumerate(self.labels):
-            for j, d in enumerate(self.dofs):
-                parts = []
-                for k in idx:
-                    parts.append(
-                        f"{self.leads[k]:.6g}s U={self.theil[i, j, k]:.2f} "
-                        f"SE={self.se_raw[i, j, k]:.2f}->{self.se_cal[i, j, k]:.2f} "
-                        f"cov={100 * self.cov_raw[i, j, k]:.0f}->{100 * self.cov_cal[i, j, k]:.0f}%"
-                    )
-                lines.append(f"{lab:18s} {d:6s} " + " | ".join(parts))
-        return "\n".join(lines)
 
 
 def _check_series(name: str, y: np.ndarray) -> np.ndarray:
