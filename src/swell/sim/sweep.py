@@ -35,6 +35,11 @@ dropped, the first kept method becomes the baseline (a note says so). A paramete
 resolved against the scenario file (``methods[2]`` is its third method) and must address a kept
 method and a key the kept methods read.
 
+This module runs the variants (``run_sweep``, ``run_variant``) and holds their results
+(``VariantResult``, ``SweepResult``); the variants are built in ``swell.sim.sweep_variants``, the
+``--methods`` selection in ``swell.sim.sweep_methods`` and the keys in ``swell.sim.sweep_params``
+(their public names re-exported here).
+
 ``run_sweep`` returns a ``SweepResult``; its files (``sweep.csv``, ``sweep.md``, ``sweep.json``
 and ``sweep_METRIC.png``) are written by ``swell.report.sweep.write_sweep``.
 """
@@ -42,9 +47,7 @@ and ``sweep_METRIC.png``) are written by ``swell.report.sweep.write_sweep``.
 from __future__ import annotations
 
 import copy
-import itertools
 import os
-import re
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -53,10 +56,13 @@ from typing import Any
 
 from swell.errors import RunInterrupted, SweepError
 from swell.sim.result import TIMING_METRICS
-from swell.sim.scenario import load_scenario_data, parse_scenario, unused_keys
+from swell.sim.scenario import parse_scenario
+from swell.sim.sweep_methods import MethodSelection, select_methods
 from swell.sim.sweep_params import SweepParameter, check_key, parse_key, parse_set, set_key
+from swell.sim.sweep_variants import MODES, SweepVariant, build_variants, scenario_data
 
 __all__ = [
+    "MODES",
     "MethodSelection",
     "SweepParameter",
     "SweepResult",
@@ -69,214 +75,14 @@ __all__ = [
     "parse_set",
     "run_sweep",
     "run_variant",
+    "scenario_data",
     "select_methods",
     "set_key",
+    "variant_outcome",
 ]
 
-MODES = ("grid", "zip")
 FAILED, INTERRUPTED, NOT_RUN = "failed", "interrupted", "not run"  # VariantResult.status
 SYNC = "sync"  # scheduler value: run in this process, without Dask
-
-
-# ---------------------------------------------------------------------------- variants
-@dataclass
-class SweepVariant:
-    """One point of the sweep: its parameter values, its edited TOML data, or why the loader
-    rejected it."""
-
-    index: int
-    params: dict[str, Any]
-    data: dict | None
-    error: str = ""
-
-    def describe(self) -> str:
-        return ", ".join(f"{k}={v!r}" for k, v in self.params.items())
-
-
-def scenario_data(scenario: str | Path | dict) -> tuple[dict, str]:
-    """The TOML data and source of a shipped scenario name, a .toml path or a data dict."""
-    if isinstance(scenario, dict):
-        return copy.deepcopy(scenario), str(scenario.get("name", "scenario data"))
-    return load_scenario_data(scenario)
-
-
-# ---------------------------------------------------------------------------- --methods
-@dataclass
-class MethodSelection:
-    """The scenario data cut down to some of its methods (``select_methods``)."""
-
-    data: dict  # the edited TOML data
-    methods: list[str]  # the kept methods, in the order given
-    baseline: str  # the baseline of the kept methods
-    notes: list[str]  # what changed besides the methods (baseline, dropped tables or keys)
-    dropped: list[str]  # dotted paths of the tables and keys removed
-
-
-def _method_names(data: dict) -> list[str]:
-    methods = data.get("methods", [])
-    return [m.get("name") if isinstance(m, dict) else None for m in methods]
-
-
-def select_methods(data: dict, methods: Sequence[str], source: str = "") -> MethodSelection:
-    """``data`` (a valid scenario's TOML data, not edited) with only ``methods`` kept.
-
-    ``SweepError`` for an empty list, a repeated name or a name the scenario does not have (the
-    message lists its methods). The kept ``[[methods]]`` tables come in the order given; the
-    scenario's baseline stays if kept, else the first kept method is the baseline; ``[tuning]``
-    stays only if a kept method is tuned; ``sweep.methods`` (a latency study) keeps the kept
-    ones (the ``[sweep]`` table goes if none is left); any other key the kept methods do not
-    read (``unused_reason``: ``[forecast]`` without a forecasting method, a kinematic-level key
-    without kinematic methods...) is removed, so the loader accepts the result.
-    """
-
-    names = [str(m).strip() for m in methods]
-    if not names or not all(names):
-        raise SweepError("--methods needs at least one method name (NAME,NAME,...)")
-    repeated = sorted({n for n in names if names.count(n) > 1})
-    if repeated:
-        raise SweepError(f"--methods: {repeated} given more than once")
-    scenario = parse_scenario(copy.deepcopy(data), source)
-    available = [m.name for m in scenario.methods]
-    unknown = [n for n in names if n not in available]
-    if unknown:
-        raise SweepError(
-            f"--methods: {unknown} not in the scenario {scenario.name!r}; its methods: {available}"
-        )
-    edited = copy.deepcopy(data)
-    by_name = dict(zip(_method_names(edited), edited["methods"], strict=True))
-    edited["methods"] = [by_name[n] for n in names]
-    notes: list[str] = []
-    dropped: list[str] = []
-    baseline = scenario.baseline
-    if baseline not in names:
-        notes.append(
-            f"the scenario's baseline {baseline!r} is not among --methods: {names[0]!r} is the "
-            "baseline instead"
-        )
-        baseline = names[0]
-    edited["baseline"] = baseline  # explicit: the first method may have changed
-    specs = [m for m in scenario.methods if m.name in names]
-    if "tuning" in edited and not any(m.tuned for m in specs):
-        del edited["tuning"]
-        dropped.append("tuning")
-        notes.append("no kept method is tuned: [tuning] dropped")
-    _keep_listed(edited, "sweep", names, "the [sweep] latency study", notes, dropped)
-    _keep_listed(edited, "mismatch", names, "the [mismatch] runs", notes, dropped)
-    emptied = set()
-    for path, node, key, why in unused_keys(edited, specs, scenario.forecast_model):
-        del node[key]
-        where = f"{path}.{key}" if path else key
-        dropped.append(where)
-        notes.append(f"'{where}' dropped: {why}")
-        emptied.add(path)
-    for path in sorted(emptied, key=len, reverse=True):  # an emptied table goes too
-        head, _, sub = path.partition(".")
-        container, name = (edited.get(head), sub) if sub else (edited, head)
-        if path and isinstance(container, dict) and container.get(name) == {}:
-            del container[name]
-    parse_scenario(copy.deepcopy(edited), source)  # the loader accepts the result
-    return MethodSelection(edited, names, baseline, notes, dropped)
-
-
-def _keep_listed(
-    edited: dict, table: str, names: list[str], what: str, notes: list[str], dropped: list[str]
-) -> None:
-    """Keep only the kept methods in ``[table] methods``; drop the table if none is left."""
-    node = edited.get(table)
-    if not (isinstance(node, dict) and isinstance(node.get("methods"), list)):
-        return
-    kept = [m for m in node["methods"] if m in names]
-    if kept:
-        node["methods"] = kept
-        return
-    del edited[table]
-    dropped.append(table)
-    notes.append(f"no method of {what} is kept: [{table}] dropped")
-
-
-_BY_INDEX = re.compile(r"^\s*methods\[\s*(\d+)\s*\]")
-
-
-def _selected_key(data: dict, selection: MethodSelection, key: str, source: str) -> str:
-    """``key`` of the full scenario ``data`` as a key of ``selection.data``: a method index
-    becomes the method's name; ``SweepError`` if it addresses a method or key ``--methods``
-    dropped (its value would be ignored)."""
-    check_key(data, key, source)  # exists in the scenario itself
-    path = parse_key(key)
-    if path[0] == "methods" and len(path) > 1:
-        index = path[1]
-        name = _method_names(data)[index] if isinstance(index, int) else index[1:]
-        if name not in selection.methods:
-            raise SweepError(
-                f"parameter key {key!r} sets method {name!r}, which --methods leaves out "
-                f"(kept: {selection.methods})",
-                key,
-            )
-        key = _BY_INDEX.sub(f"methods[{name}]", key)
-    for gone in selection.dropped:
-        if key == gone or key.startswith(gone + "."):
-            raise SweepError(
-                f"parameter key {key!r}: --methods {','.join(selection.methods)} drops "
-                f"{gone!r} (the kept methods do not read it)",
-                key,
-            )
-    check_key(selection.data, key, source)
-    return key
-
-
-def build_variants(
-    data: dict,
-    parameters: Sequence[SweepParameter],
-    mode: str = "grid",
-    source: str = "",
-    methods: Sequence[str] | None = None,
-) -> list[SweepVariant]:
-    """The variants of a sweep, each parsed by the scenario loader.
-
-    ``SweepError`` (before anything runs) for no parameters, a repeated key, an unknown key
-    path, an unknown mode or zip lists of different lengths; ``ScenarioError`` if the scenario
-    itself is invalid. A value the loader rejects makes that variant's ``error``. ``methods``:
-    run only these (``select_methods``; each variant's data holds only them, and a key is
-    resolved against the full scenario, ``methods[2]`` being its third method).
-    """
-    if mode not in MODES:
-        raise SweepError(f"unknown sweep mode {mode!r}; modes: {MODES}")
-    if not parameters:
-        raise SweepError("a sweep needs at least one parameter (--set KEY=V1,V2,...)")
-    keys = [p.key for p in parameters]
-    repeated = sorted({k for k in keys if keys.count(k) > 1})
-    if repeated:
-        raise SweepError(f"parameter(s) {repeated} given more than once")
-    parse_scenario(copy.deepcopy(data), source)  # the scenario itself must be valid
-    if methods is not None:
-        selection = select_methods(data, methods, source)
-        set_keys = [_selected_key(data, selection, p.key, source) for p in parameters]
-        data = selection.data
-    else:
-        for p in parameters:
-            check_key(data, p.key, source)
-        set_keys = keys
-    if mode == "zip":
-        lengths = {p.key: len(p.values) for p in parameters}
-        if len(set(lengths.values())) > 1:
-            raise SweepError(f"--zip needs value lists of one length, got {lengths}")
-        combos = list(zip(*(p.values for p in parameters), strict=True))
-    else:
-        combos = list(itertools.product(*(p.values for p in parameters)))
-    variants = []
-    for i, combo in enumerate(combos):
-        params = dict(zip(keys, combo, strict=True))
-        edited = copy.deepcopy(data)
-        for key, value in zip(set_keys, combo, strict=True):
-            set_key(edited, key, value)
-        variant = SweepVariant(i, params, edited)
-        try:
-            parse_scenario(copy.deepcopy(edited), source)
-        except Exception as exc:  # noqa: BLE001 - reported with the variant, not raised
-            variant.error = f"{type(exc).__name__}: {exc}"
-            variant.data = None
-        variants.append(variant)
-    return variants
 
 
 # ---------------------------------------------------------------------------- running
