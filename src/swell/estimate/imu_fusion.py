@@ -276,8 +276,8 @@ class ImuFusion:
             raise InvalidArgumentError(
                 "ImuFusion.initialize: the filter has already started", name="t"
             )
-        t, p, q, cov, v = check_initial_pose(t, position, rotation, pose_covariance, velocity)
-        fix = FixRecord(t, self._seq, p, q, cov, from_initialize=True, velocity=v)
+        t0, p, q, cov, v = check_initial_pose(t, position, rotation, pose_covariance, velocity)
+        fix = FixRecord(t0, self._seq, p, q, cov, from_initialize=True, velocity=v)
         self._seq += 1
         status = self._add_fix_before_start(fix)
         if status is FixStatus.TOO_OLD:
