@@ -3,7 +3,7 @@
 These machines change speed 2-4x from one minute to the next, so an absolute time says little
 and two times taken a minute apart compare badly. Every benchmark therefore times what it
 compares *round-robin over the same ticks*: on tick i each callable runs once on tick i's inputs,
-in an order rotated every tick, so a burst or a stall of the machine falls on all of them alike
+in an order drawn anew every tick, so a burst or a stall of the machine falls on all of them alike
 and the ratio of their medians keeps its meaning. The table and the JSON give the ratios first
 and the absolute figures beside them.
 
@@ -152,17 +152,21 @@ def interleave(
 ) -> Group:
     """Time each callable once per tick, round-robin, over ``warmup + ticks`` ticks.
 
-    On tick i the callables run in their given order rotated by i (so none always follows the
-    same neighbour) and each is called as ``fn(i)``. The first ``warmup`` ticks run but are not
-    recorded (first calls load caches and compiled kernels). ``every[name] = k`` runs ``name``
-    only on the ticks i with i % k == 0 (a peer far slower than the rest, still on the same
-    ticks as the others). Returns the ``Group`` of recorded times.
+    On tick i the callables run in an order drawn at random for that tick (seeded, so a rerun
+    draws the same orders), so that no callable always follows the same neighbour: a rotation
+    of a fixed order would put each one after the same other on almost every tick (the floor
+    after a plant floor making the same Pinocchio calls finds warm caches, one controller after
+    its own variant likewise). Each is called as ``fn(i)``. The first ``warmup`` ticks run but
+    are not recorded (first calls load caches and compiled kernels). ``every[name] = k`` runs
+    ``name`` only on the ticks i with i % k == 0 (a peer far slower than the rest, still on the
+    same ticks as the others). Returns the ``Group`` of recorded times.
     """
     names = list(calls)
     fns = [calls[n] for n in names]
     strides = [max(1, int((every or {}).get(n, 1))) for n in names]
     samples: list[list[float]] = [[] for _ in names]
     count = len(names)
+    orders = np.argsort(np.random.default_rng(0).random((warmup + ticks, count)), axis=1)
     clock = time.perf_counter
     gc.collect()
     gc_was_enabled = gc.isenabled()
@@ -171,8 +175,7 @@ def interleave(
         with threadpool_limits(limits=1):
             for i in range(warmup + ticks):
                 record = i >= warmup
-                for j in range(count):
-                    slot = (i + j) % count
+                for slot in orders[i].tolist():
                     if i % strides[slot]:
                         continue
                     fn = fns[slot]
