@@ -63,6 +63,7 @@ _ARRAY = np.ndarray
 _frame_jacobian = pin.computeFrameJacobian
 _DAQP_SOLVE = daqp.solve
 _tick_plain, _tick_native = _peec_tick.peec_tick, _peec_tick.peec_tick_native
+_tick_native_bare = _peec_tick.peec_tick_native_bare
 _TICK_DONE, _TICK_QP = _peec_tick.TICK_DONE, _peec_tick.TICK_QP
 _TICK_QP_DONE, _TICK_QP_FAILED = _peec_tick.TICK_QP_DONE, _peec_tick.TICK_QP_FAILED
 _TICK_QP_NONFINITE = _peec_tick.TICK_QP_NONFINITE
@@ -122,7 +123,8 @@ class PeecFastPath:
         if self.native and not _daqp_native.AVAILABLE:
             raise RuntimeError(f"DAQP cannot be called natively: {_daqp_native.REASON}")
         at = _peec_tick.offsets.py_func(n, L)
-        self.state = state = np.zeros(at[-1])
+        # the kernel's constants and workspaces, then DAQP's block (int64 words) at its end
+        self.state = state = np.zeros(at[-1] + _daqp_native.block_words(2 * n))
         state[0], state[1] = n, L
         view = lambda i, *shape: state[at[i] : at[i + 1]].reshape(shape or (-1,))  # noqa: E731
         self.q_bounds = view(0, 2, n)
@@ -133,7 +135,7 @@ class PeecFastPath:
         self.qp_H, self.qp_f, self.qp_A = view(9, 6, 6), view(10), view(11, 2 * n, 6)
         self.qp_b, self.qp_lower, self.qp_x, self.qp_lam = view(12), view(13), view(14), view(15)
         self.qp_lower[:] = NO_BOUND
-        self.block = np.zeros(_daqp_native.block_words(2 * n), dtype=np.int64)
+        self.block = state[at[-1] :].view(np.int64)
         self.qp_sense = self.block[_daqp_native.SENSE :].view(np.intc)[: 2 * n]
         if self.native:
             _daqp_native.bind(
@@ -146,6 +148,7 @@ class PeecFastPath:
         # joint positions (Robot.joint_positions)
         self.enabled = robot.nq == robot.nv
         self._kernel = _tick_native if self.native else _tick_plain
+        self._bare = _tick_native_bare if self.native else None  # no twist nor accelerations
         self._target = self.work[_ROW_TARGET, :6]  # views the command is copied from
         self._dq, self._scale = self.work[_ROW_DQ, :n], self.work[_ROW_SCALE, :1]
         self._data = self._gains = self._ee = self._model = self._frame = None
@@ -202,26 +205,34 @@ class PeecFastPath:
         acc = getattr(base, "acceleration_world", None)
         ref_acc = getattr(reference, "acceleration_world", None)
         try:
+            jac = _frame_jacobian(self._model, data, q, self._frame, _LWA)
             # DAQP's C entry stands for ``daqp.solve``; a ``daqp.solve`` replaced at run time (a
             # wrapper, a test double) is called instead, through the kernel without the QP
-            kernel = self._kernel if daqp.solve is _DAQP_SOLVE else _tick_plain
-            code = kernel(
-                q,
-                dq,
-                base.T_world_base.homogeneous,
-                _NONE if twist is None else twist,
-                _NONE if acc is None else acc,
-                positions,
-                rotations,
-                reference.twist_world,
-                _NONE if ref_acc is None else ref_acc,
-                fc_pos,
-                fc_rot,
-                ee,
-                _frame_jacobian(self._model, data, q, self._frame, _LWA),
-                self.state,
-                self.block,
-            )
+            bare = self._bare
+            native = daqp.solve is _DAQP_SOLVE
+            if native and bare is not None and twist is None and acc is None and ref_acc is None:
+                code = bare(
+                    q, dq, base.T_world_base.homogeneous, positions, rotations,
+                    reference.twist_world, fc_pos, fc_rot, ee, jac, self.state,
+                )  # fmt: skip
+            else:
+                kernel = self._kernel if native else _tick_plain
+                code = kernel(
+                    q,
+                    dq,
+                    base.T_world_base.homogeneous,
+                    _NONE if twist is None else twist,
+                    _NONE if acc is None else acc,
+                    positions,
+                    rotations,
+                    reference.twist_world,
+                    _NONE if ref_acc is None else ref_acc,
+                    fc_pos,
+                    fc_rot,
+                    ee,
+                    jac,
+                    self.state,
+                )
         except (TypeError, AttributeError, ValueError, TypingError):
             return None  # another type or shape: the general path converts or raises
         if code == _TICK_DONE:

@@ -4,12 +4,14 @@ value check (``_peec_checks``), the errors over the horizon and the first action
 binds, the reduced QP (Eq. 4.28) by DAQP's own C entry (``_daqp_native``) and qd = J^+ x scaled
 into the box.
 
-Arguments. A numba call costs about 65 ns per array argument, so the controller's own arrays
-travel in two: ``state`` (float64), holding the constants (joint bounds of the input check, the
-gains K, k0, S, the limits, the settings) and every workspace (the rows of ``work``, the errors,
-the QP's H, f, A, b, x and lambda) at the offsets of ``offsets(n, L)``, and ``block`` (int64),
-DAQP's problem, result and settings structs pointing into ``state`` (``_daqp_native.bind``).
-The rest are the tick's inputs as ``PEEC.step`` receives them, and ``ee``, a live view of
+Arguments. A numba call costs about 65-100 ns per array argument, so the controller's own
+arrays travel in one: ``state`` (float64), holding the constants (joint bounds of the input
+check, the gains K, k0, S, the limits, the settings), every workspace (the rows of ``work``,
+the errors, the QP's H, f, A, b, x and lambda) at the offsets of ``offsets(n, L)`` and, from
+``offsets(n, L)[-1]`` on, DAQP's block (read as int64: its problem, result and settings structs
+pointing into ``state``, ``_daqp_native.bind``). The rest are the tick's inputs as ``PEEC.step``
+receives them (``peec_tick_native_bare``: a tick without the optional base twist, base
+acceleration and reference acceleration, three arguments fewer), and ``ee``, a live view of
 Pinocchio's T_base_ee in ``data.oMf`` (12 doubles: R column by column, then p), which replaces
 a copy per tick.
 
@@ -58,7 +60,8 @@ _HEADER = 2  # state[0] = n, state[1] = L
 def offsets(n: int, L: int):
     """Offsets in ``state`` of (q_bounds (2, n), K (L, 6), k0, S, limits (3, n), params,
     work (WORK_ROWS, max(n, 6)), errors (L, 6), scratch (7, 3), H (6, 6), f, A (2n, 6),
-    bupper (2n), blower (2n), x (6), lam (2n)) and its total length."""
+    bupper (2n), blower (2n), x (6), lam (2n)) and where DAQP's block begins (its
+    ``_daqp_native.block_words(2 * n)`` words end ``state``)."""
     q_bounds = _HEADER
     K = q_bounds + 2 * n
     k0 = K + 6 * L
@@ -224,32 +227,23 @@ def _tick(q, dq, T_meas, twist, acc, ref_p, ref_R, ref_twist, ref_acc, fc_pos, f
 
 @njit(cache=True, nogil=True)
 def peec_tick(q, dq, T_meas, twist, acc, ref_p, ref_R, ref_twist, ref_acc, fc_pos, fc_rot, ee,
-              jac, state, block):  # fmt: skip
-    """The tick without the QP (``_tick``; ``block`` unused, the arguments of
-    ``peec_tick_native``): the caller solves a ``TICK_QP`` (``daqp.solve`` when
-    ``_daqp_native`` is not available)."""
+              jac, state):  # fmt: skip
+    """The tick without the QP (``_tick``): the caller solves a ``TICK_QP`` (``daqp.solve``
+    when ``_daqp_native`` is not available, or replaced at run time)."""
     return _tick(
         q, dq, T_meas, twist, acc, ref_p, ref_R, ref_twist, ref_acc, fc_pos, fc_rot, ee, jac, state
     )
 
 
-@njit(cache=True, nogil=True)
-def peec_tick_native(q, dq, T_meas, twist, acc, ref_p, ref_R, ref_twist, ref_acc, fc_pos,
-                     fc_rot, ee, jac, state, block):  # fmt: skip
-    """The whole tick: ``_tick``, then on ``TICK_QP`` the QP by DAQP (``block``, bound to
-    ``state``'s QP buffers) and qd = J^+ x scaled into the box (as ``PEEC._step_general``):
-    ``TICK_QP_DONE`` (qd in ``work[ROW_DQ]``, x in ``state``'s x, the scale in
-    ``work[ROW_SCALE, 0]``), ``TICK_QP_FAILED`` (no solution, or a non-finite one: the
-    unconstrained qd is left in ``work[ROW_DQ]``) or ``TICK_QP_NONFINITE``. Only when
-    ``_daqp_native.AVAILABLE``."""
-    code = _tick(
-        q, dq, T_meas, twist, acc, ref_p, ref_R, ref_twist, ref_acc, fc_pos, fc_rot, ee, jac, state
-    )
+@njit(cache=True, nogil=True, inline="always")
+def _solve_qp(code, n, state):
+    """After ``_tick``'s ``code``: on ``TICK_QP`` the QP by DAQP (the block at the end of
+    ``state``, bound to its QP buffers) and qd = J^+ x scaled into the box, as
+    ``PEEC._step_general`` does; any other code is returned as it is."""
     if code != TICK_QP:
         return code
-    n = q.shape[0]
     at = offsets(n, int(state[1]))
-    if _daqp_native.solve(block, 2 * n) <= 0:
+    if _daqp_native.solve(state[at[_END] :].view(np.int64), 2 * n) <= 0:
         return TICK_QP_FAILED
     x = state[at[_X] : at[_LAM]]
     if not _finite(x):
@@ -260,3 +254,30 @@ def peec_tick_native(q, dq, T_meas, twist, acc, ref_p, ref_R, ref_twist, ref_acc
     matvec(A[:n], x, joint_velocity)  # J^+ x
     work[ROW_SCALE, 0] = scale_into_box(joint_velocity, work[ROW_LO, :n], work[ROW_HI, :n])
     return TICK_QP_DONE if _finite(joint_velocity) else TICK_QP_NONFINITE
+
+
+@njit(cache=True, nogil=True)
+def peec_tick_native(q, dq, T_meas, twist, acc, ref_p, ref_R, ref_twist, ref_acc, fc_pos,
+                     fc_rot, ee, jac, state):  # fmt: skip
+    """The whole tick: ``_tick``, then on ``TICK_QP`` the QP by DAQP (``_solve_qp``):
+    ``TICK_QP_DONE`` (qd in ``work[ROW_DQ]``, x in ``state``'s x, the scale in
+    ``work[ROW_SCALE, 0]``), ``TICK_QP_FAILED`` (no solution, or a non-finite one: the
+    unconstrained qd is left in ``work[ROW_DQ]``) or ``TICK_QP_NONFINITE``. Only when
+    ``_daqp_native.AVAILABLE``."""
+    code = _tick(
+        q, dq, T_meas, twist, acc, ref_p, ref_R, ref_twist, ref_acc, fc_pos, fc_rot, ee, jac, state
+    )
+    return _solve_qp(code, q.shape[0], state)
+
+
+@njit(cache=True, nogil=True)
+def peec_tick_native_bare(q, dq, T_meas, ref_p, ref_R, ref_twist, fc_pos, fc_rot, ee, jac,
+                          state):  # fmt: skip
+    """``peec_tick_native`` for a tick without the base twist, the base acceleration and the
+    reference acceleration (each an empty view of ``state``: not given), three array
+    arguments fewer to pass."""
+    none = state[:0]
+    code = _tick(
+        q, dq, T_meas, none, none, ref_p, ref_R, ref_twist, none, fc_pos, fc_rot, ee, jac, state
+    )
+    return _solve_qp(code, q.shape[0], state)
