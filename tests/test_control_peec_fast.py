@@ -14,6 +14,7 @@ from __future__ import annotations
 import dataclasses
 import logging
 
+import numba
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -237,3 +238,48 @@ def test_a_native_qp_failure_takes_the_documented_fallback(sawyer, caplog):
     assert failed > 5
     assert fast.diagnostics.qp_failures == fast.diagnostics.qp_solves == failed
     assert sum("QP failed" in r.message for r in caplog.records) == 1
+
+
+def test_matrix_view_is_numpys_reshape():
+    """``_peec_tick.matrix_view`` (the kernel's reshape of a slice of ``state``) views the
+    same memory as ``reshape`` does, with its shape and strides."""
+    view = numba.njit(lambda flat, r, c: _peec_tick.matrix_view(flat[3:], r, c))
+    state = np.arange(80.0)
+    for rows, cols in ((2, 7), (10, 6), (7, 3), (1, 1)):
+        matrix = view(state, rows, cols)
+        expected = state[3 : 3 + rows * cols].reshape(rows, cols)
+        np.testing.assert_array_equal(matrix, expected)
+        assert matrix.strides == expected.strides
+        assert np.shares_memory(matrix, state)
+        matrix[-1, -1] = -1.0
+        assert state[3 + rows * cols - 1] == -1.0
+
+
+@pytest.mark.skipif(not _daqp_native.AVAILABLE, reason=_daqp_native.REASON)
+def test_the_bare_kernel_is_the_kernel_without_twist_and_accelerations(sawyer):
+    """``peec_tick_native_bare`` (a tick without base twist, base acceleration and reference
+    acceleration) leaves in ``state`` what ``peec_tick_native`` leaves given empty ones, bit
+    for bit, on ticks with and without the QP."""
+    rng = np.random.default_rng(5)
+    peec, _ = _pair(sawyer, True, np.full(7, 0.3))
+    fast, none = peec._fast, np.empty(0)
+    end = _peec_tick.offsets.py_func(7, L)[-1]
+    codes = set()
+    for _ in range(30):
+        arm, base, forecast, reference = _scene(sawyer, rng, float(rng.choice([0.01, 0.4])))
+        fast.step(arm, base, forecast, reference)  # binds the state to the robot's data
+        jac = pin.computeFrameJacobian(
+            sawyer.model, peec.robot.data, arm.q, sawyer.ee_frame_id, pin.LOCAL_WORLD_ALIGNED
+        )
+        T = base.T_world_base.homogeneous
+        inputs = (reference.positions, reference.rotations, reference.twist_world)
+        fc = (forecast.positions, forecast.rotations, fast._ee, jac)
+        code = _peec_tick.peec_tick_native_bare(arm.q, arm.dq, T, *inputs, *fc, fast.state)
+        after_bare = fast.state[:end].copy()  # DAQP's block after it holds solve times
+        full = _peec_tick.peec_tick_native(
+            arm.q, arm.dq, T, none, none, *inputs[:2], inputs[2], none, *fc, fast.state
+        )
+        assert code == full
+        np.testing.assert_array_equal(fast.state[:end], after_bare)
+        codes.add(code)
+    assert {_peec_tick.TICK_DONE, _peec_tick.TICK_QP_DONE} <= codes

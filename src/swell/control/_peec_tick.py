@@ -30,7 +30,11 @@ errors and first action are ``horizon_into``'s (the general path's too), the QP 
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from numba import njit, types
+from numba.core import cgutils
+from numba.core.imputils import impl_ret_borrowed
+from numba.extending import intrinsic
+from numba.np.arrayobj import make_array, populate_array
 
 from swell.control import _daqp_native
 from swell.control._peec_checks import tick_ok
@@ -85,6 +89,36 @@ def offsets(n: int, L: int):
 
 # indices into ``offsets``
 (_QB, _K, _K0, _S, _LIM, _PAR, _WORK, _ERR, _SCR, _H, _F, _A, _BU, _BL, _X, _LAM, _END) = range(17)
+
+
+@intrinsic
+def matrix_view(typingctx, flat, rows, cols):
+    """The (rows, cols) C-order view of the first rows * cols entries of ``flat`` (1-D,
+    C-contiguous float64: a slice of ``state``): what ``flat.reshape((rows, cols))`` returns,
+    without the run-time helpers numba's reshape calls (about 20 ns each, hot; ten per tick).
+    The caller passes a ``flat`` of at least rows * cols entries (``offsets``)."""
+    if not (isinstance(flat, types.Array) and flat.ndim == 1 and flat.layout == "C"):
+        return None
+    matrix = flat.copy(ndim=2, layout="C")
+
+    def codegen(context, builder, signature, args):
+        source = make_array(signature.args[0])(context, builder, args[0])
+        view = make_array(matrix)(context, builder)
+        r = context.cast(builder, args[1], signature.args[1], types.intp)
+        c = context.cast(builder, args[2], signature.args[2], types.intp)
+        item = source.itemsize
+        populate_array(
+            view,
+            data=source.data,
+            shape=cgutils.pack_array(builder, [r, c]),
+            strides=cgutils.pack_array(builder, [builder.mul(c, item), item]),
+            itemsize=item,
+            meminfo=source.meminfo,
+            parent=source.parent,
+        )
+        return impl_ret_borrowed(context, builder, matrix, view._getvalue())
+
+    return matrix(flat, rows, cols), codegen
 
 
 @njit(cache=True, nogil=True, inline="always")
@@ -175,20 +209,20 @@ def _tick(q, dq, T_meas, twist, acc, ref_p, ref_R, ref_twist, ref_acc, fc_pos, f
         return TICK_GENERAL
     at = offsets(n, L)
     width = max(n, 6)
-    q_bounds = state[at[_QB] : at[_K]].reshape((2, n))
+    q_bounds = matrix_view(state[at[_QB] : at[_K]], 2, n)
     if not tick_ok(
         q, q_bounds, dq, T_meas, twist, acc, ref_p, ref_R, L + 1, ref_twist, ref_acc, fc_pos,
         fc_rot, L,
     ):  # fmt: skip
         return TICK_GENERAL  # a fault: the general path describes it
     p_meas, R_meas = T_meas[:3, 3], T_meas[:3, :3]
-    K = state[at[_K] : at[_K0]].reshape((L, 6))
+    K = matrix_view(state[at[_K] : at[_K0]], L, 6)
     k0, S = state[at[_K0] : at[_S]], state[at[_S] : at[_LIM]]
-    limits = state[at[_LIM] : at[_PAR]].reshape((3, n))
+    limits = matrix_view(state[at[_LIM] : at[_PAR]], 3, n)
     params = state[at[_PAR] : at[_WORK]]
-    work = state[at[_WORK] : at[_ERR]].reshape((WORK_ROWS, width))
-    errors = state[at[_ERR] : at[_SCR]].reshape((L, 6))
-    scratch = state[at[_SCR] : at[_H]].reshape((7, 3))
+    work = matrix_view(state[at[_WORK] : at[_ERR]], WORK_ROWS, width)
+    errors = matrix_view(state[at[_ERR] : at[_SCR]], L, 6)
+    scratch = matrix_view(state[at[_SCR] : at[_H]], 7, 3)
     target = work[ROW_TARGET, :6]
     twist_now = work[ROW_TWIST, :6]
     matvec(jac, dq, twist_now)
@@ -204,7 +238,7 @@ def _tick(q, dq, T_meas, twist, acc, ref_p, ref_R, ref_twist, ref_acc, fc_pos, f
     threshold = params[3]
     if w < 0.0 or (threshold > 0.0 and not w >= threshold * (1.0 + 1e-9)):
         return TICK_GENERAL  # at or near the damping threshold: general path
-    A = state[at[_A] : at[_BU]].reshape((2 * n, 6))
+    A = matrix_view(state[at[_A] : at[_BU]], 2 * n, 6)
     pinv = A[:n]  # J^+ (n x 6) where the QP reads it
     pseudoinverse(jac, C, work[ROW_Y, :6], pinv)
     lo, hi, dq_out = work[ROW_LO, :n], work[ROW_HI, :n], work[ROW_DQ, :n]
@@ -248,8 +282,8 @@ def _solve_qp(code, n, state):
     x = state[at[_X] : at[_LAM]]
     if not _finite(x):
         return TICK_QP_FAILED
-    A = state[at[_A] : at[_BU]].reshape((2 * n, 6))
-    work = state[at[_WORK] : at[_ERR]].reshape((WORK_ROWS, max(n, 6)))
+    A = matrix_view(state[at[_A] : at[_BU]], 2 * n, 6)
+    work = matrix_view(state[at[_WORK] : at[_ERR]], WORK_ROWS, max(n, 6))
     joint_velocity = work[ROW_DQ, :n]
     matvec(A[:n], x, joint_velocity)  # J^+ x
     work[ROW_SCALE, 0] = scale_into_box(joint_velocity, work[ROW_LO, :n], work[ROW_HI, :n])
