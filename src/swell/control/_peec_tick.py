@@ -32,7 +32,6 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, types
 from numba.core import cgutils
-from numba.core.imputils import impl_ret_borrowed
 from numba.extending import intrinsic
 from numba.np.arrayobj import make_array, populate_array
 
@@ -95,8 +94,11 @@ def offsets(n: int, L: int):
 def matrix_view(typingctx, flat, rows, cols):
     """The (rows, cols) C-order view of the first rows * cols entries of ``flat`` (1-D,
     C-contiguous float64: a slice of ``state``): what ``flat.reshape((rows, cols))`` returns,
-    without the run-time helpers numba's reshape calls (about 20 ns each, hot; ten per tick).
-    The caller passes a ``flat`` of at least rows * cols entries (``offsets``)."""
+    without the run-time helpers numba's reshape calls (about 20 ns each, hot; ten per tick)
+    and without a reference count (nor do its own views have one): valid while ``flat``'s
+    array is alive, which the caller of the kernel holds (``state``), and never returned to
+    Python by the kernel. The caller passes a ``flat`` of at least rows * cols entries
+    (``offsets``)."""
     if not (isinstance(flat, types.Array) and flat.ndim == 1 and flat.layout == "C"):
         return None
     matrix = flat.copy(ndim=2, layout="C")
@@ -113,10 +115,10 @@ def matrix_view(typingctx, flat, rows, cols):
             shape=cgutils.pack_array(builder, [r, c]),
             strides=cgutils.pack_array(builder, [builder.mul(c, item), item]),
             itemsize=item,
-            meminfo=source.meminfo,
-            parent=source.parent,
+            meminfo=None,
+            parent=None,
         )
-        return impl_ret_borrowed(context, builder, matrix, view._getvalue())
+        return view._getvalue()
 
     return matrix(flat, rows, cols), codegen
 
