@@ -273,7 +273,7 @@ def test_the_bare_kernel_is_the_kernel_without_twist_and_accelerations(sawyer):
         )
         T = base.T_world_base.homogeneous
         inputs = (reference.positions, reference.rotations, reference.twist_world)
-        fc = (forecast.positions, forecast.rotations, fast._ee, jac)
+        fc = (forecast.positions, forecast.rotations, jac)
         code = _peec_tick.peec_tick_native_bare(arm.q, arm.dq, T, *inputs, *fc, fast.state)
         after_bare = fast.state[:end].copy()  # DAQP's block after it holds solve times
         full = _peec_tick.peec_tick_native(

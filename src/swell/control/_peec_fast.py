@@ -125,7 +125,7 @@ class PeecFastPath:
         at = _peec_tick.offsets.py_func(n, L)
         # the kernel's constants and workspaces, then DAQP's block (int64 words) at its end
         self.state = state = np.zeros(at[-1] + _daqp_native.block_words(2 * n))
-        state[0], state[1] = n, L
+        state[0], state[1] = n, L  # state[EE_ADDRESS]: 0 until _refresh binds the placement
         view = lambda i, *shape: state[at[i] : at[i + 1]].reshape(shape or (-1,))  # noqa: E731
         self.q_bounds = view(0, 2, n)
         self.K, self.k0, self.S = view(1, L, 6), view(2), view(3)
@@ -152,6 +152,7 @@ class PeecFastPath:
         self._target = self.work[_ROW_TARGET, :6]  # views the command is copied from
         self._dq, self._scale = self.work[_ROW_DQ, :n], self.work[_ROW_SCALE, :1]
         self._data = self._gains = self._ee = self._model = self._frame = None
+        self._address = state[: _peec_tick.EE_ADDRESS + 1].view(np.int64)[_peec_tick.EE_ADDRESS :]
 
     def _refresh(self) -> None:
         """The limits, gains and settings the kernel reads, from the controller as it is now."""
@@ -173,6 +174,8 @@ class PeecFastPath:
         self._gains = gains
         self._data, self._model, self._frame = robot.data, robot.model, robot.ee_frame_id
         self._ee = ee_placement_view(robot.data, robot.ee_frame_id) if self.enabled else None
+        # the kernel reads T_base_ee at this address (0: none); self._data keeps it alive
+        self._address[0] = 0 if self._ee is None else self._ee.ctypes.data
 
     def step(self, arm, base, forecast, reference) -> Command | None:
         """The command of this tick, or None for the general path (module docstring)."""
@@ -213,7 +216,7 @@ class PeecFastPath:
             if native and bare is not None and twist is None and acc is None and ref_acc is None:
                 code = bare(
                     q, dq, base.T_world_base.homogeneous, positions, rotations,
-                    reference.twist_world, fc_pos, fc_rot, ee, jac, self.state,
+                    reference.twist_world, fc_pos, fc_rot, jac, self.state,
                 )  # fmt: skip
             else:
                 kernel = self._kernel if native else _tick_plain
@@ -229,7 +232,6 @@ class PeecFastPath:
                     _NONE if ref_acc is None else ref_acc,
                     fc_pos,
                     fc_rot,
-                    ee,
                     jac,
                     self.state,
                 )

@@ -11,9 +11,9 @@ the errors, the QP's H, f, A, b, x and lambda) at the offsets of ``offsets(n, L)
 ``offsets(n, L)[-1]`` on, DAQP's block (read as int64: its problem, result and settings structs
 pointing into ``state``, ``_daqp_native.bind``). The rest are the tick's inputs as ``PEEC.step``
 receives them (``peec_tick_native_bare``: a tick without the optional base twist, base
-acceleration and reference acceleration, three arguments fewer), and ``ee``, a live view of
-Pinocchio's T_base_ee in ``data.oMf`` (12 doubles: R column by column, then p), which replaces
-a copy per tick.
+acceleration and reference acceleration, three arguments fewer). Pinocchio's T_base_ee, 12
+doubles in ``data.oMf`` (R column by column, then p), is read in place at the address in
+``state``'s header (``address_view``): no copy per tick, no argument.
 
 The numbers. J qd, J J^T, J^+ and J^+ x* are formed in loops on preallocated rows (no BLAS or
 LAPACK call, no temporary): J J^T's lower Cholesky factor C gives both the manipulability
@@ -56,7 +56,8 @@ WORK_ROWS = ROW_C + 6
 # ``params``: dt, largest position deviation, smallest trace of R_meas^T R_i, manipulability
 # threshold, rotation-vector errors (1) or quaternion (0), constrained (1) or not (0)
 PARAMS = 6
-_HEADER = 2  # state[0] = n, state[1] = L
+_HEADER = 3  # state[0] = n, state[1] = L, state[2] the address of T_base_ee (as int64 bits)
+EE_ADDRESS = 2
 
 
 @njit(cache=True, nogil=True, inline="always")
@@ -121,6 +122,33 @@ def matrix_view(typingctx, flat, rows, cols):
         return view._getvalue()
 
     return matrix(flat, rows, cols), codegen
+
+
+_VECTOR = types.Array(types.float64, 1, "C")
+
+
+@intrinsic
+def address_view(typingctx, address, length):
+    """The float64 vector of ``length`` entries at ``address`` (int64), without a reference
+    count: Pinocchio's T_base_ee in ``data.oMf`` (``state[EE_ADDRESS]``, written by
+    ``PeecFastPath`` from ``ee_placement_view``, which checks the layout; the fast path holds
+    ``data``, so the address stays valid while it is bound)."""
+
+    def codegen(context, builder, signature, args):
+        view = make_array(_VECTOR)(context, builder)
+        data = builder.inttoptr(args[0], context.get_value_type(types.CPointer(types.float64)))
+        size = context.get_constant(types.intp, 8)
+        populate_array(
+            view,
+            data=data,
+            shape=cgutils.pack_array(builder, [args[1]]),
+            strides=cgutils.pack_array(builder, [size]),
+            itemsize=size,
+            meminfo=None,
+        )
+        return view._getvalue()
+
+    return _VECTOR(types.int64, types.intp), codegen
 
 
 @njit(cache=True, nogil=True, inline="always")
@@ -190,7 +218,6 @@ def _tick(q, dq, T_meas, twist, acc, ref_p, ref_R, ref_twist, ref_acc, fc_pos, f
         or dq.shape[0] != n
         or jac.shape[0] != 6
         or jac.shape[1] != n
-        or ee.shape[0] != 12
         or ref_p.shape[0] < L + 1
         or ref_p.shape[1] != 3
         or ref_R.shape[0] < L + 1
@@ -262,10 +289,14 @@ def _tick(q, dq, T_meas, twist, acc, ref_p, ref_R, ref_twist, ref_acc, fc_pos, f
 
 
 @njit(cache=True, nogil=True)
-def peec_tick(q, dq, T_meas, twist, acc, ref_p, ref_R, ref_twist, ref_acc, fc_pos, fc_rot, ee,
-              jac, state):  # fmt: skip
+def peec_tick(q, dq, T_meas, twist, acc, ref_p, ref_R, ref_twist, ref_acc, fc_pos, fc_rot, jac,
+              state):  # fmt: skip
     """The tick without the QP (``_tick``): the caller solves a ``TICK_QP`` (``daqp.solve``
     when ``_daqp_native`` is not available, or replaced at run time)."""
+    address = state[:_HEADER].view(np.int64)[EE_ADDRESS]
+    if address == 0:
+        return TICK_GENERAL  # no placement bound (``PeecFastPath``)
+    ee = address_view(address, 12)
     return _tick(
         q, dq, T_meas, twist, acc, ref_p, ref_R, ref_twist, ref_acc, fc_pos, fc_rot, ee, jac, state
     )
@@ -294,12 +325,16 @@ def _solve_qp(code, n, state):
 
 @njit(cache=True, nogil=True)
 def peec_tick_native(q, dq, T_meas, twist, acc, ref_p, ref_R, ref_twist, ref_acc, fc_pos,
-                     fc_rot, ee, jac, state):  # fmt: skip
+                     fc_rot, jac, state):  # fmt: skip
     """The whole tick: ``_tick``, then on ``TICK_QP`` the QP by DAQP (``_solve_qp``):
     ``TICK_QP_DONE`` (qd in ``work[ROW_DQ]``, x in ``state``'s x, the scale in
     ``work[ROW_SCALE, 0]``), ``TICK_QP_FAILED`` (no solution, or a non-finite one: the
     unconstrained qd is left in ``work[ROW_DQ]``) or ``TICK_QP_NONFINITE``. Only when
     ``_daqp_native.AVAILABLE``."""
+    address = state[:_HEADER].view(np.int64)[EE_ADDRESS]
+    if address == 0:
+        return TICK_GENERAL  # no placement bound (``PeecFastPath``)
+    ee = address_view(address, 12)
     code = _tick(
         q, dq, T_meas, twist, acc, ref_p, ref_R, ref_twist, ref_acc, fc_pos, fc_rot, ee, jac, state
     )
@@ -307,11 +342,14 @@ def peec_tick_native(q, dq, T_meas, twist, acc, ref_p, ref_R, ref_twist, ref_acc
 
 
 @njit(cache=True, nogil=True)
-def peec_tick_native_bare(q, dq, T_meas, ref_p, ref_R, ref_twist, fc_pos, fc_rot, ee, jac,
-                          state):  # fmt: skip
+def peec_tick_native_bare(q, dq, T_meas, ref_p, ref_R, ref_twist, fc_pos, fc_rot, jac, state):
     """``peec_tick_native`` for a tick without the base twist, the base acceleration and the
     reference acceleration (each an empty view of ``state``: not given), three array
     arguments fewer to pass."""
+    address = state[:_HEADER].view(np.int64)[EE_ADDRESS]
+    if address == 0:
+        return TICK_GENERAL  # no placement bound (``PeecFastPath``)
+    ee = address_view(address, 12)
     none = state[:0]
     code = _tick(
         q, dq, T_meas, none, none, ref_p, ref_R, ref_twist, none, fc_pos, fc_rot, ee, jac, state
