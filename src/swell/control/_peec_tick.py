@@ -288,7 +288,7 @@ def _tick(q, dq, T_meas, twist, acc, ref_p, ref_R, ref_twist, ref_acc, fc_pos, f
     return TICK_DONE if _finite(dq_out) and _finite(target) else TICK_GENERAL
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True)  # the GIL kept: releasing it costs about 50 ns a call
 def peec_tick(q, dq, T_meas, twist, acc, ref_p, ref_R, ref_twist, ref_acc, fc_pos, fc_rot, jac,
               state):  # fmt: skip
     """The tick without the QP (``_tick``): the caller solves a ``TICK_QP`` (``daqp.solve``
@@ -323,7 +323,7 @@ def _solve_qp(code, n, state):
     return TICK_QP_DONE if _finite(joint_velocity) else TICK_QP_NONFINITE
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True)  # the GIL kept: releasing it costs about 50 ns a call
 def peec_tick_native(q, dq, T_meas, twist, acc, ref_p, ref_R, ref_twist, ref_acc, fc_pos,
                      fc_rot, jac, state):  # fmt: skip
     """The whole tick: ``_tick``, then on ``TICK_QP`` the QP by DAQP (``_solve_qp``):
@@ -341,7 +341,7 @@ def peec_tick_native(q, dq, T_meas, twist, acc, ref_p, ref_R, ref_twist, ref_acc
     return _solve_qp(code, q.shape[0], state)
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True)  # the GIL kept: releasing it costs about 50 ns a call
 def peec_tick_native_bare(q, dq, T_meas, ref_p, ref_R, ref_twist, fc_pos, fc_rot, jac, state):
     """``peec_tick_native`` for a tick without the base twist, the base acceleration and the
     reference acceleration (each an empty view of ``state``: not given), three array
