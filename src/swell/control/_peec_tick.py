@@ -205,7 +205,7 @@ def pseudoinverse(jac: np.ndarray, C: np.ndarray, y: np.ndarray, pinv: np.ndarra
             pinv[k, i] = acc / C[i, i]
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def _tick(q, dq, T_meas, twist, acc, ref_p, ref_R, ref_twist, ref_acc, fc_pos, fc_rot, ee, jac,
           state):  # fmt: skip
     """The tick up to the QP: ``TICK_DONE``, ``TICK_GENERAL`` or ``TICK_QP`` (its rows A =
