@@ -13,8 +13,9 @@ state.
 Per tick (module docstring of ``swell.control.peec`` for the math):
 
 1. one Pinocchio call, ``computeFrameJacobian`` (LOCAL_WORLD_ALIGNED): forward kinematics
-   along the end-effector's chain, its placement (read by the kernel through a live view of
-   ``data.oMf[ee]``, no copy) and its frame Jacobian, as ``PEEC._step_general`` calls it. It
+   along the end-effector's chain, its placement (read by the kernel in place, at the address
+   of ``data.oMf[ee]`` that ``_refresh`` writes into the state's header: no copy, no argument)
+   and its frame Jacobian, as ``PEEC._step_general`` calls it. It
    is about 40% cheaper than ``computeJointJacobians`` + ``updateFramePlacement`` +
    ``getFrameJacobian``; its Jacobian differs from theirs in the last bit (below 1e-15), well
    inside the 1e-12 of ``tests/test_speed_equivalence.py``;
@@ -23,8 +24,10 @@ Per tick (module docstring of ``swell.control.peec`` for the math):
    path's numbers to about 1e-15, ``_peec_tick`` module docstring) and the joint speed box;
    if qd = J^+ x* leaves the box and PEEC is constrained, the reduced QP (the very problem
    ``PEEC.solve_constrained`` gives DAQP) solved by ``daqp_quadprog`` as ``daqp.solve`` calls
-   it (``_daqp_native``), then qd = J^+ x scaled into the box. The controller's constants and
-   workspaces travel in two preallocated arrays (``_peec_tick`` module docstring).
+   it (``_daqp_native``), then qd = J^+ x scaled into the box. The controller's constants,
+   workspaces and DAQP's structs travel in one preallocated array, ``state``; a tick without
+   base twist and accelerations (the usual one) calls ``peec_tick_native_bare``, three
+   arguments fewer (``_peec_tick`` module docstring).
 
 Without the native DAQP binding (another daqp version: ``_daqp_native.REASON``), or with
 ``daqp.solve`` replaced at run time, the kernel is ``_peec_tick.peec_tick``, which stops at the
@@ -32,7 +35,8 @@ QP's data, and ``daqp.solve`` solves it here (``solve_daqp``), with the same num
 numpy's product there).
 
 Per tick the Python objects allocated are the command and its arrays (which the caller
-keeps) and the Jacobian Pinocchio returns. The tests check the fast path against the general
+keeps), the Jacobian Pinocchio returns and the measured base pose's 4 x 4. The tests check the
+fast path against the general
 one (``tests/test_control_peec_fast.py``) and against the steps recorded before it existed
 (``tests/test_speed_equivalence.py``).
 """
