@@ -36,9 +36,8 @@ numpy's product there).
 
 Per tick the Python objects allocated are the command and its arrays (which the caller
 keeps), the Jacobian Pinocchio returns and the measured base pose's 4 x 4. The tests check the
-fast path against the general
-one (``tests/test_control_peec_fast.py``) and against the steps recorded before it existed
-(``tests/test_speed_equivalence.py``).
+fast path against the general one (``tests/test_control_peec_fast.py``) and against the steps
+recorded before it existed (``tests/test_speed_equivalence.py``).
 """
 
 from __future__ import annotations
