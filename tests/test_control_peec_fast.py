@@ -31,7 +31,7 @@ from swell.control import (
     _peec_kernels,
     _peec_tick,
 )
-from swell.control._peec_fast import PeecFastPath, solve_daqp
+from swell.control._peec_fast import _CLOSED, PeecFastPath, call_compiling, solve_daqp
 from swell.control.peec import horizon_errors
 from swell.control.redundancy import joint_velocity_bounds, scale_to_limits
 from swell.robots import load
@@ -274,12 +274,36 @@ def test_the_bare_kernel_is_the_kernel_without_twist_and_accelerations(sawyer):
         T = base.T_world_base.homogeneous
         inputs = (reference.positions, reference.rotations, reference.twist_world)
         fc = (forecast.positions, forecast.rotations, jac)
-        code = _peec_tick.peec_tick_native_bare(arm.q, arm.dq, T, *inputs, *fc, fast.state)
+        bare = (arm.q, arm.dq, T, *inputs, *fc, fast.state)
+        code = call_compiling(_peec_tick.peec_tick_native_bare, bare)
         after_bare = fast.state[:end].copy()  # DAQP's block after it holds solve times
-        full = _peec_tick.peec_tick_native(
-            arm.q, arm.dq, T, none, none, *inputs[:2], inputs[2], none, *fc, fast.state
+        full = call_compiling(
+            _peec_tick.peec_tick_native,
+            (arm.q, arm.dq, T, none, none, *inputs[:2], inputs[2], none, *fc, fast.state),
         )
         assert code == full
         np.testing.assert_array_equal(fast.state[:end], after_bare)
         codes.add(code)
     assert {_peec_tick.TICK_DONE, _peec_tick.TICK_QP_DONE} <= codes
+
+
+def test_a_list_reaches_the_general_path_without_a_compilation(sawyer):
+    """The tick's kernels are closed to compilation after their first call
+    (``call_compiling``): an input numba could try to compile for (a list) goes to the
+    general path at once, with its command, and adds no compiled version."""
+    rng = np.random.default_rng(8)
+    peec, general = _pair(sawyer, True, np.full(7, 0.3))
+    arm, base, forecast, reference = _scene(sawyer, rng, 0.1)
+    base = BaseMeasurement(base.T_world_base, None)  # the bare kernel's tick
+    assert peec._fast.step(arm, base, forecast, reference) is not None
+    native = _daqp_native.AVAILABLE
+    kernel = _peec_tick.peec_tick_native_bare if native else _peec_tick.peec_tick
+    assert kernel in _CLOSED
+    compiled = list(kernel.signatures)
+    for bad in (
+        (ArmState(arm.q, list(arm.dq)), base, forecast, reference),
+        (arm, base, StaticForecast(forecast.positions.tolist(), forecast.rotations), reference),
+    ):
+        assert peec._fast.step(*bad) is None
+        _same(peec.step(*bad), general.step(*bad))
+    assert list(kernel.signatures) == compiled

@@ -77,6 +77,32 @@ NO_BOUND = -1e30
 """The lower bound daqp takes as none (what qpsolvers passes for one-sided constraints)."""
 
 
+_CLOSED: set = set()  # the kernels closed to compilation at call time (``call_compiling``)
+
+
+def call_compiling(kernel, args: tuple):
+    """``kernel(*args)`` on argument types ``kernel`` has no compiled version for: compiled (or
+    loaded from numba's disk cache) if every argument is a numpy array (another dtype, memory
+    layout or dimension: the kernel's own checks decide), None if one is not (a list, a
+    matrix: the general path converts or raises) or if the kernel cannot take them.
+
+    Once compiled, the tick's kernels compile only here (``disable_compile``, then in
+    ``_CLOSED``; ``PeecFastPath`` makes a kernel's first call through this function): an
+    argument of a type numba could try to compile for (a list) then costs no compilation
+    attempt per tick, and the tick needs no type check of its own."""
+    if not all(type(a) is _ARRAY for a in args):
+        return None
+    kernel.disable_compile(False)
+    try:
+        return kernel(*args)
+    except (TypeError, AttributeError, ValueError, TypingError):
+        return None
+    finally:
+        if kernel.signatures:  # numba refuses to close a dispatcher with none
+            kernel.disable_compile()
+            _CLOSED.add(kernel)
+
+
 def solve_daqp(
     P: np.ndarray,
     f: np.ndarray,
@@ -198,47 +224,48 @@ class PeecFastPath:
         data = peec.robot.data
         if data is not self._data or peec.gains is not self._gains:
             self._refresh()
-        ee = self._ee  # None: the fast path does not apply (continuous joints, Pinocchio)
-        q, dq = arm.q, arm.dq
-        positions, rotations = reference.positions, reference.rotations
-        fc_pos, fc_rot = forecast.positions, forecast.rotations
-        if ee is None or not (
-            type(q) is type(dq) is type(positions) is type(rotations) is _ARRAY
-            and type(fc_pos) is type(fc_rot) is _ARRAY
-        ):
-            return None  # the general path converts or raises
+        if self._ee is None:
+            return None  # continuous joints, or Pinocchio stores the placement otherwise
+        q = arm.q
         twist = base.twist_world
         acc = getattr(base, "acceleration_world", None)
         ref_acc = getattr(reference, "acceleration_world", None)
         try:
             jac = _frame_jacobian(self._model, data, q, self._frame, _LWA)
-            # DAQP's C entry stands for ``daqp.solve``; a ``daqp.solve`` replaced at run time (a
-            # wrapper, a test double) is called instead, through the kernel without the QP
-            bare = self._bare
-            native = daqp.solve is _DAQP_SOLVE
+        except (TypeError, ValueError, RuntimeError):
+            return None  # another type or shape: the general path converts or raises
+        # DAQP's C entry stands for ``daqp.solve``; a ``daqp.solve`` replaced at run time (a
+        # wrapper, a test double) is called instead, through the kernel without the QP
+        native = daqp.solve is _DAQP_SOLVE
+        bare = self._bare
+        try:
             if native and bare is not None and twist is None and acc is None and ref_acc is None:
-                code = bare(
-                    q, dq, base.T_world_base.homogeneous, positions, rotations,
-                    reference.twist_world, fc_pos, fc_rot, jac, self.state,
+                kernel = bare
+                args = (
+                    q, arm.dq, base.T_world_base.homogeneous, reference.positions,
+                    reference.rotations, reference.twist_world, forecast.positions,
+                    forecast.rotations, jac, self.state,
                 )  # fmt: skip
             else:
                 kernel = self._kernel if native else _tick_plain
-                code = kernel(
-                    q,
-                    dq,
-                    base.T_world_base.homogeneous,
-                    _NONE if twist is None else twist,
-                    _NONE if acc is None else acc,
-                    positions,
-                    rotations,
-                    reference.twist_world,
-                    _NONE if ref_acc is None else ref_acc,
-                    fc_pos,
-                    fc_rot,
-                    jac,
-                    self.state,
-                )
-        except (TypeError, AttributeError, ValueError, TypingError):
+                args = (
+                    q, arm.dq, base.T_world_base.homogeneous, _NONE if twist is None else twist,
+                    _NONE if acc is None else acc, reference.positions, reference.rotations,
+                    reference.twist_world, _NONE if ref_acc is None else ref_acc,
+                    forecast.positions, forecast.rotations, jac, self.state,
+                )  # fmt: skip
+        except AttributeError:
+            return None  # the general path converts or raises
+        if kernel in _CLOSED:
+            try:
+                code = kernel(*args)  # the kernel does not compile here (``call_compiling``)
+            except TypeError:
+                code = call_compiling(kernel, args)  # argument types not seen yet, or not arrays
+            except (AttributeError, ValueError):
+                return None
+        else:
+            code = call_compiling(kernel, args)  # its first call
+        if code is None:
             return None  # another type or shape: the general path converts or raises
         if code == _TICK_DONE:
             twist_base = self._target.copy()
