@@ -13,8 +13,9 @@ state.
 Per tick (module docstring of ``swell.control.peec`` for the math):
 
 1. one Pinocchio call, ``computeFrameJacobian`` (LOCAL_WORLD_ALIGNED): forward kinematics
-   along the end-effector's chain, its placement (read by the kernel through a live view of
-   ``data.oMf[ee]``, no copy) and its frame Jacobian, as ``PEEC._step_general`` calls it. It
+   along the end-effector's chain, its placement (read by the kernel in place, at the address
+   of ``data.oMf[ee]`` that ``_refresh`` writes into the state's header: no copy, no argument)
+   and its frame Jacobian, as ``PEEC._step_general`` calls it. It
    is about 40% cheaper than ``computeJointJacobians`` + ``updateFramePlacement`` +
    ``getFrameJacobian``; its Jacobian differs from theirs in the last bit (below 1e-15), well
    inside the 1e-12 of ``tests/test_speed_equivalence.py``;
@@ -23,8 +24,10 @@ Per tick (module docstring of ``swell.control.peec`` for the math):
    path's numbers to about 1e-15, ``_peec_tick`` module docstring) and the joint speed box;
    if qd = J^+ x* leaves the box and PEEC is constrained, the reduced QP (the very problem
    ``PEEC.solve_constrained`` gives DAQP) solved by ``daqp_quadprog`` as ``daqp.solve`` calls
-   it (``_daqp_native``), then qd = J^+ x scaled into the box. The controller's constants and
-   workspaces travel in two preallocated arrays (``_peec_tick`` module docstring).
+   it (``_daqp_native``), then qd = J^+ x scaled into the box. The controller's constants,
+   workspaces and DAQP's structs travel in one preallocated array, ``state``; a tick without
+   base twist and accelerations (the usual one) calls ``peec_tick_native_bare``, three
+   arguments fewer (``_peec_tick`` module docstring).
 
 Without the native DAQP binding (another daqp version: ``_daqp_native.REASON``), or with
 ``daqp.solve`` replaced at run time, the kernel is ``_peec_tick.peec_tick``, which stops at the
@@ -32,9 +35,9 @@ QP's data, and ``daqp.solve`` solves it here (``solve_daqp``), with the same num
 numpy's product there).
 
 Per tick the Python objects allocated are the command and its arrays (which the caller
-keeps) and the Jacobian Pinocchio returns. The tests check the fast path against the general
-one (``tests/test_control_peec_fast.py``) and against the steps recorded before it existed
-(``tests/test_speed_equivalence.py``).
+keeps), the Jacobian Pinocchio returns and the measured base pose's 4 x 4. The tests check the
+fast path against the general one (``tests/test_control_peec_fast.py``) and against the steps
+recorded before it existed (``tests/test_speed_equivalence.py``).
 """
 
 from __future__ import annotations
@@ -63,6 +66,7 @@ _ARRAY = np.ndarray
 _frame_jacobian = pin.computeFrameJacobian
 _DAQP_SOLVE = daqp.solve
 _tick_plain, _tick_native = _peec_tick.peec_tick, _peec_tick.peec_tick_native
+_tick_native_bare = _peec_tick.peec_tick_native_bare
 _TICK_DONE, _TICK_QP = _peec_tick.TICK_DONE, _peec_tick.TICK_QP
 _TICK_QP_DONE, _TICK_QP_FAILED = _peec_tick.TICK_QP_DONE, _peec_tick.TICK_QP_FAILED
 _TICK_QP_NONFINITE = _peec_tick.TICK_QP_NONFINITE
@@ -71,6 +75,32 @@ _ROW_LO, _ROW_HI, _ROW_SCALE = _peec_tick.ROW_LO, _peec_tick.ROW_HI, _peec_tick.
 _SATURATED = 1.0 - 1e-6  # a scale below it marks the command saturated (as the general path)
 NO_BOUND = -1e30
 """The lower bound daqp takes as none (what qpsolvers passes for one-sided constraints)."""
+
+
+_CLOSED: set = set()  # the kernels closed to compilation at call time (``call_compiling``)
+
+
+def call_compiling(kernel, args: tuple):
+    """``kernel(*args)`` on argument types ``kernel`` has no compiled version for: compiled (or
+    loaded from numba's disk cache) if every argument is a numpy array (another dtype, memory
+    layout or dimension: the kernel's own checks decide), None if one is not (a list, a
+    matrix: the general path converts or raises) or if the kernel cannot take them.
+
+    Once compiled, the tick's kernels compile only here (``disable_compile``, then in
+    ``_CLOSED``; ``PeecFastPath`` makes a kernel's first call through this function): an
+    argument of a type numba could try to compile for (a list) then costs no compilation
+    attempt per tick, and the tick needs no type check of its own."""
+    if not all(type(a) is _ARRAY for a in args):
+        return None
+    kernel.disable_compile(False)
+    try:
+        return kernel(*args)
+    except (TypeError, AttributeError, ValueError, TypingError):
+        return None
+    finally:
+        if kernel.signatures:  # numba refuses to close a dispatcher with none
+            kernel.disable_compile()
+            _CLOSED.add(kernel)
 
 
 def solve_daqp(
@@ -122,8 +152,9 @@ class PeecFastPath:
         if self.native and not _daqp_native.AVAILABLE:
             raise RuntimeError(f"DAQP cannot be called natively: {_daqp_native.REASON}")
         at = _peec_tick.offsets.py_func(n, L)
-        self.state = state = np.zeros(at[-1])
-        state[0], state[1] = n, L
+        # the kernel's constants and workspaces, then DAQP's block (int64 words) at its end
+        self.state = state = np.zeros(at[-1] + _daqp_native.block_words(2 * n))
+        state[0], state[1] = n, L  # state[EE_ADDRESS]: 0 until _refresh binds the placement
         view = lambda i, *shape: state[at[i] : at[i + 1]].reshape(shape or (-1,))  # noqa: E731
         self.q_bounds = view(0, 2, n)
         self.K, self.k0, self.S = view(1, L, 6), view(2), view(3)
@@ -133,7 +164,7 @@ class PeecFastPath:
         self.qp_H, self.qp_f, self.qp_A = view(9, 6, 6), view(10), view(11, 2 * n, 6)
         self.qp_b, self.qp_lower, self.qp_x, self.qp_lam = view(12), view(13), view(14), view(15)
         self.qp_lower[:] = NO_BOUND
-        self.block = np.zeros(_daqp_native.block_words(2 * n), dtype=np.int64)
+        self.block = state[at[-1] :].view(np.int64)
         self.qp_sense = self.block[_daqp_native.SENSE :].view(np.intc)[: 2 * n]
         if self.native:
             _daqp_native.bind(
@@ -146,9 +177,11 @@ class PeecFastPath:
         # joint positions (Robot.joint_positions)
         self.enabled = robot.nq == robot.nv
         self._kernel = _tick_native if self.native else _tick_plain
+        self._bare = _tick_native_bare if self.native else None  # no twist nor accelerations
         self._target = self.work[_ROW_TARGET, :6]  # views the command is copied from
         self._dq, self._scale = self.work[_ROW_DQ, :n], self.work[_ROW_SCALE, :1]
         self._data = self._gains = self._ee = self._model = self._frame = None
+        self._address = state[: _peec_tick.EE_ADDRESS + 1].view(np.int64)[_peec_tick.EE_ADDRESS :]
 
     def _refresh(self) -> None:
         """The limits, gains and settings the kernel reads, from the controller as it is now."""
@@ -170,6 +203,8 @@ class PeecFastPath:
         self._gains = gains
         self._data, self._model, self._frame = robot.data, robot.model, robot.ee_frame_id
         self._ee = ee_placement_view(robot.data, robot.ee_frame_id) if self.enabled else None
+        # the kernel reads T_base_ee at this address (0: none); self._data keeps it alive
+        self._address[0] = 0 if self._ee is None else self._ee.ctypes.data
 
     def step(self, arm, base, forecast, reference) -> Command | None:
         """The command of this tick, or None for the general path (module docstring)."""
@@ -189,40 +224,48 @@ class PeecFastPath:
         data = peec.robot.data
         if data is not self._data or peec.gains is not self._gains:
             self._refresh()
-        ee = self._ee  # None: the fast path does not apply (continuous joints, Pinocchio)
-        q, dq = arm.q, arm.dq
-        positions, rotations = reference.positions, reference.rotations
-        fc_pos, fc_rot = forecast.positions, forecast.rotations
-        if ee is None or not (
-            type(q) is type(dq) is type(positions) is type(rotations) is _ARRAY
-            and type(fc_pos) is type(fc_rot) is _ARRAY
-        ):
-            return None  # the general path converts or raises
+        if self._ee is None:
+            return None  # continuous joints, or Pinocchio stores the placement otherwise
+        q = arm.q
         twist = base.twist_world
         acc = getattr(base, "acceleration_world", None)
         ref_acc = getattr(reference, "acceleration_world", None)
         try:
-            # DAQP's C entry stands for ``daqp.solve``; a ``daqp.solve`` replaced at run time (a
-            # wrapper, a test double) is called instead, through the kernel without the QP
-            kernel = self._kernel if daqp.solve is _DAQP_SOLVE else _tick_plain
-            code = kernel(
-                q,
-                dq,
-                base.T_world_base.homogeneous,
-                _NONE if twist is None else twist,
-                _NONE if acc is None else acc,
-                positions,
-                rotations,
-                reference.twist_world,
-                _NONE if ref_acc is None else ref_acc,
-                fc_pos,
-                fc_rot,
-                ee,
-                _frame_jacobian(self._model, data, q, self._frame, _LWA),
-                self.state,
-                self.block,
-            )
-        except (TypeError, AttributeError, ValueError, TypingError):
+            jac = _frame_jacobian(self._model, data, q, self._frame, _LWA)
+        except (TypeError, ValueError, RuntimeError):
+            return None  # another type or shape: the general path converts or raises
+        # DAQP's C entry stands for ``daqp.solve``; a ``daqp.solve`` replaced at run time (a
+        # wrapper, a test double) is called instead, through the kernel without the QP
+        native = daqp.solve is _DAQP_SOLVE
+        bare = self._bare
+        try:
+            if native and bare is not None and twist is None and acc is None and ref_acc is None:
+                kernel = bare
+                args = (
+                    q, arm.dq, base.T_world_base.homogeneous, reference.positions,
+                    reference.rotations, reference.twist_world, forecast.positions,
+                    forecast.rotations, jac, self.state,
+                )  # fmt: skip
+            else:
+                kernel = self._kernel if native else _tick_plain
+                args = (
+                    q, arm.dq, base.T_world_base.homogeneous, _NONE if twist is None else twist,
+                    _NONE if acc is None else acc, reference.positions, reference.rotations,
+                    reference.twist_world, _NONE if ref_acc is None else ref_acc,
+                    forecast.positions, forecast.rotations, jac, self.state,
+                )  # fmt: skip
+        except AttributeError:
+            return None  # the general path converts or raises
+        if kernel in _CLOSED:
+            try:
+                code = kernel(*args)  # the kernel does not compile here (``call_compiling``)
+            except TypeError:
+                code = call_compiling(kernel, args)  # argument types not seen yet, or not arrays
+            except (AttributeError, ValueError):
+                return None
+        else:
+            code = call_compiling(kernel, args)  # its first call
+        if code is None:
             return None  # another type or shape: the general path converts or raises
         if code == _TICK_DONE:
             twist_base = self._target.copy()

@@ -4,14 +4,16 @@ value check (``_peec_checks``), the errors over the horizon and the first action
 binds, the reduced QP (Eq. 4.28) by DAQP's own C entry (``_daqp_native``) and qd = J^+ x scaled
 into the box.
 
-Arguments. A numba call costs about 65 ns per array argument, so the controller's own arrays
-travel in two: ``state`` (float64), holding the constants (joint bounds of the input check, the
-gains K, k0, S, the limits, the settings) and every workspace (the rows of ``work``, the errors,
-the QP's H, f, A, b, x and lambda) at the offsets of ``offsets(n, L)``, and ``block`` (int64),
-DAQP's problem, result and settings structs pointing into ``state`` (``_daqp_native.bind``).
-The rest are the tick's inputs as ``PEEC.step`` receives them, and ``ee``, a live view of
-Pinocchio's T_base_ee in ``data.oMf`` (12 doubles: R column by column, then p), which replaces
-a copy per tick.
+Arguments. A numba call costs about 65-100 ns per array argument, so the controller's own
+arrays travel in one: ``state`` (float64), holding the constants (joint bounds of the input
+check, the gains K, k0, S, the limits, the settings), every workspace (the rows of ``work``,
+the errors, the QP's H, f, A, b, x and lambda) at the offsets of ``offsets(n, L)`` and, from
+``offsets(n, L)[-1]`` on, DAQP's block (read as int64: its problem, result and settings structs
+pointing into ``state``, ``_daqp_native.bind``). The rest are the tick's inputs as ``PEEC.step``
+receives them (``peec_tick_native_bare``: a tick without the optional base twist, base
+acceleration and reference acceleration, three arguments fewer). Pinocchio's T_base_ee, 12
+doubles in ``data.oMf`` (R column by column, then p), is read in place at the address in
+``state``'s header (``address_view``): no copy per tick, no argument.
 
 The numbers. J qd, J J^T, J^+ and J^+ x* are formed in loops on preallocated rows (no BLAS or
 LAPACK call, no temporary): J J^T's lower Cholesky factor C gives both the manipulability
@@ -28,7 +30,10 @@ errors and first action are ``horizon_into``'s (the general path's too), the QP 
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from numba import njit, types
+from numba.core import cgutils
+from numba.extending import intrinsic
+from numba.np.arrayobj import make_array, populate_array
 
 from swell.control import _daqp_native
 from swell.control._peec_checks import tick_ok
@@ -51,14 +56,16 @@ WORK_ROWS = ROW_C + 6
 # ``params``: dt, largest position deviation, smallest trace of R_meas^T R_i, manipulability
 # threshold, rotation-vector errors (1) or quaternion (0), constrained (1) or not (0)
 PARAMS = 6
-_HEADER = 2  # state[0] = n, state[1] = L
+_HEADER = 3  # state[0] = n, state[1] = L, state[2] the address of T_base_ee (as int64 bits)
+EE_ADDRESS = 2
 
 
 @njit(cache=True, nogil=True, inline="always")
 def offsets(n: int, L: int):
     """Offsets in ``state`` of (q_bounds (2, n), K (L, 6), k0, S, limits (3, n), params,
     work (WORK_ROWS, max(n, 6)), errors (L, 6), scratch (7, 3), H (6, 6), f, A (2n, 6),
-    bupper (2n), blower (2n), x (6), lam (2n)) and its total length."""
+    bupper (2n), blower (2n), x (6), lam (2n)) and where DAQP's block begins (its
+    ``_daqp_native.block_words(2 * n)`` words end ``state``)."""
     q_bounds = _HEADER
     K = q_bounds + 2 * n
     k0 = K + 6 * L
@@ -82,6 +89,66 @@ def offsets(n: int, L: int):
 
 # indices into ``offsets``
 (_QB, _K, _K0, _S, _LIM, _PAR, _WORK, _ERR, _SCR, _H, _F, _A, _BU, _BL, _X, _LAM, _END) = range(17)
+
+
+@intrinsic
+def matrix_view(typingctx, flat, rows, cols):
+    """The (rows, cols) C-order view of the first rows * cols entries of ``flat`` (1-D,
+    C-contiguous float64: a slice of ``state``): what ``flat.reshape((rows, cols))`` returns,
+    without the run-time helpers numba's reshape calls (about 20 ns each, hot; ten per tick)
+    and without a reference count (nor do its own views have one): valid while ``flat``'s
+    array is alive, which the caller of the kernel holds (``state``), and never returned to
+    Python by the kernel. The caller passes a ``flat`` of at least rows * cols entries
+    (``offsets``)."""
+    if not (isinstance(flat, types.Array) and flat.ndim == 1 and flat.layout == "C"):
+        return None
+    matrix = flat.copy(ndim=2, layout="C")
+
+    def codegen(context, builder, signature, args):
+        source = make_array(signature.args[0])(context, builder, args[0])
+        view = make_array(matrix)(context, builder)
+        r = context.cast(builder, args[1], signature.args[1], types.intp)
+        c = context.cast(builder, args[2], signature.args[2], types.intp)
+        item = source.itemsize
+        populate_array(
+            view,
+            data=source.data,
+            shape=cgutils.pack_array(builder, [r, c]),
+            strides=cgutils.pack_array(builder, [builder.mul(c, item), item]),
+            itemsize=item,
+            meminfo=None,
+            parent=None,
+        )
+        return view._getvalue()
+
+    return matrix(flat, rows, cols), codegen
+
+
+_VECTOR = types.Array(types.float64, 1, "C")
+
+
+@intrinsic
+def address_view(typingctx, address, length):
+    """The float64 vector of ``length`` entries at ``address`` (int64), without a reference
+    count: Pinocchio's T_base_ee in ``data.oMf`` (``state[EE_ADDRESS]``, written by
+    ``PeecFastPath`` from ``ee_placement_view``, which checks the layout; the fast path holds
+    ``data``, so the address stays valid while it is bound)."""
+
+    def codegen(context, builder, signature, args):
+        view = make_array(_VECTOR)(context, builder)
+        data = builder.inttoptr(args[0], context.get_value_type(types.CPointer(types.float64)))
+        size = context.get_constant(types.intp, 8)
+        populate_array(
+            view,
+            data=data,
+            shape=cgutils.pack_array(builder, [args[1]]),
+            strides=cgutils.pack_array(builder, [size]),
+            itemsize=size,
+            meminfo=None,
+        )
+        return view._getvalue()
+
+    return _VECTOR(types.int64, types.intp), codegen
 
 
 @njit(cache=True, nogil=True, inline="always")
@@ -138,7 +205,7 @@ def pseudoinverse(jac: np.ndarray, C: np.ndarray, y: np.ndarray, pinv: np.ndarra
             pinv[k, i] = acc / C[i, i]
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def _tick(q, dq, T_meas, twist, acc, ref_p, ref_R, ref_twist, ref_acc, fc_pos, fc_rot, ee, jac,
           state):  # fmt: skip
     """The tick up to the QP: ``TICK_DONE``, ``TICK_GENERAL`` or ``TICK_QP`` (its rows A =
@@ -151,7 +218,6 @@ def _tick(q, dq, T_meas, twist, acc, ref_p, ref_R, ref_twist, ref_acc, fc_pos, f
         or dq.shape[0] != n
         or jac.shape[0] != 6
         or jac.shape[1] != n
-        or ee.shape[0] != 12
         or ref_p.shape[0] < L + 1
         or ref_p.shape[1] != 3
         or ref_R.shape[0] < L + 1
@@ -172,20 +238,20 @@ def _tick(q, dq, T_meas, twist, acc, ref_p, ref_R, ref_twist, ref_acc, fc_pos, f
         return TICK_GENERAL
     at = offsets(n, L)
     width = max(n, 6)
-    q_bounds = state[at[_QB] : at[_K]].reshape((2, n))
+    q_bounds = matrix_view(state[at[_QB] : at[_K]], 2, n)
     if not tick_ok(
         q, q_bounds, dq, T_meas, twist, acc, ref_p, ref_R, L + 1, ref_twist, ref_acc, fc_pos,
         fc_rot, L,
     ):  # fmt: skip
         return TICK_GENERAL  # a fault: the general path describes it
     p_meas, R_meas = T_meas[:3, 3], T_meas[:3, :3]
-    K = state[at[_K] : at[_K0]].reshape((L, 6))
+    K = matrix_view(state[at[_K] : at[_K0]], L, 6)
     k0, S = state[at[_K0] : at[_S]], state[at[_S] : at[_LIM]]
-    limits = state[at[_LIM] : at[_PAR]].reshape((3, n))
+    limits = matrix_view(state[at[_LIM] : at[_PAR]], 3, n)
     params = state[at[_PAR] : at[_WORK]]
-    work = state[at[_WORK] : at[_ERR]].reshape((WORK_ROWS, width))
-    errors = state[at[_ERR] : at[_SCR]].reshape((L, 6))
-    scratch = state[at[_SCR] : at[_H]].reshape((7, 3))
+    work = matrix_view(state[at[_WORK] : at[_ERR]], WORK_ROWS, width)
+    errors = matrix_view(state[at[_ERR] : at[_SCR]], L, 6)
+    scratch = matrix_view(state[at[_SCR] : at[_H]], 7, 3)
     target = work[ROW_TARGET, :6]
     twist_now = work[ROW_TWIST, :6]
     matvec(jac, dq, twist_now)
@@ -201,7 +267,7 @@ def _tick(q, dq, T_meas, twist, acc, ref_p, ref_R, ref_twist, ref_acc, fc_pos, f
     threshold = params[3]
     if w < 0.0 or (threshold > 0.0 and not w >= threshold * (1.0 + 1e-9)):
         return TICK_GENERAL  # at or near the damping threshold: general path
-    A = state[at[_A] : at[_BU]].reshape((2 * n, 6))
+    A = matrix_view(state[at[_A] : at[_BU]], 2 * n, 6)
     pinv = A[:n]  # J^+ (n x 6) where the QP reads it
     pseudoinverse(jac, C, work[ROW_Y, :6], pinv)
     lo, hi, dq_out = work[ROW_LO, :n], work[ROW_HI, :n], work[ROW_DQ, :n]
@@ -222,41 +288,70 @@ def _tick(q, dq, T_meas, twist, acc, ref_p, ref_R, ref_twist, ref_acc, fc_pos, f
     return TICK_DONE if _finite(dq_out) and _finite(target) else TICK_GENERAL
 
 
-@njit(cache=True, nogil=True)
-def peec_tick(q, dq, T_meas, twist, acc, ref_p, ref_R, ref_twist, ref_acc, fc_pos, fc_rot, ee,
-              jac, state, block):  # fmt: skip
-    """The tick without the QP (``_tick``; ``block`` unused, the arguments of
-    ``peec_tick_native``): the caller solves a ``TICK_QP`` (``daqp.solve`` when
-    ``_daqp_native`` is not available)."""
+@njit(cache=True)  # the GIL kept: releasing it costs about 50 ns a call
+def peec_tick(q, dq, T_meas, twist, acc, ref_p, ref_R, ref_twist, ref_acc, fc_pos, fc_rot, jac,
+              state):  # fmt: skip
+    """The tick without the QP (``_tick``): the caller solves a ``TICK_QP`` (``daqp.solve``
+    when ``_daqp_native`` is not available, or replaced at run time)."""
+    address = state[:_HEADER].view(np.int64)[EE_ADDRESS]
+    if address == 0:
+        return TICK_GENERAL  # no placement bound (``PeecFastPath``)
+    ee = address_view(address, 12)
     return _tick(
         q, dq, T_meas, twist, acc, ref_p, ref_R, ref_twist, ref_acc, fc_pos, fc_rot, ee, jac, state
     )
 
 
-@njit(cache=True, nogil=True)
-def peec_tick_native(q, dq, T_meas, twist, acc, ref_p, ref_R, ref_twist, ref_acc, fc_pos,
-                     fc_rot, ee, jac, state, block):  # fmt: skip
-    """The whole tick: ``_tick``, then on ``TICK_QP`` the QP by DAQP (``block``, bound to
-    ``state``'s QP buffers) and qd = J^+ x scaled into the box (as ``PEEC._step_general``):
-    ``TICK_QP_DONE`` (qd in ``work[ROW_DQ]``, x in ``state``'s x, the scale in
-    ``work[ROW_SCALE, 0]``), ``TICK_QP_FAILED`` (no solution, or a non-finite one: the
-    unconstrained qd is left in ``work[ROW_DQ]``) or ``TICK_QP_NONFINITE``. Only when
-    ``_daqp_native.AVAILABLE``."""
-    code = _tick(
-        q, dq, T_meas, twist, acc, ref_p, ref_R, ref_twist, ref_acc, fc_pos, fc_rot, ee, jac, state
-    )
+@njit(cache=True, nogil=True, inline="always")
+def _solve_qp(code, n, state):
+    """After ``_tick``'s ``code``: on ``TICK_QP`` the QP by DAQP (the block at the end of
+    ``state``, bound to its QP buffers) and qd = J^+ x scaled into the box, as
+    ``PEEC._step_general`` does; any other code is returned as it is."""
     if code != TICK_QP:
         return code
-    n = q.shape[0]
     at = offsets(n, int(state[1]))
-    if _daqp_native.solve(block, 2 * n) <= 0:
+    if _daqp_native.solve(state[at[_END] :].view(np.int64), 2 * n) <= 0:
         return TICK_QP_FAILED
     x = state[at[_X] : at[_LAM]]
     if not _finite(x):
         return TICK_QP_FAILED
-    A = state[at[_A] : at[_BU]].reshape((2 * n, 6))
-    work = state[at[_WORK] : at[_ERR]].reshape((WORK_ROWS, max(n, 6)))
+    A = matrix_view(state[at[_A] : at[_BU]], 2 * n, 6)
+    work = matrix_view(state[at[_WORK] : at[_ERR]], WORK_ROWS, max(n, 6))
     joint_velocity = work[ROW_DQ, :n]
     matvec(A[:n], x, joint_velocity)  # J^+ x
     work[ROW_SCALE, 0] = scale_into_box(joint_velocity, work[ROW_LO, :n], work[ROW_HI, :n])
     return TICK_QP_DONE if _finite(joint_velocity) else TICK_QP_NONFINITE
+
+
+@njit(cache=True)  # the GIL kept: releasing it costs about 50 ns a call
+def peec_tick_native(q, dq, T_meas, twist, acc, ref_p, ref_R, ref_twist, ref_acc, fc_pos,
+                     fc_rot, jac, state):  # fmt: skip
+    """The whole tick: ``_tick``, then on ``TICK_QP`` the QP by DAQP (``_solve_qp``):
+    ``TICK_QP_DONE`` (qd in ``work[ROW_DQ]``, x in ``state``'s x, the scale in
+    ``work[ROW_SCALE, 0]``), ``TICK_QP_FAILED`` (no solution, or a non-finite one: the
+    unconstrained qd is left in ``work[ROW_DQ]``) or ``TICK_QP_NONFINITE``. Only when
+    ``_daqp_native.AVAILABLE``."""
+    address = state[:_HEADER].view(np.int64)[EE_ADDRESS]
+    if address == 0:
+        return TICK_GENERAL  # no placement bound (``PeecFastPath``)
+    ee = address_view(address, 12)
+    code = _tick(
+        q, dq, T_meas, twist, acc, ref_p, ref_R, ref_twist, ref_acc, fc_pos, fc_rot, ee, jac, state
+    )
+    return _solve_qp(code, q.shape[0], state)
+
+
+@njit(cache=True)  # the GIL kept: releasing it costs about 50 ns a call
+def peec_tick_native_bare(q, dq, T_meas, ref_p, ref_R, ref_twist, fc_pos, fc_rot, jac, state):
+    """``peec_tick_native`` for a tick without the base twist, the base acceleration and the
+    reference acceleration (each an empty view of ``state``: not given), three array
+    arguments fewer to pass."""
+    address = state[:_HEADER].view(np.int64)[EE_ADDRESS]
+    if address == 0:
+        return TICK_GENERAL  # no placement bound (``PeecFastPath``)
+    ee = address_view(address, 12)
+    none = state[:0]
+    code = _tick(
+        q, dq, T_meas, none, none, ref_p, ref_R, ref_twist, none, fc_pos, fc_rot, ee, jac, state
+    )
+    return _solve_qp(code, q.shape[0], state)
