@@ -33,6 +33,7 @@ from __future__ import annotations
 import ctypes
 import importlib.metadata
 import inspect
+import logging
 
 import daqp
 import llvmlite.binding as llvm
@@ -119,6 +120,10 @@ AVAILABLE = _address is not None
 """Whether ``solve`` may be called (else use ``daqp.solve``; ``REASON`` says why not)."""
 if AVAILABLE:
     llvm.add_symbol(_SYMBOL, _address)
+else:  # the documented fallback: the same QP through daqp.solve, a few microseconds slower
+    logging.getLogger("swell.control.peec").info(
+        "PEEC's QP goes through daqp.solve, not DAQP's C entry: %s", REASON
+    )
 _quadprog = types.ExternalFunction(
     _SYMBOL, types.void(types.voidptr, types.voidptr, types.voidptr)
 )  # daqp_quadprog(DAQPResult *, DAQPProblem *, DAQPSettings *)
