@@ -38,6 +38,14 @@ deviation grew from 1.7e-13 to 5.8e-13 for about 1 us a tick.
 ``ejtm_tick_numpy`` is the same from the numpy pieces (``weight_inverse``, ``limit_penalty``,
 ``WeightedPseudoinverse``, ``resolve_acceleration``, ``command_numpy``); the tests check that the
 two agree to 1e-12.
+
+``ejtm_step`` is ``EJTM.step``'s compiled call: the terms' world pose and motion
+(``_terms_kernels.world_pose_and_motion``) and the PD law of Eq. 5.20
+(``_pd_kernel.pd_acceleration``, as ``_pjtm_kernel.pjtm_step``) before ``ejtm_tick``, with the
+controller's constants packed once into two arrays (``pack_limits``, ``pack_settings``: 28
+arguments rather than 35 plus a PD call, each argument costing its unboxing). ``ejtm_step_numpy``
+is its numpy form (``pd_acceleration_numpy``, ``ejtm_tick_numpy``); the tests check them against
+each other and against ``ejtm_tick`` bit for bit.
 """
 
 from __future__ import annotations
@@ -48,8 +56,10 @@ from numba import njit, types
 from numba.extending import get_cython_function_address
 
 from swell.control._ejtm_wrench import wrench_terms, wrench_terms_numpy
+from swell.control._pd_kernel import pd_acceleration, pd_acceleration_numpy
+from swell.control._terms_kernels import world_pose_and_motion, world_pose_and_motion_numpy
 from swell.control._torque_kernels import command_numpy, command_terms
-from swell.control._wln_kernel import _cholesky, task_from_world
+from swell.control._wln_kernel import PD_OUTSIDE, _cholesky, task_from_world
 from swell.control.joint_limits import (
     CURVATURE_STEP,
     _limit_penalty_kernel,
@@ -273,3 +283,67 @@ def ejtm_tick_numpy(
     )
     out[:] = ddq, tau, predicted, dq_r, penalty
     return lam2, flags
+
+
+def pack_limits(torque_weight, lower, upper, effort_limit):
+    """The per-joint constants of ``ejtm_step`` in one (4, n) array: diag(G), the lower and upper
+    joint limits, the effort limit (built once per controller)."""
+    return np.ascontiguousarray(np.stack((torque_weight, lower, upper, effort_limit)), float)
+
+
+def pack_settings(wrench, local_wrench, has_virtual, joint_limits, planned, ramp, alpha, beta,
+                  anchor_weight, threshold, max_damping, dt):  # fmt: skip
+    """The other constants of ``ejtm_step`` in one (17,) array: w (6,), the four switches as
+    0 / 1, then v_r, alpha, beta, b, w_0, lambda_max, dt (``ejtm_tick``'s arguments)."""
+    switches = (local_wrench, has_virtual, joint_limits, planned)
+    scalars = (ramp, alpha, beta, anchor_weight, threshold, max_damping, dt)
+    return np.concatenate((np.asarray(wrench, float), np.array(switches, float), scalars))
+
+
+@njit(cache=True, nogil=True)
+def ejtm_step(
+    T_base_ee, velocity, acceleration, p, pose_motion, ref_positions, ref_rotations, ref_twist,
+    ref_acc, gains, R, jac, jac_dot, mass_inv, mass, coriolis, bias, gravity, delta_tau_g,
+    wrench_jac, wrench_rotation, dq, positions, previous, first, gamma, limits, settings, out,
+):  # fmt: skip
+    """(lambda^2, flags) of one EJTM tick: ``pose_motion`` filled from the terms' pose inputs,
+    a_des of Eq. 5.20 from it, the gain vector and the reference at t (``ref_acc`` empty: none),
+    then ``ejtm_tick`` on ``limits`` and ``settings`` (``pack_limits``, ``pack_settings``),
+    ``out`` as its. ``flags`` as ``ejtm_tick``'s, or ``PD_OUTSIDE`` alone (an orientation error
+    beyond the kernel's log3: ``out`` untouched, ``pose_motion`` filled)."""
+    world_pose_and_motion(R, p, T_base_ee, velocity, acceleration, pose_motion)
+    T_ee, motion = pose_motion[:16].reshape((4, 4)), pose_motion[16:]
+    a_des = np.empty(6)
+    if not pd_acceleration(
+        T_ee, ref_positions[0], ref_rotations[0], ref_twist, ref_acc, motion[:6], gains[:6],
+        gains[6:], a_des,
+    ):  # fmt: skip
+        return 0.0, PD_OUTSIDE
+    s = settings
+    return ejtm_tick(
+        a_des, R, motion[18:24], jac, jac_dot, mass_inv, mass, coriolis, bias, gravity,
+        delta_tau_g, wrench_jac, s[:6], wrench_rotation, limits[0], s[6] != 0.0, dq, positions,
+        limits[1], limits[2], s[7] != 0.0, s[8] != 0.0, s[9] != 0.0, s[10], s[11], s[12], gamma,
+        s[13], previous, first, s[14], s[15], s[16], limits[3], out,
+    )  # fmt: skip
+
+
+def ejtm_step_numpy(
+    T_base_ee, velocity, acceleration, p, pose_motion, ref_positions, ref_rotations, ref_twist,
+    ref_acc, gains, R, jac, jac_dot, mass_inv, mass, coriolis, bias, gravity, delta_tau_g,
+    wrench_jac, wrench_rotation, dq, positions, previous, first, gamma, limits, settings, out,
+):  # fmt: skip
+    """``ejtm_step`` in numpy (``pd_acceleration_numpy``, ``ejtm_tick_numpy``)."""
+    T_world_ee, motion = world_pose_and_motion_numpy(R, p, T_base_ee, velocity, acceleration)
+    pose_motion[:16], pose_motion[16:] = T_world_ee.reshape(16), motion
+    a_des = pd_acceleration_numpy(
+        T_world_ee, ref_positions[0], ref_rotations[0], ref_twist, ref_acc, motion[:6], gains[:6],
+        gains[6:],
+    )  # fmt: skip
+    s = settings
+    return ejtm_tick_numpy(
+        a_des, R, motion[18:24], jac, jac_dot, mass_inv, mass, coriolis, bias, gravity,
+        delta_tau_g, wrench_jac, s[:6], wrench_rotation, limits[0], bool(s[6]), dq, positions,
+        limits[1], limits[2], bool(s[7]), bool(s[8]), bool(s[9]), s[10], s[11], s[12], gamma,
+        s[13], previous, first, s[14], s[15], s[16], limits[3], out,
+    )  # fmt: skip

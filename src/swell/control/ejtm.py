@@ -141,7 +141,8 @@ from swell.control._ejtm_wrench import (  # re-exported: the wrench terms of Eqs
 )
 from swell.control._ejtm_wrench import wrench_terms_pinocchio as _wrench_terms
 from swell.control._torque_kernels import OVER_LIMIT
-from swell.control.acceleration import PDGains, TorqueTerms, desired_acceleration
+from swell.control._wln_kernel import PD_OUTSIDE
+from swell.control.acceleration import _NO_ACC, PDGains, TorqueTerms, desired_acceleration
 from swell.control.base import (
     ArmState,
     BaseMeasurement,
@@ -266,10 +267,26 @@ class EJTM(PJTM):
         self._positions_are_q = robot.coordinates.trivial  # no continuous joint
         self._dq_r_previous: np.ndarray | None = None
         self.last_limit_penalty = np.zeros(robot.nv)  # D_ii of the last tick (Eqs. 6.17-6.18)
+        self._pack()
+
+    def _pack(self) -> None:
+        """The constants of the compiled step in two arrays (``_ejtm_kernel.pack_limits``,
+        ``pack_settings``), built at construction and on ``reset``: settings changed on a live
+        controller take effect at its next ``reset``."""
+        robot, damping = self.robot, self.damping
+        self._limits = _ejtm_kernel.pack_limits(
+            self.torque_weight, robot.lower, robot.upper, self.effort_limit
+        )
+        self._settings = _ejtm_kernel.pack_settings(
+            self.wrench.wrench, self._local_wrench, self._has_virtual, self.joint_limits,
+            self.limit_direction == "planned", self.limit_ramp, self.alpha, self.beta,
+            self.anchor_weight, damping.threshold, damping.max_damping, self.dt,
+        )  # fmt: skip
 
     def reset(self) -> None:
         super().reset()
         self._dq_r_previous = None
+        self._pack()
 
     def limit_penalty(
         self, q: np.ndarray, dq: np.ndarray, direction: np.ndarray | None = None
@@ -334,55 +351,68 @@ class EJTM(PJTM):
         forecast_values = self._forecast_values(forecast)  # its shape, checked on every tick
         if checked.fault is not None:
             return self._safe(checked, checked.fault)
-        delta_g, terms, notes = self._predicted_terms(checked, forecast_values)
-        if not (self._compiled and type(self.damping) is Damping and terms.drift_base is not None):
+        fast = self._compiled and type(self.damping) is Damping
+        delta_g, terms, notes = self._predicted_terms(checked, forecast_values, not fast)
+        if not fast:
             return self._step_numpy(checked, terms, delta_g, notes)
-        # the wrench terms, Eqs. 6.3-6.4, 6.11, 6.15-6.18, 6.25 and the torque in one compiled
-        # call, from the shared terms' Jacobian (a world or base wrench at the end-effector)
-        # or the acting frame's own, and Pinocchio's Coriolis matrix (dM/dt = C + C^T)
+        # the pose, the PD law, the wrench terms, Eqs. 6.3-6.4, 6.11, 6.15-6.18, 6.25 and the
+        # torque in one compiled call, from the shared terms' Jacobian (a world or base wrench
+        # at the end-effector) or the acting frame's own, and Pinocchio's Coriolis matrix
+        # (dM/dt = C + C^T)
         robot, fid = self.robot, self._wrench_frame
         q, dq = checked.q, terms.dq
         R = terms.R_world_base
         wrench_jac = terms.jacobian if self._shares_jacobian else frame_jacobian(robot, q, fid)
         first = self._dq_r_previous is None
+        reference = checked.reference
+        acc_d = getattr(reference, "acceleration_world", None)
+        coriolis = pin.computeCoriolisMatrix(robot.model, robot.data, q, dq)
+        delta_tau_g = self._gravity_torque(q, delta_g) if self.horizon else self._no_gravity_change
+        positions = q if self._positions_are_q else robot.joint_positions(q)
+        rotation = wrench_rotation(robot, self.wrench, fid, R)
+        gamma = self.effective_gamma(terms)
+        previous = dq if first else self._dq_r_previous
         out = np.empty((5, robot.nv))  # qdd, tau, dq + dt qdd, qd_r, D
-        lam2, flags = _ejtm_kernel.ejtm_tick(
-            desired_acceleration(terms, checked.reference, self.gains),
+        lam2, flags = _ejtm_kernel.ejtm_step(
+            *terms._pose_inputs,  # made into terms.pose_motion first
+            terms._pose_motion,
+            reference.positions,
+            reference.rotations,
+            reference.twist_world,
+            _NO_ACC if acc_d is None else acc_d,
+            self.gains.vector,
             R,
-            terms.drift_base,
             terms.jacobian,
             terms.jacobian_dot,
             terms.mass_inv,
             terms.mass,
-            pin.computeCoriolisMatrix(robot.model, robot.data, q, dq),
+            coriolis,
             terms.bias,
             terms.gravity,
-            self._gravity_torque(q, delta_g) if self.horizon else self._no_gravity_change,
+            delta_tau_g,
             wrench_jac,
-            self.wrench.wrench,
-            wrench_rotation(robot, self.wrench, fid, R),
-            self.torque_weight,
-            self._local_wrench,
+            rotation,
             dq,
-            q if self._positions_are_q else robot.joint_positions(q),
-            robot.lower,
-            robot.upper,
-            self._has_virtual,
-            self.joint_limits,
-            self.limit_direction == "planned",
-            self.limit_ramp,
-            self.alpha,
-            self.beta,
-            self.effective_gamma(terms),
-            self.anchor_weight,
-            dq if first else self._dq_r_previous,
+            positions,
+            previous,
             first,
-            self.damping.threshold,
-            self.damping.max_damping,
-            self.dt,
-            self.effort_limit,
+            gamma,
+            self._limits,
+            self._settings,
             out,
         )
+        terms._pose_inputs = None  # pose_motion filled by the kernel
+        if flags & PD_OUTSIDE:  # an orientation error beyond the kernel's log3: numpy's PD law
+            lam2, flags = _ejtm_kernel.ejtm_tick(
+                desired_acceleration(terms, reference, self.gains), R, terms.drift_base,
+                terms.jacobian, terms.jacobian_dot, terms.mass_inv, terms.mass, coriolis,
+                terms.bias, terms.gravity, delta_tau_g, wrench_jac, self.wrench.wrench, rotation,
+                self.torque_weight, self._local_wrench, dq, positions, robot.lower, robot.upper,
+                self._has_virtual, self.joint_limits, self.limit_direction == "planned",
+                self.limit_ramp, self.alpha, self.beta, gamma, self.anchor_weight, previous,
+                first, self.damping.threshold, self.damping.max_damping, self.dt,
+                self.effort_limit, out,
+            )  # fmt: skip
         ddq, tau, predicted, self._dq_r_previous, self.last_limit_penalty = out
         over = np.abs(tau) > self.effort_limit if flags & OVER_LIMIT else None
         return self._finish(checked, ddq, notes, lam2, tau, predicted, over, flags)
