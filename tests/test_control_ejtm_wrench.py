@@ -9,6 +9,7 @@ import pinocchio as pin
 import pytest
 
 from control_scenes import tick
+from swell.control import _ejtm_kernel
 from swell.control._ejtm_wrench import (
     ejtm_gradient,
     one_dof_joints,
@@ -150,3 +151,26 @@ def test_compiled_step_clips_and_names_the_joints_beyond_their_limit(sawyer):
         assert got.status == want.status
         np.testing.assert_allclose(got.joint_torque, np.clip(demand, -limit, limit), atol=0)
     assert compiled.diagnostics.torque_clips == pieces.diagnostics.torque_clips == 2
+
+
+def test_compiled_step_takes_numpys_pd_law_beyond_the_kernels_log3(sawyer, monkeypatch):
+    """A reference turned 150 degrees from the end-effector (beyond the PD kernel's log3): the
+    compiled step falls back to ``pin.log3``'s PD law (``ejtm_tick`` on its a_des) and still
+    gives the numpy pieces' torque."""
+    fallbacks = []
+    tick_kernel = _ejtm_kernel.ejtm_tick
+    monkeypatch.setattr(
+        _ejtm_kernel, "ejtm_tick", lambda *args: fallbacks.append(1) or tick_kernel(*args)
+    )
+    wrench = CASES["sawyer payload"][1]
+    compiled = EJTM(sawyer, 0.01, wrench, alpha=10.0, beta=1.0, gamma=0.2)
+    pieces = EJTM(sawyer, 0.01, wrench, alpha=10.0, beta=1.0, gamma=0.2)
+    pieces._compiled = False
+    turn = pin.exp3(np.deg2rad(150.0) * np.array([0.6, 0.0, 0.8]))
+    for arm, base, ref in _ticks(sawyer, 3, 4):
+        ref.rotations[0] = turn @ ref.rotations[0]
+        got = compiled.step(arm, base, None, ref)
+        want = pieces.step(arm, base, None, ref)
+        np.testing.assert_allclose(got.joint_torque, want.joint_torque, rtol=0, atol=1e-9)
+        assert got.status == want.status
+    assert len(fallbacks) == 3
