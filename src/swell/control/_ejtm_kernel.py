@@ -156,8 +156,8 @@ def _weight_inverse(mass, mass_inv, penalty, has_virtual, ints):
     for i in range(n):
         weight[i, i] += penalty[i]
     factor, definite = _factor(weight, ints)
-    if not definite:
-        return np.linalg.inv(weight)
+    if not definite:  # numba's inverse is in Fortran order: C order, as the other branches
+        return np.ascontiguousarray(np.linalg.inv(weight))
     inverse = np.eye(n)  # dpotrs on the identity, in Fortran order, as the numpy form's
     ints[0] = ints[1] = n
     _dpotrs(_UPPER.ctypes, ints.ctypes, ints[1:].ctypes, factor.ctypes, ints.ctypes,
