@@ -414,6 +414,11 @@ class EJTM(PJTM):
                 self.effort_limit, out,
             )  # fmt: skip
         ddq, tau, predicted, self._dq_r_previous, self.last_limit_penalty = out
+        if not (flags or notes or lam2 > 0):  # the common tick (``_finish``'s first case)
+            diagnostics = self.diagnostics
+            diagnostics.joint_acceleration = ddq
+            diagnostics.torque_demand = tau
+            return Command(predicted, tau, ddq, None, False, 1.0, False, "ok")
         over = np.abs(tau) > self.effort_limit if flags & OVER_LIMIT else None
         return self._finish(checked, ddq, notes, lam2, tau, predicted, over, flags)
 

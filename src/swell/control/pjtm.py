@@ -263,6 +263,10 @@ class PJTM(TorqueController):
         """Delta g of this tick (Eq. 5.17; zero, with a note, if the forecast was rejected),
         the tick's dynamic terms and the status notes so far, from checked inputs and the
         ``_forecast_values`` (``fill_pose``: as ``TorqueController._terms``)."""
+        if forecast_values is None:  # L = 0: no prediction, nothing to check
+            terms, notes = self._terms(checked, fill_pose)
+            delta_g = self.diagnostics.gravity_change = np.zeros(3)
+            return delta_g, terms, notes
         delta_g = self._gravity_change(checked.R, forecast_values)
         terms, notes = self._terms(checked, fill_pose)
         if not is_finite(delta_g):
