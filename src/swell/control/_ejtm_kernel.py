@@ -42,8 +42,9 @@ two agree to 1e-12.
 ``ejtm_step`` is ``EJTM.step``'s compiled call: the terms' world pose and motion
 (``_terms_kernels.world_pose_and_motion``) and the PD law of Eq. 5.20
 (``_pd_kernel.pd_acceleration``, as ``_pjtm_kernel.pjtm_step``) before ``ejtm_tick``, with the
-controller's constants packed once into two arrays (``pack_limits``, ``pack_settings``: 28
-arguments rather than 35 plus a PD call, each argument costing its unboxing). ``ejtm_step_numpy``
+controller's constants packed once into two arrays (``pack_limits``, ``pack_settings``): one
+call of 29 arguments in place of the PD law's call (9) and ``ejtm_tick``'s (35), each argument
+costing its unboxing. ``ejtm_step_numpy``
 is its numpy form (``pd_acceleration_numpy``, ``ejtm_tick_numpy``); the tests check them against
 each other and against ``ejtm_tick`` bit for bit.
 """

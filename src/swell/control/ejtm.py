@@ -21,10 +21,10 @@ garbled):
 with dJ_i/dq_j exact from Pinocchio (``Robot.jacobian_derivative``) and, for a local wrench,
 (dR/dq_j) w_hat = [S(omega_j) f_b; S(omega_j) m_b], omega_j the j-th column of the angular part
 of J_i and [f_b; m_b] = R w_hat (a world or base wrench has dR/dq = 0). The tests check it
-against central finite differences of c. ``EJTM.step`` computes J^T R w and the gradient
-inside its compiled tick from J_i alone (the Lie-bracket form of dJ_i/dq_j,
-``swell.control._ejtm_wrench``), J_i being the tick's end-effector Jacobian for a world or base
-wrench at the end-effector.
+against central finite differences of c. ``EJTM.step`` computes the PD law (Eq. 5.20), J^T R w
+and the gradient inside its one compiled call (``_ejtm_kernel.ejtm_step``) from J_i alone (the
+Lie-bracket form of dJ_i/dq_j, ``swell.control._ejtm_wrench``), J_i being the tick's
+end-effector Jacobian for a world or base wrench at the end-effector.
 
 Redundant task (Eqs. 6.11, 6.15, 6.16, 6.25). qd_r = -alpha W^-1 grad c: the printed Eq. 6.11 is
 "alpha W^-1 grad c with alpha < 0 to minimise"; here alpha >= 0 is the step size (Tables 6.2, 6.4
