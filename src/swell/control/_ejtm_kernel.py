@@ -204,12 +204,15 @@ def ejtm_tick(
     aj0, gram0, lam2 = _resolution(jac, a0, threshold, max_damping)
     factor0, definite0 = _factor(gram0, ints)
     penalty, rate = np.zeros(n), np.zeros(n)
+    jac_dq = jac @ dq  # J qd, read by the planned direction and the anchor (solved on copies)
     if joint_limits:
         direction = dq
         if planned:
             v = a0 @ grad
             null_v = v - aj0 @ _solve(factor0, gram0, definite0, jac @ v, ints)
-            direction = aj0 @ _solve(factor0, gram0, definite0, jac @ dq, ints) - alpha * null_v
+            direction = (
+                aj0 @ _solve(factor0, gram0, definite0, jac_dq.copy(), ints) - alpha * null_v
+            )
         _limit_penalty_kernel(positions, dq, direction, lower, upper, CURVATURE_STEP, ramp,
                               penalty, rate)  # fmt: skip
     a = _weight_inverse(mass, mass_inv, penalty, has_virtual, ints)
@@ -226,7 +229,7 @@ def ejtm_tick(
     if anchor_weight == 1.0 and not first:
         anchor = previous
     else:
-        anchor = dq - aj @ _solve(factor, gram, definite, jac @ dq, ints)
+        anchor = dq - aj @ _solve(factor, gram, definite, jac_dq, ints)
         if anchor_weight != 0.0 and not first:
             anchor = (1.0 - anchor_weight) * anchor + anchor_weight * previous
     ddq_r = (dq_r - anchor) / dt + beta * local - gamma * dq
