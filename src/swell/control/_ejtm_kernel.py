@@ -204,7 +204,7 @@ def ejtm_tick(
     aj0, gram0, lam2 = _resolution(jac, a0, threshold, max_damping)
     factor0, definite0 = _factor(gram0, ints)
     penalty, rate = np.zeros(n), np.zeros(n)
-    jac_dq = jac @ dq  # J qd, read by the planned direction and the anchor (solved on copies)
+    jac_dq = jac @ dq  # J qd: the planned direction solves a copy, the anchor solves it
     if joint_limits:
         direction = dq
         if planned:
