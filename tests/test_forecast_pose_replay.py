@@ -1,0 +1,54 @@
+"""The pose forecaster forecasts what it did before its tick was fused into compiled kernels.
+
+``tests/data/pose_forecast_reference.npz`` holds 250 ticks of ``PoseForecaster("arma:5,0",
+window=100)`` forecasts (10 leads) recorded with the code before the fused kernels, by
+``tests/data/make_pose_forecast_reference.py``, on motion whose yaw wraps through +/-pi. The same
+poses are fed to a fresh forecaster here; every forecast must agree to 1e-12 relative.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from swell.forecast import _ar_kernels
+from swell.forecast.pose import PoseForecaster
+
+DATA = Path(__file__).resolve().parent / "data"
+sys.path.insert(0, str(DATA))
+from make_pose_forecast_reference import FIRST, STEPS, WINDOW  # noqa: E402
+
+RTOL = 1e-12
+
+
+@pytest.fixture(scope="module")
+def recording():
+    with np.load(DATA / "pose_forecast_reference.npz") as data:
+        return {k: data[k] for k in data.files}
+
+
+def _agree(got: np.ndarray, kept: np.ndarray, what: str) -> None:
+    scale = np.maximum(np.abs(kept), 1e-300)
+    worst = float(np.max(np.abs(got - kept) / scale))
+    assert worst <= RTOL, f"{what}: largest relative difference {worst:.3g}"
+
+
+def test_replayed_forecasts_agree_with_the_recording(recording):
+    assert _ar_kernels.ENABLED  # the compiled path, as recorded (the numpy one differs at 1e-9)
+    forecaster = PoseForecaster("arma:5,0", window=WINDOW)
+    positions, quaternions = recording["input_positions"], recording["input_quaternions"]
+    kept = []
+    for i in range(len(positions)):
+        forecaster.update(positions[i], quaternions[i])
+        fc = forecaster.forecast(STEPS)
+        if i >= FIRST:
+            kept.append(fc)
+    assert len(kept) == len(recording["positions"])
+    for k, fc in enumerate(kept):
+        # each forecast owns its arrays: later ticks must not have overwritten earlier ones
+        _agree(fc.positions, recording["positions"][k], f"positions at tick {FIRST + k}")
+        _agree(fc.rotations, recording["rotations"][k], f"rotations at tick {FIRST + k}")
+        _agree(fc.variance, recording["variance"][k], f"variance at tick {FIRST + k}")
