@@ -23,6 +23,10 @@ ENABLED = True
 
 R_ZERO, R_FIXED, R_PROPORTIONAL = 0, 1, 2
 
+#: the compiled forecast recursion costs O(steps n^2): above this ``steps * n^2`` long horizons
+#: of high orders double instead (``swell.forecast.arma_horizon``)
+COMPILED_HORIZON_COST = 5_000
+
 
 @njit(cache=True, nogil=True)
 def ar_update(  # noqa: PLR0913
@@ -42,11 +46,15 @@ def ar_update(  # noqa: PLR0913
 ) -> bool:
     """One tick: Kalman predict and correct (App. A), push z, slide the normal equations by one
     row (Eq. 3.4), refit alpha and sigma2. Returns False if the refit was not finite (the caller
-    then refits with the numpy fallback)."""
+    then refits with the numpy fallback). Scratch is allocated once per call, not per channel."""
     C = S.shape[0]
     n = S.shape[1]
     p = n
     tmp = np.empty((n, n + 1))
+    row0 = np.empty(n + 1)
+    L = np.empty((p, p))  # Cholesky factor: only its lower triangle is written and read
+    y = np.empty(p)
+    crev = np.empty(p)
     ok = True
     i = count % Wr
     s = (count + 1) % Wr  # after the push: start of the row that just left
@@ -58,7 +66,6 @@ def ar_update(  # noqa: PLR0913
         # correct with C = [1 0 .. 0]
         denom = S[c, 0, 0] + R[c]
         zc = z[c]
-        row0 = np.empty(n + 1)
         for k in range(n + 1):
             row0[k] = S[c, 0, k]
         row0[n] -= zc
@@ -75,13 +82,10 @@ def ar_update(  # noqa: PLR0913
             za_old = buf[c, s + a]
             for b in range(p + 1):
                 M[c, a, b] += za_new * buf[c, new0 + b] - za_old * buf[c, s + b]
-        # refit: G crev = b (G = M[:p, :p] with its ridge), by Cholesky
-        G = M[c, :p, :p].copy()
-        rhs = M[c, :p, p].copy()
-        L = np.zeros((p, p))
+        # refit: G crev = b (G = M[:p, :p] with its ridge, b = M[:p, p]), by Cholesky
         for r in range(p):
             for k in range(r + 1):
-                acc = G[r, k]
+                acc = M[c, r, k]
                 for j in range(k):
                     acc -= L[r, j] * L[k, j]
                 if r == k:
@@ -91,13 +95,11 @@ def ar_update(  # noqa: PLR0913
                     L[r, r] = np.sqrt(acc)
                 else:
                     L[r, k] = acc / L[k, k]
-        y = np.empty(p)
         for r in range(p):
-            acc = rhs[r]
+            acc = M[c, r, p]
             for j in range(r):
                 acc -= L[r, j] * y[j]
             y[r] = acc / L[r, r]
-        crev = np.empty(p)
         for r in range(p - 1, -1, -1):
             acc = y[r]
             for j in range(r + 1, p):
@@ -105,7 +107,7 @@ def ar_update(  # noqa: PLR0913
             crev[r] = acc / L[r, r]
         rss = M[c, p, p]
         for r in range(p):
-            rss -= rhs[r] * crev[r]
+            rss -= M[c, r, p] * crev[r]
             if not np.isfinite(crev[r]):
                 ok = False
         s2 = rss / (window - p)
@@ -151,22 +153,69 @@ def _companion_step(SP: np.ndarray, alpha: np.ndarray, n: int, tmp: np.ndarray) 
 def ar_forecast(
     S: np.ndarray, A: np.ndarray, sigma2: np.ndarray, steps: int
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Mean and variance (C, steps) for leads 1..steps: x <- A x, P <- A P A^T + sigma2 e0 e0^T,
-    reading x[0] and P[0, 0] (Eqs. 3.10-3.11 in companion form)."""
+    """Mean and variance (C, steps) for leads 1..steps (see :func:`ar_horizon`)."""
     C = S.shape[0]
-    n = S.shape[1]
     mean = np.empty((C, steps))
     var = np.empty((C, steps))
-    SP = np.empty((n, n + 1))
-    tmp = np.empty((n, n + 1))
-    for c in range(C):
-        SP[:, :] = S[c]
-        for h in range(steps):
-            _companion_step(SP, A[c, 0], n, tmp)
-            SP[0, 0] += sigma2[c]
-            mean[c, h] = SP[0, n]
-            var[c, h] = SP[0, 0] if SP[0, 0] > 0.0 else 0.0
+    ar_horizon(S, A, sigma2, mean.T, var.T)
     return mean, var
+
+
+@njit(cache=True, nogil=True)
+def ar_horizon(
+    S: np.ndarray, A: np.ndarray, sigma2: np.ndarray, mean_t: np.ndarray, var_t: np.ndarray
+) -> None:
+    """Mean and variance for leads 1..steps into ``mean_t``, ``var_t`` (steps, C):
+    x <- A x, P <- A P A^T + sigma2 e0 e0^T, reading x[0] and P[0, 0] (Eqs. 3.10-3.11 in
+    companion form).
+
+    The arithmetic of :func:`_companion_step` with the channels innermost (each channel's sums
+    taken in the same order, so the same bits): the C channels' recursions, independent, then
+    run side by side instead of one after the other."""
+    C = S.shape[0]
+    n = S.shape[1]
+    steps = mean_t.shape[0]
+    SP = np.empty((n, n + 1, C))  # [P | x] of every channel, channel last
+    u = np.empty((n, C))
+    a = np.empty((n, C))
+    x0 = np.empty(C)
+    top = np.empty(C)
+    for c in range(C):
+        for r in range(n):
+            a[r, c] = A[c, 0, r]
+            for k in range(n + 1):
+                SP[r, k, c] = S[c, r, k]
+    for h in range(steps):
+        for r in range(n):
+            for c in range(C):
+                u[r, c] = 0.0
+        for j in range(n):  # u = P alpha
+            for r in range(n):
+                for c in range(C):
+                    u[r, c] += SP[r, j, c] * a[j, c]
+        for c in range(C):
+            x0[c] = 0.0
+            top[c] = 0.0
+        for j in range(n):  # x0 = alpha . x, top = alpha . u
+            for c in range(C):
+                x0[c] += a[j, c] * SP[j, n, c]
+                top[c] += a[j, c] * u[j, c]
+        for r in range(n - 1, 0, -1):  # the rest of x and P shift down (and right)
+            for c in range(C):
+                SP[r, n, c] = SP[r - 1, n, c]
+            for k in range(n - 1, 0, -1):
+                for c in range(C):
+                    SP[r, k, c] = SP[r - 1, k - 1, c]
+        for k in range(1, n):
+            for c in range(C):
+                SP[0, k, c] = u[k - 1, c]
+                SP[k, 0, c] = u[k - 1, c]
+        for c in range(C):
+            v = top[c] + sigma2[c]
+            SP[0, 0, c] = v
+            SP[0, n, c] = x0[c]
+            mean_t[h, c] = x0[c]
+            var_t[h, c] = v if v > 0.0 else 0.0
 
 
 @njit(cache=True, nogil=True)
@@ -177,16 +226,22 @@ def euler_rotations(rpy: np.ndarray) -> np.ndarray:
     n = rpy.shape[0]
     out = np.empty((n, 3, 3))
     for i in range(n):
-        cr, sr = np.cos(rpy[i, 0]), np.sin(rpy[i, 0])
-        cp, sp = np.cos(rpy[i, 1]), np.sin(rpy[i, 1])
-        cy, sy = np.cos(rpy[i, 2]), np.sin(rpy[i, 2])
-        out[i, 0, 0] = cy * cp
-        out[i, 0, 1] = cy * sp * sr - sy * cr
-        out[i, 0, 2] = cy * sp * cr + sy * sr
-        out[i, 1, 0] = sy * cp
-        out[i, 1, 1] = sy * sp * sr + cy * cr
-        out[i, 1, 2] = sy * sp * cr - cy * sr
-        out[i, 2, 0] = -sp
-        out[i, 2, 1] = cp * sr
-        out[i, 2, 2] = cp * cr
+        euler_rotation(rpy[i, 0], rpy[i, 1], rpy[i, 2], out[i])
     return out
+
+
+@njit(cache=True, nogil=True)
+def euler_rotation(roll: float, pitch: float, yaw: float, out: np.ndarray) -> None:
+    """``out`` (3, 3) = Rz(yaw) Ry(pitch) Rx(roll)."""
+    cr, sr = np.cos(roll), np.sin(roll)
+    cp, sp = np.cos(pitch), np.sin(pitch)
+    cy, sy = np.cos(yaw), np.sin(yaw)
+    out[0, 0] = cy * cp
+    out[0, 1] = cy * sp * sr - sy * cr
+    out[0, 2] = cy * sp * cr + sy * sr
+    out[1, 0] = sy * cp
+    out[1, 1] = sy * sp * sr + cy * cr
+    out[1, 2] = sy * sp * cr - cy * sr
+    out[2, 0] = -sp
+    out[2, 1] = cp * sr
+    out[2, 2] = cp * cr

@@ -279,15 +279,11 @@ class MultiARMA(MovingWindowFit, CompanionHorizon):
             if self._count == self.window:
                 self._first_fit()
             return
-        if (
-            _ar_kernels.ENABLED
-            and self.q == 0
-            and finite is None
-            and self.refit_every == 1
-            and self._since_rebuild + 1 < self.window
-        ):
-            self._update_compiled(z)
-            return
+        if finite is None:
+            mode = self._compiled_mode()
+            if mode >= 0:
+                self._update_compiled(z, mode)
+                return
         n = self._n
         S = self._S
         # Kalman predict (App. A eqs. 1-2 plus the innovation noise of Eq. 3.11)
@@ -320,21 +316,44 @@ class MultiARMA(MovingWindowFit, CompanionHorizon):
         if self._since_refit >= self.refit_every:
             self._refit()
 
-    def _update_compiled(self, z: np.ndarray) -> None:
-        """The same tick as the numpy code of ``update`` for q = 0, in one compiled call
-        (``swell.forecast._ar_kernels``)."""
+    def _compiled_mode(self) -> int:
+        """The sensor-variance mode of the compiled tick (``swell.forecast._ar_kernels``), or -1
+        when this tick must run the numpy code: the compiled tick is the common one (q = 0,
+        window full, a refit every tick, no rebuild of the normal matrix due); a sample that is
+        not finite is the caller's to check."""
+        if not (
+            _ar_kernels.ENABLED
+            and self.q == 0
+            and self.refit_every == 1
+            and self._count >= self.window
+            and self._since_rebuild + 1 < self.window
+        ):
+            return -1
         if not self._alpha.flags.c_contiguous:
             self._alpha = np.ascontiguousarray(self._alpha)
         if not self.kalman:
-            mode = _ar_kernels.R_ZERO
             if self._R is self._sensor_var_fixed:
                 self._R = np.zeros(self.channels)
-        elif self._sensor_var_fixed is not None:
-            mode = _ar_kernels.R_FIXED
-        else:
-            mode = _ar_kernels.R_PROPORTIONAL
-            if self._R is self._sigma2:
-                self._R = self._R.copy()
+            return _ar_kernels.R_ZERO
+        if self._sensor_var_fixed is not None:
+            return _ar_kernels.R_FIXED
+        if self._R is self._sigma2:
+            self._R = self._R.copy()
+        return _ar_kernels.R_PROPORTIONAL
+
+    def _compiled_done(self, ok: bool) -> None:
+        """The bookkeeping after a compiled tick; ``ok`` False: the compiled Cholesky refit
+        failed, so refit with the numpy code, which has the fallbacks. (``_last``, the warm-up's
+        last sample, is read only during the warm-up.)"""
+        self._count += 1
+        self._since_rebuild += 1
+        self._since_refit = 0
+        if not ok:
+            self._refit()
+
+    def _update_compiled(self, z: np.ndarray, mode: int) -> None:
+        """The same tick as the numpy code of ``update`` for q = 0, in one compiled call
+        (``swell.forecast._ar_kernels``); ``mode`` from :meth:`_compiled_mode`."""
         ok = _ar_kernels.ar_update(
             self._S,
             self._A,
@@ -350,12 +369,18 @@ class MultiARMA(MovingWindowFit, CompanionHorizon):
             self.window,
             mode,
         )
-        self._last = z.copy()
-        self._count += 1
-        self._since_rebuild += 1
-        self._since_refit = 0
-        if not ok:  # the compiled Cholesky refit failed: the numpy refit has the fallbacks
-            self._refit()
+        self._compiled_done(ok)
+
+    def compiled_forecast(self, steps: int) -> bool:
+        """Whether ``forecast(steps)`` would take the compiled recursion (q = 0, window full,
+        ``steps (p+q)^2 <= 5000``): the pose forecaster then calls its fused kernel instead."""
+        n = self._n
+        return (
+            _ar_kernels.ENABLED
+            and self.q == 0
+            and self._count >= self.window
+            and steps * n * n <= _ar_kernels.COMPILED_HORIZON_COST
+        )
 
     def prime(self, values: np.ndarray) -> None:
         """Reset and load a history ``(channels, N)`` in one go (last ``window`` samples kept).

@@ -116,7 +116,8 @@ class CompanionHorizon:
     def _forecast_model(self, steps: int) -> tuple[np.ndarray, np.ndarray]:
         n = self._n
         # the compiled recursion costs O(steps n^2); long horizons of high orders double instead
-        if _ar_kernels.ENABLED and self.q == 0 and steps * n * n <= 5_000:
+        cheap = steps * n * n <= _ar_kernels.COMPILED_HORIZON_COST
+        if _ar_kernels.ENABLED and self.q == 0 and cheap:
             return _ar_kernels.ar_forecast(self._S, self._A, self._sigma2, steps)
         Rf, psi, tri = self._horizon_rows(steps)
         Q = Rf @ self._S  # [r_h P | r_h x]

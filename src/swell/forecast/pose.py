@@ -37,7 +37,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from swell.errors import InvalidArgumentError, NotReadyError
-from swell.forecast import _ar_kernels
+from swell.forecast import _ar_kernels, _pose_kernels
 from swell.forecast.arma import MultiARMA
 from swell.forecast.base import ScalarForecaster, check_steps
 from swell.spatial import quaternion_to_rotation, rotvec_to_rotation
@@ -186,6 +186,8 @@ class PoseForecaster:
             history = int(w)
         self.history = int(history)
         self._z = np.empty(6)
+        # the tick in two compiled calls (swell.forecast._pose_kernels) where MultiARMA allows
+        self._fused = self._multi is not None and orientation == "euler"
         self.reset()
 
     # ---------------------------------------------------------------- state
@@ -196,7 +198,7 @@ class PoseForecaster:
         for s in self._scalars:
             s.reset()
         self._n = 0
-        self._prev_angles = (0.0, 0.0, 0.0)
+        self._angles = np.zeros(3)  # the previous (unwrapped) Euler angles
         self._qref: tuple[float, float, float, float] | None = None
         self._hist_p = np.zeros((self.history, 3))
         self._hist_q = np.zeros((self.history, 4))
@@ -221,12 +223,12 @@ class PoseForecaster:
             s = 2 * (w * y - z * x)
             pitch = math.asin(1.0 if s > 1.0 else (-1.0 if s < -1.0 else s))
             yaw = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
-            pr, pp, py = self._prev_angles
             if self._n:  # unwrap against the previous (unwrapped) angle
+                pr, pp, py = self._angles.tolist()
                 roll = pr + (roll - pr + math.pi) % (2 * math.pi) - math.pi
                 pitch = pp + (pitch - pp + math.pi) % (2 * math.pi) - math.pi
                 yaw = py + (yaw - py + math.pi) % (2 * math.pi) - math.pi
-            self._prev_angles = (roll, pitch, yaw)
+            self._angles[:] = (roll, pitch, yaw)
             return roll, pitch, yaw
         if self._qref is None:
             self._qref = q
@@ -236,6 +238,8 @@ class PoseForecaster:
 
     def update(self, position: np.ndarray, quaternion_xyzw: np.ndarray) -> None:
         """Feed the base pose at this tick: position (3,) in the world, quaternion (x,y,z,w)."""
+        if self._fused and self._update_fused(position, quaternion_xyzw):
+            return
         px, py, pz = np.asarray(position, dtype=float).tolist()
         qx, qy, qz, qw = np.asarray(quaternion_xyzw, dtype=float).tolist()
         nq = math.sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
@@ -270,6 +274,46 @@ class PoseForecaster:
                 s.update(float(v))
         self._n += 1
 
+    def _update_fused(self, position: np.ndarray, quaternion_xyzw: np.ndarray) -> bool:
+        """``update`` in one compiled call (``_pose_kernels.euler_pose_update``) when the six-DOF
+        AR forecaster takes its compiled tick and the sample is a finite pose; False (nothing
+        changed) when the Python code must run instead."""
+        m = self._multi
+        mode = m._compiled_mode()
+        if mode < 0:
+            return False
+        p = np.asarray(position, dtype=float)
+        q = np.asarray(quaternion_xyzw, dtype=float)
+        if p.shape != (3,) or q.shape != (4,):
+            return False
+        status = _pose_kernels.euler_pose_update(
+            p,
+            q,
+            self._angles,
+            self._n > 0,
+            self._hist_p,
+            self._hist_q,
+            self._n % self.history,
+            self._z,
+            m._S,
+            m._A,
+            m._M,
+            m._buf,
+            m._sigma2,
+            m._R,
+            m._alpha,
+            m._s2_floor,
+            m._count,
+            m._Wr,
+            m.window,
+            mode,
+        )
+        if status == _pose_kernels.NOT_TAKEN:
+            return False
+        self._n += 1
+        m._compiled_done(status == _pose_kernels.UPDATED)
+        return True
+
     def _reanchor(self, q: tuple) -> None:
         """Move R_ref to the current attitude and re-express the kept history relative to it."""
         self._qref = q
@@ -299,6 +343,14 @@ class PoseForecaster:
             steps = check_steps(steps)
         if self._n == 0:
             raise NotReadyError("PoseForecaster.forecast called before any update()")
+        if self._fused and self._multi.compiled_forecast(steps):
+            m = self._multi
+            positions, variance = np.empty((steps, 3)), np.empty((steps, 6))
+            rotations = np.empty((steps, 3, 3))
+            if _pose_kernels.euler_pose_forecast(
+                m._S, m._A, m._sigma2, positions, rotations, variance
+            ):
+                return PoseForecast(positions, rotations, variance, self.dofs)
         if self._multi is not None:
             mean, var = self._multi.forecast(steps)
         else:
