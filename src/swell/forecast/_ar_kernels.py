@@ -46,75 +46,111 @@ def ar_update(  # noqa: PLR0913
 ) -> bool:
     """One tick: Kalman predict and correct (App. A), push z, slide the normal equations by one
     row (Eq. 3.4), refit alpha and sigma2. Returns False if the refit was not finite (the caller
-    then refits with the numpy fallback). Scratch is allocated once per call, not per channel."""
+    then refits with the numpy fallback).
+
+    Each step runs with the channels innermost: every channel's arithmetic is the numpy code's,
+    in the same order (so the same bits as one channel after the other), but the C independent
+    chains of divisions and square roots (the gain, the Cholesky factor, the two triangular
+    solves) overlap instead of waiting on one another."""
     C = S.shape[0]
     n = S.shape[1]
     p = n
-    tmp = np.empty((n, n + 1))
-    row0 = np.empty(n + 1)
-    L = np.empty((p, p))  # Cholesky factor: only its lower triangle is written and read
-    y = np.empty(p)
-    crev = np.empty(p)
+    u = np.empty((n, C))  # P alpha
+    x0 = np.empty(C)
+    top = np.empty(C)
+    denom = np.empty(C)
+    row0 = np.empty((n + 1, C))
+    L = np.empty((p, p, C))  # Cholesky factors: only the lower triangles are written and read
+    y = np.empty((p, C))
+    crev = np.empty((p, C))
     ok = True
     i = count % Wr
     s = (count + 1) % Wr  # after the push: start of the row that just left
     new0 = s + window - p
+    # predict x <- A x, P <- A P A^T + sigma2 e0 e0^T, with A the companion matrix (first row
+    # alpha, ones below the diagonal): see _companion_step
+    for r in range(n):
+        for c in range(C):
+            acc = 0.0
+            for j in range(n):
+                acc += S[c, r, j] * A[c, 0, j]
+            u[r, c] = acc
     for c in range(C):
-        # predict x <- A x, P <- A P A^T + sigma2 e0 e0^T, with A the companion matrix
-        _companion_step(S[c], A[c, 0], n, tmp)
-        S[c, 0, 0] += sigma2[c]
+        acc = 0.0
+        for j in range(n):
+            acc += A[c, 0, j] * S[c, j, n]
+        x0[c] = acc
+        acc = 0.0
+        for j in range(n):
+            acc += A[c, 0, j] * u[j, c]
+        top[c] = acc
+    for c in range(C):
+        for r in range(n - 1, 0, -1):
+            S[c, r, n] = S[c, r - 1, n]
+            for k in range(n - 1, 0, -1):
+                S[c, r, k] = S[c, r - 1, k - 1]
+        for k in range(1, n):
+            S[c, 0, k] = u[k - 1, c]
+            S[c, k, 0] = u[k - 1, c]
+        S[c, 0, 0] = top[c] + sigma2[c]
+        S[c, 0, n] = x0[c]
         # correct with C = [1 0 .. 0]
-        denom = S[c, 0, 0] + R[c]
-        zc = z[c]
+        denom[c] = S[c, 0, 0] + R[c]
         for k in range(n + 1):
-            row0[k] = S[c, 0, k]
-        row0[n] -= zc
-        for r in range(n):
-            gain = S[c, r, 0] / denom
+            row0[k, c] = S[c, 0, k]
+        row0[n, c] -= z[c]
+    for r in range(n):
+        for c in range(C):
+            gain = S[c, r, 0] / denom[c]
             for k in range(n + 1):
-                S[c, r, k] -= gain * row0[k]
+                S[c, r, k] -= gain * row0[k, c]
+    for c in range(C):
         # push the sample into the ring buffer (twice, so windows are contiguous)
-        buf[c, i] = zc
-        buf[c, i + Wr] = zc
+        buf[c, i] = z[c]
+        buf[c, i + Wr] = z[c]
         # normal equations: add the new row [y(t-p) .. y(t)], remove the row that left
         for a in range(p + 1):
             za_new = buf[c, new0 + a]
             za_old = buf[c, s + a]
             for b in range(p + 1):
                 M[c, a, b] += za_new * buf[c, new0 + b] - za_old * buf[c, s + b]
-        # refit: G crev = b (G = M[:p, :p] with its ridge, b = M[:p, p]), by Cholesky
-        for r in range(p):
-            for k in range(r + 1):
+    # refit: G crev = b (G = M[:p, :p] with its ridge, b = M[:p, p]), by Cholesky
+    for r in range(p):
+        for k in range(r + 1):
+            for c in range(C):
                 acc = M[c, r, k]
                 for j in range(k):
-                    acc -= L[r, j] * L[k, j]
+                    acc -= L[r, j, c] * L[k, j, c]
                 if r == k:
                     if acc <= 0.0:
                         ok = False
                         acc = 1e-300
-                    L[r, r] = np.sqrt(acc)
+                    L[r, r, c] = np.sqrt(acc)
                 else:
-                    L[r, k] = acc / L[k, k]
-        for r in range(p):
+                    L[r, k, c] = acc / L[k, k, c]
+    for r in range(p):
+        for c in range(C):
             acc = M[c, r, p]
             for j in range(r):
-                acc -= L[r, j] * y[j]
-            y[r] = acc / L[r, r]
-        for r in range(p - 1, -1, -1):
-            acc = y[r]
+                acc -= L[r, j, c] * y[j, c]
+            y[r, c] = acc / L[r, r, c]
+    for r in range(p - 1, -1, -1):
+        for c in range(C):
+            acc = y[r, c]
             for j in range(r + 1, p):
-                acc -= L[j, r] * crev[j]
-            crev[r] = acc / L[r, r]
+                acc -= L[j, r, c] * crev[j, c]
+            crev[r, c] = acc / L[r, r, c]
+    for c in range(C):
         rss = M[c, p, p]
         for r in range(p):
-            rss -= M[c, r, p] * crev[r]
-            if not np.isfinite(crev[r]):
+            rss -= M[c, r, p] * crev[r, c]
+            if not np.isfinite(crev[r, c]):
                 ok = False
         s2 = rss / (window - p)
         sigma2[c] = s2 if s2 > s2_floor[c] else s2_floor[c]
         for r in range(p):
-            alpha[c, r] = crev[p - 1 - r]
-            A[c, 0, r] = crev[p - 1 - r]
+            alpha[c, r] = crev[p - 1 - r, c]
+            A[c, 0, r] = crev[p - 1 - r, c]
         if r_mode == R_ZERO:
             R[c] = 0.0
         elif r_mode == R_PROPORTIONAL:
@@ -169,52 +205,46 @@ def ar_horizon(
     x <- A x, P <- A P A^T + sigma2 e0 e0^T, reading x[0] and P[0, 0] (Eqs. 3.10-3.11 in
     companion form).
 
-    The arithmetic of :func:`_companion_step` with the channels innermost (each channel's sums
-    taken in the same order, so the same bits): the C channels' recursions, independent, then
-    run side by side instead of one after the other."""
+    The arithmetic of :func:`_companion_step`, each sum in the same order (so the same bits),
+    without its copies: the step moves P down and right by one and x down by one, so P and x
+    live in a buffer whose origin moves up one row and column per lead,
+    ``P_h[r, k] = B[o + r, o + k]`` and ``x_h[r] = B[o + r, N]`` with ``o = steps - h``, and a
+    lead writes only the new first row and column. The channels are the innermost loop, so the
+    C independent recursions overlap."""
     C = S.shape[0]
     n = S.shape[1]
     steps = mean_t.shape[0]
-    SP = np.empty((n, n + 1, C))  # [P | x] of every channel, channel last
-    u = np.empty((n, C))
+    N = n + steps
+    B = np.empty((N, N + 1, C))
     a = np.empty((n, C))
-    x0 = np.empty(C)
-    top = np.empty(C)
+    u = np.empty(n)
     for c in range(C):
         for r in range(n):
             a[r, c] = A[c, 0, r]
-            for k in range(n + 1):
-                SP[r, k, c] = S[c, r, k]
+            B[steps + r, N, c] = S[c, r, n]
+            for k in range(n):
+                B[steps + r, steps + k, c] = S[c, r, k]
     for h in range(steps):
-        for r in range(n):
-            for c in range(C):
-                u[r, c] = 0.0
-        for j in range(n):  # u = P alpha
-            for r in range(n):
-                for c in range(C):
-                    u[r, c] += SP[r, j, c] * a[j, c]
+        o = steps - h
         for c in range(C):
-            x0[c] = 0.0
-            top[c] = 0.0
-        for j in range(n):  # x0 = alpha . x, top = alpha . u
-            for c in range(C):
-                x0[c] += a[j, c] * SP[j, n, c]
-                top[c] += a[j, c] * u[j, c]
-        for r in range(n - 1, 0, -1):  # the rest of x and P shift down (and right)
-            for c in range(C):
-                SP[r, n, c] = SP[r - 1, n, c]
-            for k in range(n - 1, 0, -1):
-                for c in range(C):
-                    SP[r, k, c] = SP[r - 1, k - 1, c]
-        for k in range(1, n):
-            for c in range(C):
-                SP[0, k, c] = u[k - 1, c]
-                SP[k, 0, c] = u[k - 1, c]
-        for c in range(C):
-            v = top[c] + sigma2[c]
-            SP[0, 0, c] = v
-            SP[0, n, c] = x0[c]
-            mean_t[h, c] = x0[c]
+            for r in range(n):  # u = P alpha
+                acc = 0.0
+                for j in range(n):
+                    acc += B[o + r, o + j, c] * a[j, c]
+                u[r] = acc
+            x0 = 0.0  # alpha . x
+            for j in range(n):
+                x0 += a[j, c] * B[o + j, N, c]
+            top = 0.0  # alpha . u = (A P A^T)[0, 0]
+            for j in range(n):
+                top += a[j, c] * u[j]
+            for k in range(1, n):
+                B[o - 1, o - 1 + k, c] = u[k - 1]
+                B[o - 1 + k, o - 1, c] = u[k - 1]
+            v = top + sigma2[c]
+            B[o - 1, o - 1, c] = v
+            B[o - 1, N, c] = x0
+            mean_t[h, c] = x0
             var_t[h, c] = v if v > 0.0 else 0.0
 
 
