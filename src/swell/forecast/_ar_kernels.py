@@ -27,6 +27,47 @@ R_ZERO, R_FIXED, R_PROPORTIONAL = 0, 1, 2
 #: of high orders double instead (``swell.forecast.arma_horizon``)
 COMPILED_HORIZON_COST = 5_000
 
+#: the parts of ``MultiARMA``'s state buffer, in order (``swell.forecast.arma_compiled``)
+STATE_PARTS = ("S", "A", "M", "buf", "sigma2", "R", "alpha", "s2_floor")
+
+
+def state_shapes(C: int, p: int, q: int, ring: int) -> tuple[tuple[int, ...], ...]:
+    """The shapes of :data:`STATE_PARTS` for C channels, ARMA(p, q) and ring period ``ring``."""
+    n = p + q
+    return ((C, n, n + 1), (C, n, n), (C, p + 1, p + 1), (C, 2 * ring), (C,), (C,), (C, p), (C,))
+
+
+@njit(cache=True, nogil=True)
+def state_views(state: np.ndarray, dims: np.ndarray) -> tuple:
+    """The views of :data:`STATE_PARTS` in ``state``; ``dims = [C, p, q, ring, window, r_mode]``
+    (the layout of :func:`state_shapes`)."""
+    C, p, q, ring = dims[0], dims[1], dims[2], dims[3]
+    n = p + q
+    o1 = C * n * (n + 1)
+    o2 = o1 + C * n * n
+    o3 = o2 + C * (p + 1) * (p + 1)
+    o4 = o3 + C * 2 * ring
+    o5 = o4 + C
+    o6 = o5 + C
+    o7 = o6 + C * p
+    return (
+        state[:o1].reshape((C, n, n + 1)),
+        state[o1:o2].reshape((C, n, n)),
+        state[o2:o3].reshape((C, p + 1, p + 1)),
+        state[o3:o4].reshape((C, 2 * ring)),
+        state[o4:o5],
+        state[o5:o6],
+        state[o6:o7].reshape((C, p)),
+        state[o7 : o7 + C],
+    )
+
+
+@njit(cache=True, nogil=True)
+def ar_tick(state: np.ndarray, dims: np.ndarray, z: np.ndarray, count: int) -> bool:
+    """:func:`ar_update` on the views of ``MultiARMA``'s state buffer (see :func:`state_views`)."""
+    S, A, M, buf, sigma2, R, alpha, s2_floor = state_views(state, dims)
+    return ar_update(S, A, M, buf, z, sigma2, R, alpha, s2_floor, count, dims[3], dims[4], dims[5])
+
 
 @njit(cache=True, nogil=True)
 def ar_update(  # noqa: PLR0913

@@ -8,7 +8,7 @@ normal matrix due, a non-finite or non-unit sample, ``"rotvec"`` orientation, q 
 Python code, which the tests compare with these kernels.
 
 :func:`euler_pose_update` is ``PoseForecaster.update`` (quaternion normalised, Z-Y-X Euler
-angles unwrapped against the previous ones, the history kept) followed by
+angles unwrapped against the previous ones) followed by
 :func:`~swell.forecast._ar_kernels.ar_update`; :func:`euler_pose_forecast` is
 :func:`~swell.forecast._ar_kernels.ar_horizon` followed by the forecast poses (Eq. 3.1), into
 arrays the caller allocates (fresh each tick: callers keep the forecasts).
@@ -21,7 +21,7 @@ import math
 import numpy as np
 from numba import njit
 
-from swell.forecast._ar_kernels import ar_horizon, ar_update, euler_rotation
+from swell.forecast._ar_kernels import ar_horizon, ar_tick, euler_rotation, state_views
 
 #: :func:`euler_pose_update` results
 UPDATED, REFIT_FAILED, NOT_TAKEN = 0, 1, -1
@@ -36,38 +36,25 @@ def _unwrap(angle: float, previous: float) -> float:
 
 
 @njit(cache=True, nogil=True)
-def euler_pose_update(  # noqa: PLR0913
+def euler_pose_update(
     position: np.ndarray,
     quaternion: np.ndarray,
     angles: np.ndarray,
-    unwrap: bool,
-    hist_p: np.ndarray,
-    hist_q: np.ndarray,
-    h: int,
-    z: np.ndarray,
-    S: np.ndarray,
-    A: np.ndarray,
-    M: np.ndarray,
-    buf: np.ndarray,
-    sigma2: np.ndarray,
-    R: np.ndarray,
-    alpha: np.ndarray,
-    s2_floor: np.ndarray,
+    state: np.ndarray,
+    dims: np.ndarray,
     count: int,
-    Wr: int,
-    window: int,
-    r_mode: int,
 ) -> int:
     """One pose sample into the six-DOF AR forecaster.
 
     ``position`` (3,) and ``quaternion`` (4,) ``(x, y, z, w)`` as given; ``angles`` (3,) the
-    previous unwrapped roll, pitch, yaw (unwrapping against them when ``unwrap``); ``hist_p``,
-    ``hist_q`` the history rows to write at ``h``; ``z`` (6,) receives the sample
-    ``[x, y, z, roll, pitch, yaw]``; the rest are :func:`ar_update`'s. Returns
-    :data:`NOT_TAKEN` with nothing changed when the quaternion is not finite or its norm is at
-    most 0.5, or the sample is not finite (the Python code then raises or handles it),
-    :data:`REFIT_FAILED` when the compiled refit failed (the caller refits with the numpy
-    fallbacks), else :data:`UPDATED`.
+    previous unwrapped roll, pitch, yaw (the window is full, so there is always a previous
+    sample to unwrap against); ``state``, ``dims``, ``count``: the forecaster's state buffer and
+    counter (:func:`~swell.forecast._ar_kernels.ar_tick`). Returns :data:`NOT_TAKEN` with nothing
+    changed when the quaternion is not finite or its norm is at most 0.5, or the sample is not
+    finite (the Python code then raises or handles it), :data:`REFIT_FAILED` when the compiled
+    refit failed (the caller refits with the numpy fallbacks), else :data:`UPDATED`. (The
+    history ``PoseForecaster`` keeps for re-anchoring rotation vectors is not needed in Euler
+    mode and is not written.)
     """
     qx, qy, qz, qw = quaternion[0], quaternion[1], quaternion[2], quaternion[3]
     nq = math.sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
@@ -79,26 +66,22 @@ def euler_pose_update(  # noqa: PLR0913
     s = 2 * (w * y - zz * x)
     pitch = math.asin(1.0 if s > 1.0 else (-1.0 if s < -1.0 else s))
     yaw = math.atan2(2 * (w * zz + x * y), 1 - 2 * (y * y + zz * zz))
-    if unwrap:
-        roll = _unwrap(roll, angles[0])
-        pitch = _unwrap(pitch, angles[1])
-        yaw = _unwrap(yaw, angles[2])
+    roll = _unwrap(roll, angles[0])
+    pitch = _unwrap(pitch, angles[1])
+    yaw = _unwrap(yaw, angles[2])
+    z = np.empty(6)
     z[0], z[1], z[2] = position[0], position[1], position[2]
     z[3], z[4], z[5] = roll, pitch, yaw
     if not math.isfinite(z[0] + z[1] + z[2] + z[3] + z[4] + z[5]):
         return NOT_TAKEN
     angles[0], angles[1], angles[2] = roll, pitch, yaw
-    hist_p[h, 0], hist_p[h, 1], hist_p[h, 2] = z[0], z[1], z[2]
-    hist_q[h, 0], hist_q[h, 1], hist_q[h, 2], hist_q[h, 3] = x, y, zz, w
-    ok = ar_update(S, A, M, buf, z, sigma2, R, alpha, s2_floor, count, Wr, window, r_mode)
-    return UPDATED if ok else REFIT_FAILED
+    return UPDATED if ar_tick(state, dims, z, count) else REFIT_FAILED
 
 
 @njit(cache=True, nogil=True)
 def euler_pose_forecast(
-    S: np.ndarray,
-    A: np.ndarray,
-    sigma2: np.ndarray,
+    state: np.ndarray,
+    dims: np.ndarray,
     positions: np.ndarray,
     rotations: np.ndarray,
     variance: np.ndarray,
@@ -107,6 +90,7 @@ def euler_pose_forecast(
     ``rotations`` (steps, 3, 3) ``R = Rz(yaw) Ry(pitch) Rx(roll)``, ``variance`` (steps, 6).
     Returns whether ``mean[:, -1] . var[:, -1]`` is finite (when it is not the caller recovers
     with the Python code, ``MultiARMA._recover``)."""
+    S, A, _, _, sigma2, _, _, _ = state_views(state, dims)
     steps = positions.shape[0]
     mean_t = np.empty((steps, 6))
     ar_horizon(S, A, sigma2, mean_t, variance)

@@ -43,6 +43,7 @@ from numpy.lib.stride_tricks import sliding_window_view
 
 from swell.errors import InvalidArgumentError, NotReadyError
 from swell.forecast import _ar_kernels
+from swell.forecast.arma_compiled import CompiledTick, allocate_state
 from swell.forecast.arma_fit import MovingWindowFit, check_order, long_ar_order, min_window
 from swell.forecast.arma_horizon import CompanionHorizon
 from swell.forecast.base import check_nan_policy, check_positive_int, check_steps, logger
@@ -50,7 +51,7 @@ from swell.forecast.base import check_nan_policy, check_positive_int, check_step
 __all__ = ["ARMA", "MultiARMA", "min_window"]
 
 
-class MultiARMA(MovingWindowFit, CompanionHorizon):
+class MultiARMA(MovingWindowFit, CompanionHorizon, CompiledTick):
     """ARMA(p, q) forecaster for ``channels`` independent signals, vectorized across channels.
 
     Every channel has its own coefficients, fitted on its own moving window; all channels are
@@ -116,7 +117,7 @@ class MultiARMA(MovingWindowFit, CompanionHorizon):
         self.p, self.q = p, q
         self.window = int(window)
         self.channels = int(channels)
-        self.kalman = bool(kalman)
+        self._kalman = bool(kalman)
         self.refit_every = int(refit_every)
         self.nan_policy = check_nan_policy(nan_policy)
         if not max_condition > 1:
@@ -139,8 +140,19 @@ class MultiARMA(MovingWindowFit, CompanionHorizon):
         C = self.channels
         W = self.window
         self._Wr = W + 1  # ring period: the window plus the sample that just left it
+        if not self._kalman:
+            r_mode = _ar_kernels.R_ZERO
+        elif self._sensor_var_fixed is not None:
+            r_mode = _ar_kernels.R_FIXED
+        else:
+            r_mode = _ar_kernels.R_PROPORTIONAL
+        # S, A, M, buf, sigma2, R, alpha, s2_floor: views of one buffer (arma_compiled)
+        self._state, self._dims, views = allocate_state(C, p, q, self._Wr, W, r_mode)
+        self._S, self._A, self._M, self._buf, self._sigma2, self._R = views[:6]
+        self._alpha, self._s2_floor = views[6:]
+        self._G = self._M[:, :p, :p]
+        self._b = self._M[:, :p, p]
         # constant parts of the companion form
-        self._A = np.zeros((C, n, n))
         for i in range(1, p):
             self._A[:, i, i - 1] = 1.0
         for j in range(1, q):
@@ -151,7 +163,6 @@ class MultiARMA(MovingWindowFit, CompanionHorizon):
         if q:
             b[p] = 1.0
         self._bbT = np.outer(b, b)
-        self._buf = np.zeros((C, 2 * self._Wr))
         # rows [y(t-p) .. y(t-1), y(t)]: regressors (ascending time) and target of Eq. 3.4
         self._lagz = sliding_window_view(self._buf, p + 1, axis=1)
         self._idx = np.zeros(2, dtype=np.intp)
@@ -163,27 +174,30 @@ class MultiARMA(MovingWindowFit, CompanionHorizon):
     # ------------------------------------------------------------------ state
     def reset(self) -> None:
         """Forget every sample and the fit."""
-        C, n, p = self.channels, self._n, self.p
+        C = self.channels
         self._buf[:] = 0.0
         self._count = 0
         self._since_refit = 0
         self._since_rebuild = 0
-        self._alpha = np.zeros((C, p))
+        self._alpha[:] = 0.0
         self._beta = np.zeros((C, self.q))
-        self._sigma2 = np.ones(C)
-        self._M = np.zeros((C, p + 1, p + 1))  # augmented normal matrix [[X'X, X'y], [y'X, y'y]]
-        self._G = self._M[:, :p, :p]
-        self._b = self._M[:, :p, p]
-        self._s2_floor = np.zeros(C)
+        self._sigma2[:] = 1.0
+        self._M[:] = 0.0  # augmented normal matrix [[X'X, X'y], [y'X, y'y]]
+        self._s2_floor[:] = 0.0
         # Kalman state, stored as S = [P | x] so that one product propagates both
-        self._S = np.zeros((C, n, n + 1))
-        self._R = np.zeros(C)
+        self._S[:] = 0.0
+        self._R[:] = 0.0
         self._last = np.zeros(C)
         self._sum_d2 = np.zeros(C)
         self._hr_resid: np.ndarray | None = None
         self._hr_ridge: tuple[np.ndarray, np.ndarray] | None = None
         self.n_missing = 0
         self.n_fallbacks = 0
+
+    @property
+    def kalman(self) -> bool:
+        """Whether the Kalman correction of Appendix A is applied (set at construction)."""
+        return self._kalman
 
     @property
     def ready(self) -> bool:
@@ -279,11 +293,9 @@ class MultiARMA(MovingWindowFit, CompanionHorizon):
             if self._count == self.window:
                 self._first_fit()
             return
-        if finite is None:
-            mode = self._compiled_mode()
-            if mode >= 0:
-                self._update_compiled(z, mode)
-                return
+        if finite is None and self._compiled_mode():
+            self._update_compiled(z)
+            return
         n = self._n
         S = self._S
         # Kalman predict (App. A eqs. 1-2 plus the innovation noise of Eq. 3.11)
@@ -315,72 +327,6 @@ class MultiARMA(MovingWindowFit, CompanionHorizon):
         self._since_refit += 1
         if self._since_refit >= self.refit_every:
             self._refit()
-
-    def _compiled_mode(self) -> int:
-        """The sensor-variance mode of the compiled tick (``swell.forecast._ar_kernels``), or -1
-        when this tick must run the numpy code: the compiled tick is the common one (q = 0,
-        window full, a refit every tick, no rebuild of the normal matrix due); a sample that is
-        not finite is the caller's to check."""
-        if not (
-            _ar_kernels.ENABLED
-            and self.q == 0
-            and self.refit_every == 1
-            and self._count >= self.window
-            and self._since_rebuild + 1 < self.window
-        ):
-            return -1
-        if not self._alpha.flags.c_contiguous:
-            self._alpha = np.ascontiguousarray(self._alpha)
-        if not self.kalman:
-            if self._R is self._sensor_var_fixed:
-                self._R = np.zeros(self.channels)
-            return _ar_kernels.R_ZERO
-        if self._sensor_var_fixed is not None:
-            return _ar_kernels.R_FIXED
-        if self._R is self._sigma2:
-            self._R = self._R.copy()
-        return _ar_kernels.R_PROPORTIONAL
-
-    def _compiled_done(self, ok: bool) -> None:
-        """The bookkeeping after a compiled tick; ``ok`` False: the compiled Cholesky refit
-        failed, so refit with the numpy code, which has the fallbacks. (``_last``, the warm-up's
-        last sample, is read only during the warm-up.)"""
-        self._count += 1
-        self._since_rebuild += 1
-        self._since_refit = 0
-        if not ok:
-            self._refit()
-
-    def _update_compiled(self, z: np.ndarray, mode: int) -> None:
-        """The same tick as the numpy code of ``update`` for q = 0, in one compiled call
-        (``swell.forecast._ar_kernels``); ``mode`` from :meth:`_compiled_mode`."""
-        ok = _ar_kernels.ar_update(
-            self._S,
-            self._A,
-            self._M,
-            self._buf,
-            z,
-            self._sigma2,
-            self._R,
-            self._alpha,
-            self._s2_floor,
-            self._count,
-            self._Wr,
-            self.window,
-            mode,
-        )
-        self._compiled_done(ok)
-
-    def compiled_forecast(self, steps: int) -> bool:
-        """Whether ``forecast(steps)`` would take the compiled recursion (q = 0, window full,
-        ``steps (p+q)^2 <= 5000``): the pose forecaster then calls its fused kernel instead."""
-        n = self._n
-        return (
-            _ar_kernels.ENABLED
-            and self.q == 0
-            and self._count >= self.window
-            and steps * n * n <= _ar_kernels.COMPILED_HORIZON_COST
-        )
 
     def prime(self, values: np.ndarray) -> None:
         """Reset and load a history ``(channels, N)`` in one go (last ``window`` samples kept).

@@ -126,7 +126,8 @@ _RIDGE = 1e-14  # relative ridge kept on the AR normal matrix (see MovingWindowF
 class MovingWindowFit:
     """The fitting steps of :class:`~swell.forecast.arma.MultiARMA` (a mixin: it works on the
     forecaster's ring buffer ``_buf``, normal matrix ``_M`` and companion matrix ``_A``, and sets
-    ``_alpha``, ``_beta``, ``_sigma2`` and the sensor variance ``_R``)."""
+    ``_alpha``, ``_beta``, ``_sigma2`` and the sensor variance ``_R``; all but ``_beta`` are
+    views of one state buffer, :mod:`swell.forecast.arma_compiled`, written in place)."""
 
     def _window_start(self) -> int:
         return self._count % self._Wr + 1
@@ -153,7 +154,7 @@ class MovingWindowFit:
         ridge += np.maximum(ev[:, -1] / self.max_condition - ev[:, 0], 0.0)
         self._ridge = ridge
         diag += ridge[:, None]
-        self._s2_floor = 1e-14 * yy / (W - p) + 1e-300
+        self._s2_floor[:] = 1e-14 * yy / (W - p) + 1e-300
         self._since_rebuild = 0
 
     def _fit_ar(self) -> None:
@@ -162,8 +163,8 @@ class MovingWindowFit:
         if not math.isfinite(crev.sum()):
             crev = _solve_spd(np.ascontiguousarray(self._G), np.ascontiguousarray(self._b))
         rss = self._M[:, p, p] - (self._b[:, None, :] @ crev[:, :, None])[:, 0, 0]
-        self._sigma2 = np.maximum(rss * (1.0 / (self.window - p)), self._s2_floor)
-        self._alpha = crev[:, ::-1]
+        np.maximum(rss * (1.0 / (self.window - p)), self._s2_floor, out=self._sigma2)
+        self._alpha[:] = crev[:, ::-1]
         self._A[:, 0, :p] = self._alpha
 
     def _fit_hannan_rissanen(self) -> None:
@@ -194,9 +195,9 @@ class MovingWindowFit:
             self._since_rebuild = 0
         c, r, _ = _lstsq(X, yv, self._hr_ridge[1])
         yy = np.einsum("cn,cn->c", yv, yv)
-        self._alpha = c[:, :p][:, ::-1].copy()
+        self._alpha[:] = c[:, :p][:, ::-1]
         self._beta = c[:, p:][:, ::-1].copy()
-        self._sigma2 = np.maximum(np.einsum("cn,cn->c", r, r) / rows, 1e-14 * yy / rows + 1e-300)
+        self._sigma2[:] = np.maximum(np.einsum("cn,cn->c", r, r) / rows, 1e-14 * yy / rows + 1e-300)
         self._A[:, 0, :p] = self._alpha
         self._A[:, 0, p:] = self._beta
         self._hr_resid = r
@@ -210,8 +211,8 @@ class MovingWindowFit:
             self._fit_hannan_rissanen()
         self._since_refit = 0
         if not self.kalman:
-            self._R = np.zeros(self.channels)
+            self._R[:] = 0.0
         elif self._sensor_var_fixed is not None:
-            self._R = self._sensor_var_fixed
+            self._R[:] = self._sensor_var_fixed
         else:
-            self._R = 0.1 * self._sigma2
+            np.multiply(0.1, self._sigma2, out=self._R)

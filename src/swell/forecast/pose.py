@@ -263,7 +263,7 @@ class PoseForecaster:
             self._reanchor(q)
             o = self._orientation_dofs(q)
         h = self._n % self.history
-        self._hist_p[h] = (px, py, pz)
+        self._hist_p[h] = (px, py, pz)  # read by _reanchor only ("rotvec")
         self._hist_q[h] = q
         z = self._z
         z[0], z[1], z[2], z[3], z[4], z[5] = px, py, pz, o[0], o[1], o[2]
@@ -279,35 +279,13 @@ class PoseForecaster:
         AR forecaster takes its compiled tick and the sample is a finite pose; False (nothing
         changed) when the Python code must run instead."""
         m = self._multi
-        mode = m._compiled_mode()
-        if mode < 0:
+        if not m._compiled_mode():
             return False
         p = np.asarray(position, dtype=float)
         q = np.asarray(quaternion_xyzw, dtype=float)
         if p.shape != (3,) or q.shape != (4,):
             return False
-        status = _pose_kernels.euler_pose_update(
-            p,
-            q,
-            self._angles,
-            self._n > 0,
-            self._hist_p,
-            self._hist_q,
-            self._n % self.history,
-            self._z,
-            m._S,
-            m._A,
-            m._M,
-            m._buf,
-            m._sigma2,
-            m._R,
-            m._alpha,
-            m._s2_floor,
-            m._count,
-            m._Wr,
-            m.window,
-            mode,
-        )
+        status = _pose_kernels.euler_pose_update(p, q, self._angles, m._state, m._dims, m._count)
         if status == _pose_kernels.NOT_TAKEN:
             return False
         self._n += 1
@@ -347,9 +325,7 @@ class PoseForecaster:
             m = self._multi
             positions, variance = np.empty((steps, 3)), np.empty((steps, 6))
             rotations = np.empty((steps, 3, 3))
-            if _pose_kernels.euler_pose_forecast(
-                m._S, m._A, m._sigma2, positions, rotations, variance
-            ):
+            if _pose_kernels.euler_pose_forecast(m._state, m._dims, positions, rotations, variance):
                 return PoseForecast(positions, rotations, variance, self.dofs)
         if self._multi is not None:
             mean, var = self._multi.forecast(steps)
