@@ -46,12 +46,13 @@ from swell.forecast import _ar_kernels
 from swell.forecast.arma_compiled import CompiledTick, allocate_state
 from swell.forecast.arma_fit import MovingWindowFit, check_order, long_ar_order, min_window
 from swell.forecast.arma_horizon import CompanionHorizon
+from swell.forecast.arma_hr import HannanRissanenFit
 from swell.forecast.base import check_nan_policy, check_positive_int, check_steps, logger
 
 __all__ = ["ARMA", "MultiARMA", "min_window"]
 
 
-class MultiARMA(MovingWindowFit, CompanionHorizon, CompiledTick):
+class MultiARMA(MovingWindowFit, HannanRissanenFit, CompanionHorizon, CompiledTick):
     """ARMA(p, q) forecaster for ``channels`` independent signals, vectorized across channels.
 
     Every channel has its own coefficients, fitted on its own moving window; all channels are
@@ -165,6 +166,9 @@ class MultiARMA(MovingWindowFit, CompanionHorizon, CompiledTick):
         self._bbT = np.outer(b, b)
         # rows [y(t-p) .. y(t-1), y(t)]: regressors (ascending time) and target of Eq. 3.4
         self._lagz = sliding_window_view(self._buf, p + 1, axis=1)
+        if q:  # Hannan-Rissanen stage 1: rows [y(t-m) .. y(t)] and their normal matrix
+            self._lagm = sliding_window_view(self._buf, self._m + 1, axis=1)
+            self._M1 = np.zeros((C, self._m + 1, self._m + 1))
         self._idx = np.zeros(2, dtype=np.intp)
         self._sgn = np.array([1.0, -1.0])[:, None]
         self._ones_n = np.ones(n)
@@ -183,6 +187,8 @@ class MultiARMA(MovingWindowFit, CompanionHorizon, CompiledTick):
         self._beta = np.zeros((C, self.q))
         self._sigma2[:] = 1.0
         self._M[:] = 0.0  # augmented normal matrix [[X'X, X'y], [y'X, y'y]]
+        if self.q:
+            self._M1[:] = 0.0
         self._s2_floor[:] = 0.0
         # Kalman state, stored as S = [P | x] so that one product propagates both
         self._S[:] = 0.0
@@ -323,6 +329,8 @@ class MultiARMA(MovingWindowFit, CompanionHorizon, CompiledTick):
             idx[1] = s
             Z = self._lagz[:, idx, :]  # (C, 2, p+1): new row, old row
             self._M += (Z * self._sgn).transpose(0, 2, 1) @ Z
+        else:
+            self._slide_hr()
         self._since_rebuild += 1
         self._since_refit += 1
         if self._since_refit >= self.refit_every:

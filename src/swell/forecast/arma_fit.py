@@ -31,7 +31,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numpy.lib.stride_tricks import sliding_window_view
 
 from swell.errors import InvalidArgumentError
 
@@ -166,41 +165,6 @@ class MovingWindowFit:
         np.maximum(rss * (1.0 / (self.window - p)), self._s2_floor, out=self._sigma2)
         self._alpha[:] = crev[:, ::-1]
         self._A[:, 0, :p] = self._alpha
-
-    def _fit_hannan_rissanen(self) -> None:
-        W, p, q, m = self.window, self.p, self.q, self._m
-        s = self._window_start()
-        w = self._buf[:, s : s + W]
-        # stage 1: long AR(m)
-        lag_m = sliding_window_view(w, m, axis=1)[:, : W - m, :]  # rows t = m..W-1
-        refresh = self._hr_ridge is None or self._since_rebuild >= W
-        _, e1, G1 = _lstsq(
-            lag_m, w[:, m:], None if refresh else self._hr_ridge[0]
-        )  # residual estimates for t = m..W-1
-        # stage 2: rows t = m+q..W-1; regressors y(t-p..t-1) and e(t-q..t-1), ascending time
-        t0 = m + q
-        rows = W - t0
-        Xy = sliding_window_view(w, p, axis=1)[:, t0 - p : t0 - p + rows, :]
-        Xe = sliding_window_view(e1, q, axis=1)[:, :rows, :]
-        X = np.concatenate([Xy, Xe], axis=2)
-        yv = w[:, t0:]
-        if refresh:  # condition caps, recomputed every `window` ticks like the q = 0 ridge
-            r1 = _cap_ridge(G1, self.max_condition)
-            _, e1, _ = _lstsq(lag_m, w[:, m:], r1)
-            Xy = sliding_window_view(w, p, axis=1)[:, t0 - p : t0 - p + rows, :]
-            Xe = sliding_window_view(e1, q, axis=1)[:, :rows, :]
-            X = np.concatenate([Xy, Xe], axis=2)
-            G2 = X.transpose(0, 2, 1) @ X
-            self._hr_ridge = (r1, _cap_ridge(G2, self.max_condition))
-            self._since_rebuild = 0
-        c, r, _ = _lstsq(X, yv, self._hr_ridge[1])
-        yy = np.einsum("cn,cn->c", yv, yv)
-        self._alpha[:] = c[:, :p][:, ::-1]
-        self._beta = c[:, p:][:, ::-1].copy()
-        self._sigma2[:] = np.maximum(np.einsum("cn,cn->c", r, r) / rows, 1e-14 * yy / rows + 1e-300)
-        self._A[:, 0, :p] = self._alpha
-        self._A[:, 0, p:] = self._beta
-        self._hr_resid = r
 
     def _refit(self) -> None:
         if self.q == 0:
