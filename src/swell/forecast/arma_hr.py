@@ -74,9 +74,10 @@ class HannanRissanenFit:
         # stage 2: rows t = m+q..W-1; regressors y(t-p..t-1) and e(t-q..t-1), ascending time
         t0 = m + q
         rows = W - t0
-        Xy = sliding_window_view(w, p, axis=1)[:, t0 - p : t0 - p + rows, :]
-        Xe = sliding_window_view(e1, q, axis=1)[:, :rows, :]
-        X = np.concatenate([Xy, Xe], axis=2)
+        X = np.empty((self.channels, rows, p + q))
+        X[:, :, :p] = self._lagz[:, s + t0 - p : s + t0 - p + rows, :p]  # y(t-p) .. y(t-1)
+        for j in range(q):  # e(t-q+j)
+            X[:, :, p + j] = e1[:, j : j + rows]
         yv = w[:, t0:]
         if refresh:  # condition caps, recomputed every `window` ticks like the q = 0 ridge
             G2 = X.transpose(0, 2, 1) @ X

@@ -46,6 +46,7 @@ __all__ = ["PoseForecast", "PoseForecaster"]
 
 POSITION_DOFS = ("x", "y", "z")
 ORIENTATIONS = {"euler": ("roll", "pitch", "yaw"), "rotvec": ("rx", "ry", "rz")}
+_NOT_TAKEN, _UPDATED = _pose_kernels.NOT_TAKEN, _pose_kernels.UPDATED
 _MULTI_ARMA_MAX_STATE = 96  # 6 * (p + q) above which six scalar ARMAs are cheaper than one batch
 
 
@@ -238,8 +239,21 @@ class PoseForecaster:
 
     def update(self, position: np.ndarray, quaternion_xyzw: np.ndarray) -> None:
         """Feed the base pose at this tick: position (3,) in the world, quaternion (x,y,z,w)."""
-        if self._fused and self._update_fused(position, quaternion_xyzw):
-            return
+        m = self._multi
+        if self._fused and m._compiled_mode():
+            # the tick in one compiled call (_pose_kernels.euler_pose_update) unless the sample
+            # is not a finite pose of the right shapes: then the Python code below raises or
+            # handles it (the kernel changed nothing)
+            p = np.asarray(position, dtype=float)
+            q = np.asarray(quaternion_xyzw, dtype=float)
+            if p.shape == (3,) and q.shape == (4,):
+                status = _pose_kernels.euler_pose_update(
+                    p, q, self._angles, m._state, m._dims, m._count
+                )
+                if status != _NOT_TAKEN:
+                    self._n += 1
+                    m._compiled_done(status == _UPDATED)
+                    return
         px, py, pz = np.asarray(position, dtype=float).tolist()
         qx, qy, qz, qw = np.asarray(quaternion_xyzw, dtype=float).tolist()
         nq = math.sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
@@ -274,24 +288,6 @@ class PoseForecaster:
                 s.update(float(v))
         self._n += 1
 
-    def _update_fused(self, position: np.ndarray, quaternion_xyzw: np.ndarray) -> bool:
-        """``update`` in one compiled call (``_pose_kernels.euler_pose_update``) when the six-DOF
-        AR forecaster takes its compiled tick and the sample is a finite pose; False (nothing
-        changed) when the Python code must run instead."""
-        m = self._multi
-        if not m._compiled_mode():
-            return False
-        p = np.asarray(position, dtype=float)
-        q = np.asarray(quaternion_xyzw, dtype=float)
-        if p.shape != (3,) or q.shape != (4,):
-            return False
-        status = _pose_kernels.euler_pose_update(p, q, self._angles, m._state, m._dims, m._count)
-        if status == _pose_kernels.NOT_TAKEN:
-            return False
-        self._n += 1
-        m._compiled_done(status == _pose_kernels.UPDATED)
-        return True
-
     def _reanchor(self, q: tuple) -> None:
         """Move R_ref to the current attitude and re-express the kept history relative to it."""
         self._qref = q
@@ -321,8 +317,8 @@ class PoseForecaster:
             steps = check_steps(steps)
         if self._n == 0:
             raise NotReadyError("PoseForecaster.forecast called before any update()")
-        if self._fused and self._multi.compiled_forecast(steps):
-            m = self._multi
+        m = self._multi
+        if self._fused and m.compiled_forecast(steps):
             positions, variance = np.empty((steps, 3)), np.empty((steps, 6))
             rotations = np.empty((steps, 3, 3))
             if _pose_kernels.euler_pose_forecast(m._state, m._dims, positions, rotations, variance):
