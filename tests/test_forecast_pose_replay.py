@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from swell.errors import InvalidArgumentError
 from swell.forecast import _ar_kernels
 from swell.forecast.pose import PoseForecaster
 
@@ -52,3 +53,34 @@ def test_replayed_forecasts_agree_with_the_recording(recording):
         _agree(fc.positions, recording["positions"][k], f"positions at tick {FIRST + k}")
         _agree(fc.rotations, recording["rotations"][k], f"rotations at tick {FIRST + k}")
         _agree(fc.variance, recording["variance"][k], f"variance at tick {FIRST + k}")
+
+
+def test_a_bad_quaternion_after_the_warm_up_raises_and_changes_nothing(recording):
+    positions, quaternions = recording["input_positions"], recording["input_quaternions"]
+    clean = PoseForecaster("arma:5,0", window=WINDOW)
+    faulty = PoseForecaster("arma:5,0", window=WINDOW)
+    for i in range(200):
+        if i == 150:
+            with pytest.raises(InvalidArgumentError, match="norm"):
+                faulty.update(positions[i], 0.1 * quaternions[i])
+        clean.update(positions[i], quaternions[i])
+        faulty.update(positions[i], quaternions[i])
+    assert faulty.n_samples == clean.n_samples == 200
+    a, b = clean.forecast(STEPS), faulty.forecast(STEPS)
+    for what in ("positions", "rotations", "variance"):
+        np.testing.assert_array_equal(getattr(a, what), getattr(b, what), err_msg=what)
+
+
+def test_a_missing_position_after_the_warm_up_is_predicted(recording):
+    positions, quaternions = recording["input_positions"], recording["input_quaternions"]
+    f = PoseForecaster("arma:5,0", window=WINDOW, nan_policy="predict")
+    for i in range(200):
+        p = positions[i].copy()
+        if i == 151:
+            p[1] = np.nan
+        f.update(p, quaternions[i])
+    assert f._multi.n_missing == 1
+    assert f.n_samples == 200
+    fc = f.forecast(STEPS)
+    assert np.isfinite(fc.positions).all() and np.isfinite(fc.variance).all()
+    np.testing.assert_allclose(fc.positions[0], positions[199], atol=0.05)
