@@ -9,7 +9,13 @@ switches :data:`ENABLED` off to run the numpy code on the same samples).
 
 Kernels work in place on the arrays ``MultiARMA`` keeps:
 ``S`` (C, n, n+1) = [P | x], ``A`` (C, n, n) companion matrix, ``M`` (C, p+1, p+1) augmented
-normal matrix (ridge included), ``buf`` (C, 2 Wr) ring buffer of samples.
+normal matrix (ridge included), ``buf`` (C, 2 Wr) ring buffer of samples, all views of one state
+buffer (:func:`state_views`, ``swell.forecast.arma_compiled``). The pose forecaster's fused tick
+(``swell.forecast._pose_kernels``) calls :func:`ar_tick` and :func:`ar_horizon`. Each kernel's
+arithmetic is the numpy code's operation for operation in the same order, so the two agree to
+round-off and a kernel rewritten for speed gives the same bits as the one before it (the loops
+run with the channels innermost, so the channels' independent chains overlap; the horizon's
+shifts are a moving origin, not copies).
 """
 
 from __future__ import annotations
