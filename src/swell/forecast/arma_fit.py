@@ -12,8 +12,8 @@ Fitting
     For q > 0 the MA terms come from the two-stage Hannan-Rissanen method: a long AR(m) fit gives
     residual estimates, then y is regressed on p lags of itself and q lags of those residuals
     (:mod:`swell.forecast.arma_hr`, whose normal matrices slide with the window like the q = 0
-    one and are rebuilt with the caps below). The innovation variance is ``sigma2 = RSS / n_rows`` (the AutoReg / maximum-likelihood
-    convention).
+    one and are rebuilt with the caps below). The innovation variance is
+    ``sigma2 = RSS / n_rows`` (the AutoReg / maximum-likelihood convention).
 
 Numerics
     Smooth, noise-free signals sampled fast make a high-order AR fit rank deficient (condition
