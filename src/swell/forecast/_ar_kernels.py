@@ -92,15 +92,51 @@ def ar_update(  # noqa: PLR0913
     r_mode: int,
 ) -> bool:
     """One tick: Kalman predict and correct (App. A), push z, slide the normal equations by one
-    row (Eq. 3.4), refit alpha and sigma2. Returns False if the refit was not finite (the caller
-    then refits with the numpy fallback).
+    row (Eq. 3.4), refit alpha and sigma2 (:func:`_ar_update_body`, its sizes constants for the
+    pose forecaster's six channels of AR(5)). Returns False if the refit was not finite (the
+    caller then refits with the numpy fallback)."""
+    if S.shape[0] == 6 and S.shape[1] == 5:
+        return _ar_update_6x5(
+            S, A, M, buf, z, sigma2, R, alpha, s2_floor, count, Wr, window, r_mode
+        )
+    C, n = S.shape[0], S.shape[1]
+    return _ar_update_body(
+        S, A, M, buf, z, sigma2, R, alpha, s2_floor, count, Wr, window, r_mode, C, n
+    )
+
+
+@njit(cache=True, nogil=True)
+def _ar_update_6x5(S, A, M, buf, z, sigma2, R, alpha, s2_floor, count, Wr, window, r_mode):  # noqa: PLR0913
+    """:func:`_ar_update_body` with C = 6 and n = 5 known when it compiles (loops unrolled)."""
+    return _ar_update_body(
+        S, A, M, buf, z, sigma2, R, alpha, s2_floor, count, Wr, window, r_mode, 6, 5
+    )
+
+
+@njit(inline="always", nogil=True)
+def _ar_update_body(  # noqa: PLR0913
+    S: np.ndarray,
+    A: np.ndarray,
+    M: np.ndarray,
+    buf: np.ndarray,
+    z: np.ndarray,
+    sigma2: np.ndarray,
+    R: np.ndarray,
+    alpha: np.ndarray,
+    s2_floor: np.ndarray,
+    count: int,
+    Wr: int,
+    window: int,
+    r_mode: int,
+    C: int,
+    n: int,
+) -> bool:
+    """The tick of :func:`ar_update` for C channels of order n (= S.shape[:2]).
 
     Each step runs with the channels innermost: every channel's arithmetic is the numpy code's,
     in the same order (so the same bits as one channel after the other), but the C independent
     chains of divisions and square roots (the gain, the Cholesky factor, the two triangular
     solves) overlap instead of waiting on one another."""
-    C = S.shape[0]
-    n = S.shape[1]
     p = n
     u = np.empty((n, C))  # P alpha
     x0 = np.empty(C)
@@ -248,6 +284,29 @@ def ar_forecast(
 def ar_horizon(
     S: np.ndarray, A: np.ndarray, sigma2: np.ndarray, mean_t: np.ndarray, var_t: np.ndarray
 ) -> None:
+    """:func:`_ar_horizon_body`, its sizes constants for six channels of AR(5)."""
+    if S.shape[0] == 6 and S.shape[1] == 5:
+        _ar_horizon_6x5(S, A, sigma2, mean_t, var_t)
+    else:
+        _ar_horizon_body(S, A, sigma2, mean_t, var_t, S.shape[0], S.shape[1])
+
+
+@njit(cache=True, nogil=True)
+def _ar_horizon_6x5(S, A, sigma2, mean_t, var_t) -> None:
+    """:func:`_ar_horizon_body` with C = 6 and n = 5 known when it compiles (loops unrolled)."""
+    _ar_horizon_body(S, A, sigma2, mean_t, var_t, 6, 5)
+
+
+@njit(inline="always", nogil=True)
+def _ar_horizon_body(
+    S: np.ndarray,
+    A: np.ndarray,
+    sigma2: np.ndarray,
+    mean_t: np.ndarray,
+    var_t: np.ndarray,
+    C: int,
+    n: int,
+) -> None:
     """Mean and variance for leads 1..steps into ``mean_t``, ``var_t`` (steps, C):
     x <- A x, P <- A P A^T + sigma2 e0 e0^T, reading x[0] and P[0, 0] (Eqs. 3.10-3.11 in
     companion form).
@@ -258,8 +317,6 @@ def ar_horizon(
     ``P_h[r, k] = B[o + r, o + k]`` and ``x_h[r] = B[o + r, N]`` with ``o = steps - h``, and a
     lead writes only the new first row and column. The channels are the innermost loop, so the
     C independent recursions overlap."""
-    C = S.shape[0]
-    n = S.shape[1]
     steps = mean_t.shape[0]
     N = n + steps
     B = np.empty((N, N + 1, C))
