@@ -22,10 +22,11 @@ def _signal(n: int, channels: int, seed: int) -> np.ndarray:
     [{"kalman": True}, {"kalman": False}, {"kalman": True, "sensor_var": 1e-4}],
     ids=["kalman", "no_kalman", "fixed_sensor_var"],
 )
-def test_compiled_tick_equals_numpy_tick(options, monkeypatch):
-    y = _signal(700, 6, seed=1)
-    compiled = MultiARMA(5, 0, window=100, channels=6, **options)
-    reference = MultiARMA(5, 0, window=100, channels=6, **options)
+@pytest.mark.parametrize("p, channels", [(5, 6), (3, 2)], ids=["6x5_unrolled", "generic"])
+def test_compiled_tick_equals_numpy_tick(options, p, channels, monkeypatch):
+    y = _signal(700, channels, seed=1)
+    compiled = MultiARMA(p, 0, window=100, channels=channels, **options)
+    reference = MultiARMA(p, 0, window=100, channels=channels, **options)
     for k, sample in enumerate(y):
         compiled.update(sample)
         with monkeypatch.context() as m:
