@@ -188,7 +188,10 @@ class PoseForecaster:
         self.history = int(history)
         self._z = np.empty(6)
         # the tick in two compiled calls (swell.forecast._pose_kernels) where MultiARMA allows
-        self._fused = self._multi is not None and orientation == "euler"
+        m = self._multi
+        self._fused = m is not None and orientation == "euler" and m.q == 0 and m.refit_every == 1
+        # the longest horizon the fused forecast takes (MultiARMA.compiled_forecast)
+        self._fused_steps = _ar_kernels.COMPILED_HORIZON_COST // (m.p * m.p) if self._fused else 0
         self.reset()
 
     # ---------------------------------------------------------------- state
@@ -240,7 +243,12 @@ class PoseForecaster:
     def update(self, position: np.ndarray, quaternion_xyzw: np.ndarray) -> None:
         """Feed the base pose at this tick: position (3,) in the world, quaternion (x,y,z,w)."""
         m = self._multi
-        if self._fused and m._compiled_mode():
+        if (  # MultiARMA._compiled_mode, inline (this is every tick of a control loop)
+            self._fused
+            and _ar_kernels.ENABLED
+            and m._count >= m.window
+            and m._since_rebuild + 1 < m.window
+        ):
             # the tick in one compiled call (_pose_kernels.euler_pose_update) unless the sample
             # is not a finite pose of the right shapes: then the Python code below raises or
             # handles it (the kernel changed nothing)
@@ -252,7 +260,11 @@ class PoseForecaster:
                 )
                 if status != _NOT_TAKEN:
                     self._n += 1
-                    m._compiled_done(status == _UPDATED)
+                    m._count += 1  # MultiARMA._compiled_done, inline
+                    m._since_rebuild += 1
+                    m._since_refit = 0
+                    if status != _UPDATED:
+                        m._refit()
                     return
         px, py, pz = np.asarray(position, dtype=float).tolist()
         qx, qy, qz, qw = np.asarray(quaternion_xyzw, dtype=float).tolist()
@@ -318,7 +330,12 @@ class PoseForecaster:
         if self._n == 0:
             raise NotReadyError("PoseForecaster.forecast called before any update()")
         m = self._multi
-        if self._fused and m.compiled_forecast(steps):
+        if (  # MultiARMA.compiled_forecast, inline
+            self._fused
+            and _ar_kernels.ENABLED
+            and m._count >= m.window
+            and steps <= self._fused_steps
+        ):
             positions, variance = np.empty((steps, 3)), np.empty((steps, 6))
             rotations = np.empty((steps, 3, 3))
             if _pose_kernels.euler_pose_forecast(m._state, m._dims, positions, rotations, variance):
