@@ -10,9 +10,10 @@ Fitting
     every ``window`` ticks so round-off cannot accumulate; with ``kalman=False`` the coefficients
     and point forecasts equal ``statsmodels`` ``AutoReg(window_values, lags=p, trend="n")``.
     For q > 0 the MA terms come from the two-stage Hannan-Rissanen method: a long AR(m) fit gives
-    residual estimates, then y is regressed on p lags of itself and q lags of those residuals.
-    The innovation variance is ``sigma2 = RSS / n_rows`` (the AutoReg / maximum-likelihood
-    convention).
+    residual estimates, then y is regressed on p lags of itself and q lags of those residuals
+    (:mod:`swell.forecast.arma_hr`, whose normal matrices slide with the window like the q = 0
+    one and are rebuilt with the caps below). The innovation variance is
+    ``sigma2 = RSS / n_rows`` (the AutoReg / maximum-likelihood convention).
 
 Numerics
     Smooth, noise-free signals sampled fast make a high-order AR fit rank deficient (condition
@@ -31,7 +32,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numpy.lib.stride_tricks import sliding_window_view
 
 from swell.errors import InvalidArgumentError
 
@@ -126,7 +126,8 @@ _RIDGE = 1e-14  # relative ridge kept on the AR normal matrix (see MovingWindowF
 class MovingWindowFit:
     """The fitting steps of :class:`~swell.forecast.arma.MultiARMA` (a mixin: it works on the
     forecaster's ring buffer ``_buf``, normal matrix ``_M`` and companion matrix ``_A``, and sets
-    ``_alpha``, ``_beta``, ``_sigma2`` and the sensor variance ``_R``)."""
+    ``_alpha``, ``_beta``, ``_sigma2`` and the sensor variance ``_R``; all but ``_beta`` are
+    views of one state buffer, :mod:`swell.forecast.arma_compiled`, written in place)."""
 
     def _window_start(self) -> int:
         return self._count % self._Wr + 1
@@ -153,7 +154,7 @@ class MovingWindowFit:
         ridge += np.maximum(ev[:, -1] / self.max_condition - ev[:, 0], 0.0)
         self._ridge = ridge
         diag += ridge[:, None]
-        self._s2_floor = 1e-14 * yy / (W - p) + 1e-300
+        self._s2_floor[:] = 1e-14 * yy / (W - p) + 1e-300
         self._since_rebuild = 0
 
     def _fit_ar(self) -> None:
@@ -162,44 +163,9 @@ class MovingWindowFit:
         if not math.isfinite(crev.sum()):
             crev = _solve_spd(np.ascontiguousarray(self._G), np.ascontiguousarray(self._b))
         rss = self._M[:, p, p] - (self._b[:, None, :] @ crev[:, :, None])[:, 0, 0]
-        self._sigma2 = np.maximum(rss * (1.0 / (self.window - p)), self._s2_floor)
-        self._alpha = crev[:, ::-1]
+        np.maximum(rss * (1.0 / (self.window - p)), self._s2_floor, out=self._sigma2)
+        self._alpha[:] = crev[:, ::-1]
         self._A[:, 0, :p] = self._alpha
-
-    def _fit_hannan_rissanen(self) -> None:
-        W, p, q, m = self.window, self.p, self.q, self._m
-        s = self._window_start()
-        w = self._buf[:, s : s + W]
-        # stage 1: long AR(m)
-        lag_m = sliding_window_view(w, m, axis=1)[:, : W - m, :]  # rows t = m..W-1
-        refresh = self._hr_ridge is None or self._since_rebuild >= W
-        _, e1, G1 = _lstsq(
-            lag_m, w[:, m:], None if refresh else self._hr_ridge[0]
-        )  # residual estimates for t = m..W-1
-        # stage 2: rows t = m+q..W-1; regressors y(t-p..t-1) and e(t-q..t-1), ascending time
-        t0 = m + q
-        rows = W - t0
-        Xy = sliding_window_view(w, p, axis=1)[:, t0 - p : t0 - p + rows, :]
-        Xe = sliding_window_view(e1, q, axis=1)[:, :rows, :]
-        X = np.concatenate([Xy, Xe], axis=2)
-        yv = w[:, t0:]
-        if refresh:  # condition caps, recomputed every `window` ticks like the q = 0 ridge
-            r1 = _cap_ridge(G1, self.max_condition)
-            _, e1, _ = _lstsq(lag_m, w[:, m:], r1)
-            Xy = sliding_window_view(w, p, axis=1)[:, t0 - p : t0 - p + rows, :]
-            Xe = sliding_window_view(e1, q, axis=1)[:, :rows, :]
-            X = np.concatenate([Xy, Xe], axis=2)
-            G2 = X.transpose(0, 2, 1) @ X
-            self._hr_ridge = (r1, _cap_ridge(G2, self.max_condition))
-            self._since_rebuild = 0
-        c, r, _ = _lstsq(X, yv, self._hr_ridge[1])
-        yy = np.einsum("cn,cn->c", yv, yv)
-        self._alpha = c[:, :p][:, ::-1].copy()
-        self._beta = c[:, p:][:, ::-1].copy()
-        self._sigma2 = np.maximum(np.einsum("cn,cn->c", r, r) / rows, 1e-14 * yy / rows + 1e-300)
-        self._A[:, 0, :p] = self._alpha
-        self._A[:, 0, p:] = self._beta
-        self._hr_resid = r
 
     def _refit(self) -> None:
         if self.q == 0:
@@ -210,8 +176,8 @@ class MovingWindowFit:
             self._fit_hannan_rissanen()
         self._since_refit = 0
         if not self.kalman:
-            self._R = np.zeros(self.channels)
+            self._R[:] = 0.0
         elif self._sensor_var_fixed is not None:
-            self._R = self._sensor_var_fixed
+            self._R[:] = self._sensor_var_fixed
         else:
-            self._R = 0.1 * self._sigma2
+            np.multiply(0.1, self._sigma2, out=self._R)

@@ -37,7 +37,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from swell.errors import InvalidArgumentError, NotReadyError
-from swell.forecast import _ar_kernels
+from swell.forecast import _ar_kernels, _pose_kernels
 from swell.forecast.arma import MultiARMA
 from swell.forecast.base import ScalarForecaster, check_steps
 from swell.spatial import quaternion_to_rotation, rotvec_to_rotation
@@ -46,6 +46,7 @@ __all__ = ["PoseForecast", "PoseForecaster"]
 
 POSITION_DOFS = ("x", "y", "z")
 ORIENTATIONS = {"euler": ("roll", "pitch", "yaw"), "rotvec": ("rx", "ry", "rz")}
+_NOT_TAKEN, _UPDATED = _pose_kernels.NOT_TAKEN, _pose_kernels.UPDATED
 _MULTI_ARMA_MAX_STATE = 96  # 6 * (p + q) above which six scalar ARMAs are cheaper than one batch
 
 
@@ -186,6 +187,11 @@ class PoseForecaster:
             history = int(w)
         self.history = int(history)
         self._z = np.empty(6)
+        # the tick in two compiled calls (swell.forecast._pose_kernels) where MultiARMA allows
+        m = self._multi
+        self._fused = m is not None and orientation == "euler" and m.q == 0 and m.refit_every == 1
+        # the longest horizon the fused forecast takes (MultiARMA.compiled_forecast)
+        self._fused_steps = _ar_kernels.COMPILED_HORIZON_COST // (m.p * m.p) if self._fused else 0
         self.reset()
 
     # ---------------------------------------------------------------- state
@@ -196,7 +202,7 @@ class PoseForecaster:
         for s in self._scalars:
             s.reset()
         self._n = 0
-        self._prev_angles = (0.0, 0.0, 0.0)
+        self._angles = np.zeros(3)  # the previous (unwrapped) Euler angles
         self._qref: tuple[float, float, float, float] | None = None
         self._hist_p = np.zeros((self.history, 3))
         self._hist_q = np.zeros((self.history, 4))
@@ -221,12 +227,12 @@ class PoseForecaster:
             s = 2 * (w * y - z * x)
             pitch = math.asin(1.0 if s > 1.0 else (-1.0 if s < -1.0 else s))
             yaw = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
-            pr, pp, py = self._prev_angles
             if self._n:  # unwrap against the previous (unwrapped) angle
+                pr, pp, py = self._angles.tolist()
                 roll = pr + (roll - pr + math.pi) % (2 * math.pi) - math.pi
                 pitch = pp + (pitch - pp + math.pi) % (2 * math.pi) - math.pi
                 yaw = py + (yaw - py + math.pi) % (2 * math.pi) - math.pi
-            self._prev_angles = (roll, pitch, yaw)
+            self._angles[:] = (roll, pitch, yaw)
             return roll, pitch, yaw
         if self._qref is None:
             self._qref = q
@@ -236,6 +242,30 @@ class PoseForecaster:
 
     def update(self, position: np.ndarray, quaternion_xyzw: np.ndarray) -> None:
         """Feed the base pose at this tick: position (3,) in the world, quaternion (x,y,z,w)."""
+        m = self._multi
+        if (  # MultiARMA._compiled_mode, inline (this is every tick of a control loop)
+            self._fused
+            and _ar_kernels.ENABLED
+            and m._count >= m.window
+            and m._since_rebuild + 1 < m.window
+        ):
+            # the tick in one compiled call (_pose_kernels.euler_pose_update) unless the sample
+            # is not a finite pose of the right shapes: then the Python code below raises or
+            # handles it (the kernel changed nothing)
+            p = np.asarray(position, dtype=float)
+            q = np.asarray(quaternion_xyzw, dtype=float)
+            if p.shape == (3,) and q.shape == (4,):
+                status = _pose_kernels.euler_pose_update(
+                    p, q, self._angles, m._state, m._dims, m._count
+                )
+                if status != _NOT_TAKEN:
+                    self._n += 1
+                    m._count += 1  # MultiARMA._compiled_done, inline
+                    m._since_rebuild += 1
+                    m._since_refit = 0
+                    if status != _UPDATED:
+                        m._refit()
+                    return
         px, py, pz = np.asarray(position, dtype=float).tolist()
         qx, qy, qz, qw = np.asarray(quaternion_xyzw, dtype=float).tolist()
         nq = math.sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
@@ -259,7 +289,7 @@ class PoseForecaster:
             self._reanchor(q)
             o = self._orientation_dofs(q)
         h = self._n % self.history
-        self._hist_p[h] = (px, py, pz)
+        self._hist_p[h] = (px, py, pz)  # read by _reanchor only ("rotvec")
         self._hist_q[h] = q
         z = self._z
         z[0], z[1], z[2], z[3], z[4], z[5] = px, py, pz, o[0], o[1], o[2]
@@ -299,6 +329,17 @@ class PoseForecaster:
             steps = check_steps(steps)
         if self._n == 0:
             raise NotReadyError("PoseForecaster.forecast called before any update()")
+        m = self._multi
+        if (  # MultiARMA.compiled_forecast, inline
+            self._fused
+            and _ar_kernels.ENABLED
+            and m._count >= m.window
+            and steps <= self._fused_steps
+        ):
+            positions, variance = np.empty((steps, 3)), np.empty((steps, 6))
+            rotations = np.empty((steps, 3, 3))
+            if _pose_kernels.euler_pose_forecast(m._state, m._dims, positions, rotations, variance):
+                return PoseForecast(positions, rotations, variance, self.dofs)
         if self._multi is not None:
             mean, var = self._multi.forecast(steps)
         else:
