@@ -23,9 +23,12 @@ from __future__ import annotations
 from importlib import import_module
 from typing import Any
 
+from swell._kernel_cache import use_digest_keyed_cache
 from swell.errors import SwellError
 
 __version__ = "0.1.0"
+
+use_digest_keyed_cache()  # before any submodule compiles a kernel (swell._kernel_cache)
 
 # name -> (module, attribute), imported on first use so that ``import swell`` stays light
 _LAZY = {
