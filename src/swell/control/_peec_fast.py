@@ -180,7 +180,7 @@ class PeecFastPath:
         self._bare = _tick_native_bare if self.native else None  # no twist nor accelerations
         self._target = self.work[_ROW_TARGET, :6]  # views the command is copied from
         self._dq, self._scale = self.work[_ROW_DQ, :n], self.work[_ROW_SCALE, :1]
-        self._data = self._gains = self._ee = self._model = self._frame = None
+        self._data = self._gains = self._ee = self._model = self._frame = self._hot = None
         self._address = state[: _peec_tick.EE_ADDRESS + 1].view(np.int64)[_peec_tick.EE_ADDRESS :]
 
     def _refresh(self) -> None:
@@ -205,11 +205,17 @@ class PeecFastPath:
         self._ee = ee_placement_view(robot.data, robot.ee_frame_id) if self.enabled else None
         # the kernel reads T_base_ee at this address (0: none); self._data keeps it alive
         self._address[0] = 0 if self._ee is None else self._ee.ctypes.data
+        # what ``step`` reads each tick, in one attribute (None: the general path's robot)
+        self._hot = None if self._ee is None else (
+            self._model, self._data, self._frame, self.state, self._bare, self._target,
+            self._dq, self._scale,
+        )  # fmt: skip
 
     def step(self, arm, base, forecast, reference) -> Command | None:
         """The command of this tick, or None for the general path (module docstring)."""
         peec = self.peec
         resolver = peec.resolver
+        # the settings are plain attributes a user may assign between ticks: checked each tick
         if (
             forecast is None
             or resolver.weighting is not None
@@ -221,30 +227,30 @@ class PeecFastPath:
             )
         ):
             return None
-        data = peec.robot.data
-        if data is not self._data or peec.gains is not self._gains:
+        if peec.robot.data is not self._data or peec.gains is not self._gains:
             self._refresh()
-        if self._ee is None:
+        hot = self._hot
+        if hot is None:
             return None  # continuous joints, or Pinocchio stores the placement otherwise
+        model, data, frame, state, bare, target, dq, scale_view = hot
         q = arm.q
         twist = base.twist_world
         acc = getattr(base, "acceleration_world", None)
         ref_acc = getattr(reference, "acceleration_world", None)
         try:
-            jac = _frame_jacobian(self._model, data, q, self._frame, _LWA)
+            jac = _frame_jacobian(model, data, q, frame, _LWA)
         except (TypeError, ValueError, RuntimeError):
             return None  # another type or shape: the general path converts or raises
         # DAQP's C entry stands for ``daqp.solve``; a ``daqp.solve`` replaced at run time (a
         # wrapper, a test double) is called instead, through the kernel without the QP
         native = daqp.solve is _DAQP_SOLVE
-        bare = self._bare
         try:
             if native and bare is not None and twist is None and acc is None and ref_acc is None:
                 kernel = bare
                 args = (
                     q, arm.dq, base.T_world_base.homogeneous, reference.positions,
                     reference.rotations, reference.twist_world, forecast.positions,
-                    forecast.rotations, jac, self.state,
+                    forecast.rotations, jac, state,
                 )  # fmt: skip
             else:
                 kernel = self._kernel if native else _tick_plain
@@ -252,7 +258,7 @@ class PeecFastPath:
                     q, arm.dq, base.T_world_base.homogeneous, _NONE if twist is None else twist,
                     _NONE if acc is None else acc, reference.positions, reference.rotations,
                     reference.twist_world, _NONE if ref_acc is None else ref_acc,
-                    forecast.positions, forecast.rotations, jac, self.state,
+                    forecast.positions, forecast.rotations, jac, state,
                 )  # fmt: skip
         except AttributeError:
             return None  # the general path converts or raises
@@ -265,29 +271,23 @@ class PeecFastPath:
                 return None
         else:
             code = call_compiling(kernel, args)  # its first call
-        if code is None:
-            return None  # another type or shape: the general path converts or raises
         if code == _TICK_DONE:
-            twist_base = self._target.copy()
+            twist_base = target.copy()
         elif code == _TICK_QP_DONE:
             peec.diagnostics.qp_solves += 1
             twist_base = self.qp_x.copy()
+        elif code is None:
+            return None  # another type or shape: the general path converts or raises
         else:
             return self._not_done(code)
-        scale = self._scale.item(0)
+        scale = scale_view.item(0)
         saturated = scale < _SATURATED
         # positional: Command(joint_velocity, joint_torque, joint_acceleration, ee_twist_base,
         # saturated, scale, fallback, status)
         return Command(
-            self._dq.copy(),
-            None,
-            None,
-            twist_base,
-            saturated,
-            scale,
-            False,
+            dq.copy(), None, None, twist_base, saturated, scale, False,
             "scaled" if saturated else "ok",
-        )
+        )  # fmt: skip
 
     def _not_done(self, code: int) -> Command | None:
         """The command of a tick the kernel did not finish (its ``code``), or None."""
