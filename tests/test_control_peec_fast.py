@@ -307,3 +307,23 @@ def test_a_list_reaches_the_general_path_without_a_compilation(sawyer):
         assert peec._fast.step(*bad) is None
         _same(peec.step(*bad), general.step(*bad))
     assert list(kernel.signatures) == compiled
+
+
+def test_gains_and_data_replaced_between_ticks_reach_the_fast_path(sawyer):
+    """The fast path reads its constants once per configuration (``PeecFastPath._refresh``):
+    new gains or a new Pinocchio ``Data`` assigned between ticks are what the next tick uses."""
+    from swell.control.horizon_gains import HorizonGains
+
+    rng = np.random.default_rng(11)
+    fast, general = _pair(sawyer, True, np.full(7, 0.3))
+    inputs = _scene(sawyer, rng, 0.1)
+    before = fast._fast.step(*inputs)
+    assert before is not None
+    for peec in (fast, general):
+        peec.gains = HorizonGains.build(L, DT, peec.G, 30.0 * peec.Q)
+        peec._P = np.diag(peec.gains.S)
+        peec.robot.data = peec.robot.model.createData()
+    after = fast._fast.step(*inputs)
+    assert after is not None
+    _same(after, general._step_general(*inputs))
+    assert np.abs(after.ee_twist_base - before.ee_twist_base).max() > 1e-6
