@@ -315,8 +315,10 @@ class Runtime:
         """One forecast and controller step on the first data, off the clock, its command not
         sent: the first call of a compiled or cached code path costs up to hundreds of
         milliseconds, which on the clock would overrun the first ticks. The forecast is made by
-        a copy of the forecaster, so the forecaster itself is fed nothing; the controller is
-        reset afterwards."""
+        a copy of the forecaster, first fed two windows of samples near the first one
+        (``_exercise_forecaster``: its warm-up, moving-window and rebuild paths, each compiled
+        on its own), so the forecaster itself is fed nothing; the controller is reset
+        afterwards."""
         base, arm = self.base.read(), self.arm.read()
         if base is None or arm is None:
             return
@@ -324,6 +326,7 @@ class Runtime:
             forecast = None
             if self.horizon > 0:
                 spare = copy.deepcopy(self.forecaster)
+                _exercise_forecaster(getattr(spare, "forecaster", None), base)
                 forecast = spare.forecast(base, self.clock.now(), self.horizon)
             reference = self.reference.reference(0.0, self.horizon, self.period)
             self.controller.step(
@@ -438,3 +441,19 @@ class Runtime:
             self.safety.controller_failed(exc)
             command = None
         return command, t1 - t0, clock.now() - t1
+
+
+def _exercise_forecaster(forecaster, base) -> None:
+    """Feed a (spare) pose forecaster ``2 history + 2`` samples wobbling by 0.1 mm and 1e-4 rad
+    about ``base``'s pose, so that each of its code paths (the warm-up, the moving-window
+    update, the periodic rebuild) runs once off the clock; no-op for a forecaster without
+    ``update`` (a perfect or static one)."""
+    update = getattr(forecaster, "update", None)
+    if update is None:
+        return
+    p = np.array(base.measurement.T_world_base.translation, dtype=float)
+    x, y, z, w = (float(v) for v in base.attitude())
+    for k in range(2 * int(getattr(forecaster, "history", 0) or 0) + 2):
+        e = 1e-4 * math.sin(0.7 * k)
+        q = np.array([x + e, y - e, z + 0.5 * e, w])
+        update(p + e, q / np.linalg.norm(q))
