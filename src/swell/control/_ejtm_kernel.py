@@ -9,7 +9,7 @@ derives each step):
    and dM/dt = C + C^T (``pjtm.mass_matrix_derivative``);
 1. u = R^T a_des - R^T a_drift (``TorqueTerms.task_error``); A_0 = W_0^-1 with no joint-limit
    penalty (M^-1, or I + M~^-1 with virtual joints, Eq. 6.24), lambda^2, A_0 J^T and
-   G_0 = J A_0 J^T + lambda^2 I (``_wln_kernel.resolution``'s products and damping);
+   G_0 = J A_0 J^T + lambda^2 I (its own ``_resolution``: the damping and products, BLAS);
 2. the direction that decides "toward a limit" (Eq. 6.18): with ``planned``,
    J_0^+ (J qd) - alpha N_0 (A_0 grad c), else qd; the penalty D and its rate
    (``joint_limits._limit_penalty_kernel``);
@@ -57,8 +57,8 @@ from numba import njit, types
 from numba.extending import get_cython_function_address
 
 from swell.control._ejtm_wrench import wrench_terms, wrench_terms_numpy
-from swell.control._pd_kernel import pd_acceleration, pd_acceleration_numpy
-from swell.control._terms_kernels import world_pose_and_motion, world_pose_and_motion_numpy
+from swell.control._pd_kernel import desired_from_terms, pd_acceleration_numpy
+from swell.control._terms_kernels import world_pose_and_motion_numpy
 from swell.control._torque_kernels import command_numpy, command_terms
 from swell.control._wln_kernel import PD_OUTSIDE, _cholesky, task_from_world
 from swell.control.joint_limits import (
@@ -118,8 +118,8 @@ def _ints():
 
 @njit(cache=True, nogil=True)
 def _resolution(jac, weight_inv, threshold, max_damping):
-    """(A J^T, G = J A J^T + lambda^2 I, lambda^2): ``_wln_kernel.resolution``'s products and
-    damping (Yoshikawa's w from the Cholesky factor of J J^T, ``Damping.lambda_squared``),
+    """(A J^T, G = J A J^T + lambda^2 I, lambda^2): the products (BLAS) and the damping
+    (Yoshikawa's w from the Cholesky factor of J J^T, ``Damping.lambda_squared``),
     without its factor of G, which ``_factor`` takes by LAPACK."""
     m = jac.shape[0]
     lam2 = 0.0
@@ -315,14 +315,13 @@ def ejtm_step(
     then ``ejtm_tick`` on ``limits`` and ``settings`` (``pack_limits``, ``pack_settings``),
     ``out`` as its. ``flags`` as ``ejtm_tick``'s, or ``PD_OUTSIDE`` alone (an orientation error
     beyond the kernel's log3: ``out`` untouched, ``pose_motion`` filled)."""
-    world_pose_and_motion(R, p, T_base_ee, velocity, acceleration, pose_motion)
-    T_ee, motion = pose_motion[:16].reshape((4, 4)), pose_motion[16:]
     a_des = np.empty(6)
-    if not pd_acceleration(
-        T_ee, ref_positions[0], ref_rotations[0], ref_twist, ref_acc, motion[:6], gains[:6],
-        gains[6:], a_des,
+    if not desired_from_terms(
+        R, p, T_base_ee, velocity, acceleration, pose_motion, ref_positions, ref_rotations,
+        ref_twist, ref_acc, gains, a_des,
     ):  # fmt: skip
         return 0.0, PD_OUTSIDE
+    motion = pose_motion[16:]
     s = settings
     return ejtm_tick(
         a_des, R, motion[18:24], jac, jac_dot, mass_inv, mass, coriolis, bias, gravity,

@@ -21,6 +21,8 @@ import numpy as np
 import pinocchio as pin
 from numba import njit
 
+from swell.control._terms_kernels import world_pose_and_motion
+
 _PREC = np.finfo(float).eps ** (1.0 / 3.0)  # Pinocchio's Taylor precision<2> for log3
 
 
@@ -69,3 +71,21 @@ def pd_acceleration_numpy(T_ee, ref_p, ref_R, ref_twist, ref_acc, ee_twist, stif
     a_des = stiffness * error if not ref_acc.shape[0] else ref_acc + stiffness * error
     a_des += damping * (ref_twist - ee_twist)
     return a_des
+
+
+@njit(cache=True, nogil=True)
+def desired_from_terms(
+    R, p, T_base_ee, velocity, acceleration, pose_motion, ref_positions, ref_rotations,
+    ref_twist, ref_acc, gains, a_des,
+):  # fmt: skip
+    """The torque controllers' common start of a tick: ``pose_motion`` filled from the terms'
+    pose inputs (``world_pose_and_motion``), then a_des of Eq. 5.20 into ``a_des`` from it, the
+    gain vector (``PDGains.vector``) and the reference at t (row 0 of its poses; ``ref_acc``
+    empty: none). False when the orientation error is beyond ``pd_acceleration``'s log3
+    (``a_des`` untouched, ``pose_motion`` filled)."""
+    world_pose_and_motion(R, p, T_base_ee, velocity, acceleration, pose_motion)
+    T_ee, motion = pose_motion[:16].reshape((4, 4)), pose_motion[16:]
+    return pd_acceleration(
+        T_ee, ref_positions[0], ref_rotations[0], ref_twist, ref_acc, motion[:6], gains[:6],
+        gains[6:], a_des,
+    )  # fmt: skip

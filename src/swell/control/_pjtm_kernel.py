@@ -4,7 +4,7 @@ with its numpy form.
 ``pjtm_tick``, in one call (``PJTM.step``'s arithmetic, W = M, A = M^-1):
 
 1. u = R^T a_des - R^T a_drift (``TorqueTerms.task_error``); lambda^2, A J^T and
-   G = J A J^T + lambda^2 I (``_wln_kernel.resolution``);
+   G = J A J^T + lambda^2 I (``_wln_kernel.resolution_small``);
 2. the redundant task qdd_r = M^-1 (Delta tau_g - (tau_c + tau_b)) - gamma qd (Eq. 5.15) and
    N_W qd = qd - A J^T G^-1 J qd;
 3. qdd of Eq. 5.14 as ``redundancy.resolve_acceleration`` computes it: y = G^-1 J (qd - qd_r),
@@ -30,8 +30,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from swell.control._pd_kernel import pd_acceleration, pd_acceleration_numpy
-from swell.control._terms_kernels import world_pose_and_motion, world_pose_and_motion_numpy
+from swell.control._pd_kernel import desired_from_terms, pd_acceleration_numpy
+from swell.control._terms_kernels import world_pose_and_motion_numpy
 from swell.control._torque_kernels import command_numpy, command_terms
 from swell.control._validation_kernels import _OK, ROTATION_TOLERANCE, _rotation_fault
 from swell.control._wln_kernel import (
@@ -138,14 +138,13 @@ def pjtm_step(
     ``pjtm_qdd`` and ``_wln_kernel.command_into`` (``pjtm_tick``'s steps); qdd, tau, dq + dt qdd
     and the next qd_r into the rows of ``out``. ``flags`` as ``command_terms``, or
     ``PD_OUTSIDE`` alone (``out`` untouched, ``pose_motion`` filled)."""
-    world_pose_and_motion(R, p, T_base_ee, velocity, acceleration, pose_motion)
-    T_ee, motion = pose_motion[:16].reshape((4, 4)), pose_motion[16:]
     a_des = np.empty(6)
-    if not pd_acceleration(
-        T_ee, ref_positions[0], ref_rotations[0], ref_twist, ref_acc, motion[:6], gains[:6],
-        gains[6:], a_des,
+    if not desired_from_terms(
+        R, p, T_base_ee, velocity, acceleration, pose_motion, ref_positions, ref_rotations,
+        ref_twist, ref_acc, gains, a_des,
     ):  # fmt: skip
         return 0.0, PD_OUTSIDE
+    motion = pose_motion[16:]
     ddq, lam2, next_dq_r = pjtm_qdd(
         a_des, R, motion[18:24], jac, jac_dot, mass_inv, coriolis + coriolis.T, bias,
         delta_tau_g, dq, dq_r, first, gamma, threshold, max_damping, dt,

@@ -26,7 +26,7 @@ tests check that the two agree to 1e-12 (the kernel's own Cholesky loop and tria
 and its products summed in loops, ``resolution_small`` and ``matvec``, round differently from
 LAPACK's and BLAS's in the last bits). Loops, not BLAS calls: on these 6 x 7 matrices, with the
 caches cold as they are once a tick, the BLAS form of ``wln_qdd`` measured 6.0 us against 4.3
-us (``resolution``, with BLAS products, stays as EJTM's kernel uses it).
+us (EJTM's kernel keeps its BLAS products: ``_ejtm_kernel._resolution``).
 """
 
 from __future__ import annotations
@@ -34,8 +34,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from swell.control._pd_kernel import pd_acceleration, pd_acceleration_numpy
-from swell.control._terms_kernels import world_pose_and_motion, world_pose_and_motion_numpy
+from swell.control._pd_kernel import desired_from_terms, pd_acceleration_numpy
+from swell.control._terms_kernels import world_pose_and_motion_numpy
 from swell.control._torque_kernels import (
     OVER_LIMIT,
     QDD_NONFINITE,
@@ -89,31 +89,6 @@ def _cholesky_solve(factor: np.ndarray, rhs: np.ndarray) -> np.ndarray:
 
 
 @njit(cache=True, nogil=True)
-def resolution(jac, weight_inv, threshold, max_damping, factor):
-    """(A J^T, G, lambda^2, G positive definite) with A = ``weight_inv``: the damping of steps
-    1-2 of the module docstring, G's Cholesky factor into ``factor`` (m x m) when it is
-    positive definite (``WeightedPseudoinverse``)."""
-    m = jac.shape[0]
-    lam2 = 0.0
-    if threshold != 0.0:
-        gram0 = jac @ jac.T
-        if _cholesky(gram0, factor):
-            w = 1.0
-            for i in range(m):
-                w *= factor[i, i]
-        else:
-            w = np.sqrt(max(np.linalg.det(gram0), 0.0))
-        if w < threshold:
-            lam2 = max_damping**2 * (1.0 - (w / threshold) ** 2)
-    aj = weight_inv @ jac.T
-    gram = jac @ aj
-    if lam2:
-        for i in range(m):
-            gram[i, i] += lam2
-    return aj, gram, lam2, _cholesky(gram, factor)
-
-
-@njit(cache=True, nogil=True)
 def matvec(a: np.ndarray, x: np.ndarray) -> np.ndarray:
     """a x, each row's sum in index order (on these small matrices a loop costs less than a
     BLAS call, above all with cold caches, once a tick)."""
@@ -140,8 +115,8 @@ def matvec_t(a: np.ndarray, x: np.ndarray) -> np.ndarray:
 
 @njit(cache=True, nogil=True)
 def resolution_small(jac, weight_inv, threshold, max_damping, factor):
-    """``resolution`` with its products in loops (WLN's and PJTM's kernels; EJTM's keeps
-    ``resolution``): (A J^T, G, lambda^2, G positive definite), G's Cholesky factor into
+    """``_ejtm_kernel._resolution`` with its products in loops (WLN's and PJTM's kernels):
+    (A J^T, G, lambda^2, G positive definite), G's Cholesky factor into
     ``factor`` when it is positive definite; J J^T and G symmetric by construction."""
     m, n = jac.shape
     lam2 = 0.0
@@ -313,14 +288,13 @@ def wln_step(
     the reference at t (row 0 of its poses; ``ref_acc`` empty: none), then ``wln_tick``; qdd,
     tau and dq + dt qdd into the rows of ``out``. ``flags`` as ``command_terms``, or
     ``PD_OUTSIDE`` alone (``out`` untouched, ``pose_motion`` filled)."""
-    world_pose_and_motion(R, p, T_base_ee, velocity, acceleration, pose_motion)
-    T_ee, motion = pose_motion[:16].reshape((4, 4)), pose_motion[16:]
     a_des = np.empty(6)
-    if not pd_acceleration(
-        T_ee, ref_positions[0], ref_rotations[0], ref_twist, ref_acc, motion[:6], gains[:6],
-        gains[6:], a_des,
+    if not desired_from_terms(
+        R, p, T_base_ee, velocity, acceleration, pose_motion, ref_positions, ref_rotations,
+        ref_twist, ref_acc, gains, a_des,
     ):  # fmt: skip
         return 0.0, PD_OUTSIDE
+    motion = pose_motion[16:]
     task = task_from_world(a_des, R, motion[18:24])
     ddq, lam2 = wln_qdd(jac, mass_inv, task, bias, dq, gamma, threshold, max_damping)
     return lam2, command_into(mass, ddq, bias, gravity, dq, dt, effort_limit, out)
