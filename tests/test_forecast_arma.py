@@ -160,6 +160,26 @@ def test_warmup_forecast_is_last_value_with_growing_variance():
     assert np.all(np.diff(var) > 0) and np.all(np.isfinite(var))
 
 
+def test_warmup_variance_does_not_depend_on_the_callers_buffer():
+    """A caller that refills one buffer for every sample (as the pose forecaster does) gets
+    the warm-up variance of fresh arrays: the forecaster keeps its own copy of the last
+    sample (an alias of the caller's buffer made every increment zero)."""
+    rng = np.random.default_rng(4)
+    samples = np.cumsum(rng.normal(scale=0.1, size=(40, 3)), axis=0)
+    fresh, reused = MultiARMA(2, window=80, channels=3), MultiARMA(2, window=80, channels=3)
+    buffer = np.empty(3)
+    for sample in samples:
+        fresh.update(sample.copy())
+        buffer[:] = sample
+        reused.update(buffer)
+    for a, b in zip(fresh.forecast(5), reused.forecast(5), strict=True):
+        np.testing.assert_array_equal(a, b)
+    increments = np.diff(samples, axis=0)
+    np.testing.assert_allclose(
+        reused.forecast(1)[1][:, 0], (increments**2).sum(axis=0) / (len(samples) - 1)
+    )
+
+
 def test_nan_samples_raise_by_default_and_are_predicted_on_request():
     y = _wave(300)
     m = ARMA(5, 0, window=100)

@@ -3,7 +3,11 @@
 ``tests/data/pose_forecast_reference.npz`` holds 250 ticks of ``PoseForecaster("arma:5,0",
 window=100)`` forecasts (10 leads) recorded with the code before the fused kernels, by
 ``tests/data/make_pose_forecast_reference.py``, on motion whose yaw wraps through +/-pi. The same
-poses are fed to a fresh forecaster here; every forecast must agree to 1e-12 relative.
+poses are fed to a fresh forecaster here; every forecast must agree to 1e-12 relative, except
+the variance of the warm-up's forecasts (ticks before ``WINDOW - 1``): the recording holds the
+values of a bug since fixed (``MultiARMA`` kept an alias of its caller's buffer, so the warm-up's
+random-walk variance sat at its floor, about 1e-8 of its value), and
+``tests/test_forecast_arma.py`` checks the warm-up variance against its formula.
 """
 
 from __future__ import annotations
@@ -52,7 +56,11 @@ def test_replayed_forecasts_agree_with_the_recording(recording):
         # each forecast owns its arrays: later ticks must not have overwritten earlier ones
         _agree(fc.positions, recording["positions"][k], f"positions at tick {FIRST + k}")
         _agree(fc.rotations, recording["rotations"][k], f"rotations at tick {FIRST + k}")
-        _agree(fc.variance, recording["variance"][k], f"variance at tick {FIRST + k}")
+        if FIRST + k >= WINDOW - 1:  # fitted: the warm-up's variance is the fixed bug's
+            _agree(fc.variance, recording["variance"][k], f"variance at tick {FIRST + k}")
+        else:
+            assert np.all(fc.variance > recording["variance"][k])  # above the bug's floor
+            assert np.all(np.diff(fc.variance, axis=0) > 0)  # a random walk's: growing
 
 
 def test_a_bad_quaternion_after_the_warm_up_raises_and_changes_nothing(recording):

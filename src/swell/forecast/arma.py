@@ -264,7 +264,9 @@ class MultiARMA(MovingWindowFit, HannanRissanenFit, CompanionHorizon, CompiledTi
             if self._count:
                 d = z - self._last
                 self._sum_d2 += d * d
-        self._last = z
+        # a copy: z may be the caller's buffer, refilled before the next sample (an alias made
+        # every increment zero, so the warm-up variance sat at its floor)
+        np.copyto(self._last, z)
         self._buf[:, i] = z
         self._buf[:, i + Wr] = z
         self._count += 1
