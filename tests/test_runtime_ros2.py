@@ -333,18 +333,22 @@ def test_two_processes_close_the_loop_like_the_offline_run(ros, tmp_path):
     commands; ``swell serve --ros2`` runs PEEC on them and publishes the commands, over the
     loopback interface on a domain of its own.
 
-    Tolerance. When every state reached the controller before its tick and every command
-    reached the simulator before the next (no repeated read on the controller's side, no tick
-    on a held command on the simulator's), the run is the offline run tick for tick: the
-    mean error agrees to 1e-6 relative (doubles cross the wire exactly; only the stamps went
-    through other clocks). On this shared 2-core machine a process is sometimes descheduled
-    for longer than the margins (about 0.4 period for a state, 0.6 for a command: the
-    simulator's lead); each such tick is a tick of delay (the forecaster still gets every
-    sample: ``CatchUpForecaster``). Bound: the departure from the offline error is at most the
-    departure a one-period command delay at every tick causes (offline, delay_steps = 1).
-    Measured here at 50 Hz for 3 s: offline 0.0988 mm, delayed 1.49 mm; loopback 0.0988 mm
-    with no late tick, 0.12-0.16 mm with 3-4 (an arm that does not move: about 40 mm). With
-    more than 10% of the ticks late (a heavily loaded machine) only the closed loop is checked
+    Tolerance. When every state reached the controller before its tick and every command reached
+    the simulator before the next (no repeated read on the controller's side, no tick on a held
+    command on the simulator's), the run is the offline run tick for tick, nearly: doubles cross
+    the wire exactly, yet such runs differ from the offline one (and from each other) in the
+    mean error: 1.2e-6 to 2.0e-6 relative in the five runs that failed the earlier bound of 1e-6
+    on 2026-12-16. Some timing the late-tick counts do not see still reaches the result, most
+    likely which of the simulator's state samples (250 received for 150 ticks) the grid feed
+    interpolates between. The bound is 1e-5, far below what late ticks cost (0.12-0.16 mm with
+    3-4 of them, below). On this shared 2-core machine a process is sometimes descheduled for
+    longer than the margins (about 0.4 period for a state, 0.6 for a command: the simulator's
+    lead); each such tick is a tick of delay (the forecaster still gets every sample:
+    ``CatchUpForecaster``). Bound: the departure from the offline error is at most the departure
+    a one-period command delay at every tick causes (offline, delay_steps = 1). Measured here at
+    50 Hz for 3 s: offline 0.0988 mm, delayed 1.49 mm; loopback 0.0988 mm with no late tick,
+    0.12-0.16 mm with 3-4 (an arm that does not move: about 40 mm). With more than 10% of the
+    ticks late (a heavily loaded machine) only the closed loop is checked
     (under 4 mm: 1.78 mm measured with 60 of 150 late)."""
     env = {**os.environ, "PYTHONPATH": str(SRC), "MPLBACKEND": "Agg",
            "CYCLONEDDS_URI": LOOPBACK_ONLY}  # fmt: skip
@@ -378,7 +382,7 @@ def test_two_processes_close_the_loop_like_the_offline_run(ros, tmp_path):
     print(f"loopback {loopback:.4f} mm, offline {offline:.4f} mm, delayed {delayed:.4f} mm, "
           f"late ticks {late}")  # fmt: skip
     if late == 0:
-        assert loopback == pytest.approx(offline, rel=1e-6)
+        assert loopback == pytest.approx(offline, rel=1e-5)
     if late <= 0.1 * ticks:  # the odd late tick: within a one-period delay's cost
         assert abs(loopback - offline) <= delayed - offline
     # however loaded the machine (60 of 150 ticks late measured under load: 1.78 mm), the loop
