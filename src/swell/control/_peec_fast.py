@@ -206,19 +206,13 @@ class PeecFastPath:
         # the kernel reads T_base_ee at this address (0: none); self._data keeps it alive
         self._address[0] = 0 if self._ee is None else self._ee.ctypes.data
         # what ``step`` reads each tick, in one attribute (None: the general path's robot)
-        # (the bare kernel in it once it is compiled and closed: ``_step_checked``)
-        bare = self._bare if self._bare in _CLOSED else None
         self._hot = None if self._ee is None else (
-            self._model, self._data, self._frame, self.state, bare, self._target, self._dq,
-            self._scale,
+            self._model, self._data, self._frame, self.state, self._bare, self._target,
+            self._dq, self._scale,
         )  # fmt: skip
 
     def step(self, arm, base, forecast, reference) -> Command | None:
-        """The command of this tick, or None for the general path (module docstring).
-
-        The usual tick (no base twist nor accelerations, ``daqp.solve`` not replaced, the bare
-        kernel compiled) runs in a straight line; any other, or any exception on the way, goes
-        to ``_step_checked``, which starts the tick over with every case told apart."""
+        """The command of this tick, or None for the general path (module docstring)."""
         peec = self.peec
         resolver = peec.resolver
         # the settings are plain attributes a user may assign between ticks: checked each tick
@@ -239,47 +233,6 @@ class PeecFastPath:
         if hot is None:
             return None  # continuous joints, or Pinocchio stores the placement otherwise
         model, data, frame, state, bare, target, dq, scale_view = hot
-        if (
-            bare is None  # not compiled yet (``_step_checked`` compiles and closes it)
-            or base.twist_world is not None
-            or getattr(base, "acceleration_world", None) is not None
-            or getattr(reference, "acceleration_world", None) is not None
-            or daqp.solve is not _DAQP_SOLVE
-        ):
-            return self._step_checked(arm, base, forecast, reference)
-        try:
-            q = arm.q
-            jac = _frame_jacobian(model, data, q, frame, _LWA)
-            code = bare(
-                q, arm.dq, base.T_world_base.homogeneous, reference.positions,
-                reference.rotations, reference.twist_world, forecast.positions,
-                forecast.rotations, jac, state,
-            )  # fmt: skip
-        except (TypeError, ValueError, RuntimeError, AttributeError):
-            return self._step_checked(arm, base, forecast, reference)
-        if code == _TICK_DONE:
-            twist_base = target.copy()
-        elif code == _TICK_QP_DONE:
-            peec.diagnostics.qp_solves += 1
-            twist_base = self.qp_x.copy()
-        else:
-            return self._not_done(code)
-        scale = scale_view.item(0)
-        saturated = scale < _SATURATED
-        # positional: Command(joint_velocity, joint_torque, joint_acceleration, ee_twist_base,
-        # saturated, scale, fallback, status)
-        return Command(
-            dq.copy(), None, None, twist_base, saturated, scale, False,
-            "scaled" if saturated else "ok",
-        )  # fmt: skip
-
-    def _step_checked(self, arm, base, forecast, reference) -> Command | None:
-        """``step`` for every tick the fast path takes, each case told apart: the kernel with
-        the base twist and the accelerations (or without the QP, ``daqp.solve`` replaced),
-        the kernels' first call (compiled, or loaded from the cache, then closed), inputs of
-        another type or shape (None: the general path converts or raises)."""
-        peec = self.peec
-        model, data, frame, state, bare, target, dq, scale_view = self._hot
         q = arm.q
         twist = base.twist_world
         acc = getattr(base, "acceleration_world", None)
@@ -292,14 +245,8 @@ class PeecFastPath:
         # wrapper, a test double) is called instead, through the kernel without the QP
         native = daqp.solve is _DAQP_SOLVE
         try:
-            if (
-                native
-                and self._bare is not None
-                and twist is None
-                and acc is None
-                and (ref_acc is None)
-            ):
-                kernel = self._bare
+            if native and bare is not None and twist is None and acc is None and ref_acc is None:
+                kernel = bare
                 args = (
                     q, arm.dq, base.T_world_base.homogeneous, reference.positions,
                     reference.rotations, reference.twist_world, forecast.positions,
@@ -324,8 +271,6 @@ class PeecFastPath:
                 return None
         else:
             code = call_compiling(kernel, args)  # its first call
-        if self._bare in _CLOSED and bare is None:
-            self._hot = (*self._hot[:4], self._bare, *self._hot[5:])  # ``step``'s straight line
         if code == _TICK_DONE:
             twist_base = target.copy()
         elif code == _TICK_QP_DONE:
@@ -337,6 +282,8 @@ class PeecFastPath:
             return self._not_done(code)
         scale = scale_view.item(0)
         saturated = scale < _SATURATED
+        # positional: Command(joint_velocity, joint_torque, joint_acceleration, ee_twist_base,
+        # saturated, scale, fallback, status)
         return Command(
             dq.copy(), None, None, twist_base, saturated, scale, False,
             "scaled" if saturated else "ok",
