@@ -59,7 +59,7 @@ wheel-check: $(BIN)/python
 # The peers (pink, cvxpy) come from the optional `bench` extra.
 BENCH_OUT ?= bench
 BENCH_STAMP := $(VENV)/.installed-bench
-BENCHMARKS := robot_step control_step torque_step forecast_step estimator_step
+BENCHMARKS := robot_step control_step peec_breakdown torque_step forecast_step estimator_step
 
 $(BENCH_STAMP): $(TEST_STAMP)
 	$(BIN)/pip install --quiet -e ".[test,all,bench]"
