@@ -373,7 +373,8 @@ def test_two_processes_close_the_loop_like_the_offline_run(ros, tmp_path):
     assert sim.returncode == 0, sim_out + sim_err
     report, result = json.loads(sim_json.read_text()), json.loads(stats.read_text())
     ticks = int(LOOP["rate"] * LOOP["seconds"])
-    assert report["grid_ticks"] == ticks - 1 and report["commands_refused"] == 0  # 0 .. ticks-1
+    assert report["grid_ticks"] == ticks - 1, report  # ticks 0 .. ticks - 1
+    assert report["commands_refused"] == 0, sim_err  # its log says why it refused
     assert report["commands_applied"] >= 0.9 * ticks  # the loop closed
     assert result["safety"]["stale_arm"] == 0 and result["safety"]["bad_arm_message"] == 0
     ros2 = result["ros2"]
