@@ -217,6 +217,19 @@ class PEEC(VelocityLimits):
         self._guard.reset()
         self._fast = PeecFastPath(self)  # reads the settings afresh
 
+    def prime(
+        self, arm: ArmState, base: BaseMeasurement, forecast: ForecastInput, reference: Reference
+    ) -> None:
+        """Run one tick through each code path, the fast one and the general one, on these
+        inputs, then ``reset``: every compiled kernel either calls is compiled (or loaded from
+        numba's disk cache) now, off a real-time loop's clock. Without it, the first tick the
+        fast path hands over (a rejected forecast, a bad input, damping near a singularity)
+        compiles the general path's kernels when it happens: ``swell serve --sim`` with a cold
+        cache stalled 10-15 s on such a tick. The commands are discarded."""
+        self.step(arm, base, forecast, reference)
+        self._step_general(arm, base, forecast, reference)
+        self.reset()
+
     def _forecast_plausible(self, max_deviation: float, min_trace: float) -> bool:
         """Is a forecast within ``max_forecast_deviation`` of the measured pose? ``max_deviation``
         is its largest position deviation (m), ``min_trace`` the smallest trace of

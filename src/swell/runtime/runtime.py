@@ -314,24 +314,30 @@ class Runtime:
     def _prime(self) -> None:
         """One forecast and controller step on the first data, off the clock, its command not
         sent: the first call of a compiled or cached code path costs up to hundreds of
-        milliseconds, which on the clock would overrun the first ticks. The forecast is made by
-        a copy of the forecaster, first fed two windows of samples near the first one
-        (``_exercise_forecaster``: its warm-up, moving-window and rebuild paths, each compiled
-        on its own), so the forecaster itself is fed nothing; the controller is reset
-        afterwards."""
+        milliseconds, which on the clock would overrun the first ticks. One copy of the
+        forecaster is fed two windows of samples near the first one (``_exercise_forecaster``:
+        its warm-up, moving-window and rebuild paths, each compiled on its own); another makes
+        the forecast, so the forecaster itself is fed nothing. A controller with a ``prime``
+        method (PEEC: its general path) is primed by it too, after the step (which a recording
+        keeps, as the priming step); the controller is reset afterwards."""
         base, arm = self.base.read(), self.arm.read()
         if base is None or arm is None:
             return
         try:
             forecast = None
             if self.horizon > 0:
+                # one copy runs every code path on made-up samples (its forecast may be wild),
+                # another makes the forecast from the forecaster's state as it is
+                exercised = copy.deepcopy(self.forecaster)
+                _exercise_forecaster(getattr(exercised, "forecaster", None), base)
                 spare = copy.deepcopy(self.forecaster)
-                _exercise_forecaster(getattr(spare, "forecaster", None), base)
                 forecast = spare.forecast(base, self.clock.now(), self.horizon)
             reference = self.reference.reference(0.0, self.horizon, self.period)
-            self.controller.step(
-                ArmState(self._configuration(arm.q), arm.dq), base.measurement, forecast, reference
-            )
+            state = ArmState(self._configuration(arm.q), arm.dq)
+            self.controller.step(state, base.measurement, forecast, reference)
+            prime = getattr(self.controller, "prime", None)  # its other code paths (PEEC's)
+            if prime is not None:
+                prime(state, base.measurement, forecast, reference)
         except Exception as exc:  # noqa: BLE001 - logged with type and message; the first tick
             # makes the same calls, and the safety stage then records a failure and stops the arm
             logger.warning("priming the controller raised %s: %s", type(exc).__name__, exc)
@@ -456,4 +462,8 @@ def _exercise_forecaster(forecaster, base) -> None:
     for k in range(2 * int(getattr(forecaster, "history", 0) or 0) + 2):
         e = 1e-4 * math.sin(0.7 * k)
         q = np.array([x + e, y - e, z + 0.5 * e, w])
-        update(p + e, q / np.linalg.norm(q))
+        q /= np.linalg.norm(q)
+        # every other one read-only, as the runtime's own quaternions (pin.Quaternion.coeffs(),
+        # ``BaseSample.attitude``) are: a compiled kernel has a version for each
+        q.flags.writeable = bool(k % 2)
+        update(p + e, q)
