@@ -32,6 +32,7 @@ past its end the world stops advancing, its data goes stale, and the watchdog st
 
 from __future__ import annotations
 
+import copy
 import math
 from dataclasses import dataclass
 
@@ -58,6 +59,32 @@ _EPS = 1e-6  # of a period: a read at a deadline (to rounding) is on that tick
 _EPS_S = 1e-9  # s, tolerance of time comparisons on the sensor streams
 
 
+def _read_only_arrays(root, depth: int = 4) -> list[np.ndarray]:
+    """The read-only numpy arrays reachable from ``root`` through the attributes (``__dict__``
+    and slots), lists, tuples and dicts of swell's own objects, ``depth`` levels down."""
+    found, seen, level = [], set(), [root]
+    for _ in range(depth + 1):
+        below = []
+        for obj in level:
+            if id(obj) in seen:
+                continue
+            seen.add(id(obj))
+            if isinstance(obj, np.ndarray):
+                if not obj.flags.writeable:
+                    found.append(obj)
+            elif isinstance(obj, list | tuple):
+                below.extend(obj)
+            elif isinstance(obj, dict):
+                below.extend(obj.values())
+            elif type(obj).__module__.startswith("swell."):
+                below.extend(vars(obj).values() if hasattr(obj, "__dict__") else ())
+                for name in getattr(type(obj), "__slots__", ()):
+                    if hasattr(obj, name):
+                        below.append(getattr(obj, name))
+        level = below
+    return found
+
+
 class SimWorld:
     """The simulated arm and base on the runtime's grid (module docstring)."""
 
@@ -80,6 +107,15 @@ class SimWorld:
         self.ticks_held = 0  # grid ticks the arm ran through on a held command (skipped ones)
         self._sent_since_sync = False
         self._record()
+
+    def prime(self) -> None:
+        """Step a copy of the plant over tick 0 with the world's first command (discarded):
+        the plant's compiled kernels are loaded, or compiled, now and not at the run's first
+        tick, where they would stall the simulated world on the runtime's clock. The copy
+        shares the plant's read-only arrays (its base motion: nothing writes them), so that its
+        kernels see the argument types the plant's own do (numba compiles a version for each)."""
+        shared = {id(a): a for a in _read_only_arrays(self.plant)}
+        copy.deepcopy(self.plant, shared).apply(self.command, 0)
 
     def start(self, t0: float) -> None:
         """Put tick 0 at clock time ``t0`` (the runtime's first deadline)."""
@@ -336,6 +372,7 @@ def build_sim(
                             n_warm)  # fmt: skip
     true_poses = [pin.SE3(R, p) for R, p in zip(ticks.rotation, ticks.position, strict=True)]
     world = SimWorld(clock, dt, plant, sensing, n_warm, n_steps - 1, true_poses, robot, ref[0])
+    world.prime()
     forecaster = None
     if horizon > 0 and scenario.forecast_model == "perfect":
         forecaster = PerfectSimForecast(world, ticks.position[n_warm:], ticks.rotation[n_warm:])
